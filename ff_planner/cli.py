@@ -1,0 +1,172 @@
+"""``ff-planner``: the command line of ff_planner.
+
+Subcommands:
+  model    print a chaser model (sizes, joints, limits, masses) and check its bridge functions
+  preview  the foundation preview: load the default chaser, print the paper's initial state
+           (Eq. 13) with the pre-loaded base momentum (Eq. 12) and its split (Eq. 4-5)
+  plan     plan a capture approach (not available yet: the planner is issue #3)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ff_planner.errors import FFPlannerError
+from ff_planner.paths import config_dir
+
+__all__ = ["main"]
+
+# The paper's initial arm configuration, Eq. 13, deg.
+PAPER_Q_ARM0_DEG = (-60.0, 45.0, 45.0, -30.0)
+# The paper's generic S/C target: Izz 579.28 kg m^2 in a flat spin of -5 deg/s about z.
+PAPER_SC_TARGET_IZZ = 579.28
+PAPER_TARGET_RATE_DEG_S = -5.0
+
+
+def _add_model_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--urdf",
+        default=str(config_dir() / "urdf" / "chaser_planar.urdf"),
+        help="chaser URDF (default: the bundled planar chaser of the paper)",
+    )
+    p.add_argument("--root-joint", choices=("planar", "free_flyer"), default="planar")
+    p.add_argument("--grasp-frame", default="grasp_tool")
+
+
+def _load(args: argparse.Namespace):  # noqa: ANN202 - returns a Chaser
+    from ff_planner.model import load_chaser
+
+    return load_chaser(args.urdf, args.root_joint, args.grasp_frame)
+
+
+def _print_model(chaser) -> None:  # noqa: ANN001
+    m = chaser.model
+    print(f"chaser URDF   : {chaser.urdf_path}")
+    print(f"root joint    : {chaser.root_joint} (nq={m.nq}, nv={m.nv})")
+    print(f"total mass    : {chaser.total_mass:.2f} kg")
+    print(f"grasp frame   : {chaser.grasp_frame}")
+    print(f"bridge cache  : {chaser.symbolic.directory}")
+    print("arm joints    :  name        lower[deg]  upper[deg]  rate[deg/s]  torque[N m]")
+    for i, name in enumerate(chaser.arm_joint_names):
+        print(
+            f"                {name:<10} {np.degrees(chaser.q_arm_lower[i]):10.1f}"
+            f"  {np.degrees(chaser.q_arm_upper[i]):10.1f}  {np.degrees(chaser.v_arm_limit[i]):11.1f}"
+            f"  {chaser.tau_arm_limit[i]:11.1f}"
+        )
+    print("bodies        :  name        mass[kg]   Izz[kg m^2] (about the body's centre of mass)")
+    for j in range(1, m.njoints):
+        inertia = m.inertias[j]
+        body = next(
+            f.name for f in m.frames if f.parentJoint == j and f.type == pin.FrameType.BODY
+        )
+        print(f"                {body:<10} {inertia.mass:9.2f}   {inertia.inertia[2, 2]:9.4f}")
+
+
+def _cmd_model(args: argparse.Namespace) -> int:
+    chaser = _load(args)
+    _print_model(chaser)
+    rng = np.random.default_rng(0)
+    q, v = chaser.random_state(rng)
+    tau = rng.normal(size=chaser.model.nv)
+    a_sym = np.asarray(chaser.symbolic.aba(q, v, tau)).ravel()
+    a_num = pin.aba(chaser.model, chaser.model.createData(), q, v, tau)
+    print(f"bridge check  : |aba_casadi - pin.aba| = {np.abs(a_sym - a_num).max():.2e} at a random state")
+    return 0
+
+
+def _cmd_preview(args: argparse.Namespace) -> int:
+    from ff_planner.momentum import momentum_split, preload_base_velocity
+
+    chaser = _load(args)
+    print("ff_planner PREVIEW - the planner is not implemented yet (issue #3); nothing is planned.")
+    print("This loads the chaser, builds its symbolic model, and evaluates the paper's t_0 state.\n")
+    _print_model(chaser)
+    if chaser.n_arm != len(PAPER_Q_ARM0_DEG):
+        print(f"\n(the paper's Eq. 13 is for a 4-DOF arm; this arm has {chaser.n_arm}: stopping here)")
+        return 0
+    q0 = chaser.configuration(np.radians(PAPER_Q_ARM0_DEG))
+    L_t = np.array([0.0, 0.0, PAPER_SC_TARGET_IZZ * np.radians(PAPER_TARGET_RATE_DEG_S)])
+    v0 = preload_base_velocity(chaser, q0, L_t)
+    split = momentum_split(chaser, q0, v0)
+    data = chaser.model.createData()
+    pin.framesForwardKinematics(chaser.model, data, q0)
+    tool = data.oMf[chaser.grasp_frame_id()].translation
+    w_b = v0[chaser.base_angular_velocity_indices]
+    print("\nPaper's initial state (Eq. 12-13), generic S/C target (Izz 579.28 kg m^2, -5 deg/s):")
+    print(f"  arm angles phi_0          : {list(PAPER_Q_ARM0_DEG)} deg")
+    print(f"  grasp frame at t_0        : ({tool[0]:.4f}, {tool[1]:.4f}, {tool[2]:.4f}) m (world)")
+    print(f"  target momentum L_t       : {np.round(L_t, 3).tolist()} N m s")
+    print(f"  pre-loaded base rate w_b  : {np.round(np.degrees(w_b), 4).tolist()} deg/s")
+    print(f"  L_b  = H~_b w_b           : {np.round(split.L_b, 4).tolist()} N m s")
+    print(f"  L_bm = H~_bm dphi         : {np.round(split.L_bm, 4).tolist()} N m s")
+    print(f"  L_p  = r_g x P            : {np.round(split.L_p, 4).tolist()} N m s")
+    print(f"  linear momentum P         : {np.round(split.P, 6).tolist()} N s")
+    print(f"  L_c + L_t                 : {np.round(split.L + L_t, 6).tolist()} N m s (should be 0)")
+    if args.output:
+        out = Path(args.output)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        record = {
+            "kind": "ff_planner.preview",
+            "note": "foundation preview: no plan was computed",
+            "urdf": str(chaser.urdf_path),
+            "root_joint": chaser.root_joint,
+            "q0": q0.tolist(),
+            "v0": v0.tolist(),
+            "grasp_position_t0": tool.tolist(),
+            "L_t": L_t.tolist(),
+            "L_b": split.L_b.tolist(),
+            "L_bm": split.L_bm.tolist(),
+            "L_p": split.L_p.tolist(),
+        }
+        out.write_text(json.dumps(record, indent=2) + "\n")
+        print(f"\nwrote {out}")
+    return 0
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:  # noqa: ARG001
+    print(
+        "ff-planner plan: the capture planner is not implemented yet (issue #3); "
+        "no plan was computed",
+        file=sys.stderr,
+    )
+    return 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ff-planner", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_model = sub.add_parser("model", help="print a chaser model and check its bridge functions")
+    _add_model_args(p_model)
+    p_model.set_defaults(func=_cmd_model)
+    p_prev = sub.add_parser("preview", help="foundation preview (no planning)")
+    _add_model_args(p_prev)
+    p_prev.add_argument("--output", help="write the evaluated initial state as JSON here")
+    p_prev.set_defaults(func=_cmd_preview)
+    p_plan = sub.add_parser("plan", help="plan a capture approach (not available yet)")
+    p_plan.add_argument("--scenario")
+    p_plan.add_argument("--output")
+    p_plan.add_argument("--plot")
+    p_plan.add_argument("--method")
+    p_plan.add_argument("--nodes", type=int)
+    p_plan.set_defaults(func=_cmd_plan)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except FFPlannerError as exc:
+        print(f"ff-planner {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,35 @@
+"""ff_planner: ROS 2 planning service for free-floating space manipulators.
+
+Installed editable into ``.venv`` by ``make setup``; also an ament_python package, so it
+builds with colcon in an ordinary ROS 2 Jazzy workspace (see README, "colcon").
+"""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "ff_planner"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    description="Momentum-managed capture trajectories for free-floating space manipulators",
+    license="Apache-2.0",
+    python_requires=">=3.11",
+    packages=find_packages(include=["ff_planner", "ff_planner.*"]),
+    package_data={"ff_planner": ["py.typed", "model/bridge.cpp"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config/urdf", glob("config/urdf/*.urdf")),
+    ],
+    install_requires=["numpy", "pyyaml", "casadi", "pin"],
+    zip_safe=False,
+    entry_points={
+        "console_scripts": [
+            "ff-planner = ff_planner.cli:main",
+            "ff-planner-node = ff_planner.ros.node:main",
+        ],
+    },
+)
