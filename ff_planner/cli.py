@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from ff_planner.errors import FFPlannerError
+from ff_planner.model.symbolic import to_numpy
 from ff_planner.paths import config_dir
 
 __all__ = ["main"]
@@ -75,7 +76,7 @@ def _cmd_model(args: argparse.Namespace) -> int:
     rng = np.random.default_rng(0)
     q, v = chaser.random_state(rng)
     tau = rng.normal(size=chaser.model.nv)
-    a_sym = np.asarray(chaser.symbolic.aba(q, v, tau)).ravel()
+    a_sym = to_numpy(chaser.symbolic.aba(q, v, tau)).ravel()
     a_num = pin.aba(chaser.model, chaser.model.createData(), q, v, tau)
     print(f"bridge check  : |aba_casadi - pin.aba| = {np.abs(a_sym - a_num).max():.2e} at a random state")
     return 0

@@ -1,7 +1,7 @@
 """The chaser model: numeric Pinocchio model and symbolic CasADi functions from one URDF."""
 
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
-from ff_planner.model.symbolic import SymbolicModel, find_bridge, load_symbolic_model
+from ff_planner.model.symbolic import SymbolicModel, find_bridge, load_symbolic_model, to_numpy
 
 __all__ = [
     "Chaser",
@@ -10,4 +10,5 @@ __all__ = [
     "find_bridge",
     "load_chaser",
     "load_symbolic_model",
+    "to_numpy",
 ]

@@ -29,11 +29,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from ff_planner.errors import BridgeError, ModelError
 from ff_planner.paths import cache_dir
 
-__all__ = ["SymbolicModel", "find_bridge", "bridge_version", "load_symbolic_model"]
+__all__ = ["SymbolicModel", "find_bridge", "bridge_version", "load_symbolic_model", "to_numpy"]
 
 BRIDGE_EXECUTABLE = "ff_planner_bridge"
 _CORE_FUNCTIONS = (
@@ -127,6 +128,13 @@ class SymbolicModel:
         if f is None:
             f = self._loaded[name] = _load_function(self.directory, name)
         return f
+
+
+def to_numpy(value: ca.DM | float) -> np.ndarray:
+    """A numeric CasADi result (``DM``) as a float numpy array of the same 2-D shape."""
+    if isinstance(value, ca.DM):
+        return value.full()
+    return np.asarray(value, dtype=float)
 
 
 def find_bridge() -> Path:

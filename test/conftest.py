@@ -1,0 +1,40 @@
+"""Shared fixtures: the bundled chasers under both root joints, an isolated ROS domain."""
+
+from __future__ import annotations
+
+import os
+import random
+
+import pytest
+
+from ff_planner.paths import config_dir
+
+# Several ROS 2 contexts may run in one test session; keep them off other runs' traffic.
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(100, 200)))
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+PLANAR_URDF = config_dir() / "urdf" / "chaser_planar.urdf"
+URDF_3D = config_dir() / "urdf" / "chaser_3d.urdf"
+CHASER_CASES = [
+    pytest.param((PLANAR_URDF, "planar"), id="planar_chaser-planar"),
+    pytest.param((PLANAR_URDF, "free_flyer"), id="planar_chaser-free_flyer"),
+    pytest.param((URDF_3D, "free_flyer"), id="3d_chaser-free_flyer"),
+    pytest.param((URDF_3D, "planar"), id="3d_chaser-planar"),
+]
+
+
+@pytest.fixture(scope="session", params=CHASER_CASES)
+def chaser(request: pytest.FixtureRequest):  # noqa: ANN201
+    """Each bundled chaser URDF under each root joint."""
+    from ff_planner.model import load_chaser
+
+    urdf, root = request.param
+    return load_chaser(urdf, root, "grasp_tool")
+
+
+@pytest.fixture(scope="session")
+def planar_chaser():  # noqa: ANN201
+    """The paper's planar chaser with a planar root joint."""
+    from ff_planner.model import load_chaser
+
+    return load_chaser(PLANAR_URDF, "planar", "grasp_tool")

@@ -1,0 +1,42 @@
+"""The foundation node starts, loads the model and reports on /diagnostics."""
+
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ff_planner.ros.node import FFPlannerNode
+
+from rclpy_helpers import ros_context, spin_until
+
+
+def _heartbeat(overrides: list[Parameter] | None = None) -> DiagnosticStatus:
+    got: list[DiagnosticArray] = []
+    with ros_context() as (ctx, executor):
+        node = FFPlannerNode(context=ctx, parameter_overrides=overrides or [])
+        probe = Node("probe", context=ctx)
+        probe.create_subscription(DiagnosticArray, "/diagnostics", got.append, 10)
+        executor.add_node(node)
+        executor.add_node(probe)
+        assert node.get_name() == "ff_planner"
+        assert spin_until(executor, lambda: bool(got), timeout_s=10.0), "no /diagnostics heartbeat"
+        node.destroy_node()
+        probe.destroy_node()
+    (status,) = got[0].status
+    assert status.name == "ff_planner: planning"
+    return status
+
+
+def test_heartbeat_says_planning_is_not_available_yet() -> None:
+    status = _heartbeat()
+    assert status.level == DiagnosticStatus.WARN
+    assert "planning not available yet" in status.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert values["arm_joints"] == "joint_1,joint_2,joint_3,joint_4"
+
+
+def test_bad_model_is_reported_not_crashed() -> None:
+    status = _heartbeat([Parameter("grasp_frame", value="no_such_frame")])
+    assert status.level == DiagnosticStatus.ERROR
+    assert "no_such_frame" in status.message

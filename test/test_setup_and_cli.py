@@ -1,0 +1,93 @@
+"""The set-up is idempotent; the command-line entry points work from the venv."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ff_planner.paths import repo_root
+
+VENV_BIN = Path(sys.prefix) / "bin"
+
+
+def _clean_env() -> dict[str, str]:
+    """The environment a new user has: no ROS or library variables set.
+
+    ``_ROS_WHEELS_BOOTSTRAP_COMPLETE`` is the guard of the wheels' start-up hook (it re-executes
+    Python with ``<venv>/lib`` on LD_LIBRARY_PATH once); this process has it set.
+    """
+    unset = ("LD_LIBRARY_PATH", "AMENT_PREFIX_PATH", "PYTHONPATH", "_ROS_WHEELS_BOOTSTRAP_COMPLETE")
+    env = {k: v for k, v in os.environ.items() if k not in unset}
+    env["PATH"] = "/usr/bin:/bin"
+    return env
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
+def test_second_setup_run_is_a_no_op() -> None:
+    # `make -q` exits 0 only if every set-up target is up to date (nothing would run).
+    proc = subprocess.run(
+        ["make", "--no-print-directory", "-q", "setup-steps"], cwd=repo_root(), capture_output=True, text=True
+    )
+    assert proc.returncode == 0, f"set-up is not up to date after running it: {proc.stdout}{proc.stderr}"
+
+
+@pytest.mark.parametrize("exe", ["ff-planner", "ff-planner-node", "python", "ff_planner_bridge"])
+def test_venv_entry_points_exist(exe: str) -> None:
+    assert (VENV_BIN / exe).is_file(), f"{VENV_BIN / exe} is missing"
+
+
+def test_venv_python_imports_without_environment() -> None:
+    code = "import rclpy, ff_planner, ff_planner_msgs.msg; print('ok')"
+    proc = subprocess.run([str(VENV_BIN / "python"), "-c", code], env=_clean_env(), capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "ok"
+
+
+def test_preview_reports_the_paper_initial_state(tmp_path: Path) -> None:
+    out = tmp_path / "preview.json"
+    proc = subprocess.run(
+        [str(VENV_BIN / "ff-planner"), "preview", "--output", str(out)], env=_clean_env(), capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "PREVIEW" in proc.stdout and "nothing is planned" in proc.stdout
+    record = json.loads(out.read_text())
+    assert record["L_t"] == pytest.approx([0.0, 0.0, -50.552], abs=1e-3)
+    assert record["L_b"] == pytest.approx([0.0, 0.0, 50.552], abs=1e-3)
+
+
+def test_plan_does_not_pretend(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [str(VENV_BIN / "ff-planner"), "plan", "--output", str(tmp_path / "p.json")],
+        env=_clean_env(),
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 1
+    assert "not implemented yet" in proc.stderr
+    assert not (tmp_path / "p.json").exists()
+
+
+def test_bad_urdf_is_exit_2_naming_the_file(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'/><joint name='j'/></robot>")
+    proc = subprocess.run(
+        [str(VENV_BIN / "ff-planner"), "model", "--urdf", str(bad)], env=_clean_env(), capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert str(bad) in proc.stderr
+
+
+@pytest.mark.parametrize("path", ["package.xml", "msg_defs/ff_planner_msgs/package.xml"])
+def test_package_manifests_are_valid_format_3(path: str) -> None:
+    from catkin_pkg.package import parse_package
+
+    pkg = parse_package(repo_root() / path)  # validates, raising on an invalid manifest
+    assert pkg.package_format == 3
+    build_type = pkg.get_build_type()
+    assert build_type == ("ament_python" if path == "package.xml" else "ament_cmake")
