@@ -1,0 +1,1 @@
+"""The capture problem as data: state map, objectives, constraints, parameters (no solver)."""

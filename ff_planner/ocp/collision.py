@@ -1,0 +1,127 @@
+"""Smooth collision-avoidance terms for the NLP, derived from the URDF's collision geometry.
+
+The chaser's link cylinders (and capsules, spheres) are covered by chains of spheres: a
+cylinder of radius r and length L gets n = ceil(L / spacing) + 1 centres along its axis and
+the covering radius rho = sqrt(r^2 + (L / (2 (n - 1)))^2), so the spheres contain it. Boxes
+(the base) and the target body are obstacles described by inflated super-ellipsoids in their
+own frame, for a point p (body frame) and an inflation delta:
+
+  box, half-extents a:        F(p) = sum_i (p_i / (k (a_i + delta)))^P
+  cylinder (axis y), r, h:    F(p) = ((p_x^2 + p_z^2) / (k (r + delta))^2)^(P/2) + (p_y / (k (h + delta)))^P
+
+with P = 12 and k = 3^(1/P) (2^(1/P) for the cylinder), which makes the level set F = 1
+contain the inflated box or cylinder (corners included). The clearance constraint is
+log F(p) >= 0: smooth, and well scaled away from the obstacle. Sphere pairs use
+|c_a - c_b|^2 - (rho_a + rho_b + margin)^2 >= 0.
+
+Pairs: every sphere against the target body; spheres against a box of the chaser and
+against each other only when their bodies are neither the same nor adjacent (parent/child)
+in the kinematic tree. The exact check with coal is ``ff_planner.verify``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import coal
+import numpy as np
+import pinocchio as pin
+
+from ff_planner.errors import ModelError
+from ff_planner.model.robot import Chaser
+
+__all__ = ["Sphere", "BoxObstacle", "ChaserCollisionModel", "chaser_collision_model", "superellipsoid_log"]
+
+POWER = 12
+SPHERE_SPACING_M = 0.3
+
+
+@dataclass(frozen=True)
+class Sphere:
+    joint: int
+    """Pinocchio joint the sphere moves with."""
+    center: np.ndarray
+    """Centre in that joint's frame, m."""
+    radius: float
+    body: str
+
+
+@dataclass(frozen=True)
+class BoxObstacle:
+    joint: int
+    placement: pin.SE3
+    """Box frame in the joint frame."""
+    half_extents: np.ndarray
+    body: str
+
+
+@dataclass(frozen=True)
+class ChaserCollisionModel:
+    spheres: list[Sphere]
+    boxes: list[BoxObstacle]
+    sphere_pairs: list[tuple[int, int]]
+    """Index pairs into ``spheres`` that must keep apart."""
+    box_pairs: list[tuple[int, int]]
+    """(box index, sphere index) pairs that must keep apart."""
+
+
+def _adjacent(model: pin.Model, a: int, b: int) -> bool:
+    return a == b or model.parents[a] == b or model.parents[b] == a
+
+
+def chaser_collision_model(chaser: Chaser, spacing: float = SPHERE_SPACING_M) -> ChaserCollisionModel:
+    """Spheres and boxes covering the chaser's URDF collision geometry."""
+    model = chaser.model
+    geom = pin.buildGeomFromUrdfString(model, chaser.urdf_xml, pin.GeometryType.COLLISION)
+    spheres: list[Sphere] = []
+    boxes: list[BoxObstacle] = []
+    for g in geom.geometryObjects:
+        body = model.frames[g.parentFrame].name
+        shape = g.geometry
+        M = g.placement
+        if isinstance(shape, coal.Box):
+            boxes.append(BoxObstacle(g.parentJoint, M, np.asarray(shape.halfSide, dtype=float), body))
+        elif isinstance(shape, coal.Sphere):
+            spheres.append(Sphere(g.parentJoint, M.translation.copy(), float(shape.radius), body))
+        elif isinstance(shape, coal.Cylinder | coal.Capsule):
+            half = float(shape.halfLength)
+            r = float(shape.radius)
+            n = max(2, math.ceil(2 * half / spacing) + 1)
+            rho = math.hypot(r, half / (n - 1)) if isinstance(shape, coal.Cylinder) else r
+            for z in np.linspace(-half, half, n):
+                spheres.append(Sphere(g.parentJoint, M.act(np.array([0.0, 0.0, z])), rho, body))
+        else:
+            raise ModelError(
+                f"collision geometry of '{body}' is a {type(shape).__name__}; the NLP supports "
+                "boxes, cylinders, capsules and spheres"
+            )
+    sphere_pairs = [
+        (i, j)
+        for i in range(len(spheres))
+        for j in range(i + 1, len(spheres))
+        if not _adjacent(model, spheres[i].joint, spheres[j].joint)
+    ]
+    box_pairs = [
+        (b, s)
+        for b in range(len(boxes))
+        for s in range(len(spheres))
+        if not _adjacent(model, boxes[b].joint, spheres[s].joint)
+    ]
+    return ChaserCollisionModel(spheres, boxes, sphere_pairs, box_pairs)
+
+
+def superellipsoid_log(p: ca.SX, semi_axes: ca.SX, delta: ca.SX | float, is_cylinder: ca.SX | float) -> ca.SX:
+    """log F(p) of the inflated box (is_cylinder = 0) or y-axis cylinder (1); >= 0 outside.
+
+    ``semi_axes`` are the half-extents (box) or (r, h, r) (cylinder), in the body frame.
+    """
+    k3 = 3.0 ** (1.0 / POWER)
+    k2 = 2.0 ** (1.0 / POWER)
+    half = POWER // 2
+    box = sum(((p[i] / (k3 * (semi_axes[i] + delta))) ** 2) ** half for i in range(3))
+    radial = (p[0] ** 2 + p[2] ** 2) / (k2 * (semi_axes[0] + delta)) ** 2
+    cyl = radial**half + ((p[1] / (k2 * (semi_axes[1] + delta))) ** 2) ** half
+    F = is_cylinder * cyl + (1 - is_cylinder) * box
+    return ca.log(F + 1e-12)

@@ -1,0 +1,182 @@
+"""The capture OCP transcribed into one NLP, built once and solved many times with IPOPT.
+
+Decision vector w = (vec X, vec U, t_f) with X (nx x N) the states and U (nu x N) the
+controls at the transcription's nodes. The initial state, joint/rate/torque limits and time
+bounds are variable bounds; target, weights and margins are NLP parameters. Both change per
+solve without rebuilding anything symbolic.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
+from ff_planner.transcription.base import Transcription
+
+__all__ = ["NLPSolution", "NLPBounds", "TranscribedNLP", "OBJECTIVES"]
+
+OBJECTIVES = ("min_torque", "bolza")
+
+
+@dataclass(frozen=True)
+class NLPBounds:
+    """Numeric bounds of one solve."""
+
+    x0: np.ndarray
+    x_lower: np.ndarray
+    x_upper: np.ndarray
+    u_limit: np.ndarray
+    tf_min: float
+    tf_max: float
+    kinetic_energy_max: float  # J, inf to disable
+    eq6: bool
+
+
+@dataclass(frozen=True)
+class NLPSolution:
+    X: np.ndarray
+    U: np.ndarray
+    tf: float
+    success: bool
+    status: str
+    iterations: int
+    solve_s: float
+    objective: float
+    constraint_violation: float
+
+
+class TranscribedNLP:
+    """One transcription of the problem with one objective, as a CasADi ``nlpsol``."""
+
+    def __init__(
+        self,
+        problem: CaptureProblem,
+        transcription: Transcription,
+        objective: str,
+        *,
+        tol: float,
+        max_iter: int,
+        verbose: bool = False,
+    ) -> None:
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        self.problem = problem
+        self.transcription = transcription
+        self.objective = objective
+        L = problem.layout
+        N = transcription.nodes
+        self.nx, self.nu, self.N = L.nx, L.nu, N
+        X = ca.MX.sym("X", L.nx, N)
+        U = ca.MX.sym("U", L.nu, N)
+        tf = ca.MX.sym("tf")
+        p_target = ca.MX.sym("p_target", problem.n_target)
+        kappa = ca.MX.sym("kappa", 3)
+        margin = ca.MX.sym("margin")
+        tau = transcription.tau
+        times = ca.DM(tau).T * tf
+
+        P = ca.repmat(p_target, 1, N)
+        F = problem.dynamics.map(N)(X, U, P)
+        defects = transcription.defects(X, F, tf)
+        xf = X[:, -1]
+        if objective == "min_torque":
+            J = transcription.integral(problem.torque_cost.map(N)(U), tf)
+        else:
+            running = problem.bolza_running.map(N)(X, U, ca.repmat(kappa, 1, N))
+            J = problem.bolza_terminal(xf, p_target, kappa) + transcription.integral(running, tf)
+        clear = problem.clearance.map(N)(X, times, ca.repmat(tf, 1, N), P, ca.repmat(margin, 1, N))
+        blocks = [
+            ("defects", ca.vec(defects)),
+            ("grasp", problem.grasp_equality(xf, tf, p_target)),
+            ("alignment", problem.grasp_alignment(xf, tf, p_target)),
+            ("eq6", problem.eq6(xf, p_target)),
+            ("kinetic_energy", problem.kinetic_energy(xf, p_target)),
+            ("clearance", ca.vec(clear)),
+        ]
+        self._slices: dict[str, slice] = {}
+        start = 0
+        for name, expr in blocks:
+            self._slices[name] = slice(start, start + expr.numel())
+            start += expr.numel()
+        g = ca.vertcat(*(e for _, e in blocks))
+        self.ng = start
+        w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
+        params = ca.vertcat(p_target, kappa, margin)
+        opts = {
+            "expand": True,
+            "print_time": False,
+            "ipopt.print_level": 5 if verbose else 0,
+            "ipopt.sb": "yes",
+            "ipopt.tol": tol,
+            "ipopt.acceptable_tol": max(10 * tol, 1e-4),
+            "ipopt.constr_viol_tol": tol,
+            "ipopt.max_iter": max_iter,
+            "ipopt.linear_solver": "mumps",
+            "ipopt.mu_strategy": "adaptive",
+        }
+        t0 = time.perf_counter()
+        self.solver = ca.nlpsol(f"capture_{transcription.name}_{N}_{objective}", "ipopt", {"x": w, "f": J, "g": g, "p": params}, opts)
+        self.build_s = time.perf_counter() - t0
+        self._g_fn = ca.Function("g", [w, params], [g])
+
+    def _bounds(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        N, nx, nu = self.N, self.nx, self.nu
+        lx = np.tile(b.x_lower[:, None], (1, N))
+        ux = np.tile(b.x_upper[:, None], (1, N))
+        lx[:, 0] = ux[:, 0] = b.x0
+        lbw = np.concatenate([lx.ravel(order="F"), np.tile(-b.u_limit, N), [b.tf_min]])
+        ubw = np.concatenate([ux.ravel(order="F"), np.tile(b.u_limit, N), [b.tf_max]])
+        lbg = np.zeros(self.ng)
+        ubg = np.zeros(self.ng)
+        s = self._slices
+        ubg[s["alignment"]] = np.inf
+        if b.eq6:
+            lbg[s["eq6"]] = -np.inf
+            ubg[s["eq6"]] = [0.0, -EQ6_EPS]
+        else:
+            lbg[s["eq6"]], ubg[s["eq6"]] = -np.inf, np.inf
+        lbg[s["kinetic_energy"]] = -np.inf
+        ubg[s["kinetic_energy"]] = b.kinetic_energy_max
+        ubg[s["clearance"]] = np.inf
+        del nx, nu
+        return lbw, ubw, lbg, ubg
+
+    def solve(
+        self,
+        bounds: NLPBounds,
+        p_target: np.ndarray,
+        kappa: np.ndarray,
+        margin: float,
+        X0: np.ndarray,
+        U0: np.ndarray,
+        tf0: float,
+    ) -> NLPSolution:
+        lbw, ubw, lbg, ubg = self._bounds(bounds)
+        w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F"), [tf0]])
+        w0 = np.clip(w0, lbw, ubw)
+        params = np.concatenate([p_target, kappa, [margin]])
+        t0 = time.perf_counter()
+        res = self.solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
+        solve_s = time.perf_counter() - t0
+        stats = self.solver.stats()
+        w = res["x"].full().ravel()
+        nX = self.nx * self.N
+        X = w[:nX].reshape((self.nx, self.N), order="F")
+        U = w[nX : nX + self.nu * self.N].reshape((self.nu, self.N), order="F")
+        g = res["g"].full().ravel()
+        viol = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
+        return NLPSolution(
+            X=X,
+            U=U,
+            tf=float(w[-1]),
+            success=bool(stats.get("success", False)),
+            status=str(stats.get("return_status", "unknown")),
+            iterations=int(stats.get("iter_count", -1)),
+            solve_s=solve_s,
+            objective=float(res["f"]),
+            constraint_violation=viol,
+        )

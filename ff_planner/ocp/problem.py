@@ -1,0 +1,252 @@
+"""The capture OCP of Jankovic & Kirchner (Eq. 8-12) as symbolic pieces, built once per chaser.
+
+Over t in [0, t_f], state x = (s, dphi) (``ff_planner.ocp.state``), control u = tau (arm);
+v = (v_b(q, dphi; h0), dphi) with the base twist from momentum conservation:
+
+  dynamics       dx/dt = (ds/dt(s, v), ABA(q(s), v, (0_base, tau))_arm)    free floating, Eq. 1
+  step 1 cost    int tau^T tau dt                                         Eq. 8
+  step 2 cost    k1 sqrt(|w_b(t_f)|^2 + eps^2) + int (k2 dphi^T dphi + k3 tau^T tau) dt   Eq. 9
+                 (the paper prints the k2 term as phi^T dphi but describes it as the squared
+                 joint velocities; we use dphi^T dphi. eps = 1e-4 rad/s smooths |w_b| at 0)
+  grasp at t_f   tool position = grasp point, tool velocity = grasp point velocity,   Eq. 10
+                 tool approach axis along the feature's axis (two directions e1, e2
+                 perpendicular to it; one in the plane for a planar root), tool angular
+                 velocity = target angular velocity (its components along e1, e2; w_z planar),
+                 and approach axis . feature axis >= 0
+  bounds         joint positions, rates, torques; t_min <= t_f <= t_max    Eq. 11 (as variable bounds)
+  momentum       |L_bm(t_f)|^2 <= |L_t|^2 and L_bm(t_f) . L_t <= -eps_L   Eq. 6
+  energy         T(t_f) <= T_max (optional; T_max = inf disables it)
+  collisions     log-superellipsoid and sphere-pair clearances >= 0 at every node
+  momentum       conserved by construction (v_b from h0). With the base twist as a state
+                 instead, a 30-node Chebyshev solution was seen to lose 95 % of L over 60 s
+                 (the solver traded discretisation error for momentum), and imposing
+                 P, L = const at the nodes made IPOPT stall (near-dependent constraints)
+
+Parameters (what changes between requests, so the NLP is built once): the chaser's momentum
+h0 (Eq. 12: P = 0, L = -L_t), the target's reference
+pose and spin (steady rotation R(t) = exp([a]x w (t - t_ref)) R_ref, t_ref = 0 or t_f),
+grasp feature, shape, L_t, the weights k, the collision margin. All in SI, world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ff_planner.errors import FFPlannerError
+from ff_planner.model.robot import Chaser
+from ff_planner.ocp.collision import ChaserCollisionModel, chaser_collision_model, superellipsoid_log
+from ff_planner.ocp.state import StateLayout
+
+__all__ = ["CaptureProblem", "TargetParameters", "ProblemError", "OMEGA_EPS", "EQ6_EPS"]
+
+OMEGA_EPS = 1e-4
+"""rad/s: smoothing of |w_b(t_f)| in the Mayer term."""
+EQ6_EPS = 1e-6
+"""N m s: L_bm . L_t <= -EQ6_EPS stands for the strict inequality of Eq. 6."""
+
+
+class ProblemError(FFPlannerError):
+    """The problem cannot be posed for this input (e.g. an unsupported target motion)."""
+
+
+def _skew(a: ca.SX) -> ca.SX:
+    return ca.vertcat(
+        ca.horzcat(0, -a[2], a[1]),
+        ca.horzcat(a[2], 0, -a[0]),
+        ca.horzcat(-a[1], a[0], 0),
+    )
+
+
+@dataclass(frozen=True)
+class TargetParameters:
+    """Numeric parameters of one target, packed for the NLP (see :meth:`pack`)."""
+
+    com_ref: np.ndarray
+    com_velocity: np.ndarray
+    R_ref: np.ndarray
+    spin_axis: np.ndarray
+    spin_rate: float
+    ref_at_tf: bool
+    grasp_point_body: np.ndarray
+    approach_axis_body: np.ndarray
+    is_cylinder: bool
+    semi_axes: np.ndarray
+    L_t: np.ndarray
+    h0: np.ndarray
+    """The chaser's conserved momentum (P, L) on the rows the root moves in, see StateLayout."""
+
+    SIZE_FIXED = 3 + 3 + 9 + 3 + 1 + 1 + 3 + 3 + 3 + 3 + 1 + 3 + 3
+
+    def pack(self) -> np.ndarray:
+        a = self.approach_axis_body / np.linalg.norm(self.approach_axis_body)
+        e1, e2 = _perpendicular_pair(a)
+        return np.concatenate(
+            [
+                self.com_ref,
+                self.com_velocity,
+                np.asarray(self.R_ref).reshape(-1, order="F"),
+                self.spin_axis,
+                [self.spin_rate, 1.0 if self.ref_at_tf else 0.0],
+                self.grasp_point_body,
+                a,
+                e1,
+                e2,
+                [1.0 if self.is_cylinder else 0.0],
+                self.semi_axes,
+                self.L_t,
+                self.h0,
+            ]
+        )
+
+
+def _perpendicular_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors perpendicular to a and to each other; e2 = z when a is in the x-y plane."""
+    z = np.array([0.0, 0.0, 1.0])
+    if abs(a @ z) < 1e-9:
+        e1 = np.cross(z, a)
+        return e1 / np.linalg.norm(e1), z
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(a, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(a, e1)
+
+
+@dataclass
+class CaptureProblem:
+    """Symbolic functions of the capture OCP for one chaser (built once, reused per request)."""
+
+    chaser: Chaser
+    layout: StateLayout = field(init=False)
+    collision: ChaserCollisionModel = field(init=False)
+    n_target: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.layout = StateLayout(self.chaser)
+        self.n_target = TargetParameters.SIZE_FIXED + self.layout.n_momentum
+        self.collision = chaser_collision_model(self.chaser)
+        self._build()
+
+    # -- symbols ------------------------------------------------------------------------------
+    def _build(self) -> None:
+        L, ch = self.layout, self.chaser
+        sym = ch.symbolic
+        x = ca.SX.sym("x", L.nx)
+        u = ca.SX.sym("u", L.nu)
+        t = ca.SX.sym("t")
+        tf = ca.SX.sym("tf")
+        p = ca.SX.sym("p", self.n_target)
+        s, dphi = x[: L.ns], x[L.ns :]
+        q = L.q_of(s)
+        nb = ch.nv_base
+        h0 = p[TargetParameters.SIZE_FIXED :]
+        Ag, hg, com = sym.ccrba(q, ca.SX.zeros(L.nv))
+        # momentum about the inertial origin: (P, L) = T(com) A_g v with L = L_g + com x P
+        T = ca.SX.eye(6)
+        T[3:6, 0:3] = _skew(com)
+        A = (T @ Ag)[L.momentum_rows, :]
+        v_b = ca.solve(A[:, :nb], h0 - A[:, nb:] @ dphi)
+        v = ca.vertcat(v_b, dphi)
+        self.velocity = ca.Function("velocity", [x, p], [v], ["x", "p"], ["v"])
+        tau = ca.vertcat(ca.SX.zeros(nb), u)
+        a = sym.aba(q, v, tau)
+        self.dynamics = ca.Function(
+            "dynamics", [x, u, p], [ca.vertcat(L.sdot(s, v), a[nb:])], ["x", "u", "p"], ["xdot"]
+        )
+
+        self.torque_cost = ca.Function("torque_cost", [u], [ca.dot(u, u)])
+        kappa = ca.SX.sym("kappa", 3)
+        self.bolza_running = ca.Function(
+            "bolza_running", [x, u, kappa], [kappa[1] * ca.dot(dphi, dphi) + kappa[2] * ca.dot(u, u)]
+        )
+        w_b = v[ch.base_angular_velocity_indices]
+        self.bolza_terminal = ca.Function(
+            "bolza_terminal", [x, p, kappa], [kappa[0] * ca.sqrt(ca.dot(w_b, w_b) + OMEGA_EPS**2)]
+        )
+
+        # target: steady rotation about spin_axis at spin_rate from R_ref at t_ref
+        com_ref, com_vel = p[0:3], p[3:6]
+        R_ref = ca.reshape(p[6:15], 3, 3)
+        axis, rate, ref_at_tf = p[15:18], p[18], p[19]
+        r_body, a_body, e1_body, e2_body = p[20:23], p[23:26], p[26:29], p[29:32]
+        is_cyl, semi, L_t = p[32], p[33:36], p[36:39]
+        dt = t - ref_at_tf * tf
+        K = _skew(axis)
+        R_t = (ca.SX.eye(3) + ca.sin(rate * dt) * K + (1 - ca.cos(rate * dt)) * (K @ K)) @ R_ref
+        c_t = com_ref + com_vel * dt
+        w_t = rate * axis
+        self.target_pose = ca.Function("target_pose", [t, tf, p], [c_t, R_t], ["t", "tf", "p"], ["c", "R"])
+
+        # grasp at t_f (evaluate with t = tf)
+        g_pos = c_t + R_t @ r_body
+        g_vel = com_vel + ca.cross(w_t, R_t @ r_body)
+        a_w, e1_w, e2_w = R_t @ a_body, R_t @ e1_body, R_t @ e2_body
+        p_tool, R_tool = sym.frame_placement(ch.grasp_frame)(q)
+        v_tool, w_tool = sym.frame_velocity(ch.grasp_frame)(q, v)
+        y_tool = R_tool[:, 1]  # the tool approaches along its +y axis (see the URDFs)
+        if L.planar:
+            eq = [
+                (p_tool - g_pos)[0:2],
+                (v_tool - g_vel)[0:2],
+                ca.dot(y_tool, e1_w),
+                w_tool[2] - w_t[2],
+            ]
+            names = ["position x", "position y", "velocity x", "velocity y", "approach axis", "angular rate z"]
+        else:
+            eq = [
+                p_tool - g_pos,
+                v_tool - g_vel,
+                ca.vertcat(ca.dot(y_tool, e1_w), ca.dot(y_tool, e2_w)),
+                ca.vertcat(ca.dot(w_tool - w_t, e1_w), ca.dot(w_tool - w_t, e2_w)),
+            ]
+            names = [f"position {c}" for c in "xyz"] + [f"velocity {c}" for c in "xyz"]
+            names += ["approach axis e1", "approach axis e2", "angular rate e1", "angular rate e2"]
+        self.grasp_equality_names = names
+        at_tf = {"ex": [ca.vertcat(*eq), ca.dot(y_tool, a_w)]}
+        eq_tf, align_tf = ca.substitute(at_tf["ex"], [t], [tf])
+        self.grasp_equality = ca.Function("grasp_equality", [x, tf, p], [eq_tf])
+        self.grasp_alignment = ca.Function("grasp_alignment", [x, tf, p], [align_tf])
+        self.grasp_feature = ca.Function("grasp_feature", [t, tf, p], [g_pos, g_vel, a_w, w_t])
+
+        # momentum (Eq. 4-6) and energy
+        L_b = Ag[3:6, :nb] @ v[:nb]
+        L_bm = Ag[3:6, nb:] @ v[nb:]
+        L_p = ca.cross(com, Ag[0:3, :] @ v)
+        self.momentum = ca.Function("momentum", [x, p], [L_b, L_bm, L_p], ["x", "p"], ["L_b", "L_bm", "L_p"])
+        self.eq6 = ca.Function("eq6", [x, p], [ca.vertcat(ca.dot(L_bm, L_bm) - ca.dot(L_t, L_t), ca.dot(L_bm, L_t))])
+        self.kinetic_energy = ca.Function("kinetic_energy", [x, p], [sym.kinetic_energy(q, v)])
+
+        # collisions at time t
+        margin = ca.SX.sym("margin")
+        cm = self.collision
+        centers = []
+        for sp in cm.spheres:
+            pj, Rj = sym.joint_placement(ch.model.names[sp.joint])(q)
+            centers.append(pj + Rj @ ca.DM(sp.center))
+        clear = []
+        for i, j in cm.sphere_pairs:
+            d = centers[i] - centers[j]
+            need = cm.spheres[i].radius + cm.spheres[j].radius + margin
+            clear.append((ca.dot(d, d) - need**2) / need**2)
+        for b, i in cm.box_pairs:
+            box = cm.boxes[b]
+            pj, Rj = sym.joint_placement(ch.model.names[box.joint])(q)
+            Rb = Rj @ ca.DM(box.placement.rotation)
+            pb = pj + Rj @ ca.DM(box.placement.translation)
+            local = Rb.T @ (centers[i] - pb)
+            clear.append(superellipsoid_log(local, ca.DM(box.half_extents), cm.spheres[i].radius + margin, 0.0))
+        for i, sp in enumerate(cm.spheres):
+            local = R_t.T @ (centers[i] - c_t)
+            clear.append(superellipsoid_log(local, semi, sp.radius + margin, is_cyl))
+        self.n_clearances = len(clear)
+        self.clearance = ca.Function("clearance", [x, t, tf, p, margin], [ca.vertcat(*clear)])
+
+    # -- numeric helpers ----------------------------------------------------------------------
+    def check_target_motion(self, steady: bool) -> None:
+        if not steady:
+            raise ProblemError(
+                "the OCP models the target as a steady rotation (spin about a principal axis); "
+                "general tumbling is propagated and verified but not yet planned for"
+            )

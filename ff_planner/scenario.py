@@ -1,0 +1,274 @@
+"""Capture scenarios as YAML files, validated with errors that name the file and the field.
+
+A scenario holds the chaser (URDF, root joint, grasp frame, initial base pose and arm
+angles), the target (mass properties, shape, grasp feature and its state at a stated
+instant) and the problem settings (time bounds, node counts, Eq. 9 weights, optional
+kinetic-energy bound, collision margin). See ``config/scenarios/paper_sc_target.yaml``.
+
+``target.state_time`` says which instant the target's pose refers to:
+  * ``t0``: the pose at the manoeuvre's start (a live GNC estimate);
+  * ``t_f``: the pose at contact (the paper's r_gf: the start is timed so that the grasp
+    feature is there at capture).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ff_planner.errors import FFPlannerError
+from ff_planner.paths import resolve_repo_path
+from ff_planner.target import TargetBody, TargetState
+
+__all__ = ["ScenarioError", "ChaserSpec", "TargetSpec", "ProblemSpec", "Scenario", "load_scenario"]
+
+QUATERNION_TOLERANCE = 1e-6
+
+
+class ScenarioError(FFPlannerError):
+    """A scenario file is unreadable or a field is invalid. ``str()`` names file and field."""
+
+    def __init__(self, source: str, field: str, reason: str) -> None:
+        self.source = source
+        self.field = field
+        self.reason = reason
+        super().__init__(f"{source}: {field}: {reason}" if field else f"{source}: {reason}")
+
+
+@dataclass(frozen=True)
+class ChaserSpec:
+    urdf: Path
+    root_joint: str
+    grasp_frame: str
+    base_position: np.ndarray
+    base_orientation: np.ndarray
+    q_arm0: np.ndarray
+    """Initial arm joint angles, rad."""
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    body: TargetBody
+    state: TargetState
+    state_time: str
+    """``"t0"`` or ``"t_f"``: the instant ``state`` refers to (``state.t`` is 0 for both;
+    for ``t_f`` the planner re-times it to the solution's t_f)."""
+
+
+@dataclass(frozen=True)
+class ProblemSpec:
+    tf_min_s: float
+    tf_max_s: float
+    nodes: int
+    step1_nodes: int
+    kappa: tuple[float, float, float]
+    kinetic_energy_max_j: float | None
+    collision_margin_m: float
+    momentum_condition: str
+    """``"eq6"`` (enforce Eq. 6 at t_f) or ``"none"``."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    source: str
+    chaser: ChaserSpec
+    target: TargetSpec
+    problem: ProblemSpec
+
+
+class _Reader:
+    """Typed access to a YAML mapping; every failure names ``source`` and the dotted field."""
+
+    def __init__(self, source: str, data: Any, prefix: str = "") -> None:
+        self.source = source
+        self.prefix = prefix
+        if not isinstance(data, dict):
+            raise ScenarioError(source, prefix or "<top level>", f"must be a mapping, got {type(data).__name__}")
+        self.data = data
+
+    def _field(self, key: str) -> str:
+        return f"{self.prefix}.{key}" if self.prefix else key
+
+    def fail(self, key: str, reason: str) -> ScenarioError:
+        return ScenarioError(self.source, self._field(key), reason)
+
+    def section(self, key: str) -> _Reader:
+        if key not in self.data:
+            raise self.fail(key, "missing")
+        return _Reader(self.source, self.data[key], self._field(key))
+
+    def raw(self, key: str, default: Any = ...) -> Any:  # noqa: ANN401
+        if key not in self.data:
+            if default is ...:
+                raise self.fail(key, "missing")
+            return default
+        return self.data[key]
+
+    def string(self, key: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:  # noqa: ANN401
+        value = self.raw(key, default)
+        if not isinstance(value, str) or not value:
+            raise self.fail(key, f"must be a non-empty string, got {value!r}")
+        if choices and value not in choices:
+            raise self.fail(key, f"must be one of {list(choices)}, got {value!r}")
+        return value
+
+    def number(
+        self, key: str, default: Any = ..., *, minimum: float | None = None, positive: bool = False  # noqa: ANN401
+    ) -> float:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(key, f"must be finite, got {value}")
+        if positive and value <= 0:
+            raise self.fail(key, f"must be > 0, got {value}")
+        if minimum is not None and value < minimum:
+            raise self.fail(key, f"must be >= {minimum}, got {value}")
+        return value
+
+    def integer(self, key: str, default: Any = ..., *, minimum: int) -> int:  # noqa: ANN401
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(key, f"must be an integer, got {value!r}")
+        if value < minimum:
+            raise self.fail(key, f"must be >= {minimum}, got {value}")
+        return value
+
+    def array(self, key: str, shape: tuple[int, ...], default: Any = ...) -> np.ndarray:  # noqa: ANN401
+        value = self.raw(key, default)
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise self.fail(key, f"must be numbers of shape {list(shape)}, got {value!r}") from None
+        if arr.shape != shape:
+            raise self.fail(key, f"must have shape {list(shape)}, got {list(arr.shape)}")
+        if not np.all(np.isfinite(arr)):
+            raise self.fail(key, "must be finite (no NaN or inf)")
+        return arr
+
+    def quaternion(self, key: str, default: Any = ...) -> np.ndarray:  # noqa: ANN401
+        q = self.array(key, (4,), default)
+        n = float(np.linalg.norm(q))
+        if abs(n - 1.0) > QUATERNION_TOLERANCE:
+            raise self.fail(key, f"must be a unit quaternion [x, y, z, w], norm is {n:.6g}")
+        return q / n
+
+
+def _inertia(r: _Reader, key: str) -> np.ndarray:
+    inertia = r.array(key, (3, 3))
+    if not np.allclose(inertia, inertia.T, atol=1e-9 * max(1.0, np.abs(inertia).max())):
+        raise r.fail(key, "must be symmetric")
+    eig = np.linalg.eigvalsh(inertia)
+    if eig.min() <= 0:
+        raise r.fail(key, f"must be positive definite, eigenvalues {eig.round(6).tolist()}")
+    a, b, c = eig
+    if a + b < c * (1 - 1e-9):
+        raise r.fail(key, f"principal moments {eig.round(6).tolist()} violate the triangle inequality")
+    return inertia
+
+
+def _target(r: _Reader) -> TargetSpec:
+    shape = r.string("shape", choices=("box", "cylinder"))
+    size = r.array("size", (3,) if shape == "box" else (2,))
+    if np.any(size <= 0):
+        raise r.fail("size", f"must be > 0, got {size.tolist()}")
+    axis = r.array("approach_axis_body", (3,))
+    if np.linalg.norm(axis) < 1e-9:
+        raise r.fail("approach_axis_body", "must be a non-zero vector")
+    body = TargetBody(
+        mass=r.number("mass", positive=True),
+        inertia=_inertia(r, "inertia"),
+        shape=shape,
+        size=tuple(float(s) for s in size),
+        grasp_point_body=r.array("grasp_point_body", (3,)),
+        approach_axis_body=axis / np.linalg.norm(axis),
+    )
+    state = TargetState(
+        t=0.0,
+        com_position=r.array("com_position", (3,)),
+        com_velocity=r.array("com_velocity", (3,), [0.0, 0.0, 0.0]),
+        orientation=r.quaternion("orientation"),
+        angular_velocity=np.radians(r.array("angular_velocity_deg_s", (3,))),
+    )
+    return TargetSpec(body=body, state=state, state_time=r.string("state_time", "t0", choices=("t0", "t_f")))
+
+
+def _problem(r: _Reader) -> ProblemSpec:
+    tf_min = r.number("tf_min_s", positive=True)
+    tf_max = r.number("tf_max_s", positive=True)
+    if tf_max <= tf_min:
+        raise r.fail("tf_max_s", f"must be > tf_min_s ({tf_min}), got {tf_max}")
+    kappa = r.array("kappa", (3,))
+    if np.any(kappa < 0):
+        raise r.fail("kappa", f"weights must be >= 0, got {kappa.tolist()}")
+    t_max = r.raw("kinetic_energy_max_j", None)
+    return ProblemSpec(
+        tf_min_s=tf_min,
+        tf_max_s=tf_max,
+        nodes=r.integer("nodes", minimum=4),
+        step1_nodes=r.integer("step1_nodes", 20, minimum=4),
+        kappa=(float(kappa[0]), float(kappa[1]), float(kappa[2])),
+        kinetic_energy_max_j=None if t_max is None else r.number("kinetic_energy_max_j", positive=True),
+        collision_margin_m=r.number("collision_margin_m", 0.05, minimum=0.0),
+        momentum_condition=r.string("momentum_condition", "eq6", choices=("eq6", "none")),
+    )
+
+
+def _chaser(r: _Reader) -> ChaserSpec:
+    urdf = resolve_repo_path(r.string("urdf"))
+    if not urdf.is_file():
+        raise r.fail("urdf", f"file {urdf} does not exist")
+    q_arm0 = r.raw("q_arm0_deg")
+    if not isinstance(q_arm0, list) or not q_arm0:
+        raise r.fail("q_arm0_deg", f"must be a non-empty list of angles in deg, got {q_arm0!r}")
+    return ChaserSpec(
+        urdf=urdf,
+        root_joint=r.string("root_joint", choices=("planar", "free_flyer")),
+        grasp_frame=r.string("grasp_frame"),
+        base_position=r.array("base_position", (3,), [0.0, 0.0, 0.0]),
+        base_orientation=r.quaternion("base_orientation", [0.0, 0.0, 0.0, 1.0]),
+        q_arm0=np.radians(r.array("q_arm0_deg", (len(q_arm0),))),
+    )
+
+
+def parse_scenario(data: Any, source: str) -> Scenario:  # noqa: ANN401
+    """A scenario from already-parsed YAML ``data``; ``source`` names it in errors."""
+    r = _Reader(source, data)
+    return Scenario(
+        name=r.string("name"),
+        description=r.string("description", "-"),
+        source=source,
+        chaser=_chaser(r.section("chaser")),
+        target=_target(r.section("target")),
+        problem=_problem(r.section("problem")),
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file.
+
+    Raises:
+        ScenarioError: the file cannot be read or parsed, or a field is invalid; the message
+            is ``"<file>: <field>: <reason>"``.
+    """
+    p = Path(path)
+    source = str(p)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ScenarioError(source, "", f"cannot read: {exc.strerror}") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ScenarioError(source, "", f"invalid YAML{where}: {getattr(exc, 'problem', exc)}") from exc
+    return parse_scenario(data, source)

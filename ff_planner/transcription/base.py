@@ -1,0 +1,54 @@
+"""The interface every transcription implements."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import casadi as ca
+import numpy as np
+
+from ff_planner.errors import FFPlannerError
+
+__all__ = ["Transcription", "get_transcription"]
+
+
+class Transcription(ABC):
+    """Nodes, defects, quadrature and interpolant of one direct transcription.
+
+    Time is normalised: t = tau t_f with tau in [0, 1], tau_0 = 0, tau_{N-1} = 1.
+    """
+
+    name: str
+
+    def __init__(self, nodes: int) -> None:
+        if nodes < 3:
+            raise FFPlannerError(f"{type(self).__name__}: needs at least 3 nodes, got {nodes}")
+        self.nodes = nodes
+
+    @property
+    @abstractmethod
+    def tau(self) -> np.ndarray:
+        """Normalised node times, increasing, tau[0] = 0 and tau[-1] = 1."""
+
+    @abstractmethod
+    def defects(self, X: ca.MX, F: ca.MX, tf: ca.MX) -> ca.MX:
+        """Collocation defects (zero when X solves dx/dt = f): X, F are nx x N."""
+
+    @abstractmethod
+    def integral(self, g: ca.MX, tf: ca.MX) -> ca.MX:
+        """Quadrature of int_0^t_f g dt from node values g (1 x N)."""
+
+    @abstractmethod
+    def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
+        """W (len(tau_query) x N) such that values at tau_query = W @ node values."""
+
+
+def get_transcription(name: str, nodes: int) -> Transcription:
+    """The transcription called ``name`` with ``nodes`` nodes."""
+    from ff_planner.transcription.chebyshev_lobatto import ChebyshevLobatto
+    from ff_planner.transcription.trapezoidal import Trapezoidal
+
+    classes: dict[str, type[Transcription]] = {"trapezoidal": Trapezoidal, "chebyshev_lobatto": ChebyshevLobatto}
+    if name not in classes:
+        raise FFPlannerError(f"unknown transcription method {name!r}; known: {sorted(classes)}")
+    return classes[name](nodes)
