@@ -62,6 +62,8 @@ class PlanInput:
     kinetic_energy_max_j: float | None = None
     collision_margin_m: float = 0.05
     eq6: bool = True
+    mayer_omega_unit: str = "deg/s"
+    """Unit of |w_b(t_f)| in the Mayer term k1 |w_b(t_f)| of Eq. 9: ``"deg/s"`` or ``"rad/s"``."""
 
 
 @dataclass(frozen=True)
@@ -213,6 +215,8 @@ class Planner:
         h0 = np.concatenate([split.P, split.L])[L.momentum_rows]
         p_target = self._target_parameters(inp, L_t, h0).pack()
         kappa = np.asarray(inp.kappa, dtype=float)
+        if inp.mayer_omega_unit == "deg/s":
+            kappa[0] *= 180.0 / np.pi
         bounds = self._bounds(inp, x0)
         tf0 = tf_guess if tf_guess is not None else float(np.clip(20.0, inp.tf_min_s, inp.tf_max_s))
 

@@ -71,6 +71,8 @@ class ProblemSpec:
     collision_margin_m: float
     momentum_condition: str
     """``"eq6"`` (enforce Eq. 6 at t_f) or ``"none"``."""
+    mayer_omega_unit: str
+    """Unit of |w_b(t_f)| in the Mayer term of Eq. 9: ``"deg/s"`` or ``"rad/s"``."""
 
 
 @dataclass(frozen=True)
@@ -219,6 +221,7 @@ def _problem(r: _Reader) -> ProblemSpec:
         kinetic_energy_max_j=None if t_max is None else r.number("kinetic_energy_max_j", positive=True),
         collision_margin_m=r.number("collision_margin_m", 0.05, minimum=0.0),
         momentum_condition=r.string("momentum_condition", "eq6", choices=("eq6", "none")),
+        mayer_omega_unit=r.string("mayer_omega_unit", "deg/s", choices=("deg/s", "rad/s")),
     )
 
 

@@ -38,3 +38,4 @@ problem:
   kinetic_energy_max_j: null
   collision_margin_m: 0.05
   momentum_condition: eq6
+  mayer_omega_unit: deg/s                 # see paper_sc_target.yaml

@@ -97,6 +97,13 @@ class TranscribedNLP:
             ("kinetic_energy", problem.kinetic_energy(xf, p_target)),
             ("clearance", ca.vec(clear)),
         ]
+        # Bounds between the nodes (the polynomial interpolant can overshoot node bounds).
+        mid = transcription.between_nodes
+        self.n_mid = len(mid)
+        if self.n_mid:
+            Wm = ca.DM(transcription.interpolation_matrix(mid))
+            blocks.append(("mid_arm", ca.vec((X[L.arm_s.start :, :] @ Wm.T))))
+            blocks.append(("mid_tau", ca.vec(U @ Wm.T)))
         self._slices: dict[str, slice] = {}
         start = 0
         for name, expr in blocks:
@@ -142,7 +149,13 @@ class TranscribedNLP:
         lbg[s["kinetic_energy"]] = -np.inf
         ubg[s["kinetic_energy"]] = b.kinetic_energy_max
         ubg[s["clearance"]] = np.inf
-        del nx, nu
+        if self.n_mid:
+            arm = slice(self.problem.layout.arm_s.start, nx)
+            lbg[s["mid_arm"]] = np.tile(b.x_lower[arm], self.n_mid)
+            ubg[s["mid_arm"]] = np.tile(b.x_upper[arm], self.n_mid)
+            lbg[s["mid_tau"]] = np.tile(-b.u_limit, self.n_mid)
+            ubg[s["mid_tau"]] = np.tile(b.u_limit, self.n_mid)
+        del nu
         return lbw, ubw, lbg, ubg
 
     def solve(

@@ -149,6 +149,7 @@ class CaptureProblem:
         A = (T @ Ag)[L.momentum_rows, :]
         v_b = ca.solve(A[:, :nb], h0 - A[:, nb:] @ dphi)
         v = ca.vertcat(v_b, dphi)
+        self.configuration = ca.Function("configuration", [x], [q], ["x"], ["q"])
         self.velocity = ca.Function("velocity", [x, p], [v], ["x", "p"], ["v"])
         tau = ca.vertcat(ca.SX.zeros(nb), u)
         a = sym.aba(q, v, tau)

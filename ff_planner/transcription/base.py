@@ -38,6 +38,13 @@ class Transcription(ABC):
     def integral(self, g: ca.MX, tf: ca.MX) -> ca.MX:
         """Quadrature of int_0^t_f g dt from node values g (1 x N)."""
 
+    @property
+    def between_nodes(self) -> np.ndarray:
+        """Extra normalised times where bounds must also hold: empty if the interpolant stays
+        within the node values' bounds (piecewise linear), else the midpoints between nodes."""
+        tau = self.tau
+        return 0.5 * (tau[1:] + tau[:-1])
+
     @abstractmethod
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
         """W (len(tau_query) x N) such that values at tau_query = W @ node values."""

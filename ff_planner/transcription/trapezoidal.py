@@ -21,6 +21,10 @@ class Trapezoidal(Transcription):
     def tau(self) -> np.ndarray:
         return np.linspace(0.0, 1.0, self.nodes)
 
+    @property
+    def between_nodes(self) -> np.ndarray:
+        return np.zeros(0)  # the piecewise-linear interpolant stays within node bounds
+
     def defects(self, X: ca.MX, F: ca.MX, tf: ca.MX) -> ca.MX:
         h = 1.0 / (self.nodes - 1)
         return X[:, 1:] - X[:, :-1] - (0.5 * h * tf) * (F[:, 1:] + F[:, :-1])
