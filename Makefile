@@ -79,10 +79,14 @@ test: setup
 
 demo: setup
 	@mkdir -p out
-	$(VENV)/bin/ff-planner preview --output out/preview.json
+	echo "==> demo: planning the paper's generic spacecraft capture (config/scenarios/paper_sc_target.yaml)"
+	echo "    (the ROS 2 node path of the demo is issue #4; this runs the same core through the CLI)"
+	$(VENV)/bin/ff-planner plan --scenario config/scenarios/paper_sc_target.yaml \
+	  --output out/plan.json --plot out/plan.png
+	echo "==> wrote out/plan.json and out/plan.png"
 
 bench: setup
-	@echo "no benchmarks yet: the planner (issue #3) comes first"
+	@$(PY) tools/bench.py --repeat 3
 
 lock:
 	@tmp=$$(mktemp -d)

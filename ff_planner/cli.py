@@ -4,7 +4,11 @@ Subcommands:
   model    print a chaser model (sizes, joints, limits, masses) and check its bridge functions
   preview  the foundation preview: load the default chaser, print the paper's initial state
            (Eq. 13) with the pre-loaded base momentum (Eq. 12) and its split (Eq. 4-5)
-  plan     plan a capture approach (not available yet: the planner is issue #3)
+  plan     plan a capture approach for a scenario, verify it, write the plan file (and a plot)
+
+Exit codes of ``plan``: 0 a plan was found and written; 2 the input is invalid (one line on
+stderr naming the file and field); 3 no feasible plan (the plan file is still written, its
+``status`` says why).
 """
 
 from __future__ import annotations
@@ -131,13 +135,53 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_plan(args: argparse.Namespace) -> int:  # noqa: ARG001
-    print(
-        "ff-planner plan: the capture planner is not implemented yet (issue #3); "
-        "no plan was computed",
-        file=sys.stderr,
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from ff_planner.model import load_chaser
+    from ff_planner.pipeline import plan_input_from_scenario, plan_request
+    from ff_planner.plan import write_plan
+    from ff_planner.planner import Planner, PlannerSettings
+    from ff_planner.scenario import load_scenario
+    from ff_planner.transcription import METHODS
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(f"[ff-planner] {text}", file=sys.stderr, flush=True)
+
+    scenario = load_scenario(args.scenario)
+    if args.method is not None and args.method not in METHODS:
+        raise UsageError(f"--method must be one of {list(METHODS)}, got {args.method!r}")
+    if args.nodes is not None and args.nodes < 4:
+        raise UsageError(f"--nodes must be >= 4, got {args.nodes}")
+    say(f"scenario {scenario.name}: {scenario.description}")
+    chaser = load_chaser(scenario.chaser.urdf, scenario.chaser.root_joint, scenario.chaser.grasp_frame)
+    settings = PlannerSettings(
+        method=args.method or "chebyshev_lobatto",
+        nodes=args.nodes or scenario.problem.nodes,
+        step1_nodes=scenario.problem.step1_nodes,
+        verbose=args.verbose,
     )
-    return 1
+    planner = Planner(chaser, settings, progress=say)
+    plan = plan_request(planner, plan_input_from_scenario(scenario, chaser), scenario.name)
+    write_plan(plan, args.output)
+    say(f"wrote {args.output}")
+    if args.plot:
+        from ff_planner.plots import plot_plan
+
+        plot_plan(plan, args.plot)
+        say(f"wrote {args.plot}")
+    e = plan.extra
+    print(f"status        : {plan.status} ({plan.status_text})")
+    print(f"t_f           : {plan.tf:.2f} s")
+    print(f"|L_b(t_f)|    : {e['L_b_tf_norm']:.3f} N m s = {100 * e['L_b_tf_ratio']:.2f} % of |L_t|; Eq. 6 {'holds' if e['eq6_satisfied'] else 'fails'}")
+    print(f"peak torques  : {np.round(e['peak_torque_nm'], 2).tolist()} N m")
+    print(f"grasp error   : {100 * plan.final_errors['position_m']:.3f} cm, {100 * plan.final_errors['velocity_mps']:.3f} cm/s (re-simulated)")
+    print(f"solve         : {plan.solve['step1_s']:.2f} s + {plan.solve['step2_s']:.2f} s, {plan.solve['iterations']} iterations, {plan.solve['total_s']:.1f} s in all")
+    print(f"delta v       : method {plan.delta_v['method_mps']:.4f} m/s, synchronisation {plan.delta_v['sync_mps']:.4f} m/s")
+    return 0 if plan.solved else 3
+
+
+class UsageError(FFPlannerError):
+    """A command-line option is invalid."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -150,12 +194,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_args(p_prev)
     p_prev.add_argument("--output", help="write the evaluated initial state as JSON here")
     p_prev.set_defaults(func=_cmd_preview)
-    p_plan = sub.add_parser("plan", help="plan a capture approach (not available yet)")
-    p_plan.add_argument("--scenario")
-    p_plan.add_argument("--output")
-    p_plan.add_argument("--plot")
-    p_plan.add_argument("--method")
-    p_plan.add_argument("--nodes", type=int)
+    p_plan = sub.add_parser("plan", help="plan, verify and write a capture approach")
+    p_plan.add_argument("--scenario", required=True, help="scenario YAML (see config/scenarios/)")
+    p_plan.add_argument("--output", required=True, help="plan file to write (JSON)")
+    p_plan.add_argument("--plot", help="also draw the plan into this PNG")
+    p_plan.add_argument("--method", help="step-2 transcription: chebyshev_lobatto (default) or trapezoidal")
+    p_plan.add_argument("--nodes", type=int, help="step-2 nodes (default: the scenario's)")
+    p_plan.add_argument("--verbose", action="store_true", help="show IPOPT's iteration log")
+    p_plan.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p_plan.set_defaults(func=_cmd_plan)
     return parser
 

@@ -111,7 +111,15 @@ def build_plan(
     q0 = problem.configuration(outcome.x0).full().ravel()
     target = outcome.target
     verification = verify_plan(
-        chaser, target, q0, outcome.v0, tf, tau_of_t, {"q_arm": S["q"], "v_arm": S["v"], "tau": Us.T}, tol
+        chaser,
+        target,
+        q0,
+        outcome.v0,
+        tf,
+        tau_of_t,
+        {"q_arm": S["q"], "v_arm": S["v"], "tau": Us.T},
+        tol,
+        outcome.request.limits(chaser),
     )
     status, text = _status(outcome)
     if status == "solved" and not verification.passed:

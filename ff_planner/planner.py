@@ -64,6 +64,26 @@ class PlanInput:
     eq6: bool = True
     mayer_omega_unit: str = "deg/s"
     """Unit of |w_b(t_f)| in the Mayer term k1 |w_b(t_f)| of Eq. 9: ``"deg/s"`` or ``"rad/s"``."""
+    q_arm_lower: np.ndarray | None = None
+    """Joint position limits, rad; None: the URDF's (also for the three below)."""
+    q_arm_upper: np.ndarray | None = None
+    v_arm_limit: np.ndarray | None = None
+    """Joint rate limits, rad/s (symmetric)."""
+    tau_limit: np.ndarray | None = None
+    """Joint torque limits, N m (symmetric)."""
+
+    def limits(self, chaser: Chaser) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(q_lower, q_upper, v_limit, tau_limit) in force for this request."""
+
+        def pick(value: np.ndarray | None, default: np.ndarray) -> np.ndarray:
+            return default if value is None else np.asarray(value, dtype=float)
+
+        return (
+            pick(self.q_arm_lower, chaser.q_arm_lower),
+            pick(self.q_arm_upper, chaser.q_arm_upper),
+            pick(self.v_arm_limit, chaser.v_arm_limit),
+            pick(self.tau_limit, chaser.tau_arm_limit),
+        )
 
 
 @dataclass(frozen=True)
@@ -156,16 +176,17 @@ class Planner:
         )
 
     def _bounds(self, inp: PlanInput, x0: np.ndarray) -> NLPBounds:
-        L, ch = self.problem.layout, self.chaser
+        L = self.problem.layout
+        q_lo, q_hi, v_lim, tau_lim = inp.limits(self.chaser)
         lower = np.full(L.nx, -np.inf)
         upper = np.full(L.nx, np.inf)
-        lower[L.arm_s], upper[L.arm_s] = ch.q_arm_lower, ch.q_arm_upper
-        lower[L.arm_v], upper[L.arm_v] = -ch.v_arm_limit, ch.v_arm_limit
+        lower[L.arm_s], upper[L.arm_s] = q_lo, q_hi
+        lower[L.arm_v], upper[L.arm_v] = -v_lim, v_lim
         return NLPBounds(
             x0=x0,
             x_lower=lower,
             x_upper=upper,
-            u_limit=ch.tau_arm_limit,
+            u_limit=tau_lim,
             tf_min=inp.tf_min_s,
             tf_max=inp.tf_max_s,
             kinetic_energy_max=np.inf if inp.kinetic_energy_max_j is None else inp.kinetic_energy_max_j,

@@ -141,6 +141,7 @@ def verify_plan(
     tau_of_t,  # noqa: ANN001
     samples: dict[str, np.ndarray],
     tol: VerifyTolerances | None = None,
+    limits: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> Verification:
     """Run every check on a plan.
 
@@ -149,6 +150,7 @@ def verify_plan(
         q0, v0: the plan's initial state.
         tau_of_t: the plan's torque interpolant.
         samples: dense samples of the plan: ``q_arm``, ``v_arm``, ``tau`` (rows = samples).
+        limits: (q_lower, q_upper, v_limit, tau_limit) in force; default: the URDF's.
     """
     tol = tol or VerifyTolerances()
     out = Verification(passed=True)
@@ -187,10 +189,11 @@ def verify_plan(
         out.failures.append(f"angular momentum drifts by {out.momentum_drift:.3g} N m s in re-simulation")
 
     # 3. limits on the plan's samples
+    q_lo, q_hi, v_lim, tau_lim = limits or (chaser.q_arm_lower, chaser.q_arm_upper, chaser.v_arm_limit, chaser.tau_arm_limit)
     checks = {
-        "joint position": (samples["q_arm"], chaser.q_arm_lower, chaser.q_arm_upper),
-        "joint rate": (samples["v_arm"], -chaser.v_arm_limit, chaser.v_arm_limit),
-        "joint torque": (samples["tau"], -chaser.tau_arm_limit, chaser.tau_arm_limit),
+        "joint position": (samples["q_arm"], q_lo, q_hi),
+        "joint rate": (samples["v_arm"], -v_lim, v_lim),
+        "joint torque": (samples["tau"], -tau_lim, tau_lim),
     }
     for name, (vals, lo, hi) in checks.items():
         span = np.maximum(np.abs(hi), np.abs(lo))

@@ -57,3 +57,42 @@ def test_preload_matches_eq_12(chaser) -> None:  # noqa: ANN001
     np.testing.assert_allclose(split.P[lin], 0, atol=1e-9)
     np.testing.assert_allclose(split.L_b[ang], -L_t[ang], atol=1e-9)
     np.testing.assert_allclose((split.L + L_t)[ang], 0, atol=1e-9)  # L_c(t0) = L_b(t0) = -L_t
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+
+
+def test_split_matches_the_spacedyn_sums(chaser) -> None:  # noqa: ANN001
+    """L_b = H~_w w_b, L_bm = H~_wphi dphi (Yoshida / Dimitrov's SpaceDyn form), written as
+    sums over the bodies with numeric Pinocchio Jacobians, not with ccrba:
+      H~_w    = sum_j I_j + m_j [r_j - r_g]x^T [r_j - r_g]x
+      H~_wphi = sum_j I_j J_Rj + m_j [r_j - r_g]x J_Tj   (arm columns, base held still)
+    """
+    m = chaser.model
+    d = m.createData()
+    nb = chaser.nv_base
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        q, v = chaser.random_state(rng)
+        pin.forwardKinematics(m, d, q, v)
+        pin.computeJointJacobians(m, d, q)
+        bodies = []
+        for j in range(1, m.njoints):
+            Y = m.inertias[j]
+            oMi = d.oMi[j]
+            r = oMi.act(Y.lever)
+            J = pin.getJointJacobian(m, d, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            J_T = J[:3] - _skew(r - oMi.translation) @ J[3:]
+            bodies.append((Y.mass, r, oMi.rotation @ Y.inertia @ oMi.rotation.T, J_T, J[3:]))
+        M = sum(b[0] for b in bodies)
+        r_g = sum(b[0] * b[1] for b in bodies) / M
+        H_w = sum(I + mass * _skew(r - r_g).T @ _skew(r - r_g) for mass, r, I, _, _ in bodies)
+        H_wphi = sum(I @ JR[:, nb:] + mass * _skew(r - r_g) @ JT[:, nb:] for mass, r, I, JT, JR in bodies)
+        P = sum(mass * JT @ v for mass, _, _, JT, _ in bodies)
+        R_b = d.oMi[1].rotation
+        w_local = np.array([0.0, 0.0, v[2]]) if chaser.root_joint == "planar" else v[3:6]
+        split = momentum_split(chaser, q, v)
+        np.testing.assert_allclose(split.L_b, H_w @ (R_b @ w_local), atol=1e-9)
+        np.testing.assert_allclose(split.L_bm, H_wphi @ v[nb:], atol=1e-9)
+        np.testing.assert_allclose(split.L_p, np.cross(r_g, P), atol=1e-9)

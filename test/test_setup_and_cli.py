@@ -61,18 +61,6 @@ def test_preview_reports_the_paper_initial_state(tmp_path: Path) -> None:
     assert record["L_b"] == pytest.approx([0.0, 0.0, 50.552], abs=1e-3)
 
 
-def test_plan_does_not_pretend(tmp_path: Path) -> None:
-    proc = subprocess.run(
-        [str(VENV_BIN / "ff-planner"), "plan", "--output", str(tmp_path / "p.json")],
-        env=_clean_env(),
-        capture_output=True,
-        text=True,
-    )
-    assert proc.returncode == 1
-    assert "not implemented yet" in proc.stderr
-    assert not (tmp_path / "p.json").exists()
-
-
 def test_bad_urdf_is_exit_2_naming_the_file(tmp_path: Path) -> None:
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'/><joint name='j'/></robot>")

@@ -41,9 +41,10 @@ class Transcription(ABC):
     @property
     def between_nodes(self) -> np.ndarray:
         """Extra normalised times where bounds must also hold: empty if the interpolant stays
-        within the node values' bounds (piecewise linear), else the midpoints between nodes."""
+        within the node values' bounds (piecewise linear), else three points in each interval
+        (at 1/4, 1/2, 3/4): a global polynomial can overshoot between the nodes."""
         tau = self.tau
-        return 0.5 * (tau[1:] + tau[:-1])
+        return np.concatenate([tau[:-1] + f * np.diff(tau) for f in (0.25, 0.5, 0.75)])
 
     @abstractmethod
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:

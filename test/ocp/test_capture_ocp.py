@@ -1,0 +1,204 @@
+"""The capture OCP end to end: both paper scenarios, every constraint type active once,
+infeasibility, and agreement of the two transcriptions."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ff_planner.model import load_chaser
+from ff_planner.paths import config_dir
+from ff_planner.pipeline import MIN_SAMPLES, build_plan, plan_input_from_scenario
+from ff_planner.planner import Planner, PlannerSettings
+from ff_planner.scenario import load_scenario
+from ff_planner.transcription import get_transcription
+
+SCENARIOS = config_dir() / "scenarios"
+GRASP_POS_TOL = 0.03  # m (issue #3)
+GRASP_VEL_TOL = 0.01  # m/s
+
+
+@pytest.fixture(scope="module")
+def sc():  # noqa: ANN201
+    return load_scenario(SCENARIOS / "paper_sc_target.yaml")
+
+
+@pytest.fixture(scope="module")
+def planner(sc):  # noqa: ANN001, ANN201
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    return Planner(chaser, PlannerSettings(nodes=sc.problem.nodes, step1_nodes=sc.problem.step1_nodes))
+
+
+@pytest.fixture(scope="module")
+def base_input(sc, planner):  # noqa: ANN001, ANN201
+    return plan_input_from_scenario(sc, planner.chaser)
+
+
+@pytest.fixture(scope="module")
+def sc_plan(planner, base_input):  # noqa: ANN001, ANN201
+    return build_plan(planner, planner.solve(base_input), "paper_sc_target")
+
+
+def _solve(planner, inp):  # noqa: ANN001, ANN202
+    outcome = planner.solve(inp)
+    return outcome, build_plan(planner, outcome, "test")
+
+
+def _assert_verified(plan) -> None:  # noqa: ANN001
+    assert plan.status == "solved", plan.status_text
+    assert plan.verification["passed"]
+    assert plan.final_errors["position_m"] <= GRASP_POS_TOL
+    assert plan.final_errors["velocity_mps"] <= GRASP_VEL_TOL
+    assert plan.verification["momentum_drift_nms"] <= 1e-3 * np.linalg.norm(plan.momentum["L_t"])
+    assert all(v <= 0.01 for v in plan.verification["limit_excess"].values())
+    assert plan.verification["min_clearance_m"] > 0
+
+
+def test_generic_spacecraft_reaches_the_ideal_distribution(sc_plan) -> None:  # noqa: ANN001
+    _assert_verified(sc_plan)
+    L_t = np.asarray(sc_plan.momentum["L_t"])
+    assert np.linalg.norm(sc_plan.momentum["L_b"][-1]) <= 0.05 * np.linalg.norm(L_t)  # Eq. 7
+    assert sc_plan.extra["eq6_satisfied"]
+    # Eq. 12 at t_0: L_c(t_0) = L_b(t_0) = -L_t, arm at rest
+    np.testing.assert_allclose(sc_plan.momentum["L_b"][0], -L_t, atol=1e-6)
+    np.testing.assert_allclose(sc_plan.v_arm[0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(sc_plan.q_arm[0], np.radians([-60, 45, 45, -30]), atol=1e-9)
+
+
+def test_vega_rocket_body_satisfies_eq6(planner) -> None:  # noqa: ANN001
+    vega = load_scenario(SCENARIOS / "paper_vega_rb.yaml")
+    _, plan = _solve(planner, plan_input_from_scenario(vega, planner.chaser))
+    _assert_verified(plan)
+    L_t = np.asarray(plan.momentum["L_t"])
+    L_bm = plan.momentum["L_bm"][-1]
+    assert np.linalg.norm(L_bm) <= np.linalg.norm(L_t) and L_bm @ L_t < 0
+    assert plan.extra["L_b_tf_ratio"] > 0.05  # the paper's partial distribution
+
+
+def test_active_rate_bound_and_eq6(sc_plan, planner) -> None:  # noqa: ANN001
+    # The ideal case sits on Eq. 6's first inequality, |L_bm(t_f)| = |L_t|, and on a rate bound.
+    L_t = np.linalg.norm(sc_plan.momentum["L_t"])
+    assert np.linalg.norm(sc_plan.momentum["L_bm"][-1]) == pytest.approx(L_t, rel=0.01)
+    peak_rate = np.abs(sc_plan.v_arm).max(axis=0)
+    assert np.any(np.abs(peak_rate / planner.chaser.v_arm_limit - 1) < 0.005)
+
+
+def test_active_torque_bound(planner, base_input) -> None:  # noqa: ANN001
+    _, plan = _solve(planner, dc.replace(base_input, tau_limit=np.full(4, 3.0)))
+    _assert_verified(plan)
+    assert np.abs(plan.tau).max() == pytest.approx(3.0, rel=0.005)
+
+
+def test_active_time_bound(planner, base_input, sc_plan) -> None:  # noqa: ANN001
+    assert sc_plan.tf > 6.5
+    _, plan = _solve(planner, dc.replace(base_input, tf_max_s=6.0))
+    _assert_verified(plan)
+    assert plan.tf == pytest.approx(6.0, abs=1e-6)
+
+
+def test_active_kinetic_energy_bound(planner, base_input, sc_plan) -> None:  # noqa: ANN001
+    assert sc_plan.extra["kinetic_energy_tf_j"] > 1.6
+    _, plan = _solve(planner, dc.replace(base_input, kinetic_energy_max_j=1.5))
+    _assert_verified(plan)
+    assert plan.extra["kinetic_energy_tf_j"] == pytest.approx(1.5, rel=1e-3)
+
+
+def test_active_joint_position_bound(planner, base_input, sc_plan) -> None:  # noqa: ANN001
+    assert np.degrees(sc_plan.q_arm[:, 2].max()) > 60
+    upper = planner.chaser.q_arm_upper.copy()
+    upper[2] = np.radians(55.0)
+    _, plan = _solve(planner, dc.replace(base_input, q_arm_upper=upper))
+    _assert_verified(plan)
+    assert np.degrees(plan.q_arm[:, 2].max()) == pytest.approx(55.0, abs=0.05)
+
+
+def test_active_collision_constraint(planner, base_input) -> None:  # noqa: ANN001
+    margin = 0.15
+    outcome, plan = _solve(planner, dc.replace(base_input, collision_margin_m=margin))
+    _assert_verified(plan)
+    sol = outcome.final.solution
+    tau = get_transcription(outcome.final.method, outcome.final.nodes).tau
+    clear = np.array(
+        [planner.problem.clearance(sol.X[:, k], tau[k] * sol.tf, sol.tf, outcome.p_target, margin).full().ravel() for k in range(len(tau))]
+    )
+    assert clear.min() == pytest.approx(0.0, abs=1e-5)  # active at a node
+    assert plan.verification["min_clearance_m"] > margin * 0.5  # coal, exact geometry
+
+
+def test_nlp_is_built_once(planner, base_input) -> None:  # noqa: ANN001
+    before = dict(planner._nlps)
+    planner.solve(dc.replace(base_input, kappa=(1.0, 0.03, 0.001)))
+    assert planner._nlps.keys() == before.keys()
+    assert all(planner._nlps[k] is before[k] for k in before)
+
+
+def test_unreachable_grasp_point_is_infeasible(planner, base_input) -> None:  # noqa: ANN001
+    far = dc.replace(base_input.target_state, com_position=np.array([0.3, 12.0, 0.0]))
+    _, plan = _solve(planner, dc.replace(base_input, target_state=far))
+    assert plan.status == "infeasible"
+    assert "Infeasible" in plan.status_text
+
+
+def test_trapezoidal_and_chebyshev_agree(planner, base_input, sc_plan) -> None:  # noqa: ANN001
+    trap = Planner(planner.chaser, PlannerSettings(method="trapezoidal", nodes=60, step1_nodes=20))
+    _, plan = _solve(trap, base_input)
+    assert plan.status == "solved", plan.status_text
+    assert plan.tf == pytest.approx(sc_plan.tf, rel=0.02)
+    np.testing.assert_allclose(plan.q_arm[-1], sc_plan.q_arm[-1], atol=np.radians(2.0))
+    np.testing.assert_allclose(plan.momentum["L_bm"][-1], sc_plan.momentum["L_bm"][-1], atol=1.0)
+    # second order vs spectral: the trapezoidal re-simulation misses by millimetres
+    assert plan.final_errors["position_m"] > sc_plan.final_errors["position_m"]
+
+
+def test_plan_file_contract(sc_plan, tmp_path: Path) -> None:  # noqa: ANN001
+    from ff_planner.plan import read_plan, write_plan
+
+    data = read_plan(write_plan(sc_plan, tmp_path / "plan.json"))
+    n = len(data["t"])
+    assert n >= 200 and data["t"][0] == 0.0 and data["t"][-1] == pytest.approx(sc_plan.tf)
+    assert np.all(np.diff(data["t"]) > 0)
+    for key in ("q_arm", "v_arm", "tau"):
+        assert np.shape(data[key]) == (n, 4)
+    for key in ("base_position", "base_linear_velocity", "base_angular_velocity"):
+        assert np.shape(data[key]) == (n, 3)
+    assert np.shape(data["base_orientation"]) == (n, 4)
+    for key in ("L_b", "L_bm", "L_p"):
+        assert np.shape(data["momentum"][key]) == (n, 3)
+    assert len(data["momentum"]["L_t"]) == 3
+    assert data["root_joint"] == "planar" and data["grasp_frame"] == "grasp_tool"
+    assert data["joint_names"] == ["joint_1", "joint_2", "joint_3", "joint_4"]
+    assert data["urdf"] == "config/urdf/chaser_planar.urdf"
+    for key in ("mass", "inertia", "com_position", "orientation", "angular_velocity", "grasp_point_body", "grasp_position_tf", "grasp_velocity_tf"):
+        assert key in data["target"]
+    assert set(data["final_errors"]) >= {"position_m", "velocity_mps"}
+    assert set(data["solve"]) >= {"method", "nodes", "step1_s", "step2_s", "total_s", "iterations"}
+    assert set(data["delta_v"]) >= {"method_mps", "sync_mps"}
+    # momentum split sums to the conserved total at every sample
+    L = np.asarray(data["momentum"]["L_b"]) + np.asarray(data["momentum"]["L_bm"]) + np.asarray(data["momentum"]["L_p"])
+    np.testing.assert_allclose(L, -np.asarray(data["momentum"]["L_t"])[None, :].repeat(n, 0), atol=1e-6)
+
+
+def test_cli_plan_writes_plan_and_plot_and_exit_3_when_infeasible(tmp_path: Path) -> None:
+    import yaml
+
+    exe = Path(sys.prefix) / "bin" / "ff-planner"
+    data = yaml.safe_load((SCENARIOS / "paper_sc_target.yaml").read_text())
+    data["target"]["com_position"] = [0.3, 12.0, 0.0]
+    far = tmp_path / "far.yaml"
+    far.write_text(yaml.safe_dump(data))
+    out = tmp_path / "far.json"
+    fig = tmp_path / "far.png"
+    proc = subprocess.run(
+        [str(exe), "plan", "--scenario", str(far), "--output", str(out), "--plot", str(fig), "--quiet"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 3, proc.stderr
+    assert json.loads(out.read_text())["status"] == "infeasible"
+    assert fig.stat().st_size > 10_000

@@ -1,0 +1,89 @@
+"""Scenario YAML: the bundled files load; broken ones are refused naming file and field."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ff_planner.paths import config_dir
+from ff_planner.scenario import ScenarioError, load_scenario
+
+SCENARIOS = config_dir() / "scenarios"
+SC = SCENARIOS / "paper_sc_target.yaml"
+
+
+def test_bundled_scenarios_reproduce_section_5() -> None:
+    sc = load_scenario(SC)
+    vega = load_scenario(SCENARIOS / "paper_vega_rb.yaml")
+    for s in (sc, vega):
+        np.testing.assert_allclose(np.degrees(s.chaser.q_arm0), [-60, 45, 45, -30])
+        np.testing.assert_allclose(np.degrees(s.target.state.angular_velocity), [0, 0, -5])
+        assert s.problem.nodes == 30 and s.problem.kappa == (1.0, 0.02, 0.001)
+        assert s.problem.tf_max_s == 60.0
+        # the grasp point at contact is the paper's r_gf
+        grasp = s.target.state.com_position + s.target.body.grasp_point_body
+        np.testing.assert_allclose(grasp[:2], [0.3149, 3.6615], atol=1e-12)
+    assert sc.target.body.mass == 868.92 and sc.target.body.inertia[2, 2] == 579.28
+    assert vega.target.body.mass == 999.6 and vega.target.body.inertia[2, 2] == 1228.47
+    r, length = vega.target.body.size
+    assert 999.6 * (3 * r**2 + length**2) / 12 == pytest.approx(1228.47, abs=0.01)
+    # nozzle 0.6 m / 0.9 m from the bodies
+    assert abs(sc.target.body.grasp_point_body[1]) - 1.0 == pytest.approx(0.6)
+    assert abs(vega.target.body.grasp_point_body[1]) - length / 2 == pytest.approx(0.9, abs=1e-4)
+
+
+def _broken(tmp_path: Path, edit) -> Path:  # noqa: ANN001
+    data = yaml.safe_load(SC.read_text())
+    edit(data)
+    p = tmp_path / "broken.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+BROKEN = {
+    "negative_mass": (lambda d: d["target"].__setitem__("mass", -1.0), "target.mass", "must be > 0"),
+    "nan": (lambda d: d["target"].__setitem__("com_position", [0.0, float("nan"), 0.0]), "target.com_position", "finite"),
+    "wrong_type": (lambda d: d["problem"].__setitem__("nodes", "thirty"), "problem.nodes", "integer"),
+    "bad_quaternion": (lambda d: d["target"].__setitem__("orientation", [0, 0, 0, 2]), "target.orientation", "unit quaternion"),
+    "missing": (lambda d: d["target"].pop("inertia"), "target.inertia", "missing"),
+    "bad_inertia": (lambda d: d["target"].__setitem__("inertia", [[1, 0, 0], [0, 1, 0], [0, 0, 5]]), "target.inertia", "triangle"),
+    "tf_order": (lambda d: d["problem"].__setitem__("tf_max_s", 0.5), "problem.tf_max_s", "must be > tf_min_s"),
+    "shape": (lambda d: d["target"].__setitem__("shape", "sphere"), "target.shape", "one of"),
+    "urdf": (lambda d: d["chaser"].__setitem__("urdf", "config/urdf/nope.urdf"), "chaser.urdf", "does not exist"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BROKEN))
+def test_broken_field_is_named(tmp_path: Path, case: str) -> None:
+    edit, field, reason = BROKEN[case]
+    path = _broken(tmp_path, edit)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert err.value.field == field
+    assert str(path) in str(err.value) and field in str(err.value) and reason in str(err.value)
+
+
+def test_bad_yaml_names_the_line(tmp_path: Path) -> None:
+    p = tmp_path / "bad.yaml"
+    p.write_text("name: x\ntarget: [1, 2\n")
+    with pytest.raises(ScenarioError, match=r"bad.yaml: invalid YAML at line \d+"):
+        load_scenario(p)
+
+
+@pytest.mark.parametrize("case", ["negative_mass", "nan", "wrong_type"])
+def test_cli_exit_2_with_one_line(tmp_path: Path, case: str) -> None:
+    edit, field, _ = BROKEN[case]
+    path = _broken(tmp_path, edit)
+    exe = Path(sys.prefix) / "bin" / "ff-planner"
+    proc = subprocess.run(
+        [str(exe), "plan", "--scenario", str(path), "--output", str(tmp_path / "p.json")], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and field in lines[0]
+    assert not (tmp_path / "p.json").exists()
