@@ -1,7 +1,7 @@
 """Figures of a plan, like the paper's Fig. 3-4 plus joint states and the capture geometry.
 
-One PNG, six panels: (a) joint torques, (b) angular momenta L_b, L_bm, L_p, L_c and -L_t
-along the target's momentum axis, (c) joint angles, (d) joint rates, (e) the grasp frame's
+One PNG, six panels: (a) joint torques, (b) angular momenta L_b, L_bm, L_p, L_c and L_t
+along the chaser's momentum axis -L_t/|L_t|, (c) joint angles, (d) joint rates, (e) the grasp frame's
 path with the target drawn at three instants (x-y plane of the world), (f) base angular rate.
 """
 
@@ -55,7 +55,8 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     t = plan.t
     names = plan.joint_names
     L_t = np.asarray(plan.momentum["L_t"])
-    axis = L_t / np.linalg.norm(L_t) if np.linalg.norm(L_t) > 0 else np.array([0.0, 0.0, 1.0])
+    # project on the chaser's momentum axis -L_t: the pre-loaded base starts positive
+    axis = -L_t / np.linalg.norm(L_t) if np.linalg.norm(L_t) > 0 else np.array([0.0, 0.0, 1.0])
     fig, ax = plt.subplots(3, 2, figsize=(12, 12))
     (a_tau, a_L), (a_q, a_v), (a_xy, a_w) = ax
 
@@ -71,7 +72,7 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     a_L.plot(t, comp["L_b"] + comp["L_bm"] + comp["L_p"], "k--", label="L_c (chaser)")
     a_L.axhline(float(L_t @ axis), color="r", ls=":", label="L_t (target)")
     a_L.set(
-        title="(b) angular momenta along the target's momentum axis",
+        title="(b) angular momenta along the chaser's momentum axis (-L_t)",
         xlabel="t [s]",
         ylabel="L [N m s]",
     )
