@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from ff_planner.fuel import delta_v
+from ff_planner.ocp.nlp import STOPPED
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split
 from ff_planner.paths import repo_root
@@ -59,6 +60,8 @@ def _status(outcome: PlanOutcome) -> tuple[str, str]:
             continue
         sol = step.solution
         if not sol.success:
+            if sol.status == STOPPED:
+                return "timeout", f"solver time limit reached in the {step.method} ({step.objective_name}) step"
             word = "infeasible" if sol.status in _INFEASIBLE else "not_converged"
             return word, f"{step.method} ({step.objective_name}) step: IPOPT {sol.status} after {sol.iterations} iterations"
     return "solved", "both steps converged"
@@ -229,8 +232,15 @@ def build_plan(
     )
 
 
-def plan_request(planner: Planner, inp: PlanInput, name: str, tol: VerifyTolerances | None = None) -> Plan:
+def plan_request(
+    planner: Planner,
+    inp: PlanInput,
+    name: str,
+    tol: VerifyTolerances | None = None,
+    *,
+    time_limit_s: float | None = None,
+) -> Plan:
     """Solve and verify one request."""
-    outcome = planner.solve(inp)
+    outcome = planner.solve(inp, time_limit_s=time_limit_s)
     return build_plan(planner, outcome, name, tol)
 

@@ -11,6 +11,7 @@ request only changes bounds and parameters.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections.abc import Callable
@@ -21,7 +22,7 @@ import numpy as np
 
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split, preload_base_velocity
-from ff_planner.ocp.nlp import NLPBounds, NLPSolution, TranscribedNLP
+from ff_planner.ocp.nlp import STOPPED, NLPBounds, NLPSolution, TranscribedNLP
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
 from ff_planner.target import TargetBody, TargetMotion, TargetState, quat_to_matrix
 from ff_planner.transcription import get_transcription
@@ -117,6 +118,10 @@ class PlanOutcome:
     @property
     def success(self) -> bool:
         return self.final.solution.success and (self.step2 is not None)
+
+    @property
+    def timed_out(self) -> bool:
+        return self.final.solution.status == STOPPED
 
 
 @dataclass
@@ -220,12 +225,20 @@ class Planner:
         return X
 
     # -- the pipeline -------------------------------------------------------------------------
-    def solve(self, inp: PlanInput, *, tf_guess: float | None = None) -> PlanOutcome:
+    def solve(
+        self, inp: PlanInput, *, tf_guess: float | None = None, time_limit_s: float | None = None
+    ) -> PlanOutcome:
+        """Both steps for one request. ``time_limit_s`` bounds the two solves together (the
+        NLPs are built before the clock starts); past it the outcome has ``timed_out``."""
         with self._lock:
-            return self._solve(inp, tf_guess)
+            return self._solve(inp, tf_guess, time_limit_s)
 
-    def _solve(self, inp: PlanInput, tf_guess: float | None) -> PlanOutcome:
+    def _solve(self, inp: PlanInput, tf_guess: float | None, time_limit_s: float | None) -> PlanOutcome:
+        s = self.settings
+        nlp1 = self.nlp("trapezoidal", s.step1_nodes, "min_torque")
+        nlp2 = self.nlp(s.method, s.nodes, "bolza")
         start = time.perf_counter()
+        deadline = None if time_limit_s is None else time.monotonic() + time_limit_s
         L = self.problem.layout
         motion = TargetMotion(inp.target_body, inp.target_state)
         self.problem.check_target_motion(motion.is_steady_rotation)
@@ -241,32 +254,27 @@ class Planner:
         bounds = self._bounds(inp, x0)
         tf0 = tf_guess if tf_guess is not None else float(np.clip(20.0, inp.tf_min_s, inp.tf_max_s))
 
-        s = self.settings
-        nlp1 = self.nlp("trapezoidal", s.step1_nodes, "min_torque")
         X1 = self.coasting_guess(x0, p_target, nlp1.transcription.tau, tf0)
         self._say(f"step 1: min torque, trapezoidal, {s.step1_nodes} nodes ...")
-        sol1 = nlp1.solve(bounds, p_target, kappa, inp.collision_margin_m, X1, np.zeros((L.nu, s.step1_nodes)), tf0)
+        sol1 = nlp1.solve(
+            bounds, p_target, kappa, inp.collision_margin_m, X1, np.zeros((L.nu, s.step1_nodes)), tf0, deadline=deadline
+        )
         self._say(f"  {sol1.status}: {sol1.iterations} iterations, {sol1.solve_s:.2f} s, t_f = {sol1.tf:.2f} s")
         step1 = StepResult("trapezoidal", s.step1_nodes, "min_torque", sol1, nlp1.build_s)
         step2 = None
         if sol1.success:
-            nlp2 = self.nlp(s.method, s.nodes, "bolza")
             W = nlp1.transcription.interpolation_matrix(nlp2.transcription.tau)
             self._say(f"step 2: Bolza objective, {s.method}, {s.nodes} nodes ...")
-            sol2 = nlp2.solve(bounds, p_target, kappa, inp.collision_margin_m, sol1.X @ W.T, sol1.U @ W.T, sol1.tf)
+            sol2 = nlp2.solve(
+                bounds, p_target, kappa, inp.collision_margin_m, sol1.X @ W.T, sol1.U @ W.T, sol1.tf, deadline=deadline
+            )
             self._say(f"  {sol2.status}: {sol2.iterations} iterations, {sol2.solve_s:.2f} s, t_f = {sol2.tf:.2f} s")
             step2 = StepResult(s.method, s.nodes, "bolza", sol2, nlp2.build_s)
         final_tf = (step2 or step1).solution.tf
         target0 = motion
         if inp.state_at_tf:
             # the given state is at contact: the target's state at t = 0 is it, rewound by t_f
-            shifted = TargetState(
-                t=final_tf,
-                com_position=inp.target_state.com_position,
-                com_velocity=inp.target_state.com_velocity,
-                orientation=inp.target_state.orientation,
-                angular_velocity=inp.target_state.angular_velocity,
-            )
+            shifted = dataclasses.replace(inp.target_state, t=final_tf)
             target0 = TargetMotion(inp.target_body, TargetMotion(inp.target_body, shifted).state_at(0.0))
         return PlanOutcome(
             request=inp,

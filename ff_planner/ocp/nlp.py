@@ -17,9 +17,40 @@ import numpy as np
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 from ff_planner.transcription.base import Transcription
 
-__all__ = ["NLPSolution", "NLPBounds", "TranscribedNLP", "OBJECTIVES"]
+__all__ = ["NLPSolution", "NLPBounds", "TranscribedNLP", "OBJECTIVES", "STOPPED"]
 
 OBJECTIVES = ("min_torque", "bolza")
+STOPPED = "User_Requested_Stop"
+"""IPOPT's status when the deadline callback stopped it."""
+
+
+class _Deadline(ca.Callback):
+    """IPOPT iteration callback that asks the solver to stop once ``deadline`` (monotonic s)
+    has passed: the solver time limit, changeable per solve without rebuilding the NLP."""
+
+    def __init__(self, nx: int, ng: int, n_p: int) -> None:
+        ca.Callback.__init__(self)
+        self._sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "p": n_p, "lam_p": n_p, "f": 1}
+        self.deadline: float | None = None
+        self.construct("deadline", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:  # noqa: ARG002
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)], 1)
+
+    def eval(self, arg: list) -> list:  # noqa: ARG002
+        return [1 if self.deadline is not None and time.monotonic() > self.deadline else 0]
 
 
 @dataclass(frozen=True)
@@ -113,7 +144,9 @@ class TranscribedNLP:
         self.ng = start
         w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
         params = ca.vertcat(p_target, kappa, margin)
+        self._deadline = _Deadline(w.numel(), self.ng, params.numel())
         opts = {
+            "iteration_callback": self._deadline,
             "expand": True,
             "print_time": False,
             "ipopt.print_level": 5 if verbose else 0,
@@ -167,11 +200,16 @@ class TranscribedNLP:
         X0: np.ndarray,
         U0: np.ndarray,
         tf0: float,
+        *,
+        deadline: float | None = None,
     ) -> NLPSolution:
+        """Solve from the guess (X0, U0, tf0); ``deadline`` (time.monotonic() s) stops IPOPT
+        with status ``STOPPED`` once passed."""
         lbw, ubw, lbg, ubg = self._bounds(bounds)
         w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F"), [tf0]])
         w0 = np.clip(w0, lbw, ubw)
         params = np.concatenate([p_target, kappa, [margin]])
+        self._deadline.deadline = deadline
         t0 = time.perf_counter()
         res = self.solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
         solve_s = time.perf_counter() - t0

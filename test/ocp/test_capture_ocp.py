@@ -202,3 +202,10 @@ def test_cli_plan_writes_plan_and_plot_and_exit_3_when_infeasible(tmp_path: Path
     assert proc.returncode == 3, proc.stderr
     assert json.loads(out.read_text())["status"] == "infeasible"
     assert fig.stat().st_size > 10_000
+
+
+def test_time_limit_gives_timeout(planner, base_input) -> None:  # noqa: ANN001
+    outcome = planner.solve(base_input, time_limit_s=0.0)
+    assert outcome.timed_out
+    plan = build_plan(planner, outcome, "timeout")
+    assert plan.status == "timeout" and "time limit" in plan.status_text
