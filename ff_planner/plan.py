@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ff_planner.target import TargetBody, TargetMotion, TargetState
+
 __all__ = ["SCHEMA", "Plan", "write_plan", "read_plan"]
 
 SCHEMA = "ff_planner.plan/1"
@@ -57,6 +59,26 @@ class Plan:
     @property
     def tf(self) -> float:
         return float(self.t[-1]) if len(self.t) else math.nan
+
+    def target_motion(self) -> TargetMotion:
+        """The target's torque-free motion from its state at t = 0 of the plan."""
+        tg = self.target
+        body = TargetBody(
+            mass=tg["mass"],
+            inertia=np.asarray(tg["inertia"]),
+            shape=tg["shape"],
+            size=tuple(tg["size"]),
+            grasp_point_body=np.asarray(tg["grasp_point_body"]),
+            approach_axis_body=np.asarray(tg["approach_axis_body"]),
+        )
+        state = TargetState(
+            t=0.0,
+            com_position=np.asarray(tg["com_position"]),
+            com_velocity=np.asarray(tg["com_velocity"]),
+            orientation=np.asarray(tg["orientation"]),
+            angular_velocity=np.asarray(tg["angular_velocity"]),
+        )
+        return TargetMotion(body, state)
 
     def to_dict(self) -> dict[str, Any]:
         def arr(a: np.ndarray) -> Any:  # noqa: ANN401

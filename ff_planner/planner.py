@@ -136,6 +136,13 @@ class Planner:
         self.problem = CaptureProblem(self.chaser)
         self._nlps: dict[tuple[str, int, str], TranscribedNLP] = {}
         self._lock = threading.Lock()
+        self._cancelled = False
+
+    def cancel(self) -> None:
+        """Stop a running solve at its next iteration, and every later one (shutdown)."""
+        self._cancelled = True
+        for nlp in list(self._nlps.values()):
+            nlp.cancel()
 
     def _say(self, text: str) -> None:
         if self.progress is not None:
@@ -239,6 +246,8 @@ class Planner:
         nlp2 = self.nlp(s.method, s.nodes, "bolza")
         start = time.perf_counter()
         deadline = None if time_limit_s is None else time.monotonic() + time_limit_s
+        if self._cancelled:
+            deadline = -float("inf")
         L = self.problem.layout
         motion = TargetMotion(inp.target_body, inp.target_state)
         self.problem.check_target_motion(motion.is_steady_rotation)

@@ -16,29 +16,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ff_planner.plan import Plan  # noqa: E402
-from ff_planner.target import TargetBody, TargetMotion, TargetState, quat_to_matrix  # noqa: E402
+from ff_planner.target import TargetMotion, quat_to_matrix  # noqa: E402
 
 __all__ = ["plot_plan"]
-
-
-def _target_motion(plan: Plan) -> TargetMotion:
-    tg = plan.target
-    body = TargetBody(
-        mass=tg["mass"],
-        inertia=np.asarray(tg["inertia"]),
-        shape=tg["shape"],
-        size=tuple(tg["size"]),
-        grasp_point_body=np.asarray(tg["grasp_point_body"]),
-        approach_axis_body=np.asarray(tg["approach_axis_body"]),
-    )
-    state = TargetState(
-        t=0.0,
-        com_position=np.asarray(tg["com_position"]),
-        com_velocity=np.asarray(tg["com_velocity"]),
-        orientation=np.asarray(tg["orientation"]),
-        angular_velocity=np.asarray(tg["angular_velocity"]),
-    )
-    return TargetMotion(body, state)
 
 
 def _outline(motion: TargetMotion, t: float) -> np.ndarray:
@@ -85,7 +65,7 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     a_v.set(title="(d) joint rates", xlabel="t [s]", ylabel="dphi/dt [deg/s]")
     a_q.legend(fontsize=8)
 
-    motion = _target_motion(plan)
+    motion = plan.target_motion()
     tf = plan.tf
     for tt, style in ((0.0, ":"), (0.5 * tf, "--"), (tf, "-")):
         o = _outline(motion, tt)

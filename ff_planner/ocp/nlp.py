@@ -163,6 +163,10 @@ class TranscribedNLP:
         self.build_s = time.perf_counter() - t0
         self._g_fn = ca.Function("g", [w, params], [g])
 
+    def cancel(self) -> None:
+        """Make a running solve stop at its next iteration."""
+        self._deadline.deadline = -float("inf")
+
     def _bounds(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         N, nx, nu = self.N, self.nx, self.nu
         lx = np.tile(b.x_lower[:, None], (1, N))

@@ -1,101 +1,324 @@
-"""``ff-planner-node``: the ff_planner ROS 2 node (foundation preview).
+"""``ff-planner-node``: the ff_planner ROS 2 planning service (node name ``ff_planner``).
 
-This is the foundation's node: it declares the model parameters, loads the chaser (numeric
-Pinocchio model and symbolic CasADi functions, built once at start-up) and publishes a 1 Hz
-``/diagnostics`` heartbeat named ``ff_planner: planning`` that says planning is not
-available yet. It subscribes to nothing and publishes no trajectory: the planning service is
-issue #4, on top of the planner of issue #3.
+The node validates messages at the door (``validate``), converts them to core types
+(``convert``), and hands them to one worker thread that runs the core pipeline
+(``ff_planner.pipeline``); CasADi releases the GIL while IPOPT runs, so subscriptions,
+parameter services and diagnostics keep answering during a solve. Nothing symbolic is built
+per request: the chaser model and the NLPs are built once (at start-up, on the worker) and
+rebuilt only when a structural parameter changes.
+
+Queueing: explicit PlanRequests are answered in arrival order, each with exactly one
+PlanResult (refusals included); target estimates go to a one-slot mailbox where the newest
+replaces one not yet started (latest wins), at most one per ``min_replan_period_s``.
 """
 
 from __future__ import annotations
 
+import collections
+import dataclasses
+import signal
 import sys
+import threading
+import time
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from ff_planner.errors import FFPlannerError
-from ff_planner.model import load_chaser
-from ff_planner.paths import config_dir
+from ff_planner.model import Chaser, load_chaser
+from ff_planner.pipeline import plan_request
+from ff_planner.planner import Planner, PlannerSettings
+from ff_planner.ros import convert
+from ff_planner.ros.params import SPECS, NodeConfig, defaults, descriptor, validate_changes
+from ff_planner.ros.validate import Refusal, check_odometry, check_request
+from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
-__all__ = ["FFPlannerNode", "main"]
+__all__ = ["FFPlannerNode", "main", "ESTIMATE_QOS", "RESULT_QOS", "LATCHED_QOS"]
+
+ESTIMATE_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+"""Best effort: matches both best-effort and reliable estimate publishers."""
+REQUEST_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+RESULT_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+"""Reliable, deep enough for a burst of requests."""
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Transient local: late subscribers (RViz, Foxglove, a controller) get the last plan."""
+
+
+@dataclass
+class _Job:
+    kind: str  # "request" or "estimate"
+    odometry: Odometry
+    request: PlanRequest | None = None
+    refusal: str | None = None
+    quaternion: Any = None
+    age_s: float = 0.0
+    received_s: float = 0.0
 
 
 class FFPlannerNode(Node):
-    """Node ``ff_planner``: loads the chaser model and reports its state on /diagnostics."""
+    """Node ``ff_planner``: target estimates and plan requests in, trajectories out."""
 
-    def __init__(self, **kwargs: object) -> None:
+    def __init__(self, **kwargs: Any) -> None:  # noqa: ANN401
         super().__init__("ff_planner", **kwargs)
-        self.declare_parameter(
-            "robot_description_path",
-            str(config_dir() / "urdf" / "chaser_planar.urdf"),
-            ParameterDescriptor(description="chaser URDF file", read_only=True),
-        )
-        self.declare_parameter(
-            "root_joint",
-            "planar",
-            ParameterDescriptor(
-                description="root joint of the free-floating base: planar or free_flyer",
-                read_only=True,
-            ),
-        )
-        self.declare_parameter(
-            "grasp_frame", "grasp_tool", ParameterDescriptor(description="chaser frame that grasps")
-        )
-        self.declare_parameter(
-            "inertial_frame",
-            "inertial",
-            ParameterDescriptor(description="frame id of the inertial planning frame"),
-        )
-        urdf = self.get_parameter("robot_description_path").value
-        root = self.get_parameter("root_joint").value
-        grasp = self.get_parameter("grasp_frame").value
-        self._level = DiagnosticStatus.WARN
+        initial = defaults()
+        for spec in SPECS:
+            self.declare_parameter(spec.name, initial[spec.name], descriptor(spec))
+        self._cfg_lock = threading.Lock()
+        self._cfg = NodeConfig({s.name: self.get_parameter(s.name).value for s in SPECS})
+        self.chaser: Chaser | None = None
+        self._model_error = ""
         try:
-            self.chaser = load_chaser(urdf, root, grasp)
-            self._message = "model loaded; planning not available yet (preview node)"
+            self.chaser = load_chaser(self._cfg.urdf, self._cfg["root_joint"], self._cfg["grasp_frame"])
         except FFPlannerError as exc:
-            self.chaser = None
-            self._level = DiagnosticStatus.ERROR
-            self._message = f"model not loaded: {exc}"
-            self.get_logger().error(self._message)
-        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            self._model_error = f"model not loaded: {exc}"
+            self.get_logger().error(self._model_error)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+        self._pub_traj = self.create_publisher(JointTrajectory, "~/joint_trajectory", LATCHED_QOS)
+        self._pub_base = self.create_publisher(MultiDOFJointTrajectory, "~/base_trajectory", LATCHED_QOS)
+        self._pub_momentum = self.create_publisher(MomentumDiagnostics, "~/momentum", LATCHED_QOS)
+        self._pub_result = self.create_publisher(PlanResult, "~/plan_result", RESULT_QOS)
+        self._pub_markers = self.create_publisher(MarkerArray, "~/markers", LATCHED_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(Odometry, "target/odometry", self._on_estimate, ESTIMATE_QOS)
+        self.create_subscription(PlanRequest, "~/plan_request", self._on_request, REQUEST_QOS)
         self.create_timer(1.0, self._heartbeat)
-        self.get_logger().info(f"ff_planner preview node: {self._message}")
+
+        self._jobs: collections.deque[_Job] = collections.deque()
+        self._latest_estimate: _Job | None = None
+        self._last_estimate_plan = -float("inf")
+        self._wake = threading.Condition()
+        self._stop = threading.Event()
+        self._state = "starting"
+        self._last = {"status": "none", "message": "no plan yet"}
+        self.planner: Planner | None = None
+        self._planner_structure: tuple[Any, ...] | None = None
+        self.plans_done = 0
+        self._worker = threading.Thread(target=self._run, name="ff_planner_worker", daemon=True)
+        self._worker.start()
+
+    # -- parameters ---------------------------------------------------------------------------
+    def config(self) -> NodeConfig:
+        with self._cfg_lock:
+            return self._cfg
+
+    def _validate_parameters(self, params: list) -> SetParametersResult:  # noqa: ANN001
+        changes = {p.name: p.value for p in params}
+        n_arm = self.chaser.n_arm if self.chaser else len(self._cfg["arm_initial_positions_deg"])
+        frames = {f.name for f in self.chaser.model.frames} if self.chaser else {self._cfg["grasp_frame"]}
+        reason = validate_changes(self.config().values, changes, n_arm=n_arm, frames=frames)
+        if reason:
+            self.get_logger().warn(f"parameter change refused: {reason}")
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _apply_parameters(self, params: list) -> None:  # noqa: ANN001
+        # Called after a whole accepted batch is stored: swap the snapshot in one step.
+        with self._cfg_lock:
+            values = dict(self._cfg.values)
+            values.update({p.name: p.value for p in params})
+            self._cfg = NodeConfig(values)
+        with self._wake:
+            self._wake.notify()
+
+    # -- inputs -------------------------------------------------------------------------------
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _check(self, msg: Odometry, where: str) -> _Job:
+        cfg = self.config()
+        checked = check_odometry(
+            msg,
+            inertial_frame=cfg["inertial_frame"],
+            now_s=self._now_s(),
+            max_age_s=cfg["max_estimate_age_s"],
+            max_spin_rate_deg_s=cfg["max_spin_rate_deg_s"],
+            where=where,
+        )
+        for w in checked.warnings:
+            self.get_logger().warn(w)
+        return _Job("estimate", msg, quaternion=checked.quaternion_xyzw, age_s=checked.age_s, received_s=time.monotonic())
+
+    def _on_estimate(self, msg: Odometry) -> None:
+        cfg = self.config()
+        if not cfg["plan_on_estimate"]:
+            return
+        try:
+            job = self._check(msg, "target/odometry")
+        except Refusal as exc:
+            self._diagnose(DiagnosticStatus.WARN, f"estimate refused: {exc}", {"refused": str(exc)})
+            self.get_logger().warn(f"estimate refused: {exc}")
+            return
+        with self._wake:
+            self._latest_estimate = job  # latest wins over one not yet started
+            self._wake.notify()
+
+    def _on_request(self, msg: PlanRequest) -> None:
+        try:
+            check_request(msg)
+            job = self._check(msg.target, "plan_request.target")
+            job.kind, job.request = "request", msg
+        except Refusal as exc:
+            job = _Job("request", msg.target, request=msg, refusal=str(exc))
+        with self._wake:
+            self._jobs.append(job)
+            self._wake.notify()
+
+    # -- worker -------------------------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            self._ensure_planner(self.config())
+        except Exception as exc:  # noqa: BLE001 - reported, the node stays up and refuses
+            self._model_error = f"planner not built: {exc}"
+            self.get_logger().error(self._model_error)
+        self._state = "idle"
+        while not self._stop.is_set():
+            with self._wake:
+                job = self._take_job()
+                if job is None:
+                    self._wake.wait(timeout=0.2)
+                    continue
+            self._state = "planning"
+            try:
+                self._handle(job)
+            except Exception as exc:  # noqa: BLE001 - a bug must not take the node down
+                self.get_logger().error(f"planning failed: {exc!r}")
+                self._answer(job, "error", f"internal error: {exc!r}")
+            finally:
+                self._state = "idle"
+
+    def _take_job(self) -> _Job | None:
+        if self._jobs:
+            return self._jobs.popleft()
+        if self._latest_estimate is not None:
+            cfg = self.config()
+            if time.monotonic() - self._last_estimate_plan >= cfg["min_replan_period_s"]:
+                job, self._latest_estimate = self._latest_estimate, None
+                self._last_estimate_plan = time.monotonic()
+                return job
+        return None
+
+    def _ensure_planner(self, cfg: NodeConfig) -> Planner:
+        if self.chaser is None:
+            raise FFPlannerError(self._model_error)
+        if self.planner is None or self._planner_structure != cfg.structure():
+            self._state = "building the NLPs"
+            chaser = self.chaser
+            if chaser.grasp_frame != cfg["grasp_frame"]:
+                chaser = self.chaser = dataclasses.replace(chaser, grasp_frame=cfg["grasp_frame"])
+            planner = Planner(
+                chaser,
+                PlannerSettings(method=cfg["collocation_method"], nodes=cfg["collocation_nodes"], step1_nodes=cfg["step1_nodes"]),
+                progress=lambda text: self.get_logger().info(text),
+            )
+            planner.nlp("trapezoidal", cfg["step1_nodes"], "min_torque")
+            planner.nlp(cfg["collocation_method"], cfg["collocation_nodes"], "bolza")
+            self.planner, self._planner_structure = planner, cfg.structure()
+        return self.planner
+
+    def _handle(self, job: _Job) -> None:
+        cfg = self.config()
+        request_id = job.request.request_id if job.request is not None else ""
+        if job.refusal is not None:
+            self._answer(job, "refused", job.refusal)
+            return
+        try:
+            planner = self._ensure_planner(cfg)
+        except FFPlannerError as exc:
+            self._answer(job, "error", str(exc))
+            return
+        body, state = convert.target_from_odometry(job.odometry, job.quaternion, cfg, job.request)
+        try:
+            inp = convert.plan_input(cfg, planner.chaser, body, state)
+            plan = plan_request(planner, inp, request_id or "estimate", time_limit_s=cfg["solver_time_limit_s"])
+        except FFPlannerError as exc:
+            self._answer(job, "refused", str(exc))
+            return
+        stamp = job.odometry.header.stamp
+        frame = cfg["inertial_frame"]
+        if plan.solved:
+            self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame))
+            self._pub_base.publish(convert.base_trajectory(plan, stamp, frame))
+            self._pub_momentum.publish(convert.momentum_diagnostics(plan, stamp, frame, request_id))
+            self._pub_markers.publish(convert.markers(plan, stamp, frame))
+        self.plans_done += 1
+        self._answer(job, plan.status, plan.status_text, plan=plan)
+
+    def _answer(self, job: _Job, status: str, text: str, plan: Any = None) -> None:  # noqa: ANN401
+        request_id = job.request.request_id if job.request is not None else ""
+        stamp = self.get_clock().now().to_msg()
+        result = convert.plan_result(request_id, status, text, stamp, self.config()["inertial_frame"], plan=plan, estimate_age_s=job.age_s)
+        if job.kind == "request" or plan is not None:
+            self._pub_result.publish(result)
+        level = DiagnosticStatus.OK if status == "solved" else (DiagnosticStatus.WARN if status in ("refused", "infeasible", "not_converged", "timeout") else DiagnosticStatus.ERROR)
+        values = {"status": status, "request_id": request_id, "estimate_age_s": f"{job.age_s:.3f}"}
+        if plan is not None:
+            values.update(
+                solve_time_s=f"{result.solve_time_s:.3f}",
+                t_f_s=f"{plan.tf:.3f}",
+                l_b_final_norm=f"{plan.extra['L_b_tf_norm']:.4f}",
+            )
+        self._last = {"status": status, "message": text}
+        self._diagnose(level, f"{status}: {text}", values)
+
+    # -- diagnostics --------------------------------------------------------------------------
+    def _diagnose(self, level: int, message: str, values: dict[str, str]) -> None:
+        msg = DiagnosticArray(status=[convert.diagnostic_status(level, message, values)])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._pub_diag.publish(msg)
 
     def _heartbeat(self) -> None:
-        status = DiagnosticStatus(
-            level=self._level,
-            name="ff_planner: planning",
-            message=self._message,
-            hardware_id="ff_planner",
+        if self._model_error:
+            self._diagnose(DiagnosticStatus.ERROR, self._model_error, {"state": "error"})
+            return
+        with self._wake:
+            queued = len(self._jobs) + (self._latest_estimate is not None)
+        self._diagnose(
+            DiagnosticStatus.OK,
+            f"{self._state}; last plan: {self._last['status']}",
+            {"state": self._state, "queued": str(queued), "plans": str(self.plans_done), "last_status": self._last["status"]},
         )
-        if self.chaser is not None:
-            status.values = [
-                KeyValue(key="urdf", value=str(self.chaser.urdf_path)),
-                KeyValue(key="root_joint", value=self.chaser.root_joint),
-                KeyValue(key="arm_joints", value=",".join(self.chaser.arm_joint_names)),
-            ]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics.publish(msg)
+
+    # -- shutdown -----------------------------------------------------------------------------
+    def shutdown(self, timeout_s: float = 10.0) -> None:
+        """Stop the worker: cancel a running solve and join the thread."""
+        self._stop.set()
+        if self.planner is not None:
+            self.planner.cancel()
+        with self._wake:
+            self._wake.notify_all()
+        self._worker.join(timeout=timeout_s)
+
+    def idle(self) -> bool:
+        """True when nothing is queued or running (for tests and the demo)."""
+        with self._wake:
+            return self._state == "idle" and not self._jobs and self._latest_estimate is None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     rclpy.init(args=list(argv) if argv is not None else sys.argv)
     node = FFPlannerNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     try:
-        rclpy.spin(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        node.shutdown()
         node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     return 0
 
 

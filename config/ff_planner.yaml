@@ -1,0 +1,34 @@
+# Default parameters of ff-planner-node (node name ff_planner): the paper's generic
+# spacecraft scenario (config/scenarios/paper_sc_target.yaml). Use with
+#   ff-planner-node --ros-args --params-file config/ff_planner.yaml
+# The node's built-in defaults are read from this file, so both always agree.
+ff_planner:
+  ros__parameters:
+    robot_description_path: config/urdf/chaser_planar.urdf   # read-only; relative to the repo
+    root_joint: planar                                       # read-only: planar | free_flyer
+    grasp_frame: grasp_tool
+    inertial_frame: inertial          # estimates must be in this frame; the chaser base is at its origin at t_0
+    arm_initial_positions_deg: [-60.0, 45.0, 45.0, -30.0]     # Eq. 13 (arm at rest at t_0)
+    kappa1: 1.0                       # Eq. 9 weights
+    kappa2: 0.02
+    kappa3: 0.001
+    mayer_omega_unit: deg/s           # unit of |w_b(t_f)| in the Mayer term (see docs/reproduction.md)
+    collocation_method: chebyshev_lobatto
+    collocation_nodes: 30
+    step1_nodes: 20
+    tf_min_s: 1.0
+    tf_max_s: 60.0
+    collision_margin_m: 0.05
+    kinetic_energy_max_j: 0.0         # bound on T(t_f); 0 disables it
+    solver_time_limit_s: 60.0
+    plan_on_estimate: true
+    min_replan_period_s: 5.0
+    max_estimate_age_s: 2.0
+    max_spin_rate_deg_s: 30.0         # estimates spinning faster are refused as implausible
+    target:
+      mass: 868.92                    # kg
+      inertia: [579.28, 0.0, 0.0, 0.0, 579.28, 0.0, 0.0, 0.0, 579.28]   # kg m^2, body frame, row-major
+      grasp_point: [0.0, -1.6, 0.0]   # m, body frame
+      approach_axis: [0.0, 1.0, 0.0]  # body frame: the tool moves along it into the target
+      shape: box                      # box | cylinder (axis along body y)
+      size: [2.0, 2.0, 2.0]           # box edges, or [radius, length], m

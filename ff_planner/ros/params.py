@@ -1,0 +1,184 @@
+"""The node's parameters: declarations with descriptions and ranges, validation of a batch of
+changes (reasons in the refusal), and an immutable snapshot the worker plans with.
+
+Defaults come from ``config/ff_planner.yaml`` (one source for the file and the node). A
+change is validated in the set-parameters callback, applied by rclpy only if the whole batch
+is valid, and picked up by the worker at the start of its next plan (never mid-solve).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+from ff_planner.paths import config_dir, resolve_repo_path
+from ff_planner.transcription import METHODS
+
+__all__ = ["SPECS", "ParamSpec", "NodeConfig", "defaults", "validate_changes", "descriptor"]
+
+STRUCTURAL = ("grasp_frame", "collocation_method", "collocation_nodes", "step1_nodes")
+"""Parameters that change the NLP's structure: the worker builds the new NLP once."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    kind: str  # "double", "int", "bool", "string", "double[]"
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    read_only: bool = False
+    choices: tuple[str, ...] = ()
+    length: int | None = None
+
+
+SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("robot_description_path", "string", "chaser URDF file (absolute, or relative to the repository)", read_only=True),
+    ParamSpec("root_joint", "string", "root joint of the free-floating base", read_only=True, choices=("planar", "free_flyer")),
+    ParamSpec("grasp_frame", "string", "chaser frame that grasps (changing it rebuilds the NLP)"),
+    ParamSpec("inertial_frame", "string", "frame id of the inertial planning frame; the chaser base is at its origin at t_0"),
+    ParamSpec("arm_initial_positions_deg", "double[]", "arm joint angles at t_0 (arm at rest), deg, URDF order"),
+    ParamSpec("kappa1", "double", "Eq. 9 weight of |w_b(t_f)|", 0.0, 1e6),
+    ParamSpec("kappa2", "double", "Eq. 9 weight of the integral of dphi^T dphi", 0.0, 1e6),
+    ParamSpec("kappa3", "double", "Eq. 9 weight of the integral of tau^T tau", 0.0, 1e6),
+    ParamSpec("mayer_omega_unit", "string", "unit of |w_b(t_f)| in the Mayer term", choices=("deg/s", "rad/s")),
+    ParamSpec("collocation_method", "string", "step-2 transcription (changing it rebuilds the NLP)", choices=METHODS),
+    ParamSpec("collocation_nodes", "int", "step-2 nodes (changing it rebuilds the NLP)", 4, 200),
+    ParamSpec("step1_nodes", "int", "step-1 trapezoidal nodes (changing it rebuilds the NLP)", 4, 200),
+    ParamSpec("tf_min_s", "double", "lower bound of the manoeuvre time t_f, s", 0.01, 3600.0),
+    ParamSpec("tf_max_s", "double", "upper bound of the manoeuvre time t_f, s", 0.01, 3600.0),
+    ParamSpec("collision_margin_m", "double", "clearance kept between bodies in the NLP, m", 0.0, 1.0),
+    ParamSpec("kinetic_energy_max_j", "double", "bound on the chaser's kinetic energy at t_f, J (0: none)", 0.0, 1e9),
+    ParamSpec("solver_time_limit_s", "double", "wall-time limit of both solver steps, s (then TIMEOUT)", 0.1, 3600.0),
+    ParamSpec("plan_on_estimate", "bool", "plan on target/odometry estimates (else only on requests)"),
+    ParamSpec("min_replan_period_s", "double", "at most one estimate-triggered plan per this period, s", 0.0, 3600.0),
+    ParamSpec("max_estimate_age_s", "double", "estimates older than this (node clock) are refused, s", 0.0, 3600.0),
+    ParamSpec("max_spin_rate_deg_s", "double", "estimates spinning faster are refused as implausible, deg/s", 0.0, 360.0),
+    ParamSpec("target.mass", "double", "target mass, kg", 1e-3, 1e7),
+    ParamSpec("target.inertia", "double[]", "target inertia about its centre of mass, body frame, row-major, kg m^2", length=9),
+    ParamSpec("target.grasp_point", "double[]", "grasp point, target body frame, m", length=3),
+    ParamSpec("target.approach_axis", "double[]", "approach direction into the target, body frame", length=3),
+    ParamSpec("target.shape", "string", "target body shape for collisions", choices=("box", "cylinder")),
+    ParamSpec("target.size", "double[]", "box edges [x, y, z] or cylinder [radius, length] (axis body y), m"),
+)
+_BY_NAME = {s.name: s for s in SPECS}
+
+
+def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in tree.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, name + "."))
+        else:
+            out[name] = v
+    return out
+
+
+def defaults(path: Path | None = None) -> dict[str, Any]:
+    """The default parameter values, from ``config/ff_planner.yaml``."""
+    p = path or config_dir() / "ff_planner.yaml"
+    tree = yaml.safe_load(p.read_text())["ff_planner"]["ros__parameters"]
+    values = _flatten(tree)
+    missing = set(_BY_NAME) - set(values)
+    if missing:
+        raise ValueError(f"{p}: no default for parameters {sorted(missing)}")
+    for spec in SPECS:
+        if spec.kind == "double":
+            values[spec.name] = float(values[spec.name])
+        elif spec.kind == "double[]":
+            values[spec.name] = [float(x) for x in values[spec.name]]
+    return values
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    d.type = {
+        "double": ParameterType.PARAMETER_DOUBLE,
+        "int": ParameterType.PARAMETER_INTEGER,
+        "bool": ParameterType.PARAMETER_BOOL,
+        "string": ParameterType.PARAMETER_STRING,
+        "double[]": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    }[spec.kind]
+    if spec.kind == "double" and spec.lo is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=spec.lo, to_value=spec.hi, step=0.0)]
+    if spec.kind == "int" and spec.lo is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+    if spec.choices:
+        d.additional_constraints = "one of: " + ", ".join(spec.choices)
+    if spec.length:
+        d.additional_constraints = f"exactly {spec.length} numbers"
+    return d
+
+
+def validate_changes(current: dict[str, Any], changes: dict[str, Any], *, n_arm: int, frames: set[str]) -> str | None:
+    """Reason the batch ``changes`` must be refused, or None if it is valid.
+
+    Checks each value (type, finiteness, range, choices, length) and the batch as a whole
+    against the current values (t_f bounds in order, a physical inertia, arm angle count).
+    """
+    merged = {**current, **changes}
+    for name, value in changes.items():
+        spec = _BY_NAME.get(name)
+        if spec is None:
+            continue
+        if spec.read_only:
+            return f"{name} is read-only"
+        if spec.kind == "double":
+            if not math.isfinite(value):
+                return f"{name} must be finite, got {value}"
+            if spec.lo is not None and not spec.lo <= value <= spec.hi:
+                return f"{name} must be in [{spec.lo}, {spec.hi}], got {value}"
+        if spec.kind == "int" and spec.lo is not None and not spec.lo <= value <= spec.hi:
+            return f"{name} must be in [{int(spec.lo)}, {int(spec.hi)}], got {value}"
+        if spec.choices and value not in spec.choices:
+            return f"{name} must be one of {list(spec.choices)}, got {value!r}"
+        if spec.kind == "double[]":
+            arr = np.asarray(value, dtype=float)
+            if spec.length and arr.size != spec.length:
+                return f"{name} must have {spec.length} numbers, got {arr.size}"
+            if not np.all(np.isfinite(arr)):
+                return f"{name} must be finite"
+        if spec.kind == "string" and not spec.choices and not value:
+            return f"{name} must not be empty"
+    if merged["tf_min_s"] >= merged["tf_max_s"]:
+        return f"tf_min_s ({merged['tf_min_s']}) must be < tf_max_s ({merged['tf_max_s']})"
+    if merged["grasp_frame"] not in frames:
+        return f"grasp_frame '{merged['grasp_frame']}' is not a frame of the chaser URDF"
+    if len(merged["arm_initial_positions_deg"]) != n_arm:
+        return f"arm_initial_positions_deg must have {n_arm} angles, got {len(merged['arm_initial_positions_deg'])}"
+    inertia = np.asarray(merged["target.inertia"], dtype=float).reshape(3, 3)
+    if not np.allclose(inertia, inertia.T, atol=1e-9 * max(1.0, np.abs(inertia).max())):
+        return "target.inertia must be symmetric"
+    eig = np.linalg.eigvalsh(inertia)
+    if eig.min() <= 0 or eig[0] + eig[1] < eig[2] * (1 - 1e-9):
+        return f"target.inertia is not a physical inertia (principal moments {np.round(eig, 6).tolist()})"
+    size = merged["target.size"]
+    if len(size) != (3 if merged["target.shape"] == "box" else 2) or min(size) <= 0:
+        return f"target.size must be {'3 edges' if merged['target.shape'] == 'box' else '[radius, length]'} > 0, got {size}"
+    if np.linalg.norm(merged["target.approach_axis"]) < 1e-9:
+        return "target.approach_axis must be a non-zero vector"
+    return None
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """An immutable snapshot of the parameters, taken by the worker at the start of a plan."""
+
+    values: dict[str, Any]
+
+    def __getitem__(self, name: str) -> Any:  # noqa: ANN401
+        return self.values[name]
+
+    @property
+    def urdf(self) -> Path:
+        return resolve_repo_path(self.values["robot_description_path"])
+
+    def structure(self) -> tuple[Any, ...]:
+        return tuple(self.values[n] for n in STRUCTURAL)

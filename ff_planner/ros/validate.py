@@ -1,0 +1,97 @@
+"""Every incoming message is checked here before any work: a refusal says what and why.
+
+Checks (nav2's validate_messages style): frame ids, finite numbers, unit quaternions (tiny
+errors are normalised with a warning, the rest refused), stamp age against the node's clock
+(``use_sim_time`` honoured by the caller's clock), plausible spin rate and target
+parameters, and a non-empty request id.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from nav_msgs.msg import Odometry
+
+from ff_planner_msgs.msg import PlanRequest
+
+__all__ = ["Refusal", "Checked", "check_odometry", "check_request", "QUATERNION_NORMALISE_TOL"]
+
+QUATERNION_NORMALISE_TOL = 1e-3
+"""|norm - 1| up to this is normalised with a warning; beyond it the estimate is refused."""
+
+
+class Refusal(Exception):
+    """An input that must not be planned for; ``str()`` is the reason."""
+
+
+@dataclass
+class Checked:
+    """A validated estimate: the normalised quaternion and warnings to report."""
+
+    quaternion_xyzw: np.ndarray
+    age_s: float
+    warnings: list[str] = field(default_factory=list)
+
+
+def _finite(name: str, values: list[float]) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise Refusal(f"{name} has a non-finite value ({values})")
+
+
+def check_odometry(
+    msg: Odometry, *, inertial_frame: str, now_s: float, max_age_s: float, max_spin_rate_deg_s: float, where: str = "target/odometry"
+) -> Checked:
+    """Validate a target estimate; raises Refusal with the reason."""
+    if msg.header.frame_id != inertial_frame:
+        raise Refusal(f"{where}: header.frame_id is '{msg.header.frame_id}', expected the inertial frame '{inertial_frame}'")
+    p = msg.pose.pose.position
+    o = msg.pose.pose.orientation
+    v = msg.twist.twist.linear
+    w = msg.twist.twist.angular
+    _finite(f"{where}: pose.position", [p.x, p.y, p.z])
+    _finite(f"{where}: pose.orientation", [o.x, o.y, o.z, o.w])
+    _finite(f"{where}: twist.linear", [v.x, v.y, v.z])
+    _finite(f"{where}: twist.angular", [w.x, w.y, w.z])
+    q = np.array([o.x, o.y, o.z, o.w])
+    n = float(np.linalg.norm(q))
+    warnings: list[str] = []
+    if n == 0.0:
+        raise Refusal(f"{where}: pose.orientation is the zero quaternion")
+    if abs(n - 1.0) > QUATERNION_NORMALISE_TOL:
+        raise Refusal(f"{where}: pose.orientation is not a unit quaternion (norm {n:.6f})")
+    if abs(n - 1.0) > 1e-9:
+        warnings.append(f"{where}: pose.orientation norm {n:.6f} normalised")
+    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    if stamp == 0.0:
+        raise Refusal(f"{where}: header.stamp is zero")
+    age = now_s - stamp
+    if age > max_age_s:
+        raise Refusal(f"{where}: estimate is stale ({age:.3f} s old, max_estimate_age_s = {max_age_s})")
+    if age < -max_age_s:
+        raise Refusal(f"{where}: header.stamp is {-age:.3f} s in the future of the node's clock")
+    rate = math.degrees(math.sqrt(w.x**2 + w.y**2 + w.z**2))
+    if rate > max_spin_rate_deg_s:
+        raise Refusal(f"{where}: spin rate {rate:.2f} deg/s exceeds max_spin_rate_deg_s = {max_spin_rate_deg_s}")
+    if not msg.child_frame_id:
+        warnings.append(f"{where}: child_frame_id is empty (twist taken in the target body frame)")
+    return Checked(quaternion_xyzw=q / n, age_s=age, warnings=warnings)
+
+
+def check_request(msg: PlanRequest) -> None:
+    """Validate the PlanRequest fields beyond the estimate; raises Refusal."""
+    if not msg.request_id:
+        raise Refusal("plan_request: request_id is empty")
+    _finite("plan_request: target_mass", [msg.target_mass])
+    if msg.target_mass < 0:
+        raise Refusal(f"plan_request: target_mass must be >= 0 (0: use the parameter), got {msg.target_mass}")
+    inertia = list(msg.target_inertia)
+    _finite("plan_request: target_inertia", inertia)
+    if any(inertia):
+        I = np.asarray(inertia).reshape(3, 3)
+        eig = np.linalg.eigvalsh(0.5 * (I + I.T))
+        if not np.allclose(I, I.T) or eig.min() <= 0 or eig[0] + eig[1] < eig[2] * (1 - 1e-9):
+            raise Refusal(f"plan_request: target_inertia is not a physical inertia ({inertia})")
+    g = msg.grasp_point
+    _finite("plan_request: grasp_point", [g.x, g.y, g.z])
