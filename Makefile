@@ -79,11 +79,8 @@ test: setup
 
 demo: setup
 	@mkdir -p out
-	echo "==> demo: planning the paper's generic spacecraft capture (config/scenarios/paper_sc_target.yaml)"
-	echo "    (the ROS 2 node path of the demo is issue #4; this runs the same core through the CLI)"
-	$(VENV)/bin/ff-planner plan --scenario config/scenarios/paper_sc_target.yaml \
-	  --output out/plan.json --plot out/plan.png
-	echo "==> wrote out/plan.json and out/plan.png"
+	echo "==> demo: a GNC-like client sends the paper's generic spacecraft target to ff-planner-node"
+	$(PY) tools/demo_gnc.py
 
 bench: setup
 	@$(PY) tools/bench.py --repeat 3

@@ -252,7 +252,19 @@ class FFPlannerNode(Node):
             self._pub_momentum.publish(convert.momentum_diagnostics(plan, stamp, frame, request_id))
             self._pub_markers.publish(convert.markers(plan, stamp, frame))
         self.plans_done += 1
+        if cfg["output_dir"]:
+            self._write_plan(plan, cfg)
         self._answer(job, plan.status, plan.status_text, plan=plan)
+
+    def _write_plan(self, plan: Any, cfg: NodeConfig) -> None:  # noqa: ANN401
+        from ff_planner.paths import resolve_repo_path
+        from ff_planner.plan import write_plan
+        from ff_planner.plots import plot_plan
+
+        out = resolve_repo_path(cfg["output_dir"])
+        write_plan(plan, out / "plan.json")
+        plot_plan(plan, out / "plan.png")
+        self.get_logger().info(f"wrote {out / 'plan.json'} and {out / 'plan.png'}")
 
     def _answer(self, job: _Job, status: str, text: str, plan: Any = None) -> None:  # noqa: ANN401
         request_id = job.request.request_id if job.request is not None else ""

@@ -60,6 +60,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("min_replan_period_s", "double", "at most one estimate-triggered plan per this period, s", 0.0, 3600.0),
     ParamSpec("max_estimate_age_s", "double", "estimates older than this (node clock) are refused, s", 0.0, 3600.0),
     ParamSpec("max_spin_rate_deg_s", "double", "estimates spinning faster are refused as implausible, deg/s", 0.0, 360.0),
+    ParamSpec("output_dir", "string", "if set, each plan is also written there as plan.json and plan.png"),
     ParamSpec("target.mass", "double", "target mass, kg", 1e-3, 1e7),
     ParamSpec("target.inertia", "double[]", "target inertia about its centre of mass, body frame, row-major, kg m^2", length=9),
     ParamSpec("target.grasp_point", "double[]", "grasp point, target body frame, m", length=3),
@@ -145,7 +146,7 @@ def validate_changes(current: dict[str, Any], changes: dict[str, Any], *, n_arm:
                 return f"{name} must have {spec.length} numbers, got {arr.size}"
             if not np.all(np.isfinite(arr)):
                 return f"{name} must be finite"
-        if spec.kind == "string" and not spec.choices and not value:
+        if spec.kind == "string" and not spec.choices and not value and name != "output_dir":
             return f"{name} must not be empty"
     if merged["tf_min_s"] >= merged["tf_max_s"]:
         return f"tf_min_s ({merged['tf_min_s']}) must be < tf_max_s ({merged['tf_max_s']})"

@@ -1,0 +1,310 @@
+"""ff-planner-node in-process with real rclpy: estimate -> trajectory, refusals, parameters,
+concurrency, request/result pairing. One node (NLPs built once) serves the module."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.context import Context
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from ff_planner.ros.node import LATCHED_QOS, RESULT_QOS, FFPlannerNode
+from ff_planner.ros.params import SPECS, defaults
+from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
+
+SC_COM = (0.3149, 5.2615)  # the paper's generic S/C target: nozzle at r_gf, pointing at the chaser
+
+
+class Harness:
+    def __init__(self) -> None:
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = FFPlannerNode(context=self.ctx)
+        self.client = Node("gnc_test_client", context=self.ctx)
+        self.results: list[PlanResult] = []
+        self.trajectories: list[JointTrajectory] = []
+        self.momenta: list[MomentumDiagnostics] = []
+        self.markers: list[MarkerArray] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        c = self.client
+        c.create_subscription(PlanResult, "/ff_planner/plan_result", self.results.append, RESULT_QOS)
+        c.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", self.trajectories.append, LATCHED_QOS)
+        c.create_subscription(MomentumDiagnostics, "/ff_planner/momentum", self.momenta.append, LATCHED_QOS)
+        c.create_subscription(MarkerArray, "/ff_planner/markers", self.markers.append, LATCHED_QOS)
+        c.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 50)
+        self.estimates = c.create_publisher(Odometry, "/target/odometry", QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
+        self.requests = c.create_publisher(PlanRequest, "/ff_planner/plan_request", QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE))
+        self.set_client = c.create_client(SetParameters, "/ff_planner/set_parameters")
+        self.get_client = c.create_client(GetParameters, "/ff_planner/get_parameters")
+        self.executor = MultiThreadedExecutor(num_threads=2, context=self.ctx)
+        self.executor.add_node(self.node)
+        self.executor.add_node(c)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def wait(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if done():
+                return True
+            time.sleep(0.02)
+        return done()
+
+    def odometry(self, **kw: float) -> Odometry:
+        o = Odometry()
+        o.header.frame_id = kw.pop("frame", "inertial") if "frame" in kw else "inertial"
+        o.child_frame_id = "target"
+        o.header.stamp = self.node.get_clock().now().to_msg()
+        o.pose.pose.position.x, o.pose.pose.position.y = SC_COM
+        o.pose.pose.orientation.w = 1.0
+        o.twist.twist.angular.z = math.radians(-5.0)
+        return o
+
+    def request(self, request_id: str, odom: Odometry | None = None) -> PlanRequest:
+        return PlanRequest(request_id=request_id, target=odom or self.odometry())
+
+    def set_params(self, **values: object) -> list:
+        msgs = []
+        for name, value in values.items():
+            pv = ParameterValue()
+            if isinstance(value, bool):
+                pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
+            elif isinstance(value, int):
+                pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, value
+            elif isinstance(value, float):
+                pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
+            elif isinstance(value, str):
+                pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
+            else:
+                pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, list(value)
+            msgs.append(ParameterMsg(name=name.replace("__", "."), value=pv))
+        assert self.set_client.wait_for_service(timeout_sec=10)
+        future = self.set_client.call_async(SetParameters.Request(parameters=msgs))
+        assert self.wait(future.done, 10)
+        return future.result().results
+
+    def close(self) -> None:
+        self.node.shutdown()
+        self.executor.shutdown()
+        self.ctx.try_shutdown()
+
+
+@pytest.fixture(scope="module")
+def h() -> Iterator[Harness]:
+    harness = Harness()
+    assert harness.wait(harness.node.idle, 120), "the node did not finish building its NLPs"
+    yield harness
+    harness.close()
+
+
+def _result_for(h: Harness, request_id: str, timeout_s: float = 120) -> PlanResult:
+    assert h.wait(lambda: any(r.request_id == request_id for r in h.results), timeout_s), f"no result for {request_id}"
+    return next(r for r in h.results if r.request_id == request_id)
+
+
+def test_defaults_equal_the_params_file(h: Harness) -> None:
+    d = defaults()
+    for spec in SPECS:
+        value = h.node.get_parameter(spec.name).value
+        assert (list(value) if isinstance(value, list | tuple | np.ndarray) else value) == d[spec.name], spec.name
+
+
+def test_estimate_gives_a_valid_trajectory(h: Harness) -> None:
+    n_before = len(h.trajectories)
+    h.estimates.publish(h.odometry())
+    assert h.wait(lambda: len(h.trajectories) > n_before, 120), "no trajectory for a good estimate"
+    traj = h.trajectories[-1]
+    assert traj.joint_names == ["joint_1", "joint_2", "joint_3", "joint_4"]
+    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in traj.points])
+    assert len(t) >= 200 and t[0] == 0.0 and np.all(np.diff(t) > 0)
+    for p in traj.points:
+        for field in (p.positions, p.velocities, p.accelerations, p.effort):
+            assert len(field) == 4 and np.all(np.isfinite(field))
+    # the plan ends at contact moving with the target: non-zero final joint rates
+    assert np.linalg.norm(traj.points[-1].velocities) > 1e-3
+    assert h.wait(lambda: bool(h.momenta) and bool(h.markers), 10)
+    assert h.momenta[-1].eq6_satisfied and h.momenta[-1].l_b_final_ratio <= 0.05
+    assert len(h.markers[-1].markers) == 3
+
+
+BAD = {
+    "wrong_frame": (lambda o: setattr(o.header, "frame_id", "map"), "inertial frame"),
+    "nan_position": (lambda o: setattr(o.pose.pose.position, "x", float("nan")), "non-finite"),
+    "zero_quaternion": (lambda o: setattr(o.pose.pose.orientation, "w", 0.0), "zero quaternion"),
+    "non_unit_quaternion": (lambda o: setattr(o.pose.pose.orientation, "w", 1.2), "not a unit quaternion"),
+    "stale": (lambda o: setattr(o.header.stamp, "sec", o.header.stamp.sec - 60), "stale"),
+    "spin_too_fast": (lambda o: setattr(o.twist.twist.angular, "z", math.radians(90.0)), "spin rate"),
+    "inf_twist": (lambda o: setattr(o.twist.twist.linear, "y", float("inf")), "non-finite"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_request_is_refused_with_a_reason(h: Harness, case: str) -> None:
+    edit, reason = BAD[case]
+    odom = h.odometry()
+    edit(odom)
+    n_traj = len(h.trajectories)
+    h.requests.publish(h.request(f"bad-{case}", odom))
+    result = _result_for(h, f"bad-{case}", 30)
+    assert result.status == PlanResult.STATUS_REFUSED
+    assert reason in result.status_text
+    assert len(h.trajectories) == n_traj
+
+
+@pytest.mark.parametrize("case", ["wrong_frame", "non_unit_quaternion", "stale"])
+def test_bad_estimate_is_refused_on_diagnostics(h: Harness, case: str) -> None:
+    edit, reason = BAD[case]
+    odom = h.odometry()
+    edit(odom)
+    n_traj = len(h.trajectories)
+    n_diag = len(h.diagnostics)
+    h.estimates.publish(odom)
+
+    def refused() -> bool:
+        return any(
+            s.level == DiagnosticStatus.WARN and "refused" in s.message and reason in s.message
+            for d in h.diagnostics[n_diag:]
+            for s in d.status
+        )
+
+    assert h.wait(refused, 10)
+    time.sleep(0.5)
+    assert len(h.trajectories) == n_traj
+
+
+def test_request_with_bad_fields_and_then_a_good_one(h: Harness) -> None:
+    bad = h.request("bad-inertia")
+    bad.target_inertia = [1.0, 0, 0, 0, 1.0, 0, 0, 0, 5.0]
+    h.requests.publish(bad)
+    h.requests.publish(h.request("good-after-bad"))
+    assert _result_for(h, "bad-inertia").status == PlanResult.STATUS_REFUSED
+    good = _result_for(h, "good-after-bad")
+    assert good.status == PlanResult.STATUS_SOLVED, good.status_text
+    assert good.final_position_error_m <= 0.03 and good.final_velocity_error_mps <= 0.01
+
+
+def test_slightly_off_quaternion_is_normalised(h: Harness) -> None:
+    odom = h.odometry()
+    odom.pose.pose.orientation.w = 1.0004
+    h.requests.publish(h.request("normalised", odom))
+    assert _result_for(h, "normalised").status == PlanResult.STATUS_SOLVED
+
+
+def test_parameter_refusals_and_acceptance(h: Harness) -> None:
+    refused = {
+        "tf_min_s": 80.0,  # not < tf_max_s
+        "collocation_method": "radau",
+        "target.inertia": [1.0, 0, 0, 0, 1.0, 0, 0, 0, 5.0],
+        "kappa1": -1.0,
+        "robot_description_path": "/tmp/other.urdf",
+        "grasp_frame": "no_such_frame",
+    }
+    for name, value in refused.items():
+        (res,) = h.set_params(**{name: value})
+        assert not res.successful, name
+        assert res.reason, name
+    assert h.node.get_parameter("tf_min_s").value == 1.0
+    # accepted, and in force on the next plan
+    (res,) = h.set_params(tf_max_s=3.0)
+    assert res.successful, res.reason
+    h.requests.publish(h.request("short-tf"))
+    result = _result_for(h, "short-tf")
+    assert result.status == PlanResult.STATUS_SOLVED, result.status_text
+    assert result.final_time_s == pytest.approx(3.0, abs=1e-6)
+    (res,) = h.set_params(tf_max_s=60.0)
+    assert res.successful
+
+
+def test_parameter_service_answers_during_a_solve(h: Harness) -> None:
+    n = len(h.results)
+    h.requests.publish(h.request("long-one"))
+    assert h.wait(lambda: h.node._state == "planning", 30)
+    assert h.get_client.wait_for_service(timeout_sec=5)
+    future = h.get_client.call_async(GetParameters.Request(names=["kappa1"]))
+    assert h.wait(future.done, 5)
+    answered_while_planning = h.node._state == "planning" and len(h.results) == n
+    assert future.result().values[0].double_value == 1.0
+    _result_for(h, "long-one")
+    assert answered_while_planning, "the parameter service waited for the solve"
+
+
+def test_burst_of_100_requests_each_answered_once_in_order(h: Harness) -> None:
+    ids = [f"burst-{k:03d}" for k in range(100)]
+    good = {ids[0], ids[50], ids[99]}
+    n = len(h.results)
+    for rid in ids:
+        odom = h.odometry()
+        if rid not in good:
+            odom.header.stamp.sec -= 60  # stale: refused, cheaply, but still answered
+        h.requests.publish(h.request(rid, odom))
+    assert h.wait(lambda: sum(r.request_id.startswith("burst-") for r in h.results[n:]) >= 100, 240)
+    time.sleep(0.5)
+    got = [r for r in h.results[n:] if r.request_id.startswith("burst-")]
+    assert [r.request_id for r in got] == ids
+    for r in got:
+        expected = PlanResult.STATUS_SOLVED if r.request_id in good else PlanResult.STATUS_REFUSED
+        assert r.status == expected, (r.request_id, r.status_text)
+
+
+def test_solver_time_limit_gives_timeout(h: Harness) -> None:
+    (res,) = h.set_params(solver_time_limit_s=0.1)
+    assert res.successful
+    try:
+        h.requests.publish(h.request("too-slow"))
+        result = _result_for(h, "too-slow")
+        assert result.status == PlanResult.STATUS_TIMEOUT, result.status_text
+    finally:
+        h.set_params(solver_time_limit_s=60.0)
+
+
+def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
+    (res,) = h.set_params(collocation_nodes=24)
+    assert res.successful
+    try:
+        h.requests.publish(h.request("nodes-24"))
+        assert _result_for(h, "nodes-24").status == PlanResult.STATUS_SOLVED
+        assert h.node.planner.settings.nodes == 24
+        planner = h.node.planner
+        h.requests.publish(h.request("nodes-24-again"))
+        assert _result_for(h, "nodes-24-again").status == PlanResult.STATUS_SOLVED
+        assert h.node.planner is planner  # not rebuilt for an unchanged structure
+    finally:
+        h.set_params(collocation_nodes=30)
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_node_process_shuts_down_cleanly(sig: str) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.prefix) / "bin" / "ff-planner-node"
+    proc = subprocess.Popen([str(exe)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
+    time.sleep(3.0)  # up and building its NLPs
+    assert proc.poll() is None, proc.stdout.read()
+    proc.send_signal(getattr(signal, sig))
+    try:
+        rc = proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    out = proc.stdout.read()
+    assert rc == 0, out
+    assert "Traceback" not in out, out

@@ -1,0 +1,107 @@
+"""The demo: a GNC-like client talks to ff-planner-node over ROS 2.
+
+Starts ``ff-planner-node`` in its own process (default parameters: the paper's generic
+spacecraft scenario, ``output_dir:=out``), publishes one target estimate on
+``target/odometry`` as a GNC stack would, waits for the trajectory, the momentum diagnostics
+and the plan result, and prints what came back. The node writes out/plan.json and
+out/plan.png.
+
+usage: .venv/bin/python tools/demo_gnc.py [--timeout S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import JointTrajectory
+
+from ff_planner.ros.node import LATCHED_QOS, RESULT_QOS
+from ff_planner_msgs.msg import MomentumDiagnostics, PlanResult
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--timeout", type=float, default=180.0)
+    args = ap.parse_args()
+    env = dict(os.environ)
+    env.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(100, 200)))
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+    node_exe = Path(sys.prefix) / "bin" / "ff-planner-node"
+    print(f"demo: starting {node_exe.name} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}) ...", flush=True)
+    proc = subprocess.Popen(
+        [str(node_exe), "--ros-args", "-p", "output_dir:=out", "--log-level", "warn"], cwd=REPO, env=env
+    )
+    rclpy.init()
+    gnc = Node("gnc_demo")
+    got: dict[str, object] = {}
+    gnc.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", lambda m: got.setdefault("traj", m), LATCHED_QOS)
+    gnc.create_subscription(MomentumDiagnostics, "/ff_planner/momentum", lambda m: got.setdefault("momentum", m), LATCHED_QOS)
+    gnc.create_subscription(PlanResult, "/ff_planner/plan_result", lambda m: got.setdefault("result", m), RESULT_QOS)
+    pub = gnc.create_publisher(Odometry, "/target/odometry", QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        # wait for the node to subscribe, then send the estimate once a second until a plan starts
+        t_start = time.monotonic()
+        sent_at = None
+        while time.monotonic() - t_start < args.timeout and "result" not in got:
+            rclpy.spin_once(gnc, timeout_sec=0.2)
+            if proc.poll() is not None:
+                print(f"demo: the node exited with code {proc.returncode}", file=sys.stderr)
+                return 1
+            if pub.get_subscription_count() and (sent_at is None or time.monotonic() - sent_at > 5.0) and "traj" not in got:
+                o = Odometry()
+                o.header.stamp = gnc.get_clock().now().to_msg()
+                o.header.frame_id = "inertial"
+                o.child_frame_id = "target"
+                o.pose.pose.position.x, o.pose.pose.position.y = 0.3149, 5.2615
+                o.pose.pose.orientation.w = 1.0
+                o.twist.twist.angular.z = math.radians(-5.0)
+                pub.publish(o)
+                sent_at = time.monotonic()
+                print("demo: GNC sent the target estimate (generic S/C, -5 deg/s flat spin) on /target/odometry", flush=True)
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and not ("traj" in got and "momentum" in got):
+            rclpy.spin_once(gnc, timeout_sec=0.1)
+        if "result" not in got:
+            print("demo: no plan result within the timeout", file=sys.stderr)
+            return 1
+        r = got["result"]
+        print(f"demo: plan result: status {r.status} ({r.status_text}); latency {time.monotonic() - sent_at:.1f} s after the estimate")
+        print(f"      t_f {r.final_time_s:.2f} s, solve {r.solve_time_s:.2f} s, |L_b(t_f)| {r.l_b_final_norm:.4f} N m s, "
+              f"grasp error {100 * r.final_position_error_m:.4f} cm / {100 * r.final_velocity_error_mps:.4f} cm/s (re-simulated)")
+        if "traj" in got:
+            t = got["traj"]
+            last = t.points[-1]
+            print(f"      joint trajectory: {len(t.points)} points, joints {list(t.joint_names)}, "
+                  f"final rates {np.round(np.degrees(last.velocities), 2).tolist()} deg/s")
+        if "momentum" in got:
+            m = got["momentum"]
+            print(f"      momentum: L_t z {m.l_t.z:.2f} N m s; L_b z {m.l_b[0].z:.2f} -> {m.l_b[-1].z:.2f}, "
+                  f"L_bm z {m.l_bm[0].z:.2f} -> {m.l_bm[-1].z:.2f} N m s; Eq. 6 {'holds' if m.eq6_satisfied else 'fails'}")
+        print("demo: the node wrote out/plan.json and out/plan.png")
+        return 0 if r.status == PlanResult.STATUS_SOLVED else 3
+    finally:
+        gnc.destroy_node()
+        rclpy.try_shutdown()
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
