@@ -5,6 +5,8 @@ Subcommands:
   preview  the foundation preview: load the default chaser, print the paper's initial state
            (Eq. 13) with the pre-loaded base momentum (Eq. 12) and its split (Eq. 4-5)
   plan     plan a capture approach for a scenario, verify it, write the plan file (and a plot)
+  replay   publish a recorded bag (MCAP) with /clock into a running ROS 2 graph
+  record   record the planner node's outputs into an MCAP bag
 
 Exit codes of ``plan``: 0 a plan was found and written; 2 the input is invalid (one line on
 stderr naming the file and field); 3 no feasible plan (the plan file is still written, its
@@ -180,6 +182,24 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0 if plan.solved else 3
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from ff_planner.ros.bags import replay_main
+
+    return replay_main(Path(args.bag), rate=args.rate, clock=not args.no_clock)
+
+
+def _cmd_record(args: argparse.Namespace) -> int:
+    from ff_planner.ros.bags import DEFAULT_RECORD_TOPICS, record_main
+
+    topics = None
+    if args.topic:
+        unknown = [t for t in args.topic if t not in DEFAULT_RECORD_TOPICS]
+        if unknown:
+            raise UsageError(f"--topic: unknown topics {unknown}; known: {sorted(DEFAULT_RECORD_TOPICS)}")
+        topics = {t: DEFAULT_RECORD_TOPICS[t] for t in args.topic}
+    return record_main(Path(args.output), duration_s=args.duration, topics=topics)
+
+
 class UsageError(FFPlannerError):
     """A command-line option is invalid."""
 
@@ -203,6 +223,16 @@ def build_parser() -> argparse.ArgumentParser:
     p_plan.add_argument("--verbose", action="store_true", help="show IPOPT's iteration log")
     p_plan.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p_plan.set_defaults(func=_cmd_plan)
+    p_rep = sub.add_parser("replay", help="publish a bag with /clock (for a node with use_sim_time)")
+    p_rep.add_argument("bag", help="bag folder (MCAP), e.g. test/data/gnc_sc_estimates")
+    p_rep.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    p_rep.add_argument("--no-clock", action="store_true", help="do not publish /clock")
+    p_rep.set_defaults(func=_cmd_replay)
+    p_rec = sub.add_parser("record", help="record ff_planner's outputs into an MCAP bag")
+    p_rec.add_argument("output", help="bag folder to create")
+    p_rec.add_argument("--duration", type=float, default=30.0, help="seconds to record")
+    p_rec.add_argument("--topic", action="append", help="topic to record (repeatable; default: all outputs)")
+    p_rec.set_defaults(func=_cmd_record)
     return parser
 
 

@@ -200,13 +200,18 @@ class FFPlannerNode(Node):
     def _take_job(self) -> _Job | None:
         if self._jobs:
             return self._jobs.popleft()
-        if self._latest_estimate is not None:
-            cfg = self.config()
-            if time.monotonic() - self._last_estimate_plan >= cfg["min_replan_period_s"]:
-                job, self._latest_estimate = self._latest_estimate, None
-                self._last_estimate_plan = time.monotonic()
-                return job
+        if self._estimate_due():
+            job, self._latest_estimate = self._latest_estimate, None
+            self._last_estimate_plan = self._now_s()
+            return job
         return None
+
+    def _estimate_due(self) -> bool:
+        """An estimate waits and its replan period has passed (on the node's clock: sim time
+        when replaying a bag)."""
+        if self._latest_estimate is None:
+            return False
+        return self._now_s() - self._last_estimate_plan >= self.config()["min_replan_period_s"]
 
     def _ensure_planner(self, cfg: NodeConfig) -> Planner:
         if self.chaser is None:
@@ -312,9 +317,10 @@ class FFPlannerNode(Node):
         self._worker.join(timeout=timeout_s)
 
     def idle(self) -> bool:
-        """True when nothing is queued or running (for tests and the demo)."""
+        """True when nothing runs and nothing is due (an estimate held back by the replan
+        period does not count)."""
         with self._wake:
-            return self._state == "idle" and not self._jobs and self._latest_estimate is None
+            return self._state == "idle" and not self._jobs and not self._estimate_due()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""The foundation node starts, loads the model and reports on /diagnostics."""
+"""The node reports on /diagnostics at 1 Hz, and a bad model is reported, not crashed."""
 
 from __future__ import annotations
 
@@ -20,20 +20,23 @@ def _heartbeat(overrides: list[Parameter] | None = None) -> DiagnosticStatus:
         executor.add_node(node)
         executor.add_node(probe)
         assert node.get_name() == "ff_planner"
-        assert spin_until(executor, lambda: bool(got), timeout_s=10.0), "no /diagnostics heartbeat"
-        node.destroy_node()
-        probe.destroy_node()
+        try:
+            assert spin_until(executor, lambda: bool(got), timeout_s=10.0), "no /diagnostics heartbeat"
+        finally:
+            node.shutdown()
+            node.destroy_node()
+            probe.destroy_node()
     (status,) = got[0].status
     assert status.name == "ff_planner: planning"
     return status
 
 
-def test_heartbeat_says_planning_is_not_available_yet() -> None:
+def test_heartbeat_reports_the_worker_state() -> None:
     status = _heartbeat()
-    assert status.level == DiagnosticStatus.WARN
-    assert "planning not available yet" in status.message
+    assert status.level == DiagnosticStatus.OK
     values = {kv.key: kv.value for kv in status.values}
-    assert values["arm_joints"] == "joint_1,joint_2,joint_3,joint_4"
+    assert values["state"] in ("starting", "building the NLPs", "idle")
+    assert values["queued"] == "0"
 
 
 def test_bad_model_is_reported_not_crashed() -> None:

@@ -1,0 +1,19 @@
+# Expected outputs of ff-planner-node for the bag gnc_sc_estimates (tools/make_test_bag.py),
+# replayed at rate 2 with /clock into the node on sim time, default parameters but
+# min_replan_period_s = 60 (so only the first estimate is planned).
+# Measured 2026-12-14 with test/ros/test_bag_regression.py:run_replay on the dev machine:
+#   first plan: solved, t_f = 3.745 s, |L_b(t_f)| = 2.8e-5 N m s, final joints
+#   [-6.915, 31.649, 11.097, -51.03] deg, L_t z = -50.80 N m s (noisy rate estimate).
+#   (With the default 5 s period a second plan, 5 s later in sim time, was infeasible: the
+#   nozzle has turned 25 deg further away by then.)
+# Tolerances cover solver and platform variation, not behaviour changes.
+min_plans: 1
+max_plans: 1
+t_f_s: 3.745
+t_f_tol_s: 0.2
+l_b_final_norm_max: 2.5        # 5 % of |L_t|: the ideal distribution
+first_stamp_sec: 1000
+final_joint_positions_deg: [-6.915, 31.649, 11.097, -51.03]
+joint_tol_deg: 3.0
+l_t_z: -50.80
+l_t_tol: 0.5

@@ -1,0 +1,102 @@
+"""Bag regression: replay the bundled noisy GNC estimate stream (with /clock) into the node
+running on sim time, record its outputs with the shared Recorder, read them back with
+rosbags and compare against stored expectations, with tolerances (not bytes)."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ff_planner.paths import repo_root
+from ff_planner.ros.bags import Recorder, read_messages, replay, typestore
+from ff_planner.ros.node import LATCHED_QOS, FFPlannerNode
+
+DATA = repo_root() / "test" / "data"
+BAG = DATA / "gnc_sc_estimates"
+EXPECTED = DATA / "gnc_sc_estimates.expected.yaml"
+OUTPUTS = {
+    "/ff_planner/plan_result": "ff_planner_msgs/msg/PlanResult",
+    "/ff_planner/momentum": "ff_planner_msgs/msg/MomentumDiagnostics",
+    "/ff_planner/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
+}
+
+
+def run_replay(bag: Path, out: Path, rate: float = 2.0) -> dict[str, list]:
+    """Replay ``bag`` into a fresh node (use_sim_time), record its outputs into ``out``."""
+    ctx = Context()
+    rclpy.init(context=ctx)
+    # one estimate-triggered plan per 60 s of bag time: the first estimate only
+    overrides = [Parameter("use_sim_time", value=True), Parameter("min_replan_period_s", value=60.0)]
+    node = FFPlannerNode(context=ctx, parameter_overrides=overrides)
+    player = Node("bag_player", context=ctx)
+    recorder_node = Node("bag_recorder", context=ctx)
+    recorder = Recorder(recorder_node, OUTPUTS)
+    ex = MultiThreadedExecutor(num_threads=2, context=ctx)
+    for n in (node, player, recorder_node):
+        ex.add_node(n)
+    spinner = threading.Thread(target=ex.spin, daemon=True)
+    spinner.start()
+    t_start = time.monotonic()
+    try:
+        deadline = time.monotonic() + 120
+        while not node.idle() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(1.0)  # discovery between the player and the node
+        replay(player, bag, rate=rate)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (node.idle() and any(t == "/ff_planner/plan_result" for t, _, _ in recorder.buffer)):
+            time.sleep(0.1)
+        time.sleep(1.0)
+        print(f"replay: {time.monotonic() - t_start:.1f} s in all")
+    finally:
+        node.shutdown()
+        ex.shutdown()
+        ctx.try_shutdown()
+    recorder.close(out)
+    store = typestore()
+    decoded: dict[str, list] = {t: [] for t in OUTPUTS}
+    for topic, msgtype, _, raw in read_messages(out):
+        decoded[topic].append(store.deserialize_cdr(raw, msgtype))
+    return decoded
+
+
+@pytest.fixture(scope="module")
+def replayed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list]:
+    return run_replay(BAG, tmp_path_factory.mktemp("bags") / "outputs")
+
+
+def test_bag_replay_matches_expectations(replayed: dict[str, list]) -> None:
+    exp = yaml.safe_load(EXPECTED.read_text())
+    results = replayed["/ff_planner/plan_result"]
+    assert exp["min_plans"] <= len(results) <= exp["max_plans"]
+    first = results[0]
+    assert first.status == 0, first.status_text
+    assert first.final_time_s == pytest.approx(exp["t_f_s"], abs=exp["t_f_tol_s"])
+    assert first.l_b_final_norm <= exp["l_b_final_norm_max"]
+    assert first.final_position_error_m <= 0.03 and first.final_velocity_error_mps <= 0.01
+    # the planned manoeuvre starts at the estimate's (bag, sim) time
+    traj = replayed["/ff_planner/joint_trajectory"][0]
+    assert traj.header.stamp.sec == exp["first_stamp_sec"]
+    final = np.degrees(traj.points[-1].positions)
+    np.testing.assert_allclose(final, exp["final_joint_positions_deg"], atol=exp["joint_tol_deg"])
+    mom = replayed["/ff_planner/momentum"][0]
+    assert mom.eq6_satisfied
+    assert mom.l_t.z == pytest.approx(exp["l_t_z"], abs=exp["l_t_tol"])
+
+
+def test_recorded_bag_round_trips(replayed: dict[str, list]) -> None:
+    # every recorded output deserialises with the bag's typestore (ff_planner_msgs included)
+    assert all(replayed[t] for t in OUTPUTS)
+    for traj in replayed["/ff_planner/joint_trajectory"]:
+        t = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in traj.points]
+        assert np.all(np.diff(t) > 0)
