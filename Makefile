@@ -84,6 +84,7 @@ demo: setup
 
 bench: setup
 	@$(PY) tools/bench.py --repeat 3
+	$(PY) tools/bench_node.py --runs 5
 
 lock:
 	@tmp=$$(mktemp -d)

@@ -36,6 +36,7 @@ REPO = Path(__file__).resolve().parent.parent
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--timeout", type=float, default=180.0)
+    ap.add_argument("--output-dir", default="out", help="where the node writes plan.json and plan.png")
     args = ap.parse_args()
     env = dict(os.environ)
     env.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(100, 200)))
@@ -43,7 +44,7 @@ def main() -> int:
     node_exe = Path(sys.prefix) / "bin" / "ff-planner-node"
     print(f"demo: starting {node_exe.name} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}) ...", flush=True)
     proc = subprocess.Popen(
-        [str(node_exe), "--ros-args", "-p", "output_dir:=out", "--log-level", "warn"], cwd=REPO, env=env
+        [str(node_exe), "--ros-args", "-p", f"output_dir:={args.output_dir}", "--log-level", "warn"], cwd=REPO, env=env
     )
     rclpy.init()
     gnc = Node("gnc_demo")
@@ -91,7 +92,7 @@ def main() -> int:
             m = got["momentum"]
             print(f"      momentum: L_t z {m.l_t.z:.2f} N m s; L_b z {m.l_b[0].z:.2f} -> {m.l_b[-1].z:.2f}, "
                   f"L_bm z {m.l_bm[0].z:.2f} -> {m.l_bm[-1].z:.2f} N m s; Eq. 6 {'holds' if m.eq6_satisfied else 'fails'}")
-        print("demo: the node wrote out/plan.json and out/plan.png")
+        print(f"demo: the node wrote {args.output_dir}/plan.json and {args.output_dir}/plan.png")
         return 0 if r.status == PlanResult.STATUS_SOLVED else 3
     finally:
         gnc.destroy_node()

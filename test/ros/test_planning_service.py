@@ -296,7 +296,8 @@ def test_node_process_shuts_down_cleanly(sig: str) -> None:
     from pathlib import Path
 
     exe = Path(sys.prefix) / "bin" / "ff-planner-node"
-    proc = subprocess.Popen([str(exe)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(220 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10))
+    proc = subprocess.Popen([str(exe)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     time.sleep(3.0)  # up and building its NLPs
     assert proc.poll() is None, proc.stdout.read()
     proc.send_signal(getattr(signal, sig))
@@ -308,3 +309,26 @@ def test_node_process_shuts_down_cleanly(sig: str) -> None:
     out = proc.stdout.read()
     assert rc == 0, out
     assert "Traceback" not in out, out
+
+
+def test_gnc_client_in_another_process_gets_a_trajectory(tmp_path) -> None:  # noqa: ANN001
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ff_planner.paths import repo_root
+
+    import os
+
+    # another domain: this module's in-process node must not answer the demo's estimate
+    domain = str(201 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 15)
+    proc = subprocess.run(
+        [sys.executable, str(repo_root() / "tools" / "demo_gnc.py"), "--output-dir", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=dict(os.environ, ROS_DOMAIN_ID=domain),
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "plan result: status 0" in proc.stdout and "joint trajectory: 201 points" in proc.stdout
+    assert (Path(tmp_path) / "plan.json").is_file() and (Path(tmp_path) / "plan.png").is_file()

@@ -1,0 +1,86 @@
+"""Measure estimate -> trajectory latency of ff-planner-node in another process.
+
+usage: .venv/bin/python tools/bench_node.py [--runs N]
+Starts the node (min_replan_period_s = 0), waits until its heartbeat says idle, then sends
+one estimate at a time (the generic S/C target, fresh stamps) and times publish -> the
+JointTrajectory's arrival. "cold" is the first plan after start-up (NLPs built, first
+solve); "from launch" adds the start-up itself (process start, model, NLP build).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import random
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import JointTrajectory
+
+from ff_planner.ros.node import LATCHED_QOS
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--runs", type=int, default=5)
+    args = ap.parse_args()
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(100, 200)))
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    launch = time.monotonic()
+    proc = subprocess.Popen(
+        [str(Path(sys.prefix) / "bin" / "ff-planner-node"), "--ros-args", "-p", "min_replan_period_s:=0.0", "--log-level", "warn"]
+    )
+    rclpy.init()
+    n = Node("bench_gnc")
+    trajs: list[float] = []
+    state = {"idle": False}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            if s.name == "ff_planner: planning" and any(kv.key == "state" and kv.value == "idle" for kv in s.values):
+                state["idle"] = True
+
+    n.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", lambda m: trajs.append(time.monotonic()), LATCHED_QOS)
+    n.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    pub = n.create_publisher(Odometry, "/target/odometry", QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        while not state["idle"] or not pub.get_subscription_count():
+            rclpy.spin_once(n, timeout_sec=0.1)
+        ready = time.monotonic()
+        latencies = []
+        for _ in range(args.runs + 1):
+            seen = len(trajs)
+            o = Odometry()
+            o.header.stamp = n.get_clock().now().to_msg()
+            o.header.frame_id, o.child_frame_id = "inertial", "target"
+            o.pose.pose.position.x, o.pose.pose.position.y = 0.3149, 5.2615
+            o.pose.pose.orientation.w = 1.0
+            o.twist.twist.angular.z = math.radians(-5.0)
+            sent = time.monotonic()
+            pub.publish(o)
+            while len(trajs) == seen:
+                rclpy.spin_once(n, timeout_sec=0.05)
+            latencies.append(trajs[-1] - sent)
+        cold, warm = latencies[0], latencies[1:]
+        print(f"node ready {ready - launch:.1f} s after launch")
+        print(f"estimate -> trajectory: cold {cold:.2f} s (from launch {ready - launch + cold:.1f} s); "
+              f"warm median {statistics.median(warm):.2f} s over {len(warm)} (min {min(warm):.2f}, max {max(warm):.2f})")
+        return 0
+    finally:
+        n.destroy_node()
+        rclpy.try_shutdown()
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
