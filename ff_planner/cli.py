@@ -2,8 +2,8 @@
 
 Subcommands:
   model    print a chaser model (sizes, joints, limits, masses) and check its bridge functions
-  preview  the foundation preview: load the default chaser, print the paper's initial state
-           (Eq. 13) with the pre-loaded base momentum (Eq. 12) and its split (Eq. 4-5)
+  preview  load the default chaser, print the paper's initial state (Eq. 13) with the
+           pre-loaded base momentum (Eq. 12) and its split (Eq. 4-5); plans nothing
   plan     plan a capture approach for a scenario, verify it, write the plan file (and a plot)
   replay   publish a recorded bag (MCAP) with /clock into a running ROS 2 graph
   record   record the planner node's outputs into an MCAP bag
@@ -92,7 +92,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     from ff_planner.momentum import momentum_split, preload_base_velocity
 
     chaser = _load(args)
-    print("ff_planner PREVIEW - the planner is not implemented yet (issue #3); nothing is planned.")
+    print("ff_planner PREVIEW - the paper's initial state only; nothing is planned here (use `ff-planner plan`).")
     print("This loads the chaser, builds its symbolic model, and evaluates the paper's t_0 state.\n")
     _print_model(chaser)
     if chaser.n_arm != len(PAPER_Q_ARM0_DEG):
@@ -121,7 +121,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         record = {
             "kind": "ff_planner.preview",
-            "note": "foundation preview: no plan was computed",
+            "note": "preview: the initial state only, no plan was computed",
             "urdf": str(chaser.urdf_path),
             "root_joint": chaser.root_joint,
             "q0": q0.tolist(),
@@ -210,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_model = sub.add_parser("model", help="print a chaser model and check its bridge functions")
     _add_model_args(p_model)
     p_model.set_defaults(func=_cmd_model)
-    p_prev = sub.add_parser("preview", help="foundation preview (no planning)")
+    p_prev = sub.add_parser("preview", help="the paper's initial state and its momentum split (no planning)")
     _add_model_args(p_prev)
     p_prev.add_argument("--output", help="write the evaluated initial state as JSON here")
     p_prev.set_defaults(func=_cmd_preview)

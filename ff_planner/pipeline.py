@@ -19,7 +19,7 @@ from ff_planner.momentum import momentum_split
 from ff_planner.paths import repo_root
 from ff_planner.plan import Plan
 from ff_planner.planner import PlanInput, PlanOutcome, Planner
-from ff_planner.scenario import Scenario
+from ff_planner.scenario import Scenario, ScenarioError
 from ff_planner.target import matrix_to_quat
 from ff_planner.transcription import get_transcription
 from ff_planner.verify import VerifyTolerances, verify_plan
@@ -34,8 +34,6 @@ def plan_input_from_scenario(scenario: Scenario, chaser: Chaser) -> PlanInput:
     """The planning request a scenario describes."""
     c, t, p = scenario.chaser, scenario.target, scenario.problem
     if len(c.q_arm0) != chaser.n_arm:
-        from ff_planner.scenario import ScenarioError
-
         raise ScenarioError(
             scenario.source, "chaser.q_arm0_deg", f"has {len(c.q_arm0)} angles, the arm has {chaser.n_arm} joints"
         )

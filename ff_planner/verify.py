@@ -206,12 +206,11 @@ def verify_plan(
             )
 
     # 4. collisions along the re-simulation
-    geom, _ = _collision_setup(chaser, target)
-    gdata = pin.GeometryData(geom)
+    geom, target_id = _collision_setup(chaser, target)
     idx = np.unique(np.linspace(0, len(ts) - 1, tol.collision_samples).round().astype(int))
     best = math.inf
     for k in idx:
-        geom.geometryObjects[len(geom.geometryObjects) - 1].placement = _target_placement(target, ts[k])
+        geom.geometryObjects[target_id].placement = _target_placement(target, ts[k])
         gdata = pin.GeometryData(geom)
         pin.computeDistances(m, d, geom, gdata, Q[k])
         for pair, res in zip(geom.collisionPairs, gdata.distanceResults, strict=True):

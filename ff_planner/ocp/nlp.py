@@ -168,7 +168,7 @@ class TranscribedNLP:
         self._deadline.deadline = -float("inf")
 
     def _bounds(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        N, nx, nu = self.N, self.nx, self.nu
+        N, nx = self.N, self.nx
         lx = np.tile(b.x_lower[:, None], (1, N))
         ux = np.tile(b.x_upper[:, None], (1, N))
         lx[:, 0] = ux[:, 0] = b.x0
@@ -192,7 +192,6 @@ class TranscribedNLP:
             ubg[s["mid_arm"]] = np.tile(b.x_upper[arm], self.n_mid)
             lbg[s["mid_tau"]] = np.tile(-b.u_limit, self.n_mid)
             ubg[s["mid_tau"]] = np.tile(b.u_limit, self.n_mid)
-        del nu
         return lbw, ubw, lbg, ubg
 
     def solve(

@@ -36,7 +36,10 @@ from visualization_msgs.msg import MarkerArray
 
 from ff_planner.errors import FFPlannerError
 from ff_planner.model import Chaser, load_chaser
+from ff_planner.paths import resolve_repo_path
 from ff_planner.pipeline import plan_request
+from ff_planner.plan import Plan, write_plan
+from ff_planner.plots import plot_plan
 from ff_planner.planner import Planner, PlannerSettings
 from ff_planner.ros import convert
 from ff_planner.ros.params import SPECS, NodeConfig, defaults, descriptor, validate_changes
@@ -261,17 +264,13 @@ class FFPlannerNode(Node):
             self._write_plan(plan, cfg)
         self._answer(job, plan.status, plan.status_text, plan=plan)
 
-    def _write_plan(self, plan: Any, cfg: NodeConfig) -> None:  # noqa: ANN401
-        from ff_planner.paths import resolve_repo_path
-        from ff_planner.plan import write_plan
-        from ff_planner.plots import plot_plan
-
+    def _write_plan(self, plan: Plan, cfg: NodeConfig) -> None:
         out = resolve_repo_path(cfg["output_dir"])
         write_plan(plan, out / "plan.json")
         plot_plan(plan, out / "plan.png")
         self.get_logger().info(f"wrote {out / 'plan.json'} and {out / 'plan.png'}")
 
-    def _answer(self, job: _Job, status: str, text: str, plan: Any = None) -> None:  # noqa: ANN401
+    def _answer(self, job: _Job, status: str, text: str, plan: Plan | None = None) -> None:
         request_id = job.request.request_id if job.request is not None else ""
         stamp = self.get_clock().now().to_msg()
         result = convert.plan_result(request_id, status, text, stamp, self.config()["inertial_frame"], plan=plan, estimate_age_s=job.age_s)
