@@ -25,6 +25,7 @@ ff_planner:
     min_replan_period_s: 5.0
     max_estimate_age_s: 2.0
     max_spin_rate_deg_s: 30.0         # estimates spinning faster are refused as implausible
+    start_delay_s: 0.0                # manoeuvre start = estimate stamp + this (target propagated), s
     output_dir: ""                    # if set, each plan is also written there (plan.json, plan.png)
     target:
       mass: 868.92                    # kg

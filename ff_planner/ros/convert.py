@@ -7,6 +7,8 @@ and linear velocity in the world (inertial) frame, so they are rotated by the po
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 from builtin_interfaces.msg import Duration, Time
@@ -21,11 +23,12 @@ from ff_planner.plan import Plan
 from ff_planner.planner import PlanInput
 from ff_planner.ros.params import NodeConfig
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
-from ff_planner.target import TargetBody, TargetState, matrix_to_quat, quat_to_matrix
+from ff_planner.target import TargetBody, TargetMotion, TargetState, matrix_to_quat, quat_to_matrix
 
 __all__ = [
     "STATUS_CODES",
     "target_from_odometry",
+    "manoeuvre_start",
     "plan_input",
     "joint_trajectory",
     "base_trajectory",
@@ -70,7 +73,8 @@ def _vec(v: np.ndarray) -> Vector3:
 def target_from_odometry(
     msg: Odometry, quaternion_xyzw: np.ndarray, cfg: NodeConfig, request: PlanRequest | None = None
 ) -> tuple[TargetBody, TargetState]:
-    """The target's body (parameters, or the request's overrides) and its state at t = 0."""
+    """The target's body (parameters, or the request's overrides) and its state at t = 0 of
+    the plan: the estimate propagated (torque-free) by ``start_delay_s``."""
     mass = cfg["target.mass"]
     inertia = np.asarray(cfg["target.inertia"], dtype=float).reshape(3, 3)
     grasp = np.asarray(cfg["target.grasp_point"], dtype=float)
@@ -100,7 +104,15 @@ def target_from_odometry(
         orientation=np.asarray(quaternion_xyzw, dtype=float),
         angular_velocity=R @ np.array([tw.angular.x, tw.angular.y, tw.angular.z]),
     )
+    delay = float(cfg["start_delay_s"])
+    if delay > 0:
+        state = dataclasses.replace(TargetMotion(body, state).state_at(delay), t=0.0)
     return body, state
+
+
+def manoeuvre_start(msg: Odometry, cfg: NodeConfig) -> Time:
+    """Stamp of the plan's t = 0: the estimate's stamp plus ``start_delay_s``."""
+    return to_time(to_seconds(msg.header.stamp) + float(cfg["start_delay_s"]))
 
 
 def plan_input(cfg: NodeConfig, chaser: Chaser, body: TargetBody, state: TargetState) -> PlanInput:

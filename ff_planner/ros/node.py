@@ -252,7 +252,7 @@ class FFPlannerNode(Node):
         except FFPlannerError as exc:
             self._answer(job, "refused", str(exc))
             return
-        stamp = job.odometry.header.stamp
+        stamp = convert.manoeuvre_start(job.odometry, cfg)
         frame = cfg["inertial_frame"]
         if plan.solved:
             self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame))

@@ -60,6 +60,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("min_replan_period_s", "double", "at most one estimate-triggered plan per this period, s", 0.0, 3600.0),
     ParamSpec("max_estimate_age_s", "double", "estimates older than this (node clock) are refused, s", 0.0, 3600.0),
     ParamSpec("max_spin_rate_deg_s", "double", "estimates spinning faster are refused as implausible, deg/s", 0.0, 360.0),
+    ParamSpec("start_delay_s", "double", "manoeuvre start = estimate stamp + this, s (the target is propagated to it)", 0.0, 600.0),
     ParamSpec("output_dir", "string", "if set, each plan is also written there as plan.json and plan.png"),
     ParamSpec("target.mass", "double", "target mass, kg", 1e-3, 1e7),
     ParamSpec("target.inertia", "double[]", "target inertia about its centre of mass, body frame, row-major, kg m^2", length=9),

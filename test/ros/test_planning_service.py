@@ -332,3 +332,27 @@ def test_gnc_client_in_another_process_gets_a_trajectory(tmp_path) -> None:  # n
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "plan result: status 0" in proc.stdout and "joint trajectory: 201 points" in proc.stdout
     assert (Path(tmp_path) / "plan.json").is_file() and (Path(tmp_path) / "plan.png").is_file()
+
+
+def test_start_delay_propagates_the_target_and_stamps_the_trajectory(h: Harness) -> None:
+    try:
+        # the estimate is 1.5 s before the usual pose: after the delay the target is where the
+        # undelayed tests see it, so the plan must be the same manoeuvre
+        h.requests.publish(h.request("undelayed-reference"))
+        reference = _result_for(h, "undelayed-reference")
+        (res,) = h.set_params(start_delay_s=1.5)
+        assert res.successful
+        odom = h.odometry()
+        yaw = math.radians(5.0 * 1.5)
+        odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        n = len(h.trajectories)
+        h.requests.publish(h.request("delayed", odom))
+        result = _result_for(h, "delayed")
+        assert result.status == PlanResult.STATUS_SOLVED, result.status_text
+        assert result.final_time_s == pytest.approx(reference.final_time_s, abs=0.05)
+        assert h.wait(lambda: len(h.trajectories) > n, 10)
+        stamp = h.trajectories[-1].header.stamp
+        sent = odom.header.stamp
+        assert (stamp.sec + 1e-9 * stamp.nanosec) - (sent.sec + 1e-9 * sent.nanosec) == pytest.approx(1.5, abs=1e-6)
+    finally:
+        h.set_params(start_delay_s=0.0)
