@@ -122,12 +122,17 @@ def _collision_setup(chaser: Chaser, target: TargetMotion) -> tuple[pin.Geometry
     target_obj = pin.GeometryObject("target_body", 0, 0, pin.SE3.Identity(), target_geometry(target))
     target_id = geom.addGeometryObject(target_obj)
     objs = geom.geometryObjects
+    disabled = chaser.disabled_collision_pairs
+
+    def body(k: int) -> str:
+        return m.frames[objs[k].parentFrame].name
+
     for i in range(len(objs)):
         for j in range(i + 1, len(objs)):
             a, b = objs[i].parentJoint, objs[j].parentJoint
             if i == target_id or j == target_id:
                 geom.addCollisionPair(pin.CollisionPair(i, j))
-            elif not (a == b or m.parents[a] == b or m.parents[b] == a):
+            elif not (a == b or m.parents[a] == b or m.parents[b] == a) and frozenset((body(i), body(j))) not in disabled:
                 geom.addCollisionPair(pin.CollisionPair(i, j))
     return geom, target_id
 

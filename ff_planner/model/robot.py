@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
+from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -50,6 +51,21 @@ class Chaser:
     symbolic: SymbolicModel
 
     # -- sizes and index sets -------------------------------------------------------------
+    @property
+    def disabled_collision_pairs(self) -> frozenset[frozenset[str]]:
+        """Body pairs never checked for collision: ``<disable_collisions>`` of the SRDF next to
+        the URDF (same name, ``.srdf``), if there is one. Adjacent bodies are skipped anyway."""
+        if self.urdf_path is None:
+            return frozenset()
+        srdf = self.urdf_path.with_suffix(".srdf")
+        if not srdf.is_file():
+            return frozenset()
+        try:
+            root = ElementTree.parse(srdf).getroot()
+        except ElementTree.ParseError as exc:
+            raise ModelError(f"SRDF {srdf} could not be parsed: {exc}") from exc
+        return frozenset(frozenset((e.get("link1", ""), e.get("link2", ""))) for e in root.iter("disable_collisions"))
+
     @property
     def nq_base(self) -> int:
         return _ROOT_SIZES[self.root_joint][0]

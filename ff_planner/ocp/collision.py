@@ -16,7 +16,7 @@ log F(p) >= 0: smooth, and well scaled away from the obstacle. Sphere pairs use
 
 Pairs: every sphere against the target body; spheres against a box of the chaser and
 against each other only when their bodies are neither the same nor adjacent (parent/child)
-in the kinematic tree. The exact check with coal is ``ff_planner.verify``.
+in the kinematic tree, nor disabled in the chaser's SRDF (``Chaser.disabled_collision_pairs``). The exact check with coal is ``ff_planner.verify``.
 """
 
 from __future__ import annotations
@@ -97,18 +97,15 @@ def chaser_collision_model(chaser: Chaser, spacing: float = SPHERE_SPACING_M) ->
                 f"collision geometry of '{body}' is a {type(shape).__name__}; the NLP supports "
                 "boxes, cylinders, capsules and spheres"
             )
+    disabled = chaser.disabled_collision_pairs
+
+    def checked(a: Sphere | BoxObstacle, b: Sphere | BoxObstacle) -> bool:
+        return not _adjacent(model, a.joint, b.joint) and frozenset((a.body, b.body)) not in disabled
+
     sphere_pairs = [
-        (i, j)
-        for i in range(len(spheres))
-        for j in range(i + 1, len(spheres))
-        if not _adjacent(model, spheres[i].joint, spheres[j].joint)
+        (i, j) for i in range(len(spheres)) for j in range(i + 1, len(spheres)) if checked(spheres[i], spheres[j])
     ]
-    box_pairs = [
-        (b, s)
-        for b in range(len(boxes))
-        for s in range(len(spheres))
-        if not _adjacent(model, boxes[b].joint, spheres[s].joint)
-    ]
+    box_pairs = [(b, s) for b in range(len(boxes)) for s in range(len(spheres)) if checked(boxes[b], spheres[s])]
     return ChaserCollisionModel(spheres, boxes, sphere_pairs, box_pairs)
 
 
