@@ -5,6 +5,7 @@
 // every robot), casts the model to casadi::SX, runs Pinocchio's algorithms symbolically and
 // writes each result as a casadi::Function that Python loads with casadi.Function.load.
 //
+// Gravity is set to zero: the chaser is in orbit (free fall), see build_numeric_model.
 // Conventions (those of Pinocchio):
 //   q   configuration, size nq (planar root: x, y, cos th, sin th; free-flyer root: x, y, z,
 //       qx, qy, qz, qw), then the arm joints in URDF order;
@@ -65,7 +66,7 @@ namespace
 
 // Bump whenever the set of functions, their signatures or their meaning changes: the Python
 // cache is keyed by this string.
-constexpr const char * kBridgeVersion = "ff_planner_bridge/1";
+constexpr const char * kBridgeVersion = "ff_planner_bridge/2";
 
 using SX = casadi::SX;
 using ADModel = pinocchio::ModelTpl<SX>;
@@ -153,6 +154,9 @@ pinocchio::Model build_numeric_model(const Options & o)
   {
     throw UsageError("URDF '" + o.urdf + "' could not be parsed: " + e.what());
   }
+  // Orbit: the chaser is in free fall, so no gravity acts in the (orbiting, translating)
+  // inertial planning frame. Pinocchio's default is -9.81 m/s^2 along z.
+  model.gravity.setZero();
   return model;
 }
 

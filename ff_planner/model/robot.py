@@ -7,6 +7,7 @@ Root joints (Pinocchio's, named ``root_joint``):
   * ``free_flyer``: ``JointModelFreeFlyer``, q_base = (x, y, z, qx, qy, qz, qw),
     v_base = (v, w) in the base's LOCAL frame.
 The arm joints follow in URDF order (one q and one v each; revolute or prismatic only).
+No gravity acts (orbit: free fall); both models are built with zero gravity.
 """
 
 from __future__ import annotations
@@ -195,6 +196,9 @@ def load_chaser(
         model = pin.buildModelFromXML(xml, root)
     except (RuntimeError, ValueError) as exc:
         raise ModelError(f"URDF {where} could not be parsed: {exc}") from exc
+    # In orbit the chaser is in free fall: no gravity in the inertial planning frame (the
+    # bridge does the same). Pinocchio's default is -9.81 m/s^2 along z.
+    model.gravity = pin.Motion.Zero()
     if not model.existFrame(grasp_frame):
         raise ModelError(f"URDF {where}: grasp frame '{grasp_frame}' does not exist")
     nq_base, nv_base = _ROOT_SIZES[root_joint]
