@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import os
 import signal
 import sys
 import threading
@@ -182,6 +183,8 @@ class FFPlannerNode(Node):
         try:
             self._ensure_planner(self.config())
         except Exception as exc:  # noqa: BLE001 - reported, the node stays up and refuses
+            if self._stop.is_set():
+                return
             self._model_error = f"planner not built: {exc}"
             self.get_logger().error(self._model_error)
         self._state = "idle"
@@ -229,8 +232,10 @@ class FFPlannerNode(Node):
                 PlannerSettings(method=cfg["collocation_method"], nodes=cfg["collocation_nodes"], step1_nodes=cfg["step1_nodes"]),
                 progress=lambda text: self.get_logger().info(text),
             )
-            planner.nlp("trapezoidal", cfg["step1_nodes"], "min_torque")
-            planner.nlp(cfg["collocation_method"], cfg["collocation_nodes"], "bolza")
+            for key in (("trapezoidal", cfg["step1_nodes"], "min_torque"), (cfg["collocation_method"], cfg["collocation_nodes"], "bolza")):
+                if self._stop.is_set():  # shutting down: do not start another (uninterruptible) build
+                    raise FFPlannerError("the node is shutting down")
+                planner.nlp(*key)
             self.planner, self._planner_structure = planner, cfg.structure()
         return self.planner
 
@@ -306,14 +311,17 @@ class FFPlannerNode(Node):
         )
 
     # -- shutdown -----------------------------------------------------------------------------
-    def shutdown(self, timeout_s: float = 10.0) -> None:
-        """Stop the worker: cancel a running solve and join the thread."""
+    def shutdown(self, timeout_s: float = 120.0) -> bool:
+        """Stop the worker: cancel a running solve and join the thread. An NLP build cannot
+        be interrupted (about 11 s), so this waits for it. Returns False if the worker is
+        still running after ``timeout_s``."""
         self._stop.set()
         if self.planner is not None:
             self.planner.cancel()
         with self._wake:
             self._wake.notify_all()
         self._worker.join(timeout=timeout_s)
+        return not self._worker.is_alive()
 
     def idle(self) -> bool:
         """True when nothing runs and nothing is due (an estimate held back by the replan
@@ -333,9 +341,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.shutdown()
+        stopped = node.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+    if not stopped:
+        # The worker is stuck in native code; leaving the interpreter under it would abort.
+        sys.stderr.flush()
+        os._exit(1)
     return 0
 
 
