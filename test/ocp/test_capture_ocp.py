@@ -209,3 +209,16 @@ def test_time_limit_gives_timeout(planner, base_input) -> None:  # noqa: ANN001
     assert outcome.timed_out
     plan = build_plan(planner, outcome, "timeout")
     assert plan.status == "timeout" and "time limit" in plan.status_text
+
+
+def test_3d_chaser_with_a_free_flyer_root_plans_and_verifies() -> None:
+    # The slowest test (about 2 min: the 3D NLPs take 45 s to build and step 1 about 75 s),
+    # and the only end-to-end check of the free-flyer path (it caught a missing zero-gravity).
+    sc3 = load_scenario(SCENARIOS / "sc_target_3d.yaml")
+    chaser = load_chaser(sc3.chaser.urdf, sc3.chaser.root_joint, sc3.chaser.grasp_frame)
+    planner = Planner(chaser, PlannerSettings(nodes=sc3.problem.nodes, step1_nodes=sc3.problem.step1_nodes))
+    _, plan = _solve(planner, plan_input_from_scenario(sc3, chaser))
+    _assert_verified(plan)
+    assert plan.extra["eq6_satisfied"]
+    assert np.shape(plan.q_arm)[1] == 6 and np.shape(plan.base_orientation)[1] == 4
+    np.testing.assert_allclose(np.linalg.norm(plan.base_orientation, axis=1), 1.0, atol=1e-9)
