@@ -81,6 +81,18 @@ def replay(node: Node, path: Path, *, rate: float = 1.0, clock: bool = True, spi
             pubs[topic] = node.create_publisher(get_message(msgtype), topic, QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
     clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
     t_bag0 = messages[0][2]
+    if clock_pub is not None:
+        # Start the subscribers' sim clock before the first message: otherwise a node may see
+        # the first estimate while its clock still reads 0 (and refuse it as from the future).
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = divmod(t_bag0, 1_000_000_000)
+        clock_pub.publish(c)
+        settle = time.monotonic() + 0.5
+        while time.monotonic() < settle:
+            if spin is not None:
+                spin()
+            else:
+                time.sleep(0.01)
     t_wall0 = time.monotonic()
     for _, (topic, _, stamp, raw) in enumerate(messages):
         due = t_wall0 + (stamp - t_bag0) * 1e-9 / rate
