@@ -23,7 +23,7 @@ import yaml
 
 from ff_planner.errors import FFPlannerError
 from ff_planner.paths import resolve_repo_path
-from ff_planner.target import TargetBody, TargetState
+from ff_planner.target import TargetBody, TargetState, inertia_problem
 
 __all__ = ["ScenarioError", "ChaserSpec", "TargetSpec", "ProblemSpec", "Scenario", "load_scenario"]
 
@@ -166,14 +166,9 @@ class _Reader:
 
 def _inertia(r: _Reader, key: str) -> np.ndarray:
     inertia = r.array(key, (3, 3))
-    if not np.allclose(inertia, inertia.T, atol=1e-9 * max(1.0, np.abs(inertia).max())):
-        raise r.fail(key, "must be symmetric")
-    eig = np.linalg.eigvalsh(inertia)
-    if eig.min() <= 0:
-        raise r.fail(key, f"must be positive definite, eigenvalues {eig.round(6).tolist()}")
-    a, b, c = eig
-    if a + b < c * (1 - 1e-9):
-        raise r.fail(key, f"principal moments {eig.round(6).tolist()} violate the triangle inequality")
+    problem = inertia_problem(inertia)
+    if problem:
+        raise r.fail(key, problem)
     return inertia
 
 

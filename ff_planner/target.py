@@ -21,7 +21,23 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["TargetBody", "TargetState", "TargetMotion", "quat_to_matrix", "matrix_to_quat"]
+__all__ = ["TargetBody", "TargetState", "TargetMotion", "quat_to_matrix", "matrix_to_quat", "inertia_problem"]
+
+
+def inertia_problem(inertia: np.ndarray) -> str | None:
+    """Why ``inertia`` (3x3, kg m^2) is not a rigid body's inertia, or None if it is one:
+    symmetric, positive definite, principal moments obeying the triangle inequality."""
+    I = np.asarray(inertia, dtype=float)
+    if I.shape != (3, 3):
+        return f"must be 3x3, got shape {list(I.shape)}"
+    if not np.allclose(I, I.T, atol=1e-9 * max(1.0, float(np.abs(I).max()))):
+        return "must be symmetric"
+    eig = np.linalg.eigvalsh(I)
+    if eig.min() <= 0:
+        return f"must be positive definite, eigenvalues {eig.round(6).tolist()}"
+    if eig[0] + eig[1] < eig[2] * (1 - 1e-9):
+        return f"principal moments {eig.round(6).tolist()} violate the triangle inequality"
+    return None
 
 
 def quat_to_matrix(q_xyzw: np.ndarray) -> np.ndarray:

@@ -212,11 +212,11 @@ def verify_plan(
 
     # 4. collisions along the re-simulation
     geom, target_id = _collision_setup(chaser, target)
+    gdata = pin.GeometryData(geom)  # placements are re-read from ``geom`` at every update
     idx = np.unique(np.linspace(0, len(ts) - 1, tol.collision_samples).round().astype(int))
     best = math.inf
     for k in idx:
         geom.geometryObjects[target_id].placement = _target_placement(target, ts[k])
-        gdata = pin.GeometryData(geom)
         pin.computeDistances(m, d, geom, gdata, Q[k])
         for pair, res in zip(geom.collisionPairs, gdata.distanceResults, strict=True):
             if res.min_distance < best:

@@ -18,6 +18,7 @@ import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
 from ff_planner.paths import config_dir, resolve_repo_path
+from ff_planner.target import inertia_problem
 from ff_planner.transcription import METHODS
 
 __all__ = ["SPECS", "ParamSpec", "NodeConfig", "defaults", "validate_changes", "descriptor"]
@@ -155,12 +156,9 @@ def validate_changes(current: dict[str, Any], changes: dict[str, Any], *, n_arm:
         return f"grasp_frame '{merged['grasp_frame']}' is not a frame of the chaser URDF"
     if len(merged["arm_initial_positions_deg"]) != n_arm:
         return f"arm_initial_positions_deg must have {n_arm} angles, got {len(merged['arm_initial_positions_deg'])}"
-    inertia = np.asarray(merged["target.inertia"], dtype=float).reshape(3, 3)
-    if not np.allclose(inertia, inertia.T, atol=1e-9 * max(1.0, np.abs(inertia).max())):
-        return "target.inertia must be symmetric"
-    eig = np.linalg.eigvalsh(inertia)
-    if eig.min() <= 0 or eig[0] + eig[1] < eig[2] * (1 - 1e-9):
-        return f"target.inertia is not a physical inertia (principal moments {np.round(eig, 6).tolist()})"
+    problem = inertia_problem(np.asarray(merged["target.inertia"], dtype=float).reshape(3, 3))
+    if problem:
+        return f"target.inertia {problem}"
     size = merged["target.size"]
     if len(size) != (3 if merged["target.shape"] == "box" else 2) or min(size) <= 0:
         return f"target.size must be {'3 edges' if merged['target.shape'] == 'box' else '[radius, length]'} > 0, got {size}"

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from nav_msgs.msg import Odometry
 
+from ff_planner.target import inertia_problem
 from ff_planner_msgs.msg import PlanRequest
 
 __all__ = ["Refusal", "Checked", "check_odometry", "check_request", "QUATERNION_NORMALISE_TOL"]
@@ -89,9 +90,8 @@ def check_request(msg: PlanRequest) -> None:
     inertia = list(msg.target_inertia)
     _finite("plan_request: target_inertia", inertia)
     if any(inertia):
-        I = np.asarray(inertia).reshape(3, 3)
-        eig = np.linalg.eigvalsh(0.5 * (I + I.T))
-        if not np.allclose(I, I.T) or eig.min() <= 0 or eig[0] + eig[1] < eig[2] * (1 - 1e-9):
-            raise Refusal(f"plan_request: target_inertia is not a physical inertia ({inertia})")
+        problem = inertia_problem(np.asarray(inertia).reshape(3, 3))
+        if problem:
+            raise Refusal(f"plan_request: target_inertia is not a physical inertia: {problem}")
     g = msg.grasp_point
     _finite("plan_request: grasp_point", [g.x, g.y, g.z])
