@@ -198,6 +198,8 @@ class FFPlannerNode(Node):
             try:
                 self._handle(job)
             except Exception as exc:  # noqa: BLE001 - a bug must not take the node down
+                if self._stop.is_set() or not self.context.ok():
+                    break  # shutting down: the publishers are gone, nobody is waiting
                 self.get_logger().error(f"planning failed: {exc!r}")
                 self._answer(job, "error", f"internal error: {exc!r}")
             finally:
