@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import FFPlannerError, UsageError
+from ff_planner.model.robot import Chaser
 from ff_planner.model.symbolic import to_numpy
 from ff_planner.paths import config_dir
 
@@ -47,13 +48,13 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--grasp-frame", default="grasp_tool")
 
 
-def _load(args: argparse.Namespace):  # noqa: ANN202 - returns a Chaser
+def _load(args: argparse.Namespace) -> Chaser:
     from ff_planner.model import load_chaser
 
     return load_chaser(args.urdf, args.root_joint, args.grasp_frame)
 
 
-def _print_model(chaser) -> None:  # noqa: ANN001
+def _print_model(chaser: Chaser) -> None:
     m = chaser.model
     print(f"chaser URDF   : {chaser.urdf_path}")
     print(f"root joint    : {chaser.root_joint} (nq={m.nq}, nv={m.nv})")
@@ -139,11 +140,8 @@ def _cmd_preview(args: argparse.Namespace) -> int:
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     from ff_planner.model import load_chaser
-    from ff_planner.pipeline import plan_input_from_scenario, plan_request
-    from ff_planner.plan import write_plan
-    from ff_planner.planner import Planner, PlannerSettings
-    from ff_planner.scenario import load_scenario
-    from ff_planner.transcription import METHODS
+    from ff_planner.scenario import load_scenario, request_from_scenario
+    from ff_planner.service import METHODS, PlannerSettings, PlanningService
 
     def say(text: str) -> None:
         if not args.quiet:
@@ -162,23 +160,23 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         step1_nodes=scenario.problem.step1_nodes,
         verbose=args.verbose,
     )
-    planner = Planner(chaser, settings, progress=say)
-    plan = plan_request(planner, plan_input_from_scenario(scenario, chaser), scenario.name)
-    write_plan(plan, args.output)
+    service = PlanningService(chaser, settings, progress=say)
+    plan = service.plan(request_from_scenario(scenario, chaser), name=scenario.name)
+    plan.save(args.output)
     say(f"wrote {args.output}")
     if args.plot:
         from ff_planner.plots import plot_plan
 
         plot_plan(plan, args.plot)
         say(f"wrote {args.plot}")
-    e = plan.extra
+    e, err, solve, dv = plan.summary, plan.final_errors, plan.solve, plan.delta_v
     print(f"status        : {plan.status} ({plan.status_text})")
     print(f"t_f           : {plan.tf:.2f} s")
-    print(f"|L_b(t_f)|    : {e['L_b_tf_norm']:.3f} N m s = {100 * e['L_b_tf_ratio']:.2f} % of |L_t|; Eq. 6 {'holds' if e['eq6_satisfied'] else 'fails'}")
-    print(f"peak torques  : {np.round(e['peak_torque_nm'], 2).tolist()} N m")
-    print(f"grasp error   : {100 * plan.final_errors['position_m']:.3f} cm, {100 * plan.final_errors['velocity_mps']:.3f} cm/s (re-simulated)")
-    print(f"solve         : {plan.solve['step1_s']:.2f} s + {plan.solve['step2_s']:.2f} s, {plan.solve['iterations']} iterations, {plan.solve['total_s']:.1f} s in all")
-    print(f"delta v       : method {plan.delta_v['method_mps']:.4f} m/s, synchronisation {plan.delta_v['sync_mps']:.4f} m/s")
+    print(f"|L_b(t_f)|    : {e.L_b_tf_norm:.3f} N m s = {100 * e.L_b_tf_ratio:.2f} % of |L_t|; Eq. 6 {'holds' if e.eq6_satisfied else 'fails'}")
+    print(f"peak torques  : {np.round(e.peak_torque_nm, 2).tolist()} N m")
+    print(f"grasp error   : {100 * err.position_m:.3f} cm, {100 * err.velocity_mps:.3f} cm/s (re-simulated)")
+    print(f"solve         : {solve.step1_s:.2f} s + {solve.step2_s:.2f} s, {solve.iterations} iterations, {solve.total_s:.1f} s in all")
+    print(f"delta v       : method {dv.method_mps:.4f} m/s, synchronisation {dv.sync_mps:.4f} m/s")
     return 0 if plan.solved else 3
 
 
@@ -198,10 +196,6 @@ def _cmd_record(args: argparse.Namespace) -> int:
             raise UsageError(f"--topic: unknown topics {unknown}; known: {sorted(DEFAULT_RECORD_TOPICS)}")
         topics = {t: DEFAULT_RECORD_TOPICS[t] for t in args.topic}
     return record_main(Path(args.output), duration_s=args.duration, topics=topics)
-
-
-class UsageError(FFPlannerError):
-    """A command-line option is invalid."""
 
 
 def build_parser() -> argparse.ArgumentParser:

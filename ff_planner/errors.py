@@ -1,8 +1,35 @@
-"""Errors of the ff_planner core. Each says what failed and where (file, field, frame)."""
+"""Every error ff_planner raises on purpose. Each says what failed and where (file, field,
+frame, step).
+
+The hierarchy::
+
+    FFPlannerError
+      BridgeError       the Pinocchio -> CasADi bridge is missing or failed
+      ModelError        a robot model (URDF, root joint, frame) is invalid
+      ScenarioError     a scenario file or one of its fields is invalid
+      RequestError      a planning request cannot be posed (e.g. an unsupported target motion)
+      RefusedInput      an input from outside (message, parameter) is refused before any work
+      UsageError        a command-line option is invalid
+      ConfigError       a bundled configuration file (parameter defaults) is incomplete
+      ServiceClosed     the planning service was closed (shutdown) and plans nothing more
+
+``ProblemError`` is kept as an alias of ``RequestError`` (its name before the service API).
+"""
 
 from __future__ import annotations
 
-__all__ = ["FFPlannerError", "BridgeError", "ModelError"]
+__all__ = [
+    "FFPlannerError",
+    "BridgeError",
+    "ModelError",
+    "ScenarioError",
+    "RequestError",
+    "ProblemError",
+    "RefusedInput",
+    "UsageError",
+    "ConfigError",
+    "ServiceClosed",
+]
 
 
 class FFPlannerError(Exception):
@@ -15,3 +42,37 @@ class BridgeError(FFPlannerError):
 
 class ModelError(FFPlannerError):
     """A robot model (URDF, root joint, frame name) is invalid or inconsistent."""
+
+
+class ScenarioError(FFPlannerError):
+    """A scenario file is unreadable or a field is invalid. ``str()`` names file and field."""
+
+    def __init__(self, source: str, field: str, reason: str) -> None:
+        self.source = source
+        self.field = field
+        self.reason = reason
+        super().__init__(f"{source}: {field}: {reason}" if field else f"{source}: {reason}")
+
+
+class RequestError(FFPlannerError):
+    """A planning request cannot be posed for this chaser (the reason names the field)."""
+
+
+ProblemError = RequestError
+
+
+class RefusedInput(FFPlannerError):
+    """An input from outside (a message, a parameter) that must not be planned for;
+    ``str()`` is the reason, naming the topic and field."""
+
+
+class UsageError(FFPlannerError):
+    """A command-line option is invalid."""
+
+
+class ConfigError(FFPlannerError):
+    """A bundled configuration file (e.g. the node's parameter defaults) is incomplete."""
+
+
+class ServiceClosed(FFPlannerError):
+    """The planning service was closed (shutdown): it plans nothing more."""

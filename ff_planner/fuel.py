@@ -27,7 +27,8 @@ distance, which legs are counted); see the README's reproduction report for ours
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
+from typing import Any
 
 import numpy as np
 
@@ -36,11 +37,21 @@ __all__ = ["DeltaV", "delta_v"]
 
 @dataclass(frozen=True)
 class DeltaV:
+    """Both Delta v figures (m/s) and the inputs they were computed from."""
+
     method_mps: float
     sync_mps: float
     r_acs_m: float
     sync_radius_m: float
     chaser_inertia_kgm2: float
+
+    def to_dict(self) -> dict[str, float]:
+        """The plan file's ``delta_v`` block."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> DeltaV:
+        return cls(**{f.name: float(data[f.name]) for f in fields(cls)})
 
 
 def delta_v(

@@ -81,7 +81,7 @@ def preload_base_velocity(chaser: Chaser, q: np.ndarray, L_target: np.ndarray) -
     Ag = pin.computeCentroidalMap(chaser.model, data, q)
     nb = chaser.nv_base
     rhs = np.concatenate([np.zeros(3), -np.asarray(L_target, dtype=float)])
-    rows = [0, 1, 5] if chaser.root_joint == "planar" else list(range(6))
+    rows = chaser.momentum_rows
     v = np.zeros(chaser.model.nv)
     v[:nb] = np.linalg.solve(Ag[np.ix_(rows, range(nb))], rhs[rows])
     return v

@@ -2,31 +2,214 @@
 
 SI units, radians, world = the inertial planning frame, quaternions (x, y, z, w). Time series
 are sampled from the solution's own interpolant on a uniform grid with t[0] = 0, t[-1] = t_f.
+A ``Plan`` holds typed parts (the target's motion, the verification, Delta v, the solver
+statistics); it becomes a dictionary only when written (``Plan.save``) and is rebuilt from
+one by ``Plan.load``.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ff_planner.errors import FFPlannerError
+from ff_planner.fuel import DeltaV
+from ff_planner.status import PlanStatus
 from ff_planner.target import TargetBody, TargetMotion, TargetState
+from ff_planner.verify import Verification
 
-__all__ = ["SCHEMA", "Plan", "write_plan", "read_plan"]
+__all__ = ["SCHEMA", "Plan", "SolveStats", "MomentumHistory", "CaptureSummary", "FinalErrors", "write_plan", "read_plan"]
 
 SCHEMA = "ff_planner.plan/1"
 
 
+def _arr(a: Any) -> Any:
+    return np.asarray(a, dtype=float).tolist()
+
+
+def _num(value: Any) -> float:
+    """A float from a plan file value (JSON null stands for NaN)."""
+    return math.nan if value is None else float(value)
+
+
+@dataclass(frozen=True)
+class SolveStats:
+    """Solver statistics (the plan file's ``solve`` block); times in s."""
+
+    method: str
+    nodes: int
+    step1_method: str
+    step1_nodes: int
+    step1_s: float
+    step2_s: float
+    total_s: float
+    iterations: int
+    step1_iterations: int
+    step2_iterations: int
+    step1_status: str
+    step2_status: str
+    warm_started: bool = False
+
+    @property
+    def solve_s(self) -> float:
+        """Wall time of the solver steps that ran, s."""
+        return sum(v for v in (self.step1_s, self.step2_s) if math.isfinite(v))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SolveStats:
+        return cls(
+            method=str(data["method"]),
+            nodes=int(data["nodes"]),
+            step1_method=str(data["step1_method"]),
+            step1_nodes=int(data["step1_nodes"]),
+            step1_s=_num(data["step1_s"]),
+            step2_s=_num(data["step2_s"]),
+            total_s=_num(data["total_s"]),
+            iterations=int(data["iterations"]),
+            step1_iterations=int(data["step1_iterations"]),
+            step2_iterations=int(data["step2_iterations"]),
+            step1_status=str(data["step1_status"]),
+            step2_status=str(data["step2_status"]),
+            warm_started=bool(data.get("warm_started", False)),
+        )
+
+
+@dataclass(frozen=True)
+class MomentumHistory:
+    """Eq. 4-5 along the plan: L_b, L_bm, L_p (rows = samples) and L_t; N m s, world, about
+    the inertial origin."""
+
+    L_b: np.ndarray
+    L_bm: np.ndarray
+    L_p: np.ndarray
+    L_t: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"L_b": _arr(self.L_b), "L_bm": _arr(self.L_bm), "L_p": _arr(self.L_p), "L_t": _arr(self.L_t)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> MomentumHistory:
+        return cls(*(np.asarray(data[k], dtype=float) for k in ("L_b", "L_bm", "L_p", "L_t")))
+
+
+@dataclass(frozen=True)
+class FinalErrors:
+    """Grasp frame against the grasp point at t_f: re-simulated position (m) and velocity
+    (m/s) errors, and the solution's own position error (m)."""
+
+    position_m: float
+    velocity_mps: float
+    plan_position_m: float
+
+    def to_dict(self) -> dict[str, float]:
+        return {"position_m": self.position_m, "velocity_mps": self.velocity_mps, "plan_position_m": self.plan_position_m}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> FinalErrors:
+        return cls(_num(data.get("position_m")), _num(data.get("velocity_mps")), _num(data.get("plan_position_m")))
+
+
+@dataclass(frozen=True)
+class CaptureSummary:
+    """The capture's figures of merit (the plan file's ``extra`` block)."""
+
+    tf_s: float
+    L_b_tf_norm: float
+    """|L_b(t_f)|, N m s."""
+    L_b_tf_ratio: float
+    """|L_b(t_f)| / |L_t| (NaN for a target at rest)."""
+    eq6_satisfied: bool
+    peak_torque_nm: np.ndarray
+    """Largest |tau| of each joint, N m."""
+    kinetic_energy_tf_j: float
+    omega_b_tf_deg_s: float
+    """|w_b(t_f)|, deg/s."""
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["peak_torque_nm"] = _arr(self.peak_torque_nm)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> CaptureSummary:
+        return cls(
+            tf_s=_num(data["tf_s"]),
+            L_b_tf_norm=_num(data["L_b_tf_norm"]),
+            L_b_tf_ratio=_num(data["L_b_tf_ratio"]),
+            eq6_satisfied=bool(data["eq6_satisfied"]),
+            peak_torque_nm=np.asarray(data["peak_torque_nm"], dtype=float),
+            kinetic_energy_tf_j=_num(data["kinetic_energy_tf_j"]),
+            omega_b_tf_deg_s=_num(data["omega_b_tf_deg_s"]),
+        )
+
+
+def _target_to_dict(target: TargetMotion, tf: float) -> dict[str, Any]:
+    body, st = target.body, target.state
+    g_pos, g_vel, g_axis = target.grasp(tf)
+    return {
+        "mass": body.mass,
+        "inertia": _arr(body.inertia),
+        "shape": body.shape,
+        "size": list(body.size),
+        "com_position": _arr(st.com_position),
+        "com_velocity": _arr(st.com_velocity),
+        "orientation": _arr(st.orientation),
+        "angular_velocity": _arr(st.angular_velocity),
+        "grasp_point_body": _arr(body.grasp_point_body),
+        "approach_axis_body": _arr(body.approach_axis_body),
+        "grasp_position_tf": _arr(g_pos),
+        "grasp_velocity_tf": _arr(g_vel),
+        "grasp_axis_tf": _arr(g_axis),
+    }
+
+
+def _target_from_dict(tg: dict[str, Any]) -> TargetMotion:
+    body = TargetBody(
+        mass=float(tg["mass"]),
+        inertia=np.asarray(tg["inertia"], dtype=float),
+        shape=tg["shape"],
+        size=tuple(float(s) for s in tg["size"]),
+        grasp_point_body=np.asarray(tg["grasp_point_body"], dtype=float),
+        approach_axis_body=np.asarray(tg["approach_axis_body"], dtype=float),
+    )
+    state = TargetState(
+        t=0.0,
+        com_position=np.asarray(tg["com_position"], dtype=float),
+        com_velocity=np.asarray(tg["com_velocity"], dtype=float),
+        orientation=np.asarray(tg["orientation"], dtype=float),
+        angular_velocity=np.asarray(tg["angular_velocity"], dtype=float),
+    )
+    return TargetMotion(body, state)
+
+
+_SERIES = (
+    "t",
+    "q_arm",
+    "v_arm",
+    "a_arm",
+    "tau",
+    "base_position",
+    "base_orientation",
+    "base_linear_velocity",
+    "base_angular_velocity",
+    "grasp_position",
+)
+
+
 @dataclass
 class Plan:
-    """A planned capture approach with its verification. ``status`` is ``"solved"`` only if
+    """A planned capture approach with its verification. ``status`` is ``SOLVED`` only if
     both solver steps converged and every check of ``ff_planner.verify`` passed."""
 
-    status: str
+    status: PlanStatus
     status_text: str
     scenario: str
     urdf: str
@@ -44,79 +227,96 @@ class Plan:
     base_angular_velocity: np.ndarray
     grasp_position: np.ndarray
     """Grasp frame position along the plan, world (for plots and markers)."""
-    target: dict[str, Any]
-    momentum: dict[str, Any]
-    final_errors: dict[str, float]
-    solve: dict[str, Any]
-    delta_v: dict[str, float]
-    verification: dict[str, Any] = field(default_factory=dict)
-    extra: dict[str, Any] = field(default_factory=dict)
+    target: TargetMotion
+    """The target's motion, its state at t = 0 of the plan."""
+    momentum: MomentumHistory
+    final_errors: FinalErrors
+    solve: SolveStats
+    delta_v: DeltaV
+    verification: Verification
+    summary: CaptureSummary
+    """Figures of merit (written as ``extra``)."""
+    diagnosis: list[str] = field(default_factory=list)
+    """On failure: named reasons (the solver's status, failed checks)."""
 
     @property
     def solved(self) -> bool:
-        return self.status == "solved"
+        return self.status is PlanStatus.SOLVED
 
     @property
     def tf(self) -> float:
         return float(self.t[-1]) if len(self.t) else math.nan
 
-    def target_motion(self) -> TargetMotion:
-        """The target's torque-free motion from its state at t = 0 of the plan."""
-        tg = self.target
-        body = TargetBody(
-            mass=tg["mass"],
-            inertia=np.asarray(tg["inertia"]),
-            shape=tg["shape"],
-            size=tuple(tg["size"]),
-            grasp_point_body=np.asarray(tg["grasp_point_body"]),
-            approach_axis_body=np.asarray(tg["approach_axis_body"]),
-        )
-        state = TargetState(
-            t=0.0,
-            com_position=np.asarray(tg["com_position"]),
-            com_velocity=np.asarray(tg["com_velocity"]),
-            orientation=np.asarray(tg["orientation"]),
-            angular_velocity=np.asarray(tg["angular_velocity"]),
-        )
-        return TargetMotion(body, state)
-
+    # -- the plan file ------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        def arr(a: np.ndarray) -> Any:  # noqa: ANN401
-            return np.asarray(a, dtype=float).tolist()
-
-        def clean(d: dict[str, Any]) -> dict[str, Any]:
-            return {k: (arr(v) if isinstance(v, np.ndarray) else v) for k, v in d.items()}
-
-        return {
+        """The plan file's content (``ff_planner.plan/1``)."""
+        out: dict[str, Any] = {
             "schema": SCHEMA,
-            "status": self.status,
+            "status": str(self.status),
             "status_text": self.status_text,
             "scenario": self.scenario,
             "urdf": self.urdf,
             "root_joint": self.root_joint,
             "grasp_frame": self.grasp_frame,
-            "joint_names": self.joint_names,
-            "t": arr(self.t),
-            "q_arm": arr(self.q_arm),
-            "v_arm": arr(self.v_arm),
-            "a_arm": arr(self.a_arm),
-            "tau": arr(self.tau),
-            "base_position": arr(self.base_position),
-            "base_orientation": arr(self.base_orientation),
-            "base_linear_velocity": arr(self.base_linear_velocity),
-            "base_angular_velocity": arr(self.base_angular_velocity),
-            "grasp_position": arr(self.grasp_position),
-            "target": clean(self.target),
-            "momentum": clean(self.momentum),
-            "final_errors": self.final_errors,
-            "solve": self.solve,
-            "delta_v": self.delta_v,
-            "verification": self.verification,
-            "extra": clean(self.extra),
+            "joint_names": list(self.joint_names),
         }
+        out.update({k: _arr(getattr(self, k)) for k in _SERIES})
+        out.update(
+            target=_target_to_dict(self.target, self.tf),
+            momentum=self.momentum.to_dict(),
+            final_errors=self.final_errors.to_dict(),
+            solve=self.solve.to_dict(),
+            delta_v=self.delta_v.to_dict(),
+            verification=self.verification.to_dict(),
+            extra=self.summary.to_dict(),
+        )
+        if self.diagnosis:
+            out["diagnosis"] = list(self.diagnosis)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "<plan>") -> Plan:
+        """A Plan from a plan file's content; raises FFPlannerError naming a missing or bad key."""
+        if data.get("schema") != SCHEMA:
+            raise FFPlannerError(f"{source}: schema is {data.get('schema')!r}, expected {SCHEMA!r}")
+        try:
+            return cls(
+                status=PlanStatus(data["status"]),
+                status_text=str(data.get("status_text", "")),
+                scenario=str(data["scenario"]),
+                urdf=str(data["urdf"]),
+                root_joint=str(data["root_joint"]),
+                grasp_frame=str(data["grasp_frame"]),
+                joint_names=list(data["joint_names"]),
+                **{k: np.asarray(data[k], dtype=float) for k in _SERIES},
+                target=_target_from_dict(data["target"]),
+                momentum=MomentumHistory.from_dict(data["momentum"]),
+                final_errors=FinalErrors.from_dict(data["final_errors"]),
+                solve=SolveStats.from_dict(data["solve"]),
+                delta_v=DeltaV.from_dict(data["delta_v"]),
+                verification=Verification.from_dict(data["verification"], data["final_errors"]),
+                summary=CaptureSummary.from_dict(data["extra"]),
+                diagnosis=list(data.get("diagnosis", [])),
+            )
+        except KeyError as exc:
+            raise FFPlannerError(f"{source}: missing key {exc.args[0]!r}") from exc
+        except (TypeError, ValueError) as exc:
+            raise FFPlannerError(f"{source}: invalid plan file: {exc}") from exc
+
+    def save(self, path: str | Path) -> Path:
+        """Write the plan file (creating folders); NaN and inf are written as null."""
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(_finite(self.to_dict()), indent=1) + "\n")
+        return p
+
+    @classmethod
+    def load(cls, path: str | Path) -> Plan:
+        """Read a plan file written by ``save``."""
+        return cls.from_dict(read_plan(path), str(path))
 
 
-def _finite(obj: Any) -> Any:  # noqa: ANN401
+def _finite(obj: Any) -> Any:
     """JSON has no NaN/inf: write them as null."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
@@ -128,16 +328,17 @@ def _finite(obj: Any) -> Any:  # noqa: ANN401
 
 
 def write_plan(plan: Plan, path: str | Path) -> Path:
-    """Write the plan file (creating folders); returns the path."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(json.dumps(_finite(plan.to_dict()), indent=1) + "\n")
-    return p
+    """Write the plan file (creating folders); returns the path. Same as ``plan.save``."""
+    return plan.save(path)
 
 
 def read_plan(path: str | Path) -> dict[str, Any]:
     """Read a plan file as a dictionary; checks the schema."""
-    data = json.loads(Path(path).read_text())
-    if data.get("schema") != SCHEMA:
-        raise ValueError(f"{path}: schema is {data.get('schema')!r}, expected {SCHEMA!r}")
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise FFPlannerError(f"{path}: cannot read the plan file: {exc}") from exc
+    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
+        found = data.get("schema") if isinstance(data, dict) else type(data).__name__
+        raise FFPlannerError(f"{path}: schema is {found!r}, expected {SCHEMA!r}")
     return data

@@ -12,19 +12,18 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ff_planner.plan import Plan  # noqa: E402
-from ff_planner.target import TargetMotion, quat_to_matrix  # noqa: E402
+from ff_planner.plan import Plan
+from ff_planner.target import TargetMotion, quat_to_matrix
 
 __all__ = ["plot_plan"]
 
 
 def _outline(motion: TargetMotion, t: float) -> np.ndarray:
     """The target body's outline in the world x-y plane at t (a rectangle in the plane)."""
-    b = motion.body
-    hx, hy = (b.size[0] / 2, b.size[1] / 2) if b.shape == "box" else (b.size[0], b.size[1] / 2)
+    hx, hy, _ = motion.body.semi_axes
     corners = np.array([[-hx, -hy, 0], [hx, -hy, 0], [hx, hy, 0], [-hx, hy, 0], [-hx, -hy, 0]])
     R, _ = motion.rotation_and_rate(t)
     return motion.com_position(t) + corners @ R.T
@@ -34,7 +33,7 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     """Draw the plan's figure into ``path`` (PNG); returns the path."""
     t = plan.t
     names = plan.joint_names
-    L_t = np.asarray(plan.momentum["L_t"])
+    L_t = np.asarray(plan.momentum.L_t)
     # project on the chaser's momentum axis -L_t: the pre-loaded base starts positive
     axis = -L_t / np.linalg.norm(L_t) if np.linalg.norm(L_t) > 0 else np.array([0.0, 0.0, 1.0])
     fig, ax = plt.subplots(3, 2, figsize=(12, 12))
@@ -45,7 +44,7 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     a_tau.set(title="(a) joint torques", xlabel="t [s]", ylabel="tau [N m]")
     a_tau.legend(fontsize=8)
 
-    comp = {k: np.asarray(plan.momentum[k]) @ axis for k in ("L_b", "L_bm", "L_p")}
+    comp = {k: np.asarray(getattr(plan.momentum, k)) @ axis for k in ("L_b", "L_bm", "L_p")}
     a_L.plot(t, comp["L_b"], label="L_b (base)")
     a_L.plot(t, comp["L_bm"], label="L_bm (arm)")
     a_L.plot(t, comp["L_p"], label="L_p = r_g x P", alpha=0.6)
@@ -65,7 +64,7 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     a_v.set(title="(d) joint rates", xlabel="t [s]", ylabel="dphi/dt [deg/s]")
     a_q.legend(fontsize=8)
 
-    motion = plan.target_motion()
+    motion = plan.target
     tf = plan.tf
     for tt, style in ((0.0, ":"), (0.5 * tf, "--"), (tf, "-")):
         o = _outline(motion, tt)
@@ -85,7 +84,7 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     a_w.plot(t, np.degrees(plan.base_angular_velocity @ axis), label="w_b along the axis")
     a_w.set(title="(f) base angular rate", xlabel="t [s]", ylabel="w_b [deg/s]")
 
-    fig.suptitle(title or f"{plan.scenario}: {plan.status}, t_f = {tf:.2f} s, |L_b(t_f)| / |L_t| = {plan.extra.get('L_b_tf_ratio', float('nan')):.3f}")
+    fig.suptitle(title or f"{plan.scenario}: {plan.status}, t_f = {tf:.2f} s, |L_b(t_f)| / |L_t| = {plan.summary.L_b_tf_ratio:.3f}")
     fig.tight_layout()
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)

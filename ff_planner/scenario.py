@@ -16,34 +16,38 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, cast
 
 import numpy as np
 import yaml
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import ScenarioError
+from ff_planner.model.robot import Chaser, RootJoint
 from ff_planner.paths import resolve_repo_path
-from ff_planner.target import TargetBody, TargetState, inertia_problem
+from ff_planner.request import CaptureRequest, MayerUnit
+from ff_planner.target import TargetBody, TargetShape, TargetState, inertia_problem
 
-__all__ = ["ScenarioError", "ChaserSpec", "TargetSpec", "ProblemSpec", "Scenario", "load_scenario"]
+__all__ = [
+    "ScenarioError",
+    "ChaserSpec",
+    "TargetSpec",
+    "ProblemSpec",
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+    "request_from_scenario",
+]
 
 QUATERNION_TOLERANCE = 1e-6
 
-
-class ScenarioError(FFPlannerError):
-    """A scenario file is unreadable or a field is invalid. ``str()`` names file and field."""
-
-    def __init__(self, source: str, field: str, reason: str) -> None:
-        self.source = source
-        self.field = field
-        self.reason = reason
-        super().__init__(f"{source}: {field}: {reason}" if field else f"{source}: {reason}")
+StateTime = Literal["t0", "t_f"]
+MomentumCondition = Literal["eq6", "none"]
 
 
 @dataclass(frozen=True)
 class ChaserSpec:
     urdf: Path
-    root_joint: str
+    root_joint: RootJoint
     grasp_frame: str
     base_position: np.ndarray
     base_orientation: np.ndarray
@@ -55,7 +59,7 @@ class ChaserSpec:
 class TargetSpec:
     body: TargetBody
     state: TargetState
-    state_time: str
+    state_time: StateTime
     """``"t0"`` or ``"t_f"``: the instant ``state`` refers to (``state.t`` is 0 for both;
     for ``t_f`` the planner re-times it to the solution's t_f)."""
 
@@ -69,9 +73,9 @@ class ProblemSpec:
     kappa: tuple[float, float, float]
     kinetic_energy_max_j: float | None
     collision_margin_m: float
-    momentum_condition: str
+    momentum_condition: MomentumCondition
     """``"eq6"`` (enforce Eq. 6 at t_f) or ``"none"``."""
-    mayer_omega_unit: str
+    mayer_omega_unit: MayerUnit
     """Unit of |w_b(t_f)| in the Mayer term of Eq. 9: ``"deg/s"`` or ``"rad/s"``."""
 
 
@@ -106,14 +110,14 @@ class _Reader:
             raise self.fail(key, "missing")
         return _Reader(self.source, self.data[key], self._field(key))
 
-    def raw(self, key: str, default: Any = ...) -> Any:  # noqa: ANN401
+    def raw(self, key: str, default: Any = ...) -> Any:
         if key not in self.data:
             if default is ...:
                 raise self.fail(key, "missing")
             return default
         return self.data[key]
 
-    def string(self, key: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:  # noqa: ANN401
+    def string(self, key: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
         value = self.raw(key, default)
         if not isinstance(value, str) or not value:
             raise self.fail(key, f"must be a non-empty string, got {value!r}")
@@ -122,7 +126,7 @@ class _Reader:
         return value
 
     def number(
-        self, key: str, default: Any = ..., *, minimum: float | None = None, positive: bool = False  # noqa: ANN401
+        self, key: str, default: Any = ..., *, minimum: float | None = None, positive: bool = False
     ) -> float:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -136,7 +140,7 @@ class _Reader:
             raise self.fail(key, f"must be >= {minimum}, got {value}")
         return value
 
-    def integer(self, key: str, default: Any = ..., *, minimum: int) -> int:  # noqa: ANN401
+    def integer(self, key: str, default: Any = ..., *, minimum: int) -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.fail(key, f"must be an integer, got {value!r}")
@@ -144,7 +148,7 @@ class _Reader:
             raise self.fail(key, f"must be >= {minimum}, got {value}")
         return value
 
-    def array(self, key: str, shape: tuple[int, ...], default: Any = ...) -> np.ndarray:  # noqa: ANN401
+    def array(self, key: str, shape: tuple[int, ...], default: Any = ...) -> np.ndarray:
         value = self.raw(key, default)
         try:
             arr = np.array(value, dtype=float)
@@ -156,7 +160,7 @@ class _Reader:
             raise self.fail(key, "must be finite (no NaN or inf)")
         return arr
 
-    def quaternion(self, key: str, default: Any = ...) -> np.ndarray:  # noqa: ANN401
+    def quaternion(self, key: str, default: Any = ...) -> np.ndarray:
         q = self.array(key, (4,), default)
         n = float(np.linalg.norm(q))
         if abs(n - 1.0) > QUATERNION_TOLERANCE:
@@ -173,7 +177,7 @@ def _inertia(r: _Reader, key: str) -> np.ndarray:
 
 
 def _target(r: _Reader) -> TargetSpec:
-    shape = r.string("shape", choices=("box", "cylinder"))
+    shape = cast(TargetShape, r.string("shape", choices=("box", "cylinder")))
     size = r.array("size", (3,) if shape == "box" else (2,))
     if np.any(size <= 0):
         raise r.fail("size", f"must be > 0, got {size.tolist()}")
@@ -195,7 +199,8 @@ def _target(r: _Reader) -> TargetSpec:
         orientation=r.quaternion("orientation"),
         angular_velocity=np.radians(r.array("angular_velocity_deg_s", (3,))),
     )
-    return TargetSpec(body=body, state=state, state_time=r.string("state_time", "t0", choices=("t0", "t_f")))
+    state_time = cast(StateTime, r.string("state_time", "t0", choices=("t0", "t_f")))
+    return TargetSpec(body=body, state=state, state_time=state_time)
 
 
 def _problem(r: _Reader) -> ProblemSpec:
@@ -215,8 +220,8 @@ def _problem(r: _Reader) -> ProblemSpec:
         kappa=(float(kappa[0]), float(kappa[1]), float(kappa[2])),
         kinetic_energy_max_j=None if t_max is None else r.number("kinetic_energy_max_j", positive=True),
         collision_margin_m=r.number("collision_margin_m", 0.05, minimum=0.0),
-        momentum_condition=r.string("momentum_condition", "eq6", choices=("eq6", "none")),
-        mayer_omega_unit=r.string("mayer_omega_unit", "deg/s", choices=("deg/s", "rad/s")),
+        momentum_condition=cast(MomentumCondition, r.string("momentum_condition", "eq6", choices=("eq6", "none"))),
+        mayer_omega_unit=cast(MayerUnit, r.string("mayer_omega_unit", "deg/s", choices=("deg/s", "rad/s"))),
     )
 
 
@@ -229,7 +234,7 @@ def _chaser(r: _Reader) -> ChaserSpec:
         raise r.fail("q_arm0_deg", f"must be a non-empty list of angles in deg, got {q_arm0!r}")
     return ChaserSpec(
         urdf=urdf,
-        root_joint=r.string("root_joint", choices=("planar", "free_flyer")),
+        root_joint=cast(RootJoint, r.string("root_joint", choices=("planar", "free_flyer"))),
         grasp_frame=r.string("grasp_frame"),
         base_position=r.array("base_position", (3,), [0.0, 0.0, 0.0]),
         base_orientation=r.quaternion("base_orientation", [0.0, 0.0, 0.0, 1.0]),
@@ -237,7 +242,7 @@ def _chaser(r: _Reader) -> ChaserSpec:
     )
 
 
-def parse_scenario(data: Any, source: str) -> Scenario:  # noqa: ANN401
+def parse_scenario(data: Any, source: str) -> Scenario:
     """A scenario from already-parsed YAML ``data``; ``source`` names it in errors."""
     r = _Reader(source, data)
     return Scenario(
@@ -270,3 +275,26 @@ def load_scenario(path: str | Path) -> Scenario:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         raise ScenarioError(source, "", f"invalid YAML{where}: {getattr(exc, 'problem', exc)}") from exc
     return parse_scenario(data, source)
+
+
+def request_from_scenario(scenario: Scenario, chaser: Chaser) -> CaptureRequest:
+    """The planning request a scenario describes, for ``chaser`` (loaded from its ``chaser``
+    section); raises ScenarioError if the arm angles do not fit the chaser."""
+    c, t, p = scenario.chaser, scenario.target, scenario.problem
+    if len(c.q_arm0) != chaser.n_arm:
+        raise ScenarioError(
+            scenario.source, "chaser.q_arm0_deg", f"has {len(c.q_arm0)} angles, the arm has {chaser.n_arm} joints"
+        )
+    return CaptureRequest(
+        target_body=t.body,
+        target_state=t.state,
+        state_at_tf=t.state_time == "t_f",
+        q0=chaser.configuration(c.q_arm0, c.base_position, c.base_orientation),
+        tf_min_s=p.tf_min_s,
+        tf_max_s=p.tf_max_s,
+        kappa=p.kappa,
+        kinetic_energy_max_j=p.kinetic_energy_max_j,
+        collision_margin_m=p.collision_margin_m,
+        eq6=p.momentum_condition == "eq6",
+        mayer_omega_unit=p.mayer_omega_unit,
+    )

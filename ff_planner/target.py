@@ -9,27 +9,53 @@ Torque-free motion (no external forces or torques, Jankovic & Kirchner assumptio
   * the body angular velocity w_b = R^T w obeys Euler's equations I dw_b/dt = -w_b x I w_b,
     and dR/dt = R [w_b]x.
 The paper's flat spin (w along a principal axis) is the special case of a steady rotation,
-R(t) = exp([w]x (t - t_s)) R(t_s) with constant w; general tumbling is integrated
-numerically (RK4 on quaternion and body rate, step ``max_step_s``).
+R(t) = exp([w]x (t - t_s)) R(t_s) with constant w. General tumbling is integrated on SO(3)
+(Runge-Kutta-Munthe-Kaas): each step of length h writes R(t) = R_k exp([u(t)]x) and
+integrates the vector ODE
+
+    du/dt = J_r(u)^-1 w_b,    I dw_b/dt = -w_b x I w_b,    u(t_k) = 0
+
+with ``ff_planner.integrate.rk4_step`` (J_r^-1 is ``pin.Jlog3(exp3(u))``), then sets
+R_{k+1} = R_k ``pin.exp3``(u(t_k + h)): R stays a rotation to machine precision and the
+scheme is fourth order.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
+import coal
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["TargetBody", "TargetState", "TargetMotion", "quat_to_matrix", "matrix_to_quat", "inertia_problem"]
+from ff_planner.integrate import rk4_step
+
+__all__ = [
+    "TargetBody",
+    "TargetShape",
+    "TargetState",
+    "TargetMotion",
+    "quat_to_matrix",
+    "matrix_to_quat",
+    "inertia_problem",
+]
+
+TargetShape = Literal["box", "cylinder"]
+
+_CYLINDER_Z_TO_BODY_Y = pin.utils.rpyToMatrix(-math.pi / 2, 0.0, 0.0)
+"""Rotation from a z-axis cylinder's frame (coal, RViz) to the target's body y-axis cylinder."""
 
 
 def inertia_problem(inertia: np.ndarray) -> str | None:
     """Why ``inertia`` (3x3, kg m^2) is not a rigid body's inertia, or None if it is one:
     symmetric, positive definite, principal moments obeying the triangle inequality."""
-    I = np.asarray(inertia, dtype=float)
+    I = np.asarray(inertia, dtype=float)  # noqa: E741 - the inertia's usual name
     if I.shape != (3, 3):
         return f"must be 3x3, got shape {list(I.shape)}"
+    if not np.all(np.isfinite(I)):
+        return "must be finite"
     if not np.allclose(I, I.T, atol=1e-9 * max(1.0, float(np.abs(I).max()))):
         return "must be symmetric"
     eig = np.linalg.eigvalsh(I)
@@ -43,7 +69,7 @@ def inertia_problem(inertia: np.ndarray) -> str | None:
 def quat_to_matrix(q_xyzw: np.ndarray) -> np.ndarray:
     """Rotation matrix of a unit quaternion (x, y, z, w)."""
     x, y, z, w = (float(c) for c in q_xyzw)
-    return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+    return np.asarray(pin.Quaternion(w, x, y, z).normalized().toRotationMatrix())
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
@@ -70,10 +96,45 @@ class TargetBody:
 
     mass: float
     inertia: np.ndarray
-    shape: str
+    shape: TargetShape
     size: tuple[float, ...]
     grasp_point_body: np.ndarray
     approach_axis_body: np.ndarray
+
+    # -- the shape, for collisions and drawing ------------------------------------------------
+    @property
+    def is_cylinder(self) -> bool:
+        return self.shape == "cylinder"
+
+    @property
+    def semi_axes(self) -> np.ndarray:
+        """Half-extents along body x, y, z, m: box edges / 2, or (r, length / 2, r)."""
+        if self.is_cylinder:
+            r, length = self.size
+            return np.array([r, 0.5 * length, r])
+        return 0.5 * np.asarray(self.size, dtype=float)
+
+    @property
+    def shape_extents(self) -> np.ndarray:
+        """Full extents of the shape in its own frame (``shape_rotation``), m: the box edges,
+        or (2 r, 2 r, length) for the cylinder, whose own axis is z (coal, RViz markers)."""
+        if self.is_cylinder:
+            r, length = self.size
+            return np.array([2 * r, 2 * r, length])
+        return np.asarray(self.size, dtype=float)
+
+    @property
+    def shape_rotation(self) -> np.ndarray:
+        """Rotation from the shape's own frame to the body frame: identity for the box; for the
+        cylinder, its z axis (coal's and RViz's) onto the body y axis."""
+        return _CYLINDER_Z_TO_BODY_Y if self.is_cylinder else np.eye(3)
+
+    def collision_geometry(self) -> coal.CollisionGeometry:
+        """The body as a coal shape, in the shape frame (see ``shape_rotation``)."""
+        if self.is_cylinder:
+            r, length = self.size
+            return coal.Cylinder(r, length)
+        return coal.Box(*self.size)
 
 
 @dataclass(frozen=True)
@@ -99,7 +160,7 @@ class TargetMotion:
         body: the target's mass properties, shape and grasp feature.
         state: its state at time ``state.t``; states at other times are propagated forward
             or backward from it.
-        max_step_s: RK4 step for general tumbling (unused for a steady rotation).
+        max_step_s: integration step for general tumbling (unused for a steady rotation).
     """
 
     body: TargetBody
@@ -117,7 +178,7 @@ class TargetMotion:
     @property
     def angular_momentum_com(self) -> np.ndarray:
         """h = R I R^T w about the centre of mass, world, N m s (constant)."""
-        return self._R0 @ self.body.inertia @ self._wb0
+        return np.asarray(self._R0 @ self.body.inertia @ self._wb0)
 
     def angular_momentum(self) -> np.ndarray:
         """L_t about the inertial origin, world, N m s: h + c x m v_c (constant)."""
@@ -137,6 +198,14 @@ class TargetMotion:
         n = np.linalg.norm(self._wb0) * np.linalg.norm(Iw)
         return bool(n < 1e-12 or np.linalg.norm(np.cross(self._wb0, Iw)) <= 1e-9 * n)
 
+    @property
+    def spin_axis_and_rate(self) -> tuple[np.ndarray, float]:
+        """(unit axis, rate [rad/s]) of the angular velocity at ``state.t``, world; the axis
+        is z for a target at rest."""
+        w = np.asarray(self.state.angular_velocity, dtype=float)
+        rate = float(np.linalg.norm(w))
+        return (w / rate if rate > 0 else np.array([0.0, 0.0, 1.0])), rate
+
     # -- state at any time --------------------------------------------------------------------
     def rotation_and_rate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(R(t), w(t)): body -> world rotation and world angular velocity [rad/s]."""
@@ -144,38 +213,24 @@ class TargetMotion:
         if self.is_steady_rotation:
             w = self._R0 @ self._wb0
             return pin.exp3(w * dt) @ self._R0, w
-        R, wb = self._R0.copy(), self._wb0.copy()
         steps = max(1, math.ceil(abs(dt) / self.max_step_s))
         h = dt / steps
-        quat = matrix_to_quat(R)
+        R, wb = self._R0.copy(), self._wb0.copy()
         for _ in range(steps):
-            quat, wb = self._rk4(quat, wb, h)
-        R = quat_to_matrix(quat)
+            R, wb = self._step(R, wb, h)
         return R, R @ wb
 
-    def _euler_rates(self, quat: np.ndarray, wb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _lie_rates(self, _t: float, y: np.ndarray) -> np.ndarray:
+        """d/dt (u, w_b) of the module text."""
+        u, wb = y[:3], y[3:]
         inertia = self.body.inertia
+        du = pin.Jlog3(pin.exp3(u)) @ wb
         dwb = np.linalg.solve(inertia, -np.cross(wb, inertia @ wb))
-        x, y, z, w = quat
-        # dq/dt = 1/2 q (x) (wb, 0), quaternion (x, y, z, w)
-        dq = 0.5 * np.array(
-            [
-                w * wb[0] + y * wb[2] - z * wb[1],
-                w * wb[1] + z * wb[0] - x * wb[2],
-                w * wb[2] + x * wb[1] - y * wb[0],
-                -x * wb[0] - y * wb[1] - z * wb[2],
-            ]
-        )
-        return dq, dwb
+        return np.concatenate([du, dwb])
 
-    def _rk4(self, quat: np.ndarray, wb: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-        k1q, k1w = self._euler_rates(quat, wb)
-        k2q, k2w = self._euler_rates(quat + 0.5 * h * k1q, wb + 0.5 * h * k1w)
-        k3q, k3w = self._euler_rates(quat + 0.5 * h * k2q, wb + 0.5 * h * k2w)
-        k4q, k4w = self._euler_rates(quat + h * k3q, wb + h * k3w)
-        quat = quat + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        wb = wb + h / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
-        return quat / np.linalg.norm(quat), wb
+    def _step(self, R: np.ndarray, wb: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+        y = rk4_step(self._lie_rates, 0.0, np.concatenate([np.zeros(3), wb]), h)
+        return R @ pin.exp3(y[:3]), y[3:]
 
     def com_position(self, t: float) -> np.ndarray:
         """Centre of mass at time t, world, m."""
@@ -193,6 +248,17 @@ class TargetMotion:
             orientation=matrix_to_quat(R),
             angular_velocity=w,
         )
+
+    def retimed(self, t: float) -> TargetMotion:
+        """The same motion with its reference state moved to time ``t`` and relabelled as
+        t = 0: the motion seen from a plan that starts at ``t``."""
+        st = self.state_at(t)
+        return TargetMotion(self.body, TargetState(0.0, st.com_position, st.com_velocity, st.orientation, st.angular_velocity), self.max_step_s)
+
+    def shape_placement(self, t: float) -> pin.SE3:
+        """Placement (world) of the body's collision shape at t (see ``TargetBody.shape_rotation``)."""
+        R, _ = self.rotation_and_rate(t)
+        return pin.SE3(R @ self.body.shape_rotation, self.com_position(t))
 
     # -- the grasp feature --------------------------------------------------------------------
     def grasp(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

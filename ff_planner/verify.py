@@ -10,27 +10,37 @@
    their initial values; the drift is reported.
 3. Limits: joint positions, rates and torques on the dense samples of the plan.
 4. Collisions: coal distances between the URDF collision geometry of non-adjacent chaser
-   bodies and between every chaser body and the target's body, along the re-simulation.
+   bodies and between every chaser body and the target's body, along the re-simulation
+   (the pairs of ``ff_planner.model.geometry``, the same the NLP keeps apart).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
 
-import coal
 import numpy as np
 import pinocchio as pin
 
+from ff_planner.integrate import rk4_step
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split
+from ff_planner.request import JointLimits
+from ff_planner.sampling import Samples
 from ff_planner.target import TargetMotion
 
-__all__ = ["VerifyTolerances", "Verification", "resimulate", "verify_plan", "target_geometry"]
+__all__ = ["VerifyTolerances", "Verification", "resimulate", "verify_plan"]
+
+Configuration = tuple[np.ndarray, np.ndarray]
+"""(q, v) of the chaser."""
 
 
 @dataclass(frozen=True)
 class VerifyTolerances:
+    """What each check of ``verify_plan`` allows."""
+
     grasp_position_m: float = 0.03
     grasp_velocity_mps: float = 0.01
     momentum_relative: float = 1e-3
@@ -44,6 +54,8 @@ class VerifyTolerances:
 
 @dataclass
 class Verification:
+    """The outcome of every check; ``failures`` names each failed one with its value."""
+
     passed: bool
     failures: list[str] = field(default_factory=list)
     final_position_error_m: float = math.nan
@@ -55,12 +67,53 @@ class Verification:
     closest_pair: str = ""
     limit_excess: dict[str, float] = field(default_factory=dict)
     """Largest excess over each limit kind as a fraction of the limit (<= 0 inside)."""
+    tolerances: VerifyTolerances = field(default_factory=VerifyTolerances)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The plan file's ``verification`` block (the grasp errors go to ``final_errors``)."""
+        return {
+            "passed": self.passed,
+            "failures": list(self.failures),
+            "momentum_drift_nms": self.momentum_drift,
+            "linear_momentum_drift_ns": self.linear_momentum_drift,
+            "min_clearance_m": self.min_clearance_m,
+            "closest_pair": self.closest_pair,
+            "limit_excess": dict(self.limit_excess),
+            "tolerances": asdict(self.tolerances),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], final_errors: dict[str, Any]) -> Verification:
+        """Inverse of ``to_dict``, with the grasp errors from the plan file's ``final_errors``."""
+
+        def num(value: Any, default: float = math.nan) -> float:
+            return default if value is None else float(value)
+
+        return cls(
+            passed=bool(data.get("passed", False)),
+            failures=list(data.get("failures", [])),
+            final_position_error_m=num(final_errors.get("position_m")),
+            final_velocity_error_mps=num(final_errors.get("velocity_mps")),
+            momentum_drift=num(data.get("momentum_drift_nms")),
+            linear_momentum_drift=num(data.get("linear_momentum_drift_ns")),
+            min_clearance_m=num(data.get("min_clearance_m")),
+            closest_pair=str(data.get("closest_pair", "")),
+            limit_excess={k: num(v) for k, v in data.get("limit_excess", {}).items()},
+            tolerances=VerifyTolerances(**data.get("tolerances", {})),
+        )
 
 
 def resimulate(
-    chaser: Chaser, q0: np.ndarray, v0: np.ndarray, tau_of_t, tf: float, *, max_step_s: float = 0.01  # noqa: ANN001
+    chaser: Chaser,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    tau_of_t: Callable[[float], np.ndarray],
+    tf: float,
+    *,
+    max_step_s: float = 0.01,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """RK4 integration of the free-floating dynamics with numeric Pinocchio.
+    """RK4 integration of the free-floating dynamics with numeric Pinocchio, on the
+    configuration manifold (``ff_planner.integrate.rk4_step`` with ``pin.integrate``).
 
     Args:
         tau_of_t: callable t -> arm torques (n_arm,), N m.
@@ -79,62 +132,24 @@ def resimulate(
         tau[nb:] = tau_of_t(t)
         return pin.aba(m, d, q, v, tau).copy()
 
+    def rates(t: float, x: Configuration) -> np.ndarray:
+        q, v = x
+        tau[nb:] = tau_of_t(t)
+        return np.concatenate([v, pin.aba(m, d, q, v, tau)])
+
+    def retract(x: Configuration, dx: np.ndarray) -> Configuration:
+        q, v = x
+        return pin.integrate(m, q, dx[: m.nv]), v + dx[m.nv :]
+
     ts = np.linspace(0.0, tf, steps + 1)
     Q = np.zeros((steps + 1, m.nq))
     V = np.zeros((steps + 1, m.nv))
-    q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
-    Q[0], V[0] = q, v
+    x: Configuration = (np.array(q0, dtype=float), np.array(v0, dtype=float))
+    Q[0], V[0] = x
     for k in range(steps):
-        t = ts[k]
-        a1 = acc(q, v, t)
-        v2 = v + 0.5 * h * a1
-        a2 = acc(pin.integrate(m, q, 0.5 * h * v), v2, t + 0.5 * h)
-        v3 = v + 0.5 * h * a2
-        a3 = acc(pin.integrate(m, q, 0.5 * h * v2), v3, t + 0.5 * h)
-        v4 = v + h * a3
-        a4 = acc(pin.integrate(m, q, h * v3), v4, t + h)
-        q = pin.integrate(m, q, h / 6 * (v + 2 * v2 + 2 * v3 + v4))
-        v = v + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        Q[k + 1], V[k + 1] = q, v
+        x = rk4_step(rates, ts[k], x, h, retract)
+        Q[k + 1], V[k + 1] = x
     return ts, Q, V
-
-
-def target_geometry(target: TargetMotion) -> coal.CollisionGeometry:
-    """The target's body as a coal shape (cylinder axis along body y, see TargetBody)."""
-    body = target.body
-    if body.shape == "box":
-        return coal.Box(*body.size)
-    r, length = body.size
-    return coal.Cylinder(r, length)
-
-
-def _target_placement(target: TargetMotion, t: float) -> pin.SE3:
-    R, _ = target.rotation_and_rate(t)
-    if target.body.shape == "cylinder":
-        # coal's cylinder axis is z; the target's is body y: rotate z onto y
-        R = R @ pin.utils.rpyToMatrix(-math.pi / 2, 0.0, 0.0)
-    return pin.SE3(R, target.com_position(t))
-
-
-def _collision_setup(chaser: Chaser, target: TargetMotion) -> tuple[pin.GeometryModel, int]:
-    m = chaser.model
-    geom = pin.buildGeomFromUrdfString(m, chaser.urdf_xml, pin.GeometryType.COLLISION)
-    target_obj = pin.GeometryObject("target_body", 0, 0, pin.SE3.Identity(), target_geometry(target))
-    target_id = geom.addGeometryObject(target_obj)
-    objs = geom.geometryObjects
-    disabled = chaser.disabled_collision_pairs
-
-    def body(k: int) -> str:
-        return m.frames[objs[k].parentFrame].name
-
-    for i in range(len(objs)):
-        for j in range(i + 1, len(objs)):
-            a, b = objs[i].parentJoint, objs[j].parentJoint
-            if i == target_id or j == target_id:
-                geom.addCollisionPair(pin.CollisionPair(i, j))
-            elif not (a == b or m.parents[a] == b or m.parents[b] == a) and frozenset((body(i), body(j))) not in disabled:
-                geom.addCollisionPair(pin.CollisionPair(i, j))
-    return geom, target_id
 
 
 def verify_plan(
@@ -143,10 +158,10 @@ def verify_plan(
     q0: np.ndarray,
     v0: np.ndarray,
     tf: float,
-    tau_of_t,  # noqa: ANN001
-    samples: dict[str, np.ndarray],
+    tau_of_t: Callable[[float], np.ndarray],
+    samples: Samples,
     tol: VerifyTolerances | None = None,
-    limits: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+    limits: JointLimits | None = None,
 ) -> Verification:
     """Run every check on a plan.
 
@@ -154,11 +169,11 @@ def verify_plan(
         target: the target's motion with its state at t = 0 of the plan.
         q0, v0: the plan's initial state.
         tau_of_t: the plan's torque interpolant.
-        samples: dense samples of the plan: ``q_arm``, ``v_arm``, ``tau`` (rows = samples).
-        limits: (q_lower, q_upper, v_limit, tau_limit) in force; default: the URDF's.
+        samples: dense samples of the plan (``q_arm``, ``v_arm``, ``tau`` are checked).
+        limits: the limits in force; default: the URDF's.
     """
     tol = tol or VerifyTolerances()
-    out = Verification(passed=True)
+    out = Verification(passed=True, tolerances=tol)
     ts, Q, V = resimulate(chaser, q0, v0, tau_of_t, tf, max_step_s=tol.max_step_s)
 
     # 1. grasp at t_f
@@ -194,11 +209,11 @@ def verify_plan(
         out.failures.append(f"angular momentum drifts by {out.momentum_drift:.3g} N m s in re-simulation")
 
     # 3. limits on the plan's samples
-    q_lo, q_hi, v_lim, tau_lim = limits or (chaser.q_arm_lower, chaser.q_arm_upper, chaser.v_arm_limit, chaser.tau_arm_limit)
+    lim = limits or JointLimits.of_chaser(chaser)
     checks = {
-        "joint position": (samples["q_arm"], q_lo, q_hi),
-        "joint rate": (samples["v_arm"], -v_lim, v_lim),
-        "joint torque": (samples["tau"], -tau_lim, tau_lim),
+        "joint position": (samples.q_arm, lim.q_lower, lim.q_upper),
+        "joint rate": (samples.v_arm, -lim.v_limit, lim.v_limit),
+        "joint torque": (samples.tau, -lim.tau_limit, lim.tau_limit),
     }
     for name, (vals, lo, hi) in checks.items():
         span = np.maximum(np.abs(hi), np.abs(lo))
@@ -211,12 +226,12 @@ def verify_plan(
             )
 
     # 4. collisions along the re-simulation
-    geom, target_id = _collision_setup(chaser, target)
+    geom, target_id = chaser.geometry.with_target(target.body)
     gdata = pin.GeometryData(geom)  # placements are re-read from ``geom`` at every update
     idx = np.unique(np.linspace(0, len(ts) - 1, tol.collision_samples).round().astype(int))
     best = math.inf
     for k in idx:
-        geom.geometryObjects[target_id].placement = _target_placement(target, ts[k])
+        geom.geometryObjects[target_id].placement = target.shape_placement(ts[k])
         pin.computeDistances(m, d, geom, gdata, Q[k])
         for pair, res in zip(geom.collisionPairs, gdata.distanceResults, strict=True):
             if res.min_distance < best:

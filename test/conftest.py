@@ -24,7 +24,7 @@ CHASER_CASES = [
 
 
 @pytest.fixture(scope="session", params=CHASER_CASES)
-def chaser(request: pytest.FixtureRequest):  # noqa: ANN201
+def chaser(request: pytest.FixtureRequest):
     """Each bundled chaser URDF under each root joint."""
     from ff_planner.model import load_chaser
 
@@ -33,7 +33,7 @@ def chaser(request: pytest.FixtureRequest):  # noqa: ANN201
 
 
 @pytest.fixture(scope="session")
-def planar_chaser():  # noqa: ANN201
+def planar_chaser():
     """The paper's planar chaser with a planar root joint."""
     from ff_planner.model import load_chaser
 

@@ -10,7 +10,7 @@ from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.verify import resimulate
 
 
-def test_no_gravity_in_either_model(chaser) -> None:  # noqa: ANN001
+def test_no_gravity_in_either_model(chaser) -> None:
     rng = np.random.default_rng(5)
     q, _ = chaser.random_state(rng)
     zero = np.zeros(chaser.model.nv)
@@ -18,7 +18,7 @@ def test_no_gravity_in_either_model(chaser) -> None:  # noqa: ANN001
     np.testing.assert_allclose(np.asarray(chaser.model.gravity.linear), 0.0)
 
 
-def test_coasting_free_flyer_conserves_momentum(chaser) -> None:  # noqa: ANN001
+def test_coasting_free_flyer_conserves_momentum(chaser) -> None:
     rng = np.random.default_rng(6)
     q, _ = chaser.random_state(rng)
     v = preload_base_velocity(chaser, q, np.array([0.0, 0.0, -50.55]))

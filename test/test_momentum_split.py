@@ -28,7 +28,7 @@ def _angular_momentum_about_origin(model: pin.Model, q: np.ndarray, v: np.ndarra
     return L, P
 
 
-def test_split_sums_to_the_total_angular_momentum(chaser) -> None:  # noqa: ANN001
+def test_split_sums_to_the_total_angular_momentum(chaser) -> None:
     rng = np.random.default_rng(3)
     for _ in range(20):
         q, v = chaser.random_state(rng)
@@ -44,7 +44,7 @@ def test_split_sums_to_the_total_angular_momentum(chaser) -> None:  # noqa: ANN0
         np.testing.assert_allclose(s_b.L_b, split.L_b, atol=1e-9)
 
 
-def test_preload_matches_eq_12(chaser) -> None:  # noqa: ANN001
+def test_preload_matches_eq_12(chaser) -> None:
     rng = np.random.default_rng(4)
     q, _ = chaser.random_state(rng)
     L_t = np.array([0.0, 0.0, -50.55]) if chaser.root_joint == "planar" else np.array([3.0, -7.0, -50.55])
@@ -63,7 +63,7 @@ def _skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
 
 
-def test_split_matches_the_spacedyn_sums(chaser) -> None:  # noqa: ANN001
+def test_split_matches_the_spacedyn_sums(chaser) -> None:
     """L_b = H~_w w_b, L_bm = H~_wphi dphi (Yoshida / Dimitrov's SpaceDyn form), written as
     sums over the bodies with numeric Pinocchio Jacobians, not with ccrba:
       H~_w    = sum_j I_j + m_j [r_j - r_g]x^T [r_j - r_g]x
@@ -87,8 +87,8 @@ def test_split_matches_the_spacedyn_sums(chaser) -> None:  # noqa: ANN001
             bodies.append((Y.mass, r, oMi.rotation @ Y.inertia @ oMi.rotation.T, J_T, J[3:]))
         M = sum(b[0] for b in bodies)
         r_g = sum(b[0] * b[1] for b in bodies) / M
-        H_w = sum(I + mass * _skew(r - r_g).T @ _skew(r - r_g) for mass, r, I, _, _ in bodies)
-        H_wphi = sum(I @ JR[:, nb:] + mass * _skew(r - r_g) @ JT[:, nb:] for mass, r, I, JT, JR in bodies)
+        H_w = sum(I + mass * _skew(r - r_g).T @ _skew(r - r_g) for mass, r, I, _, _ in bodies)  # noqa: E741
+        H_wphi = sum(I @ JR[:, nb:] + mass * _skew(r - r_g) @ JT[:, nb:] for mass, r, I, JT, JR in bodies)  # noqa: E741
         P = sum(mass * JT @ v for mass, _, _, JT, _ in bodies)
         R_b = d.oMi[1].rotation
         w_local = np.array([0.0, 0.0, v[2]]) if chaser.root_joint == "planar" else v[3:6]

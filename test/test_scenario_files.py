@@ -37,7 +37,7 @@ def test_bundled_scenarios_reproduce_section_5() -> None:
     assert abs(vega.target.body.grasp_point_body[1]) - length / 2 == pytest.approx(0.9, abs=1e-4)
 
 
-def _broken(tmp_path: Path, edit) -> Path:  # noqa: ANN001
+def _broken(tmp_path: Path, edit) -> Path:
     data = yaml.safe_load(SC.read_text())
     edit(data)
     p = tmp_path / "broken.yaml"

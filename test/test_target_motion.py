@@ -71,3 +71,31 @@ def test_grasp_velocity_is_the_derivative_of_its_position(w_deg: list[float]) ->
     _, v, axis = m.grasp(10.0)
     np.testing.assert_allclose(v, (p_plus - p_minus) / (2 * h), atol=1e-6)
     assert np.linalg.norm(axis) == pytest.approx(1.0)
+
+
+def test_tumbling_stays_on_so3_and_converges_at_fourth_order() -> None:
+    inertia = np.diag([300.0, 500.0, 800.0])
+    quat = matrix_to_quat(pin.utils.rpyToMatrix(0.3, -0.2, 0.7))
+    state = _state(np.radians([20.0, 5.0, -30.0]), quat)  # fast, strongly nutating
+    body = _body(inertia)
+    ref, _ = TargetMotion(body, state, max_step_s=0.002).rotation_and_rate(60.0)
+    errors = []
+    for step in (0.2, 0.1):
+        R, _ = TargetMotion(body, state, max_step_s=step).rotation_and_rate(60.0)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-13)  # a rotation, not just near one
+        assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-13)
+        errors.append(np.linalg.norm(pin.log3(ref.T @ R)))
+    order = np.log2(errors[0] / errors[1])
+    assert 3.5 < order < 4.5, (errors, order)
+
+
+def test_retimed_motion_is_the_same_motion() -> None:
+    m = TargetMotion(_body(np.diag([300.0, 500.0, 800.0])), _state(np.radians([3.0, 1.0, -5.0])))
+    later = m.retimed(4.0)
+    assert later.state.t == 0.0
+    for dt in (0.0, 2.5):
+        p1, v1, a1 = m.grasp(4.0 + dt)
+        p2, v2, a2 = later.grasp(dt)
+        np.testing.assert_allclose(p1, p2, atol=1e-9)
+        np.testing.assert_allclose(v1, v2, atol=1e-9)
+        np.testing.assert_allclose(a1, a2, atol=1e-9)

@@ -49,7 +49,7 @@ def main() -> int:
             if s.name == "ff_planner: planning" and any(kv.key == "state" and kv.value == "idle" for kv in s.values):
                 state["idle"] = True
 
-    n.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", lambda m: trajs.append(time.monotonic()), LATCHED_QOS)
+    n.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", lambda _msg: trajs.append(time.monotonic()), LATCHED_QOS)
     n.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     pub = n.create_publisher(Odometry, "/target/odometry", QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
     try:

@@ -24,7 +24,7 @@ def main(n: int) -> int:
             rng = np.random.default_rng(1)
             err: dict[str, float] = {}
 
-            def note(name: str, a, b) -> None:  # noqa: ANN001
+            def note(name: str, a: object, b: np.ndarray, err: dict[str, float] = err) -> None:
                 e = float(np.abs(to_numpy(a).reshape(np.shape(b)) - b).max())
                 err[name] = max(err.get(name, 0.0), e)
 

@@ -18,7 +18,9 @@ import random
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -48,15 +50,33 @@ def main() -> int:
     )
     rclpy.init()
     gnc = Node("gnc_demo")
-    got: dict[str, object] = {}
-    gnc.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", lambda m: got.setdefault("traj", m), LATCHED_QOS)
-    gnc.create_subscription(MomentumDiagnostics, "/ff_planner/momentum", lambda m: got.setdefault("momentum", m), LATCHED_QOS)
-    gnc.create_subscription(PlanResult, "/ff_planner/plan_result", lambda m: got.setdefault("result", m), RESULT_QOS)
+    got: dict[str, Any] = {}
+
+    def keep(key: str) -> Callable[[Any], None]:
+        def first(msg: Any) -> None:
+            got.setdefault(key, msg)
+
+        return first
+
+    gnc.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", keep("traj"), LATCHED_QOS)
+    gnc.create_subscription(MomentumDiagnostics, "/ff_planner/momentum", keep("momentum"), LATCHED_QOS)
+    superseded: list[PlanResult] = []
+
+    def on_result(m: PlanResult) -> None:
+        # an estimate that a newer one replaced before the node planned it (it was busy
+        # building its NLPs) is answered SUPERSEDED: keep waiting for the planned one
+        if m.status == PlanResult.STATUS_SUPERSEDED:
+            superseded.append(m)
+            print(f"demo: plan result: status {m.status} ({m.status_text})", flush=True)
+        else:
+            got.setdefault("result", m)
+
+    gnc.create_subscription(PlanResult, "/ff_planner/plan_result", on_result, RESULT_QOS)
     pub = gnc.create_publisher(Odometry, "/target/odometry", QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
     try:
         # wait for the node to subscribe, then send the estimate once a second until a plan starts
         t_start = time.monotonic()
-        sent_at = None
+        sent_at: float | None = None
         while time.monotonic() - t_start < args.timeout and "result" not in got:
             rclpy.spin_once(gnc, timeout_sec=0.2)
             if proc.poll() is not None:
@@ -80,7 +100,8 @@ def main() -> int:
             print("demo: no plan result within the timeout", file=sys.stderr)
             return 1
         r = got["result"]
-        print(f"demo: plan result: status {r.status} ({r.status_text}); latency {time.monotonic() - sent_at:.1f} s after the estimate")
+        latency = time.monotonic() - sent_at if sent_at is not None else float("nan")
+        print(f"demo: plan result: status {r.status} ({r.status_text}); latency {latency:.1f} s after the estimate")
         print(f"      t_f {r.final_time_s:.2f} s, solve {r.solve_time_s:.2f} s, |L_b(t_f)| {r.l_b_final_norm:.4f} N m s, "
               f"grasp error {100 * r.final_position_error_m:.4f} cm / {100 * r.final_velocity_error_mps:.4f} cm/s (re-simulated)")
         if "traj" in got:

@@ -17,13 +17,11 @@ import numpy as np
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from ff_planner.model import load_chaser  # noqa: E402
-from ff_planner.paths import config_dir  # noqa: E402
-from ff_planner.pipeline import build_plan, plan_input_from_scenario  # noqa: E402
-from ff_planner.plan import write_plan  # noqa: E402
-from ff_planner.planner import Planner, PlannerSettings  # noqa: E402
-from ff_planner.plots import plot_plan  # noqa: E402
-from ff_planner.scenario import load_scenario  # noqa: E402
+from ff_planner.model import load_chaser
+from ff_planner.paths import config_dir
+from ff_planner.plots import plot_plan
+from ff_planner.scenario import load_scenario, request_from_scenario
+from ff_planner.service import PlannerSettings, PlanningService
 
 PAPER = {
     "paper_sc_target": "ideal distribution (Fig. 3b: L_b(t_f) = 0); dv 0.1 vs 0.4016 m/s",
@@ -37,29 +35,31 @@ def main() -> int:
     args = ap.parse_args()
     out = Path(args.out)
     rows = []
-    planner = None
+    service = None
     for name in ("paper_sc_target", "paper_vega_rb"):
         sc = load_scenario(config_dir() / "scenarios" / f"{name}.yaml")
-        if planner is None:
+        if service is None:
             chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
-            planner = Planner(chaser, PlannerSettings(nodes=sc.problem.nodes, step1_nodes=sc.problem.step1_nodes))
-        base = plan_input_from_scenario(sc, planner.chaser)
+            service = PlanningService(chaser, PlannerSettings(nodes=sc.problem.nodes, step1_nodes=sc.problem.step1_nodes))
+        base = request_from_scenario(sc, service.chaser)
         for unit in ("deg/s", "rad/s"):
-            inp = dc.replace(base, mayer_omega_unit=unit)
-            plan = build_plan(planner, planner.solve(inp), name)
+            plan = service.plan(dc.replace(base, mayer_omega_unit=unit), name=name)
             tag = f"{name}{'' if unit == 'deg/s' else '_mayer_rad'}"
-            write_plan(plan, out / f"{tag}.json")
+            plan.save(out / f"{tag}.json")
             plot_plan(plan, out / f"{tag}.png")
-            e, s = plan.extra, plan.solve
+            e, s, v, dv = plan.summary, plan.solve, plan.verification, plan.delta_v
             rows.append(
-                f"| {name} | {unit} | {plan.status} | {plan.tf:.2f} | {100 * e['L_b_tf_ratio']:.2f} % | "
-                f"{'yes' if e['eq6_satisfied'] else 'no'} | {np.round(e['peak_torque_nm'], 2).tolist()} | "
-                f"{1000 * plan.final_errors['position_m']:.4f} mm / {1000 * plan.final_errors['velocity_mps']:.4f} mm/s | "
-                f"{plan.verification['momentum_drift_nms']:.1e} | {plan.verification['min_clearance_m']:.3f} | "
-                f"{s['step1_s']:.2f} + {s['step2_s']:.2f} s ({s['step1_iterations']} + {s['step2_iterations']} it) | "
-                f"{plan.delta_v['method_mps']:.4f} / {plan.delta_v['sync_mps']:.4f} |"
+                f"| {name} | {unit} | {plan.status} | {plan.tf:.2f} | {100 * e.L_b_tf_ratio:.2f} % | "
+                f"{'yes' if e.eq6_satisfied else 'no'} | {np.round(e.peak_torque_nm, 2).tolist()} | "
+                f"{1000 * plan.final_errors.position_m:.4f} mm / {1000 * plan.final_errors.velocity_mps:.4f} mm/s | "
+                f"{v.momentum_drift:.1e} | {v.min_clearance_m:.3f} | "
+                f"{s.step1_s:.2f} + {s.step2_s:.2f} s ({s.step1_iterations} + {s.step2_iterations} it) | "
+                f"{dv.method_mps:.4f} / {dv.sync_mps:.4f} |"
             )
-    print("| scenario | Mayer w_b unit | status | t_f [s] | \\|L_b(t_f)\\| / \\|L_t\\| | Eq. 6 | peak \\|tau\\| [N m] | re-sim grasp error at t_f | momentum drift [N m s] | min clearance [m] | solve step 1 + 2 | dv method / sync [m/s] |")
+    print(
+        "| scenario | Mayer w_b unit | status | t_f [s] | \\|L_b(t_f)\\| / \\|L_t\\| | Eq. 6 | peak \\|tau\\| [N m] | "
+        "re-sim grasp error at t_f | momentum drift [N m s] | min clearance [m] | solve step 1 + 2 | dv method / sync [m/s] |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(r)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Literal
 from xml.etree import ElementTree
@@ -23,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from ff_planner.errors import ModelError
+from ff_planner.model.geometry import ChaserGeometry
 from ff_planner.model.symbolic import SymbolicModel, load_symbolic_model
 
 __all__ = ["Chaser", "RootJoint", "load_chaser"]
@@ -51,7 +53,12 @@ class Chaser:
     model: pin.Model
     symbolic: SymbolicModel
 
-    # -- sizes and index sets -------------------------------------------------------------
+    # -- collision geometry -----------------------------------------------------------------
+    @cached_property
+    def geometry(self) -> ChaserGeometry:
+        """The collision objects and checked pairs (built once per chaser)."""
+        return ChaserGeometry.of(self.model, self.urdf_xml, self.disabled_collision_pairs)
+
     @property
     def disabled_collision_pairs(self) -> frozenset[frozenset[str]]:
         """Body pairs never checked for collision: ``<disable_collisions>`` of the SRDF next to
@@ -66,6 +73,18 @@ class Chaser:
         except ElementTree.ParseError as exc:
             raise ModelError(f"SRDF {srdf} could not be parsed: {exc}") from exc
         return frozenset(frozenset((e.get("link1", ""), e.get("link2", ""))) for e in root.iter("disable_collisions"))
+
+    # -- sizes and index sets -------------------------------------------------------------
+    @property
+    def planar(self) -> bool:
+        """True for a planar root (motion in the inertial x-y plane)."""
+        return self.root_joint == "planar"
+
+    @property
+    def momentum_rows(self) -> list[int]:
+        """Rows of the momentum (P, L), linear first, that the root joint moves in and so
+        conserves as free: (P_x, P_y, L_z) for a planar root, all six for a free flyer."""
+        return [0, 1, 5] if self.planar else list(range(6))
 
     @property
     def nq_base(self) -> int:
@@ -122,9 +141,9 @@ class Chaser:
     # -- configurations -----------------------------------------------------------------------
     def configuration(
         self,
-        q_arm: Sequence[float],
-        base_position: Sequence[float] = (0.0, 0.0, 0.0),
-        base_orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+        q_arm: Sequence[float] | np.ndarray,
+        base_position: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
+        base_orientation: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0, 1.0),
     ) -> np.ndarray:
         """Full configuration q from base pose (world) and arm joint positions.
 
@@ -134,9 +153,9 @@ class Chaser:
             base_orientation: unit quaternion (x, y, z, w) of the base in the world; for a
                 planar root only the yaw about z is used.
         """
-        q_arm = np.asarray(q_arm, dtype=float)
-        if q_arm.shape != (self.n_arm,):
-            raise ModelError(f"q_arm must have {self.n_arm} entries, got shape {q_arm.shape}")
+        arm = np.asarray(q_arm, dtype=float)
+        if arm.shape != (self.n_arm,):
+            raise ModelError(f"q_arm must have {self.n_arm} entries, got shape {arm.shape}")
         p = np.asarray(base_position, dtype=float)
         quat = np.asarray(base_orientation, dtype=float)
         if self.root_joint == "planar":
@@ -145,7 +164,7 @@ class Chaser:
             base = np.array([p[0], p[1], np.cos(theta), np.sin(theta)])
         else:
             base = np.concatenate([p[:3], quat / np.linalg.norm(quat)])
-        return np.concatenate([base, q_arm])
+        return np.concatenate([base, arm])
 
     def random_state(self, rng: np.random.Generator, *, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """A random (q, v): q = neutral (+) a random tangent vector, arm angles within limits."""

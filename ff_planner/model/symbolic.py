@@ -27,6 +27,7 @@ import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -75,7 +76,7 @@ class SymbolicModel:
 
     key: str
     directory: Path
-    manifest: dict[str, object]
+    manifest: dict[str, Any]
     aba: ca.Function
     rnea: ca.Function
     crba: ca.Function
@@ -91,11 +92,11 @@ class SymbolicModel:
 
     @property
     def nq(self) -> int:
-        return int(self.manifest["nq"])  # type: ignore[arg-type]
+        return int(self.manifest["nq"])
 
     @property
     def nv(self) -> int:
-        return int(self.manifest["nv"])  # type: ignore[arg-type]
+        return int(self.manifest["nv"])
 
     @property
     def frame_names(self) -> list[str]:

@@ -15,8 +15,9 @@ log F(p) >= 0: smooth, and well scaled away from the obstacle. Sphere pairs use
 |c_a - c_b|^2 - (rho_a + rho_b + margin)^2 >= 0.
 
 Pairs: every sphere against the target body; spheres against a box of the chaser and
-against each other only when their bodies are neither the same nor adjacent (parent/child)
-in the kinematic tree, nor disabled in the chaser's SRDF (``Chaser.disabled_collision_pairs``). The exact check with coal is ``ff_planner.verify``.
+against each other only when their URDF objects are a checked pair of the chaser's geometry
+(``ff_planner.model.geometry``: bodies neither the same nor adjacent, nor disabled in the
+SRDF), the same pairs the exact coal check of ``ff_planner.verify`` uses.
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ class Sphere:
     """Centre in that joint's frame, m."""
     radius: float
     body: str
+    obj: int
+    """Index of the URDF collision object it covers (``ChaserGeometry``)."""
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,8 @@ class BoxObstacle:
     """Box frame in the joint frame."""
     half_extents: np.ndarray
     body: str
+    obj: int
+    """Index of the URDF collision object (``ChaserGeometry``)."""
 
 
 @dataclass(frozen=True)
@@ -67,45 +72,40 @@ class ChaserCollisionModel:
     """(box index, sphere index) pairs that must keep apart."""
 
 
-def _adjacent(model: pin.Model, a: int, b: int) -> bool:
-    return a == b or model.parents[a] == b or model.parents[b] == a
-
-
 def chaser_collision_model(chaser: Chaser, spacing: float = SPHERE_SPACING_M) -> ChaserCollisionModel:
     """Spheres and boxes covering the chaser's URDF collision geometry."""
-    model = chaser.model
-    geom = pin.buildGeomFromUrdfString(model, chaser.urdf_xml, pin.GeometryType.COLLISION)
+    geometry = chaser.geometry
     spheres: list[Sphere] = []
     boxes: list[BoxObstacle] = []
-    for g in geom.geometryObjects:
-        body = model.frames[g.parentFrame].name
+    for k, g in enumerate(geometry.model.geometryObjects):
+        body = geometry.bodies[k]
         shape = g.geometry
         M = g.placement
         if isinstance(shape, coal.Box):
-            boxes.append(BoxObstacle(g.parentJoint, M, np.asarray(shape.halfSide, dtype=float), body))
+            boxes.append(BoxObstacle(g.parentJoint, M, np.asarray(shape.halfSide, dtype=float), body, k))
         elif isinstance(shape, coal.Sphere):
-            spheres.append(Sphere(g.parentJoint, M.translation.copy(), float(shape.radius), body))
+            spheres.append(Sphere(g.parentJoint, M.translation.copy(), float(shape.radius), body, k))
         elif isinstance(shape, coal.Cylinder | coal.Capsule):
             half = float(shape.halfLength)
             r = float(shape.radius)
             n = max(2, math.ceil(2 * half / spacing) + 1)
             rho = math.hypot(r, half / (n - 1)) if isinstance(shape, coal.Cylinder) else r
             for z in np.linspace(-half, half, n):
-                spheres.append(Sphere(g.parentJoint, M.act(np.array([0.0, 0.0, z])), rho, body))
+                spheres.append(Sphere(g.parentJoint, M.act(np.array([0.0, 0.0, z])), rho, body, k))
         else:
             raise ModelError(
                 f"collision geometry of '{body}' is a {type(shape).__name__}; the NLP supports "
                 "boxes, cylinders, capsules and spheres"
             )
-    disabled = chaser.disabled_collision_pairs
-
-    def checked(a: Sphere | BoxObstacle, b: Sphere | BoxObstacle) -> bool:
-        return not _adjacent(model, a.joint, b.joint) and frozenset((a.body, b.body)) not in disabled
-
     sphere_pairs = [
-        (i, j) for i in range(len(spheres)) for j in range(i + 1, len(spheres)) if checked(spheres[i], spheres[j])
+        (i, j)
+        for i in range(len(spheres))
+        for j in range(i + 1, len(spheres))
+        if geometry.checked(spheres[i].obj, spheres[j].obj)
     ]
-    box_pairs = [(b, s) for b in range(len(boxes)) for s in range(len(spheres)) if checked(boxes[b], spheres[s])]
+    box_pairs = [
+        (b, s) for b in range(len(boxes)) for s in range(len(spheres)) if geometry.checked(boxes[b].obj, spheres[s].obj)
+    ]
     return ChaserCollisionModel(spheres, boxes, sphere_pairs, box_pairs)
 
 

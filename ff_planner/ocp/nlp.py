@@ -9,30 +9,37 @@ solve without rebuilding anything symbolic.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import casadi as ca
 import numpy as np
 
+from ff_planner.errors import RequestError
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
+from ff_planner.status import IPOPT_STOPPED
 from ff_planner.transcription.base import Transcription
 
-__all__ = ["NLPSolution", "NLPBounds", "TranscribedNLP", "OBJECTIVES", "STOPPED"]
+__all__ = ["NLPSolution", "NLPBounds", "TranscribedNLP", "Objective", "OBJECTIVES", "STOPPED"]
 
-OBJECTIVES = ("min_torque", "bolza")
-STOPPED = "User_Requested_Stop"
-"""IPOPT's status when the deadline callback stopped it."""
+Objective = Literal["min_torque", "bolza"]
+"""Step 1's min int tau^T tau (Eq. 8) or step 2's Bolza objective (Eq. 9)."""
+OBJECTIVES: tuple[str, ...] = get_args(Objective)
+STOPPED = IPOPT_STOPPED
+"""IPOPT's status when the stop callback stopped it."""
 
 
-class _Deadline(ca.Callback):
-    """IPOPT iteration callback that asks the solver to stop once ``deadline`` (monotonic s)
-    has passed: the solver time limit, changeable per solve without rebuilding the NLP."""
+class _StopCheck(ca.Callback):
+    """IPOPT iteration callback that asks the solver to stop when ``should_stop()`` is true
+    (a time limit passed, or the plan was cancelled): checked at every iteration, set per
+    solve without rebuilding the NLP."""
 
     def __init__(self, nx: int, ng: int, n_p: int) -> None:
         ca.Callback.__init__(self)
         self._sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "p": n_p, "lam_p": n_p, "f": 1}
-        self.deadline: float | None = None
-        self.construct("deadline", {})
+        self.should_stop: Callable[[], bool] | None = None
+        self.construct("stop_check", {})
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -50,7 +57,7 @@ class _Deadline(ca.Callback):
         return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)], 1)
 
     def eval(self, arg: list) -> list:  # noqa: ARG002
-        return [1 if self.deadline is not None and time.monotonic() > self.deadline else 0]
+        return [1 if self.should_stop is not None and self.should_stop() else 0]
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,8 @@ class NLPBounds:
 
 @dataclass(frozen=True)
 class NLPSolution:
+    """One IPOPT solve: node states X (nx x N), controls U (nu x N), t_f [s] and statistics."""
+
     X: np.ndarray
     U: np.ndarray
     tf: float
@@ -87,22 +96,22 @@ class TranscribedNLP:
         self,
         problem: CaptureProblem,
         transcription: Transcription,
-        objective: str,
+        objective: Objective,
         *,
         tol: float,
         max_iter: int,
         verbose: bool = False,
     ) -> None:
         if objective not in OBJECTIVES:
-            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+            raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         self.problem = problem
         self.transcription = transcription
         self.objective = objective
-        L = problem.layout
+        layout = problem.layout
         N = transcription.nodes
-        self.nx, self.nu, self.N = L.nx, L.nu, N
-        X = ca.MX.sym("X", L.nx, N)
-        U = ca.MX.sym("U", L.nu, N)
+        self.nx, self.nu, self.N = layout.nx, layout.nu, N
+        X = ca.MX.sym("X", layout.nx, N)
+        U = ca.MX.sym("U", layout.nu, N)
         tf = ca.MX.sym("tf")
         p_target = ca.MX.sym("p_target", problem.n_target)
         kappa = ca.MX.sym("kappa", 3)
@@ -133,7 +142,7 @@ class TranscribedNLP:
         self.n_mid = len(mid)
         if self.n_mid:
             Wm = ca.DM(transcription.interpolation_matrix(mid))
-            blocks.append(("mid_arm", ca.vec((X[L.arm_s.start :, :] @ Wm.T))))
+            blocks.append(("mid_arm", ca.vec(X[layout.arm_s.start :, :] @ Wm.T)))
             blocks.append(("mid_tau", ca.vec(U @ Wm.T)))
         self._slices: dict[str, slice] = {}
         start = 0
@@ -144,9 +153,9 @@ class TranscribedNLP:
         self.ng = start
         w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
         params = ca.vertcat(p_target, kappa, margin)
-        self._deadline = _Deadline(w.numel(), self.ng, params.numel())
+        self._stop_check = _StopCheck(w.numel(), self.ng, params.numel())
         opts = {
-            "iteration_callback": self._deadline,
+            "iteration_callback": self._stop_check,
             "expand": True,
             "print_time": False,
             "ipopt.print_level": 5 if verbose else 0,
@@ -161,11 +170,6 @@ class TranscribedNLP:
         t0 = time.perf_counter()
         self.solver = ca.nlpsol(f"capture_{transcription.name}_{N}_{objective}", "ipopt", {"x": w, "f": J, "g": g, "p": params}, opts)
         self.build_s = time.perf_counter() - t0
-        self._g_fn = ca.Function("g", [w, params], [g])
-
-    def cancel(self) -> None:
-        """Make a running solve stop at its next iteration."""
-        self._deadline.deadline = -float("inf")
 
     def _bounds(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         N, nx = self.N, self.nx
@@ -204,17 +208,20 @@ class TranscribedNLP:
         U0: np.ndarray,
         tf0: float,
         *,
-        deadline: float | None = None,
+        should_stop: Callable[[], bool] | None = None,
     ) -> NLPSolution:
-        """Solve from the guess (X0, U0, tf0); ``deadline`` (time.monotonic() s) stops IPOPT
-        with status ``STOPPED`` once passed."""
+        """Solve from the guess (X0, U0, tf0); ``should_stop()``, asked at every iteration,
+        stops IPOPT with status ``STOPPED`` when true. Not re-entrant: one solve at a time."""
         lbw, ubw, lbg, ubg = self._bounds(bounds)
         w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F"), [tf0]])
         w0 = np.clip(w0, lbw, ubw)
         params = np.concatenate([p_target, kappa, [margin]])
-        self._deadline.deadline = deadline
+        self._stop_check.should_stop = should_stop
         t0 = time.perf_counter()
-        res = self.solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
+        try:
+            res = self.solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
+        finally:
+            self._stop_check.should_stop = None
         solve_s = time.perf_counter() - t0
         stats = self.solver.stats()
         w = res["x"].full().ravel()

@@ -35,21 +35,18 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.ocp.collision import ChaserCollisionModel, chaser_collision_model, superellipsoid_log
 from ff_planner.ocp.state import StateLayout
+from ff_planner.target import TargetMotion, quat_to_matrix
 
-__all__ = ["CaptureProblem", "TargetParameters", "ProblemError", "OMEGA_EPS", "EQ6_EPS"]
+__all__ = ["CaptureProblem", "TargetParameters", "OMEGA_EPS", "EQ6_EPS"]
 
 OMEGA_EPS = 1e-4
 """rad/s: smoothing of |w_b(t_f)| in the Mayer term."""
 EQ6_EPS = 1e-6
 """N m s: L_bm . L_t <= -EQ6_EPS stands for the strict inequality of Eq. 6."""
-
-
-class ProblemError(FFPlannerError):
-    """The problem cannot be posed for this input (e.g. an unsupported target motion)."""
 
 
 def _skew(a: ca.SX) -> ca.SX:
@@ -79,6 +76,27 @@ class TargetParameters:
     """The chaser's conserved momentum (P, L) on the rows the root moves in, see StateLayout."""
 
     SIZE_FIXED = 3 + 3 + 9 + 3 + 1 + 1 + 3 + 3 + 3 + 3 + 1 + 3 + 3
+
+    @classmethod
+    def of(cls, motion: TargetMotion, *, ref_at_tf: bool, h0: np.ndarray) -> TargetParameters:
+        """The parameters of ``motion`` (its reference state at t = 0, or at t_f if
+        ``ref_at_tf``) for a chaser whose conserved momentum is ``h0``."""
+        body, st = motion.body, motion.state
+        axis, rate = motion.spin_axis_and_rate
+        return cls(
+            com_ref=np.asarray(st.com_position, dtype=float),
+            com_velocity=np.asarray(st.com_velocity, dtype=float),
+            R_ref=quat_to_matrix(st.orientation),
+            spin_axis=axis,
+            spin_rate=rate,
+            ref_at_tf=ref_at_tf,
+            grasp_point_body=np.asarray(body.grasp_point_body, dtype=float),
+            approach_axis_body=np.asarray(body.approach_axis_body, dtype=float),
+            is_cylinder=body.is_cylinder,
+            semi_axes=body.semi_axes,
+            L_t=motion.angular_momentum(),
+            h0=np.asarray(h0, dtype=float),
+        )
 
     def pack(self) -> np.ndarray:
         a = self.approach_axis_body / np.linalg.norm(self.approach_axis_body)
@@ -131,22 +149,22 @@ class CaptureProblem:
 
     # -- symbols ------------------------------------------------------------------------------
     def _build(self) -> None:
-        L, ch = self.layout, self.chaser
+        layout, ch = self.layout, self.chaser
         sym = ch.symbolic
-        x = ca.SX.sym("x", L.nx)
-        u = ca.SX.sym("u", L.nu)
+        x = ca.SX.sym("x", layout.nx)
+        u = ca.SX.sym("u", layout.nu)
         t = ca.SX.sym("t")
         tf = ca.SX.sym("tf")
         p = ca.SX.sym("p", self.n_target)
-        s, dphi = x[: L.ns], x[L.ns :]
-        q = L.q_of(s)
+        s, dphi = x[: layout.ns], x[layout.ns :]
+        q = layout.q_of(s)
         nb = ch.nv_base
         h0 = p[TargetParameters.SIZE_FIXED :]
-        Ag, hg, com = sym.ccrba(q, ca.SX.zeros(L.nv))
+        Ag, _hg, com = sym.ccrba(q, ca.SX.zeros(layout.nv))
         # momentum about the inertial origin: (P, L) = T(com) A_g v with L = L_g + com x P
         T = ca.SX.eye(6)
         T[3:6, 0:3] = _skew(com)
-        A = (T @ Ag)[L.momentum_rows, :]
+        A = (T @ Ag)[layout.momentum_rows, :]
         v_b = ca.solve(A[:, :nb], h0 - A[:, nb:] @ dphi)
         v = ca.vertcat(v_b, dphi)
         self.configuration = ca.Function("configuration", [x], [q], ["x"], ["q"])
@@ -154,7 +172,7 @@ class CaptureProblem:
         tau = ca.vertcat(ca.SX.zeros(nb), u)
         a = sym.aba(q, v, tau)
         self.dynamics = ca.Function(
-            "dynamics", [x, u, p], [ca.vertcat(L.sdot(s, v), a[nb:])], ["x", "u", "p"], ["xdot"]
+            "dynamics", [x, u, p], [ca.vertcat(layout.sdot(s, v), a[nb:])], ["x", "u", "p"], ["xdot"]
         )
 
         self.torque_cost = ca.Function("torque_cost", [u], [ca.dot(u, u)])
@@ -178,7 +196,6 @@ class CaptureProblem:
         R_t = (ca.SX.eye(3) + ca.sin(rate * dt) * K + (1 - ca.cos(rate * dt)) * (K @ K)) @ R_ref
         c_t = com_ref + com_vel * dt
         w_t = rate * axis
-        self.target_pose = ca.Function("target_pose", [t, tf, p], [c_t, R_t], ["t", "tf", "p"], ["c", "R"])
 
         # grasp at t_f (evaluate with t = tf)
         g_pos = c_t + R_t @ r_body
@@ -187,7 +204,7 @@ class CaptureProblem:
         p_tool, R_tool = sym.frame_placement(ch.grasp_frame)(q)
         v_tool, w_tool = sym.frame_velocity(ch.grasp_frame)(q, v)
         y_tool = R_tool[:, 1]  # the tool approaches along its +y axis (see the URDFs)
-        if L.planar:
+        if layout.planar:
             eq = [
                 (p_tool - g_pos)[0:2],
                 (v_tool - g_vel)[0:2],
@@ -209,13 +226,9 @@ class CaptureProblem:
         eq_tf, align_tf = ca.substitute(at_tf["ex"], [t], [tf])
         self.grasp_equality = ca.Function("grasp_equality", [x, tf, p], [eq_tf])
         self.grasp_alignment = ca.Function("grasp_alignment", [x, tf, p], [align_tf])
-        self.grasp_feature = ca.Function("grasp_feature", [t, tf, p], [g_pos, g_vel, a_w, w_t])
 
-        # momentum (Eq. 4-6) and energy
-        L_b = Ag[3:6, :nb] @ v[:nb]
+        # Eq. 6 on the arm's momentum at t_f, and the kinetic energy
         L_bm = Ag[3:6, nb:] @ v[nb:]
-        L_p = ca.cross(com, Ag[0:3, :] @ v)
-        self.momentum = ca.Function("momentum", [x, p], [L_b, L_bm, L_p], ["x", "p"], ["L_b", "L_bm", "L_p"])
         self.eq6 = ca.Function("eq6", [x, p], [ca.vertcat(ca.dot(L_bm, L_bm) - ca.dot(L_t, L_t), ca.dot(L_bm, L_t))])
         self.kinetic_energy = ca.Function("kinetic_energy", [x, p], [sym.kinetic_energy(q, v)])
 
@@ -245,9 +258,10 @@ class CaptureProblem:
         self.clearance = ca.Function("clearance", [x, t, tf, p, margin], [ca.vertcat(*clear)])
 
     # -- numeric helpers ----------------------------------------------------------------------
-    def check_target_motion(self, steady: bool) -> None:
-        if not steady:
-            raise ProblemError(
+    def check_target_motion(self, motion: TargetMotion) -> None:
+        """Raise RequestError if the OCP cannot model ``motion``."""
+        if not motion.is_steady_rotation:
+            raise RequestError(
                 "the OCP models the target as a steady rotation (spin about a principal axis); "
                 "general tumbling is propagated and verified but not yet planned for"
             )

@@ -46,7 +46,7 @@ class StateLayout:
 
     @property
     def planar(self) -> bool:
-        return self.chaser.root_joint == "planar"
+        return self.chaser.planar
 
     @property
     def ns(self) -> int:
@@ -64,12 +64,12 @@ class StateLayout:
     @property
     def n_momentum(self) -> int:
         """Conserved momentum components the root joint moves in: (P_x, P_y, L_z) or (P, L)."""
-        return 3 if self.planar else 6
+        return len(self.chaser.momentum_rows)
 
     @property
     def momentum_rows(self) -> list[int]:
-        """Rows of (P, L) (linear first) that ``n_momentum`` refers to."""
-        return [0, 1, 5] if self.planar else list(range(6))
+        """Rows of (P, L) (linear first) that ``n_momentum`` refers to (``Chaser.momentum_rows``)."""
+        return self.chaser.momentum_rows
 
     @property
     def nu(self) -> int:
@@ -97,13 +97,6 @@ class StateLayout:
         quat = s[3:7] / ca.norm_2(s[3:7])
         return ca.vertcat(s[0:3], quat, s[7:])
 
-    def base_rotation(self, s: ca.SX) -> ca.SX:
-        """Base orientation (body -> world) as a 3x3 rotation."""
-        if self.planar:
-            c, si = ca.cos(s[2]), ca.sin(s[2])
-            return ca.vertcat(ca.horzcat(c, -si, 0), ca.horzcat(si, c, 0), ca.horzcat(0, 0, 1))
-        return _quat_rotation(s[3:7])
-
     def sdot(self, s: ca.SX, v: ca.SX) -> ca.SX:
         """ds/dt for velocity v (base twist in the LOCAL frame)."""
         if self.planar:
@@ -127,10 +120,18 @@ class StateLayout:
             return np.concatenate([q[:2], [np.arctan2(q[3], q[2])], q[4:]])
         return q.copy()
 
-    def base_world_velocity(self, s: ca.SX, v: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """Base linear and angular velocity in the world frame."""
-        R = self.base_rotation(s)
+    def x_of_samples(self, base_position: np.ndarray, base_orientation: np.ndarray, q_arm: np.ndarray, v_arm: np.ndarray) -> np.ndarray:
+        """OCP states x = (s, dphi) (nx x n) of sampled base poses (world; quaternions
+        (x, y, z, w)) and arm positions and rates (rows = samples): the inverse of sampling.
+        The planar yaw is unwrapped; free-flyer quaternions are kept on one hemisphere."""
+        n = len(q_arm)
         if self.planar:
-            lin = R @ ca.vertcat(v[0], v[1], 0)
-            return lin, ca.vertcat(0, 0, v[2])
-        return R @ v[0:3], R @ v[3:6]
+            yaw = np.unwrap(2.0 * np.arctan2(base_orientation[:, 2], base_orientation[:, 3]))
+            base = np.column_stack([base_position[:, 0], base_position[:, 1], yaw])
+        else:
+            quat = np.array(base_orientation, dtype=float)
+            for k in range(1, n):
+                if quat[k] @ quat[k - 1] < 0:
+                    quat[k] = -quat[k]
+            base = np.column_stack([base_position, quat])
+        return np.column_stack([base, q_arm, v_arm]).T

@@ -13,14 +13,14 @@ from __future__ import annotations
 
 import importlib
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 from rosgraph_msgs.msg import Clock
 
@@ -67,7 +67,7 @@ def read_messages(path: Path, topics: Sequence[str] | None = None) -> list[tuple
     return out
 
 
-def replay(node: Node, path: Path, *, rate: float = 1.0, clock: bool = True, spin=None) -> int:  # noqa: ANN001
+def replay(node: Node, path: Path, *, rate: float = 1.0, clock: bool = True, spin: Callable[[], None] | None = None) -> int:
     """Publish the bag's messages from ``node`` at their recorded pace; returns the count.
 
     ``spin``, if given, is called while waiting (e.g. to spin an executor in a test).
@@ -121,7 +121,7 @@ class Recorder:
         for topic, msgtype in topics.items():
             node.create_subscription(get_message(msgtype), topic, self._callback(topic), qos, raw=True)
 
-    def _callback(self, topic: str):  # noqa: ANN202
+    def _callback(self, topic: str) -> Callable[[bytes], None]:
         def record(raw: bytes) -> None:
             self.buffer.append((topic, self.node.get_clock().now().nanoseconds, bytes(raw)))
 

@@ -1,29 +1,29 @@
 """``ff-planner-node``: the ff_planner ROS 2 planning service (node name ``ff_planner``).
 
-The node validates messages at the door (``validate``), converts them to core types
-(``convert``), and hands them to one worker thread that runs the core pipeline
-(``ff_planner.pipeline``); CasADi releases the GIL while IPOPT runs, so subscriptions,
+The node validates and converts messages at the door (``validate``: a core
+``TargetEstimate``), builds the core request (``convert``), and hands it to one worker thread
+that plans through the core's one door (``ff_planner.service.PlanningService``); CasADi
+releases the GIL while IPOPT runs, so subscriptions,
 parameter services and diagnostics keep answering during a solve. Nothing symbolic is built
 per request: the chaser model and the NLPs are built once (at start-up, on the worker) and
 rebuilt only when a structural parameter changes.
 
 Queueing: explicit PlanRequests are answered in arrival order, each with exactly one
 PlanResult (refusals included); target estimates go to a one-slot mailbox where the newest
-replaces one not yet started (latest wins), at most one per ``min_replan_period_s``.
+replaces one not yet started (latest wins: the replaced one is answered ``STATUS_SUPERSEDED``
+on ``~/plan_result``), at most one per ``min_replan_period_s``.
 """
 
 from __future__ import annotations
 
 import collections
-import dataclasses
 import os
 import signal
 import sys
 import threading
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -35,16 +35,18 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import FFPlannerError, RefusedInput
 from ff_planner.model import Chaser, load_chaser
 from ff_planner.paths import resolve_repo_path
-from ff_planner.pipeline import plan_request
-from ff_planner.plan import Plan, write_plan
+from ff_planner.plan import Plan
 from ff_planner.plots import plot_plan
-from ff_planner.planner import Planner, PlannerSettings
+from ff_planner.request import TargetEstimate
 from ff_planner.ros import convert
 from ff_planner.ros.params import SPECS, NodeConfig, defaults, descriptor, validate_changes
-from ff_planner.ros.validate import Refusal, check_odometry, check_request
+from ff_planner.ros.status import diagnostic_level
+from ff_planner.ros.validate import check_odometry, check_request
+from ff_planner.service import PlannerSettings, PlanningService
+from ff_planner.status import PlanStatus
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
 __all__ = ["FFPlannerNode", "main", "ESTIMATE_QOS", "RESULT_QOS", "LATCHED_QOS"]
@@ -60,19 +62,26 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durabi
 
 @dataclass
 class _Job:
-    kind: str  # "request" or "estimate"
-    odometry: Odometry
+    """One input waiting for the worker: a validated estimate, or a refusal to answer."""
+
+    kind: Literal["request", "estimate"]
+    estimate: TargetEstimate | None
     request: PlanRequest | None = None
     refusal: str | None = None
-    quaternion: Any = None
-    age_s: float = 0.0
-    received_s: float = 0.0
+
+    @property
+    def request_id(self) -> str:
+        return self.request.request_id if self.request is not None else ""
+
+    @property
+    def age_s(self) -> float:
+        return self.estimate.age_s if self.estimate is not None else 0.0
 
 
 class FFPlannerNode(Node):
     """Node ``ff_planner``: target estimates and plan requests in, trajectories out."""
 
-    def __init__(self, **kwargs: Any) -> None:  # noqa: ANN401
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__("ff_planner", **kwargs)
         initial = defaults()
         for spec in SPECS:
@@ -106,8 +115,8 @@ class FFPlannerNode(Node):
         self._stop = threading.Event()
         self._state = "starting"
         self._last = {"status": "none", "message": "no plan yet"}
-        self.planner: Planner | None = None
-        self._planner_structure: tuple[Any, ...] | None = None
+        self.service: PlanningService | None = None
+        self._service_structure: tuple[Any, ...] | None = None
         self.plans_done = 0
         self._worker = threading.Thread(target=self._run, name="ff_planner_worker", daemon=True)
         self._worker.start()
@@ -117,7 +126,7 @@ class FFPlannerNode(Node):
         with self._cfg_lock:
             return self._cfg
 
-    def _validate_parameters(self, params: list) -> SetParametersResult:  # noqa: ANN001
+    def _validate_parameters(self, params: list) -> SetParametersResult:
         changes = {p.name: p.value for p in params}
         n_arm = self.chaser.n_arm if self.chaser else len(self._cfg["arm_initial_positions_deg"])
         frames = {f.name for f in self.chaser.model.frames} if self.chaser else {self._cfg["grasp_frame"]}
@@ -126,7 +135,7 @@ class FFPlannerNode(Node):
             self.get_logger().warn(f"parameter change refused: {reason}")
         return SetParametersResult(successful=reason is None, reason=reason or "")
 
-    def _apply_parameters(self, params: list) -> None:  # noqa: ANN001
+    def _apply_parameters(self, params: list) -> None:
         # Called after a whole accepted batch is stored: swap the snapshot in one step.
         with self._cfg_lock:
             values = dict(self._cfg.values)
@@ -139,9 +148,9 @@ class FFPlannerNode(Node):
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _check(self, msg: Odometry, where: str) -> _Job:
+    def _check(self, msg: Odometry, where: str) -> TargetEstimate:
         cfg = self.config()
-        checked = check_odometry(
+        estimate = check_odometry(
             msg,
             inertial_frame=cfg["inertial_frame"],
             now_s=self._now_s(),
@@ -149,31 +158,32 @@ class FFPlannerNode(Node):
             max_spin_rate_deg_s=cfg["max_spin_rate_deg_s"],
             where=where,
         )
-        for w in checked.warnings:
+        for w in estimate.warnings:
             self.get_logger().warn(w)
-        return _Job("estimate", msg, quaternion=checked.quaternion_xyzw, age_s=checked.age_s, received_s=time.monotonic())
+        return estimate
 
     def _on_estimate(self, msg: Odometry) -> None:
         cfg = self.config()
         if not cfg["plan_on_estimate"]:
             return
         try:
-            job = self._check(msg, "target/odometry")
-        except Refusal as exc:
+            job = _Job("estimate", self._check(msg, "target/odometry"))
+        except RefusedInput as exc:
             self._diagnose(DiagnosticStatus.WARN, f"estimate refused: {exc}", {"refused": str(exc)})
             self.get_logger().warn(f"estimate refused: {exc}")
             return
         with self._wake:
-            self._latest_estimate = job  # latest wins over one not yet started
+            replaced, self._latest_estimate = self._latest_estimate, job  # latest wins over one not yet started
             self._wake.notify()
+        if replaced is not None:
+            self._answer(replaced, PlanStatus.SUPERSEDED, "a newer estimate replaced this one before it was planned")
 
     def _on_request(self, msg: PlanRequest) -> None:
         try:
             check_request(msg)
-            job = self._check(msg.target, "plan_request.target")
-            job.kind, job.request = "request", msg
-        except Refusal as exc:
-            job = _Job("request", msg.target, request=msg, refusal=str(exc))
+            job = _Job("request", self._check(msg.target, "plan_request.target"), request=msg)
+        except RefusedInput as exc:
+            job = _Job("request", None, request=msg, refusal=str(exc))
         with self._wake:
             self._jobs.append(job)
             self._wake.notify()
@@ -181,7 +191,7 @@ class FFPlannerNode(Node):
     # -- worker -------------------------------------------------------------------------------
     def _run(self) -> None:
         try:
-            self._ensure_planner(self.config())
+            self._ensure_service(self.config())
         except Exception as exc:  # noqa: BLE001 - reported, the node stays up and refuses
             if self._stop.is_set():
                 return
@@ -201,7 +211,7 @@ class FFPlannerNode(Node):
                 if self._stop.is_set() or not self.context.ok():
                     break  # shutting down: the publishers are gone, nobody is waiting
                 self.get_logger().error(f"planning failed: {exc!r}")
-                self._answer(job, "error", f"internal error: {exc!r}")
+                self._answer(job, PlanStatus.ERROR, f"internal error: {exc!r}")
             finally:
                 self._state = "idle"
 
@@ -221,50 +231,49 @@ class FFPlannerNode(Node):
             return False
         return self._now_s() - self._last_estimate_plan >= self.config()["min_replan_period_s"]
 
-    def _ensure_planner(self, cfg: NodeConfig) -> Planner:
+    def _ensure_service(self, cfg: NodeConfig) -> PlanningService:
+        """The planning service for ``cfg``: built once (NLPs included), reconfigured when a
+        structural parameter changed (only what changed is rebuilt)."""
         if self.chaser is None:
             raise FFPlannerError(self._model_error)
-        if self.planner is None or self._planner_structure != cfg.structure():
+        settings = PlannerSettings(method=cfg["collocation_method"], nodes=cfg["collocation_nodes"], step1_nodes=cfg["step1_nodes"])
+        if self._stop.is_set():  # shutting down: do not start another (uninterruptible) build
+            raise FFPlannerError("the node is shutting down")
+        if self.service is None:
             self._state = "building the NLPs"
-            chaser = self.chaser
-            if chaser.grasp_frame != cfg["grasp_frame"]:
-                chaser = self.chaser = dataclasses.replace(chaser, grasp_frame=cfg["grasp_frame"])
-            planner = Planner(
-                chaser,
-                PlannerSettings(method=cfg["collocation_method"], nodes=cfg["collocation_nodes"], step1_nodes=cfg["step1_nodes"]),
-                progress=lambda text: self.get_logger().info(text),
-            )
-            for key in (("trapezoidal", cfg["step1_nodes"], "min_torque"), (cfg["collocation_method"], cfg["collocation_nodes"], "bolza")):
-                if self._stop.is_set():  # shutting down: do not start another (uninterruptible) build
-                    raise FFPlannerError("the node is shutting down")
-                planner.nlp(*key)
-            self.planner, self._planner_structure = planner, cfg.structure()
-        return self.planner
+            service = PlanningService(self.chaser, settings, progress=lambda text: self.get_logger().info(text))
+            self.service = service
+            service.warm_up()
+        elif self._service_structure != cfg.structure():
+            self._state = "building the NLPs"
+            self.service.reconfigure(settings, grasp_frame=cfg["grasp_frame"])
+        self._service_structure = cfg.structure()
+        return self.service
 
     def _handle(self, job: _Job) -> None:
         cfg = self.config()
-        request_id = job.request.request_id if job.request is not None else ""
-        if job.refusal is not None:
-            self._answer(job, "refused", job.refusal)
+        if job.refusal is not None or job.estimate is None:
+            self._answer(job, PlanStatus.REFUSED, job.refusal or "no estimate")
             return
         try:
-            planner = self._ensure_planner(cfg)
+            service = self._ensure_service(cfg)
         except FFPlannerError as exc:
-            self._answer(job, "error", str(exc))
+            self._answer(job, PlanStatus.ERROR, str(exc))
             return
-        body, state = convert.target_from_odometry(job.odometry, job.quaternion, cfg, job.request)
+        estimate = job.estimate
         try:
-            inp = convert.plan_input(cfg, planner.chaser, body, state)
-            plan = plan_request(planner, inp, request_id or "estimate", time_limit_s=cfg["solver_time_limit_s"])
+            body = convert.target_body(cfg, job.request)
+            request = convert.capture_request(cfg, service.chaser, body, estimate)
+            plan = service.plan(request, name=job.request_id or "estimate", time_limit_s=cfg["solver_time_limit_s"])
         except FFPlannerError as exc:
-            self._answer(job, "refused", str(exc))
+            self._answer(job, PlanStatus.REFUSED, str(exc))
             return
-        stamp = convert.manoeuvre_start(job.odometry, cfg)
+        stamp = convert.manoeuvre_start(estimate, cfg)
         frame = cfg["inertial_frame"]
         if plan.solved:
             self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame))
             self._pub_base.publish(convert.base_trajectory(plan, stamp, frame))
-            self._pub_momentum.publish(convert.momentum_diagnostics(plan, stamp, frame, request_id))
+            self._pub_momentum.publish(convert.momentum_diagnostics(plan, stamp, frame, job.request_id))
             self._pub_markers.publish(convert.markers(plan, stamp, frame))
         self.plans_done += 1
         if cfg["output_dir"]:
@@ -273,29 +282,31 @@ class FFPlannerNode(Node):
 
     def _write_plan(self, plan: Plan, cfg: NodeConfig) -> None:
         out = resolve_repo_path(cfg["output_dir"])
-        write_plan(plan, out / "plan.json")
+        plan.save(out / "plan.json")
         plot_plan(plan, out / "plan.png")
         self.get_logger().info(f"wrote {out / 'plan.json'} and {out / 'plan.png'}")
 
-    def _answer(self, job: _Job, status: str, text: str, plan: Plan | None = None) -> None:
-        request_id = job.request.request_id if job.request is not None else ""
+    def _answer(self, job: _Job, status: PlanStatus, text: str, plan: Plan | None = None) -> None:
+        """One PlanResult (requests; estimates that were planned or superseded) and one
+        diagnostic status per outcome."""
         stamp = self.get_clock().now().to_msg()
-        result = convert.plan_result(request_id, status, text, stamp, self.config()["inertial_frame"], plan=plan, estimate_age_s=job.age_s)
-        if job.kind == "request" or plan is not None:
+        result = convert.plan_result(
+            job.request_id, status, text, stamp, self.config()["inertial_frame"], plan=plan, estimate_age_s=job.age_s
+        )
+        if job.kind == "request" or plan is not None or status is PlanStatus.SUPERSEDED:
             self._pub_result.publish(result)
-        level = DiagnosticStatus.OK if status == "solved" else (DiagnosticStatus.WARN if status in ("refused", "infeasible", "not_converged", "timeout") else DiagnosticStatus.ERROR)
-        values = {"status": status, "request_id": request_id, "estimate_age_s": f"{job.age_s:.3f}"}
+        values = {"status": str(status), "request_id": job.request_id, "estimate_age_s": f"{job.age_s:.3f}"}
         if plan is not None:
             values.update(
                 solve_time_s=f"{result.solve_time_s:.3f}",
                 t_f_s=f"{plan.tf:.3f}",
-                l_b_final_norm=f"{plan.extra['L_b_tf_norm']:.4f}",
+                l_b_final_norm=f"{plan.summary.L_b_tf_norm:.4f}",
             )
-        self._last = {"status": status, "message": text}
-        self._diagnose(level, f"{status}: {text}", values)
+        self._last = {"status": str(status), "message": text}
+        self._diagnose(diagnostic_level(status), f"{status}: {text}", values)
 
     # -- diagnostics --------------------------------------------------------------------------
-    def _diagnose(self, level: int, message: str, values: dict[str, str]) -> None:
+    def _diagnose(self, level: bytes, message: str, values: dict[str, str]) -> None:
         msg = DiagnosticArray(status=[convert.diagnostic_status(level, message, values)])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._pub_diag.publish(msg)
@@ -318,8 +329,8 @@ class FFPlannerNode(Node):
         be interrupted (about 11 s), so this waits for it. Returns False if the worker is
         still running after ``timeout_s``."""
         self._stop.set()
-        if self.planner is not None:
-            self.planner.cancel()
+        if self.service is not None:
+            self.service.close()
         with self._wake:
             self._wake.notify_all()
         self._worker.join(timeout=timeout_s)

@@ -11,15 +11,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
+from ff_planner.errors import ConfigError
 from ff_planner.paths import config_dir, resolve_repo_path
+from ff_planner.settings import METHODS
 from ff_planner.target import inertia_problem
-from ff_planner.transcription import METHODS
 
 __all__ = ["SPECS", "ParamSpec", "NodeConfig", "defaults", "validate_changes", "descriptor"]
 
@@ -30,7 +31,7 @@ STRUCTURAL = ("grasp_frame", "collocation_method", "collocation_nodes", "step1_n
 @dataclass(frozen=True)
 class ParamSpec:
     name: str
-    kind: str  # "double", "int", "bool", "string", "double[]"
+    kind: Literal["double", "int", "bool", "string", "double[]"]
     description: str
     lo: float | None = None
     hi: float | None = None
@@ -91,7 +92,7 @@ def defaults(path: Path | None = None) -> dict[str, Any]:
     values = _flatten(tree)
     missing = set(_BY_NAME) - set(values)
     if missing:
-        raise ValueError(f"{p}: no default for parameters {sorted(missing)}")
+        raise ConfigError(f"{p}: no default for parameters {sorted(missing)}")
     for spec in SPECS:
         if spec.kind == "double":
             values[spec.name] = float(values[spec.name])
@@ -111,7 +112,7 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     }[spec.kind]
     if spec.kind == "double" and spec.lo is not None:
         d.floating_point_range = [FloatingPointRange(from_value=spec.lo, to_value=spec.hi, step=0.0)]
-    if spec.kind == "int" and spec.lo is not None:
+    if spec.kind == "int" and spec.lo is not None and spec.hi is not None:
         d.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
     if spec.choices:
         d.additional_constraints = "one of: " + ", ".join(spec.choices)
@@ -138,7 +139,7 @@ def validate_changes(current: dict[str, Any], changes: dict[str, Any], *, n_arm:
                 return f"{name} must be finite, got {value}"
             if spec.lo is not None and not spec.lo <= value <= spec.hi:
                 return f"{name} must be in [{spec.lo}, {spec.hi}], got {value}"
-        if spec.kind == "int" and spec.lo is not None and not spec.lo <= value <= spec.hi:
+        if spec.kind == "int" and spec.lo is not None and spec.hi is not None and not spec.lo <= value <= spec.hi:
             return f"{name} must be in [{int(spec.lo)}, {int(spec.hi)}], got {value}"
         if spec.choices and value not in spec.choices:
             return f"{name} must be one of {list(spec.choices)}, got {value!r}"
@@ -173,7 +174,7 @@ class NodeConfig:
 
     values: dict[str, Any]
 
-    def __getitem__(self, name: str) -> Any:  # noqa: ANN401
+    def __getitem__(self, name: str) -> Any:
         return self.values[name]
 
     @property

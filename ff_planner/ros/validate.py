@@ -1,39 +1,36 @@
-"""Every incoming message is checked here before any work: a refusal says what and why.
+"""Every incoming message is checked and converted here, in one pass, before any work: a
+refusal says what and why; what passes comes out as a core type.
 
 Checks (nav2's validate_messages style): frame ids, finite numbers, unit quaternions (tiny
 errors are normalised with a warning, the rest refused), stamp age against the node's clock
 (``use_sim_time`` honoured by the caller's clock), plausible spin rate and target
 parameters, and a non-empty request id.
+
+Frames: ``nav_msgs/Odometry`` gives the target pose in the inertial frame and its twist in
+the target body frame (``child_frame_id``), as nav_msgs defines; the core's
+``TargetEstimate`` has every vector in the world (inertial) frame, so the twist is rotated by
+the pose here.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from nav_msgs.msg import Odometry
 
-from ff_planner.target import inertia_problem
+from ff_planner.errors import RefusedInput
+from ff_planner.request import TargetEstimate
+from ff_planner.target import inertia_problem, quat_to_matrix
 from ff_planner_msgs.msg import PlanRequest
 
-__all__ = ["Refusal", "Checked", "check_odometry", "check_request", "QUATERNION_NORMALISE_TOL"]
+__all__ = ["Refusal", "check_odometry", "check_request", "QUATERNION_NORMALISE_TOL"]
 
 QUATERNION_NORMALISE_TOL = 1e-3
 """|norm - 1| up to this is normalised with a warning; beyond it the estimate is refused."""
 
-
-class Refusal(Exception):
-    """An input that must not be planned for; ``str()`` is the reason."""
-
-
-@dataclass
-class Checked:
-    """A validated estimate: the normalised quaternion and warnings to report."""
-
-    quaternion_xyzw: np.ndarray
-    age_s: float
-    warnings: list[str] = field(default_factory=list)
+Refusal = RefusedInput
+"""The error a refused input raises (``ff_planner.errors.RefusedInput``); ``str()`` is the reason."""
 
 
 def _finite(name: str, values: list[float]) -> None:
@@ -43,8 +40,9 @@ def _finite(name: str, values: list[float]) -> None:
 
 def check_odometry(
     msg: Odometry, *, inertial_frame: str, now_s: float, max_age_s: float, max_spin_rate_deg_s: float, where: str = "target/odometry"
-) -> Checked:
-    """Validate a target estimate; raises Refusal with the reason."""
+) -> TargetEstimate:
+    """Validate a target estimate and convert it to the core's ``TargetEstimate`` (world
+    frame); raises Refusal with the reason."""
     if msg.header.frame_id != inertial_frame:
         raise Refusal(f"{where}: header.frame_id is '{msg.header.frame_id}', expected the inertial frame '{inertial_frame}'")
     p = msg.pose.pose.position
@@ -72,12 +70,22 @@ def check_odometry(
         raise Refusal(f"{where}: estimate is stale ({age:.3f} s old, max_estimate_age_s = {max_age_s})")
     if age < -max_age_s:
         raise Refusal(f"{where}: header.stamp is {-age:.3f} s in the future of the node's clock")
-    rate = math.degrees(math.sqrt(w.x**2 + w.y**2 + w.z**2))
-    if rate > max_spin_rate_deg_s:
+    rate = math.degrees(math.hypot(w.x, w.y, w.z))  # hypot: no overflow for huge components
+    if not rate <= max_spin_rate_deg_s:
         raise Refusal(f"{where}: spin rate {rate:.2f} deg/s exceeds max_spin_rate_deg_s = {max_spin_rate_deg_s}")
     if not msg.child_frame_id:
         warnings.append(f"{where}: child_frame_id is empty (twist taken in the target body frame)")
-    return Checked(quaternion_xyzw=q / n, age_s=age, warnings=warnings)
+    quat = q / n
+    R = quat_to_matrix(quat)
+    return TargetEstimate(
+        stamp_s=stamp,
+        com_position=np.array([p.x, p.y, p.z]),
+        com_velocity=R @ np.array([v.x, v.y, v.z]),
+        orientation=quat,
+        angular_velocity=R @ np.array([w.x, w.y, w.z]),
+        age_s=age,
+        warnings=tuple(warnings),
+    )
 
 
 def check_request(msg: PlanRequest) -> None:

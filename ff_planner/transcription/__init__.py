@@ -7,12 +7,31 @@ quadrature rule and the interpolant through the node values:
   * ``chebyshev_lobatto``: one global segment on Chebyshev-Lobatto nodes, barycentric
     differentiation matrix, Clenshaw-Curtis weights, barycentric Lagrange interpolation
     (the paper's step 2).
+
+The registry (``METHODS``, ``get_transcription``) lives here; the modules below import only
+``base``, so there is no import circle.
 """
 
-from ff_planner.transcription.base import Transcription, get_transcription
+from __future__ import annotations
+
+from typing import Literal, get_args
+
+from ff_planner.errors import FFPlannerError
+from ff_planner.transcription.base import Transcription
 from ff_planner.transcription.chebyshev_lobatto import ChebyshevLobatto
 from ff_planner.transcription.trapezoidal import Trapezoidal
 
-__all__ = ["ChebyshevLobatto", "Transcription", "Trapezoidal", "get_transcription", "METHODS"]
+__all__ = ["ChebyshevLobatto", "Method", "METHODS", "Transcription", "Trapezoidal", "get_transcription"]
 
-METHODS = ("trapezoidal", "chebyshev_lobatto")
+Method = Literal["trapezoidal", "chebyshev_lobatto"]
+"""Name of a transcription."""
+METHODS: tuple[str, ...] = get_args(Method)
+
+_CLASSES: dict[str, type[Transcription]] = {"trapezoidal": Trapezoidal, "chebyshev_lobatto": ChebyshevLobatto}
+
+
+def get_transcription(name: str, nodes: int) -> Transcription:
+    """The transcription called ``name`` with ``nodes`` nodes."""
+    if name not in _CLASSES:
+        raise FFPlannerError(f"unknown transcription method {name!r}; known: {sorted(_CLASSES)}")
+    return _CLASSES[name](nodes)

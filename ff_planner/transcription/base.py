@@ -9,7 +9,7 @@ import numpy as np
 
 from ff_planner.errors import FFPlannerError
 
-__all__ = ["Transcription", "get_transcription"]
+__all__ = ["Transcription"]
 
 
 class Transcription(ABC):
@@ -49,14 +49,3 @@ class Transcription(ABC):
     @abstractmethod
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
         """W (len(tau_query) x N) such that values at tau_query = W @ node values."""
-
-
-def get_transcription(name: str, nodes: int) -> Transcription:
-    """The transcription called ``name`` with ``nodes`` nodes."""
-    from ff_planner.transcription.chebyshev_lobatto import ChebyshevLobatto
-    from ff_planner.transcription.trapezoidal import Trapezoidal
-
-    classes: dict[str, type[Transcription]] = {"trapezoidal": Trapezoidal, "chebyshev_lobatto": ChebyshevLobatto}
-    if name not in classes:
-        raise FFPlannerError(f"unknown transcription method {name!r}; known: {sorted(classes)}")
-    return classes[name](nodes)

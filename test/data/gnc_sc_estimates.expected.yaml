@@ -9,6 +9,9 @@
 # Tolerances cover solver and platform variation, not behaviour changes.
 min_plans: 1
 max_plans: 1
+# The other 19 estimates wait behind the 60 s period; each one a newer estimate replaces is
+# answered STATUS_SUPERSEDED (18 measured 2026-12-15; the last one is never replaced).
+min_superseded: 15
 t_f_s: 3.745
 t_f_tol_s: 0.2
 l_b_final_norm_max: 2.5        # 5 % of |L_t|: the ideal distribution

@@ -12,7 +12,7 @@ FD_TOL = 1e-6  # central differences: O(h^2) truncation plus O(eps / h) round-of
 ANALYTIC_TOL = 1e-8
 
 
-def test_aba_jacobians(chaser) -> None:  # noqa: ANN001
+def test_aba_jacobians(chaser) -> None:
     m, s = chaser.model, chaser.symbolic
     nv = m.nv
     dq = ca.SX.sym("dq", nv)

@@ -12,16 +12,16 @@ N_STATES = 50
 TOL = 1e-9
 
 
-def _np(x) -> np.ndarray:  # noqa: ANN001
+def _np(x) -> np.ndarray:
     return to_numpy(x)
 
 
-def _close(actual, expected, what: str) -> None:  # noqa: ANN001
+def _close(actual, expected, what: str) -> None:
     np.testing.assert_allclose(_np(actual).reshape(np.shape(expected)), expected, rtol=TOL, atol=TOL, err_msg=what)
 
 
 @pytest.fixture(scope="module")
-def states(chaser):  # noqa: ANN001, ANN201
+def states(chaser):
     rng = np.random.default_rng(20261214)
     out = []
     for _ in range(N_STATES):
@@ -30,7 +30,7 @@ def states(chaser):  # noqa: ANN001, ANN201
     return out
 
 
-def test_dynamics(chaser, states) -> None:  # noqa: ANN001
+def test_dynamics(chaser, states) -> None:
     m, d, s = chaser.model, chaser.model.createData(), chaser.symbolic
     for q, v, tau, a in states:
         _close(s.aba(q, v, tau), pin.aba(m, d, q, v, tau), "aba")
@@ -41,7 +41,7 @@ def test_dynamics(chaser, states) -> None:  # noqa: ANN001
         _close(s.nle(q, v), pin.nonLinearEffects(m, d, q, v), "nle")
 
 
-def test_centroidal_and_energy(chaser, states) -> None:  # noqa: ANN001
+def test_centroidal_and_energy(chaser, states) -> None:
     m, d, s = chaser.model, chaser.model.createData(), chaser.symbolic
     for q, v, _, _ in states:
         Ag, hg, com = s.ccrba(q, v)
@@ -56,7 +56,7 @@ def test_centroidal_and_energy(chaser, states) -> None:  # noqa: ANN001
         _close(s.kinetic_energy(q, v), pin.computeKineticEnergy(m, d, q, v), "kinetic energy")
 
 
-def test_frames_and_joints(chaser, states) -> None:  # noqa: ANN001
+def test_frames_and_joints(chaser, states) -> None:
     m, d, s = chaser.model, chaser.model.createData(), chaser.symbolic
     assert len(s.frame_names) == len(m.frames) - 1
     for q, v, _, _ in states[:20]:
@@ -77,7 +77,7 @@ def test_frames_and_joints(chaser, states) -> None:  # noqa: ANN001
             _close(R, d.oMi[j].rotation, f"rotation of joint {m.names[j]}")
 
 
-def test_configuration_space(chaser, states) -> None:  # noqa: ANN001
+def test_configuration_space(chaser, states) -> None:
     m, s = chaser.model, chaser.symbolic
     for q, v, _, _ in states:
         q1 = pin.integrate(m, q, 0.3 * v)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from conftest import PLANAR_URDF, URDF_3D
 
 # Jankovic & Kirchner, Table 1: (mass kg, Izz kg m^2)
@@ -27,7 +26,7 @@ def _body_inertias(model: pin.Model) -> dict[str, pin.Inertia]:
     return out
 
 
-def test_planar_chaser_matches_table_1(planar_chaser) -> None:  # noqa: ANN001
+def test_planar_chaser_matches_table_1(planar_chaser) -> None:
     inertias = _body_inertias(planar_chaser.model)
     assert set(inertias) == set(TABLE_1)
     for body, (mass, izz) in TABLE_1.items():
@@ -37,7 +36,7 @@ def test_planar_chaser_matches_table_1(planar_chaser) -> None:  # noqa: ANN001
     assert planar_chaser.arm_joint_names == ["joint_1", "joint_2", "joint_3", "joint_4"]
 
 
-def test_planar_chaser_reaches_the_paper_grasp_point(planar_chaser) -> None:  # noqa: ANN001
+def test_planar_chaser_reaches_the_paper_grasp_point(planar_chaser) -> None:
     m, d = planar_chaser.model, planar_chaser.model.createData()
     q0 = planar_chaser.configuration(np.radians([-60, 45, 45, -30]))
     pin.forwardKinematics(m, d, q0)
@@ -51,7 +50,7 @@ def test_planar_chaser_reaches_the_paper_grasp_point(planar_chaser) -> None:  # 
 
 
 @pytest.mark.parametrize("urdf", [PLANAR_URDF, URDF_3D], ids=["planar", "3d"])
-def test_limits_and_collision_geometry(urdf) -> None:  # noqa: ANN001
+def test_limits_and_collision_geometry(urdf) -> None:
     from ff_planner.model import load_chaser
 
     c = load_chaser(urdf, "free_flyer", "grasp_tool")

@@ -5,13 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from conftest import PLANAR_URDF
 
 from ff_planner.errors import BridgeError, ModelError
-from ff_planner.model import load_chaser
-from ff_planner.model import symbolic
+from ff_planner.model import load_chaser, symbolic
 from ff_planner.model.symbolic import load_symbolic_model
-
-from conftest import PLANAR_URDF
 
 
 @pytest.fixture
@@ -19,7 +17,7 @@ def fresh_memory(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(symbolic, "_memory_cache", {})
 
 
-def test_cache_is_keyed_by_urdf_content(tmp_path: Path, fresh_memory: None) -> None:  # noqa: ARG001
+def test_cache_is_keyed_by_urdf_content(tmp_path: Path, fresh_memory: None) -> None:
     xml = PLANAR_URDF.read_text()
     a = load_symbolic_model(xml, "planar", cache_root=tmp_path)
     assert (a.directory / "manifest.json").is_file()
@@ -40,13 +38,13 @@ def test_cache_is_keyed_by_urdf_content(tmp_path: Path, fresh_memory: None) -> N
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([a.key, c.key, d.key, e.key])
 
 
-def test_bad_urdf_is_a_model_error(tmp_path: Path, fresh_memory: None) -> None:  # noqa: ARG001
+def test_bad_urdf_is_a_model_error(tmp_path: Path, fresh_memory: None) -> None:
     with pytest.raises(ModelError, match="could not be parsed"):
         load_symbolic_model("<robot name='x'><link name='a'/><joint/></robot>", "planar", cache_root=tmp_path)
     assert list(tmp_path.iterdir()) == []  # nothing half-written is left in the cache
 
 
-def test_unknown_frame_and_root(tmp_path: Path, fresh_memory: None) -> None:  # noqa: ARG001
+def test_unknown_frame_and_root(tmp_path: Path, fresh_memory: None) -> None:
     xml = PLANAR_URDF.read_text()
     with pytest.raises(ModelError, match="frame 'nope' is not in the URDF model"):
         load_symbolic_model(xml, "planar", ["nope"], cache_root=tmp_path)

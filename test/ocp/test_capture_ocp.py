@@ -14,9 +14,9 @@ import pytest
 
 from ff_planner.model import load_chaser
 from ff_planner.paths import config_dir
-from ff_planner.pipeline import MIN_SAMPLES, build_plan, plan_input_from_scenario
-from ff_planner.planner import Planner, PlannerSettings
-from ff_planner.scenario import load_scenario
+from ff_planner.scenario import load_scenario, request_from_scenario
+from ff_planner.service import PlannerSettings, PlanningService
+from ff_planner.status import PlanStatus
 from ff_planner.transcription import get_transcription
 
 SCENARIOS = config_dir() / "scenarios"
@@ -25,138 +25,143 @@ GRASP_VEL_TOL = 0.01  # m/s
 
 
 @pytest.fixture(scope="module")
-def sc():  # noqa: ANN201
+def sc():
     return load_scenario(SCENARIOS / "paper_sc_target.yaml")
 
 
 @pytest.fixture(scope="module")
-def planner(sc):  # noqa: ANN001, ANN201
+def service(sc):
     chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
-    return Planner(chaser, PlannerSettings(nodes=sc.problem.nodes, step1_nodes=sc.problem.step1_nodes))
+    return PlanningService(chaser, PlannerSettings(nodes=sc.problem.nodes, step1_nodes=sc.problem.step1_nodes))
 
 
 @pytest.fixture(scope="module")
-def base_input(sc, planner):  # noqa: ANN001, ANN201
-    return plan_input_from_scenario(sc, planner.chaser)
+def planner(service):
+    return service.planner
 
 
 @pytest.fixture(scope="module")
-def sc_plan(planner, base_input):  # noqa: ANN001, ANN201
-    return build_plan(planner, planner.solve(base_input), "paper_sc_target")
+def base_input(sc, service):
+    return request_from_scenario(sc, service.chaser)
 
 
-def _solve(planner, inp):  # noqa: ANN001, ANN202
-    outcome = planner.solve(inp)
-    return outcome, build_plan(planner, outcome, "test")
+@pytest.fixture(scope="module")
+def sc_plan(service, base_input):
+    return service.plan(base_input, name="paper_sc_target")
 
 
-def _assert_verified(plan) -> None:  # noqa: ANN001
+def _assert_verified(plan) -> None:
     assert plan.status == "solved", plan.status_text
-    assert plan.verification["passed"]
-    assert plan.final_errors["position_m"] <= GRASP_POS_TOL
-    assert plan.final_errors["velocity_mps"] <= GRASP_VEL_TOL
-    assert plan.verification["momentum_drift_nms"] <= 1e-3 * np.linalg.norm(plan.momentum["L_t"])
-    assert all(v <= 0.01 for v in plan.verification["limit_excess"].values())
-    assert plan.verification["min_clearance_m"] > 0
+    v = plan.verification
+    assert v.passed
+    assert plan.final_errors.position_m <= GRASP_POS_TOL
+    assert plan.final_errors.velocity_mps <= GRASP_VEL_TOL
+    assert v.momentum_drift <= 1e-3 * np.linalg.norm(plan.momentum.L_t)
+    assert all(x <= 0.01 for x in v.limit_excess.values())
+    assert v.min_clearance_m > 0
 
 
-def test_generic_spacecraft_reaches_the_ideal_distribution(sc_plan) -> None:  # noqa: ANN001
+def test_generic_spacecraft_reaches_the_ideal_distribution(sc_plan) -> None:
     _assert_verified(sc_plan)
-    L_t = np.asarray(sc_plan.momentum["L_t"])
-    assert np.linalg.norm(sc_plan.momentum["L_b"][-1]) <= 0.05 * np.linalg.norm(L_t)  # Eq. 7
-    assert sc_plan.extra["eq6_satisfied"]
+    L_t = np.asarray(sc_plan.momentum.L_t)
+    assert np.linalg.norm(sc_plan.momentum.L_b[-1]) <= 0.05 * np.linalg.norm(L_t)  # Eq. 7
+    assert sc_plan.summary.eq6_satisfied
     # Eq. 12 at t_0: L_c(t_0) = L_b(t_0) = -L_t, arm at rest
-    np.testing.assert_allclose(sc_plan.momentum["L_b"][0], -L_t, atol=1e-6)
+    np.testing.assert_allclose(sc_plan.momentum.L_b[0], -L_t, atol=1e-6)
     np.testing.assert_allclose(sc_plan.v_arm[0], 0.0, atol=1e-9)
     np.testing.assert_allclose(sc_plan.q_arm[0], np.radians([-60, 45, 45, -30]), atol=1e-9)
 
 
-def test_vega_rocket_body_satisfies_eq6(planner) -> None:  # noqa: ANN001
+def test_vega_rocket_body_satisfies_eq6(service) -> None:
     vega = load_scenario(SCENARIOS / "paper_vega_rb.yaml")
-    _, plan = _solve(planner, plan_input_from_scenario(vega, planner.chaser))
+    plan = service.plan(request_from_scenario(vega, service.chaser))
     _assert_verified(plan)
-    L_t = np.asarray(plan.momentum["L_t"])
-    L_bm = plan.momentum["L_bm"][-1]
+    L_t = np.asarray(plan.momentum.L_t)
+    L_bm = plan.momentum.L_bm[-1]
     assert np.linalg.norm(L_bm) <= np.linalg.norm(L_t) and L_bm @ L_t < 0
-    assert plan.extra["L_b_tf_ratio"] > 0.05  # the paper's partial distribution
+    assert plan.summary.L_b_tf_ratio > 0.05  # the paper's partial distribution
 
 
-def test_active_rate_bound_and_eq6(sc_plan, planner) -> None:  # noqa: ANN001
+def test_active_rate_bound_and_eq6(sc_plan, planner) -> None:
     # The ideal case sits on Eq. 6's first inequality, |L_bm(t_f)| = |L_t|, and on a rate bound.
-    L_t = np.linalg.norm(sc_plan.momentum["L_t"])
-    assert np.linalg.norm(sc_plan.momentum["L_bm"][-1]) == pytest.approx(L_t, rel=0.01)
+    L_t = np.linalg.norm(sc_plan.momentum.L_t)
+    assert np.linalg.norm(sc_plan.momentum.L_bm[-1]) == pytest.approx(L_t, rel=0.01)
     peak_rate = np.abs(sc_plan.v_arm).max(axis=0)
     assert np.any(np.abs(peak_rate / planner.chaser.v_arm_limit - 1) < 0.005)
 
 
-def test_active_torque_bound(planner, base_input) -> None:  # noqa: ANN001
-    _, plan = _solve(planner, dc.replace(base_input, tau_limit=np.full(4, 3.0)))
+def test_active_torque_bound(service, base_input) -> None:
+    plan = service.plan(dc.replace(base_input, tau_limit=np.full(4, 3.0)))
     _assert_verified(plan)
     assert np.abs(plan.tau).max() == pytest.approx(3.0, rel=0.005)
 
 
-def test_active_time_bound(planner, base_input, sc_plan) -> None:  # noqa: ANN001
+def test_active_time_bound(service, base_input, sc_plan) -> None:
     assert sc_plan.tf > 6.5
-    _, plan = _solve(planner, dc.replace(base_input, tf_max_s=6.0))
+    plan = service.plan(dc.replace(base_input, tf_max_s=6.0))
     _assert_verified(plan)
     assert plan.tf == pytest.approx(6.0, abs=1e-6)
 
 
-def test_active_kinetic_energy_bound(planner, base_input, sc_plan) -> None:  # noqa: ANN001
-    assert sc_plan.extra["kinetic_energy_tf_j"] > 1.6
-    _, plan = _solve(planner, dc.replace(base_input, kinetic_energy_max_j=1.5))
+def test_active_kinetic_energy_bound(service, base_input, sc_plan) -> None:
+    assert sc_plan.summary.kinetic_energy_tf_j > 1.6
+    plan = service.plan(dc.replace(base_input, kinetic_energy_max_j=1.5))
     _assert_verified(plan)
-    assert plan.extra["kinetic_energy_tf_j"] == pytest.approx(1.5, rel=1e-3)
+    assert plan.summary.kinetic_energy_tf_j == pytest.approx(1.5, rel=1e-3)
 
 
-def test_active_joint_position_bound(planner, base_input, sc_plan) -> None:  # noqa: ANN001
+def test_active_joint_position_bound(service, base_input, sc_plan) -> None:
     assert np.degrees(sc_plan.q_arm[:, 2].max()) > 60
-    upper = planner.chaser.q_arm_upper.copy()
+    upper = service.chaser.q_arm_upper.copy()
     upper[2] = np.radians(55.0)
-    _, plan = _solve(planner, dc.replace(base_input, q_arm_upper=upper))
+    plan = service.plan(dc.replace(base_input, q_arm_upper=upper))
     _assert_verified(plan)
     assert np.degrees(plan.q_arm[:, 2].max()) == pytest.approx(55.0, abs=0.05)
 
 
-def test_active_collision_constraint(planner, base_input) -> None:  # noqa: ANN001
+def test_active_collision_constraint(service, planner, base_input) -> None:
     margin = 0.15
-    outcome, plan = _solve(planner, dc.replace(base_input, collision_margin_m=margin))
+    request = dc.replace(base_input, collision_margin_m=margin)
+    plan = service.plan(request)
     _assert_verified(plan)
+    outcome = planner.solve(request)  # the same solve, to read the NLP's own clearances
     sol = outcome.final.solution
+    assert sol.tf == pytest.approx(plan.tf, rel=1e-9)
     tau = get_transcription(outcome.final.method, outcome.final.nodes).tau
     clear = np.array(
         [planner.problem.clearance(sol.X[:, k], tau[k] * sol.tf, sol.tf, outcome.p_target, margin).full().ravel() for k in range(len(tau))]
     )
     assert clear.min() == pytest.approx(0.0, abs=1e-5)  # active at a node
-    assert plan.verification["min_clearance_m"] > margin * 0.5  # coal, exact geometry
+    assert plan.verification.min_clearance_m > margin * 0.5  # coal, exact geometry
 
 
-def test_nlp_is_built_once(planner, base_input) -> None:  # noqa: ANN001
+def test_nlp_is_built_once(service, planner, base_input) -> None:
     before = dict(planner._nlps)
-    planner.solve(dc.replace(base_input, kappa=(1.0, 0.03, 0.001)))
+    service.plan(dc.replace(base_input, kappa=(1.0, 0.03, 0.001)))
     assert planner._nlps.keys() == before.keys()
     assert all(planner._nlps[k] is before[k] for k in before)
 
 
-def test_unreachable_grasp_point_is_infeasible(planner, base_input) -> None:  # noqa: ANN001
+def test_unreachable_grasp_point_is_infeasible(service, base_input) -> None:
     far = dc.replace(base_input.target_state, com_position=np.array([0.3, 12.0, 0.0]))
-    _, plan = _solve(planner, dc.replace(base_input, target_state=far))
-    assert plan.status == "infeasible"
+    plan = service.plan(dc.replace(base_input, target_state=far))
+    assert plan.status is PlanStatus.INFEASIBLE
     assert "Infeasible" in plan.status_text
+    assert plan.diagnosis and "Infeasible" in plan.diagnosis[0]
 
 
-def test_trapezoidal_and_chebyshev_agree(planner, base_input, sc_plan) -> None:  # noqa: ANN001
-    trap = Planner(planner.chaser, PlannerSettings(method="trapezoidal", nodes=60, step1_nodes=20))
-    _, plan = _solve(trap, base_input)
+def test_trapezoidal_and_chebyshev_agree(service, base_input, sc_plan) -> None:
+    trap = PlanningService(service.chaser, PlannerSettings(method="trapezoidal", nodes=60, step1_nodes=20))
+    plan = trap.plan(base_input)
     assert plan.status == "solved", plan.status_text
     assert plan.tf == pytest.approx(sc_plan.tf, rel=0.02)
     np.testing.assert_allclose(plan.q_arm[-1], sc_plan.q_arm[-1], atol=np.radians(2.0))
-    np.testing.assert_allclose(plan.momentum["L_bm"][-1], sc_plan.momentum["L_bm"][-1], atol=1.0)
+    np.testing.assert_allclose(plan.momentum.L_bm[-1], sc_plan.momentum.L_bm[-1], atol=1.0)
     # second order vs spectral: the trapezoidal re-simulation misses by millimetres
-    assert plan.final_errors["position_m"] > sc_plan.final_errors["position_m"]
+    assert plan.final_errors.position_m > sc_plan.final_errors.position_m
 
 
-def test_plan_file_contract(sc_plan, tmp_path: Path) -> None:  # noqa: ANN001
+def test_plan_file_contract(sc_plan, tmp_path: Path) -> None:
     from ff_planner.plan import read_plan, write_plan
 
     data = read_plan(write_plan(sc_plan, tmp_path / "plan.json"))
@@ -204,11 +209,9 @@ def test_cli_plan_writes_plan_and_plot_and_exit_3_when_infeasible(tmp_path: Path
     assert fig.stat().st_size > 10_000
 
 
-def test_time_limit_gives_timeout(planner, base_input) -> None:  # noqa: ANN001
-    outcome = planner.solve(base_input, time_limit_s=0.0)
-    assert outcome.timed_out
-    plan = build_plan(planner, outcome, "timeout")
-    assert plan.status == "timeout" and "time limit" in plan.status_text
+def test_time_limit_gives_timeout(service, base_input) -> None:
+    plan = service.plan(base_input, time_limit_s=0.0)
+    assert plan.status is PlanStatus.TIMEOUT and "time limit" in plan.status_text
 
 
 def test_3d_chaser_with_a_free_flyer_root_plans_and_verifies() -> None:
@@ -216,9 +219,9 @@ def test_3d_chaser_with_a_free_flyer_root_plans_and_verifies() -> None:
     # and the only end-to-end check of the free-flyer path (it caught a missing zero-gravity).
     sc3 = load_scenario(SCENARIOS / "sc_target_3d.yaml")
     chaser = load_chaser(sc3.chaser.urdf, sc3.chaser.root_joint, sc3.chaser.grasp_frame)
-    planner = Planner(chaser, PlannerSettings(nodes=sc3.problem.nodes, step1_nodes=sc3.problem.step1_nodes))
-    _, plan = _solve(planner, plan_input_from_scenario(sc3, chaser))
+    service = PlanningService(chaser, PlannerSettings(nodes=sc3.problem.nodes, step1_nodes=sc3.problem.step1_nodes))
+    plan = service.plan(request_from_scenario(sc3, chaser))
     _assert_verified(plan)
-    assert plan.extra["eq6_satisfied"]
+    assert plan.summary.eq6_satisfied
     assert np.shape(plan.q_arm)[1] == 6 and np.shape(plan.base_orientation)[1] == 4
     np.testing.assert_allclose(np.linalg.norm(plan.base_orientation, axis=1), 1.0, atol=1e-9)

@@ -19,7 +19,8 @@ from rclpy.parameter import Parameter
 
 from ff_planner.paths import repo_root
 from ff_planner.ros.bags import Recorder, read_messages, replay, typestore
-from ff_planner.ros.node import LATCHED_QOS, FFPlannerNode
+from ff_planner.ros.node import FFPlannerNode
+from ff_planner_msgs.msg import PlanResult
 
 DATA = repo_root() / "test" / "data"
 BAG = DATA / "gnc_sc_estimates"
@@ -77,8 +78,13 @@ def replayed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list]:
 
 def test_bag_replay_matches_expectations(replayed: dict[str, list]) -> None:
     exp = yaml.safe_load(EXPECTED.read_text())
-    results = replayed["/ff_planner/plan_result"]
+    answers = replayed["/ff_planner/plan_result"]
+    results = [r for r in answers if r.status != PlanResult.STATUS_SUPERSEDED]
     assert exp["min_plans"] <= len(results) <= exp["max_plans"]
+    # estimates that a newer one replaced before they were planned are answered as such
+    superseded = [r for r in answers if r.status == PlanResult.STATUS_SUPERSEDED]
+    assert len(superseded) >= exp["min_superseded"]
+    assert all(r.request_id == "" and "newer estimate" in r.status_text for r in superseded)
     first = results[0]
     assert first.status == 0, first.status_text
     assert first.final_time_s == pytest.approx(exp["t_f_s"], abs=exp["t_f_tol_s"])

@@ -7,11 +7,11 @@ import math
 import pytest
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Vector3
-from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
-
 from rclpy_helpers import ros_context, spin_until
+
+from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
 
 def _momentum() -> MomentumDiagnostics:
@@ -51,7 +51,7 @@ def _result() -> PlanResult:
     [(MomentumDiagnostics, _momentum), (PlanRequest, _request), (PlanResult, _result)],
     ids=["MomentumDiagnostics", "PlanRequest", "PlanResult"],
 )
-def test_publish_and_receive(msg_type, make) -> None:  # noqa: ANN001
+def test_publish_and_receive(msg_type, make) -> None:
     sent = make()
     received: list = []
     qos = QoSProfile(
@@ -74,5 +74,6 @@ def test_publish_and_receive(msg_type, make) -> None:  # noqa: ANN001
 
 
 def test_status_constants_are_distinct() -> None:
-    codes = {getattr(PlanResult, n) for n in dir(PlanResult) if n.startswith("STATUS_")}
-    assert len(codes) == 7
+    names = [n for n in dir(PlanResult) if n.startswith("STATUS_")]
+    codes = {getattr(PlanResult, n) for n in names}
+    assert len(codes) == len(names) == 8

@@ -5,10 +5,9 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy_helpers import ros_context, spin_until
 
 from ff_planner.ros.node import FFPlannerNode
-
-from rclpy_helpers import ros_context, spin_until
 
 
 def _heartbeat(overrides: list[Parameter] | None = None) -> DiagnosticStatus:

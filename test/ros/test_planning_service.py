@@ -278,13 +278,45 @@ def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
     try:
         h.requests.publish(h.request("nodes-24"))
         assert _result_for(h, "nodes-24").status == PlanResult.STATUS_SOLVED
-        assert h.node.planner.settings.nodes == 24
-        planner = h.node.planner
+        service = h.node.service
+        assert service is not None and service.settings.nodes == 24
+        nlps = dict(service.planner._nlps)
+        assert {k.nodes for k in nlps if k.objective == "bolza"} == {24}  # the 30-node NLP was dropped
         h.requests.publish(h.request("nodes-24-again"))
         assert _result_for(h, "nodes-24-again").status == PlanResult.STATUS_SOLVED
-        assert h.node.planner is planner  # not rebuilt for an unchanged structure
+        # not rebuilt for an unchanged structure
+        assert h.node.service is service and service.planner._nlps.keys() == nlps.keys()
+        assert all(service.planner._nlps[k] is v for k, v in nlps.items())
     finally:
         h.set_params(collocation_nodes=30)
+
+
+def test_newer_estimate_supersedes_one_not_yet_started(h: Harness) -> None:
+    assert h.wait(h.node.idle, 120)
+    (res,) = h.set_params(min_replan_period_s=3600.0)  # estimates now wait in the mailbox
+    assert res.successful
+    n0 = len(h.results)
+    try:
+        h.estimates.publish(h.odometry())
+        # it waits behind the period if an estimate was planned before; in a fresh node it is planned now
+        waiting_or_planned = lambda: h.node._latest_estimate is not None or any(r.request_id == "" for r in h.results[n0:])  # noqa: E731
+        assert h.wait(waiting_or_planned, 120), "first estimate neither waiting nor planned"
+        if h.node._latest_estimate is None:
+            assert h.wait(h.node.idle, 60)
+            h.estimates.publish(h.odometry())
+            assert h.wait(lambda: h.node._latest_estimate is not None, 10), "estimate not received"
+        n0 = len(h.results)
+        h.estimates.publish(h.odometry())  # replaces the waiting one, which had not started
+        assert h.wait(lambda: any(r.status == PlanResult.STATUS_SUPERSEDED for r in h.results[n0:]), 10)
+        superseded = [r for r in h.results[n0:] if r.status == PlanResult.STATUS_SUPERSEDED]
+        assert len(superseded) == 1
+        assert superseded[0].request_id == "" and "newer estimate" in superseded[0].status_text
+        assert h.node._latest_estimate is not None  # the newer one still waits
+    finally:
+        h.set_params(min_replan_period_s=5.0)
+    # the newer estimate is then planned as usual
+    assert h.wait(lambda: any(r.request_id == "" and r.status == PlanResult.STATUS_SOLVED for r in h.results[n0:]), 120)
+    assert h.wait(h.node.idle, 60)
 
 
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
@@ -311,14 +343,13 @@ def test_node_process_shuts_down_cleanly(sig: str) -> None:
     assert "Traceback" not in out, out
 
 
-def test_gnc_client_in_another_process_gets_a_trajectory(tmp_path) -> None:  # noqa: ANN001
+def test_gnc_client_in_another_process_gets_a_trajectory(tmp_path) -> None:
+    import os
     import subprocess
     import sys
     from pathlib import Path
 
     from ff_planner.paths import repo_root
-
-    import os
 
     # another domain: this module's in-process node must not answer the demo's estimate
     domain = str(201 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 15)

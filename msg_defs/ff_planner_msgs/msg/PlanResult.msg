@@ -7,6 +7,7 @@ uint8 STATUS_REFUSED=3              # the input was invalid; status_text says wh
 uint8 STATUS_VERIFICATION_FAILED=4  # a plan was found but failed re-simulation, limit or collision checks
 uint8 STATUS_SUPERSEDED=5           # a newer estimate replaced this one before it was planned
 uint8 STATUS_ERROR=6                # an internal error; status_text says where
+uint8 STATUS_CANCELLED=7            # the plan was cancelled while it ran
 
 std_msgs/Header header              # stamp: time the result was produced; frame_id: inertial frame
 string request_id                   # the PlanRequest answered; "" for plans started by an estimate

@@ -1,0 +1,140 @@
+"""The last step from a solve to a Plan: the status of the solver steps and verification,
+the figures of merit, Delta v, and the typed Plan itself.
+
+The pipeline (``ff_planner.service``): ``Planner.solve`` -> ``sampling.sample_solution`` ->
+``verify.verify_plan`` -> ``assemble_plan``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from ff_planner.fuel import delta_v
+from ff_planner.model.robot import Chaser
+from ff_planner.ocp.problem import CaptureProblem
+from ff_planner.paths import repo_root
+from ff_planner.plan import CaptureSummary, FinalErrors, MomentumHistory, Plan, SolveStats
+from ff_planner.planner import SolveOutcome
+from ff_planner.sampling import Samples
+from ff_planner.status import IPOPT_INFEASIBLE, IPOPT_STOPPED, PlanStatus
+from ff_planner.verify import Verification
+
+__all__ = ["solver_status", "assemble_plan", "urdf_label"]
+
+
+def solver_status(outcome: SolveOutcome) -> tuple[PlanStatus, str]:
+    """The status of the solver steps alone (before verification), with its reason."""
+    for step in outcome.steps:
+        sol = step.solution
+        if not sol.success:
+            if sol.status == IPOPT_STOPPED:
+                if outcome.cancelled:
+                    return PlanStatus.CANCELLED, f"cancelled during the {step.method} ({step.objective_name}) step"
+                return PlanStatus.TIMEOUT, f"solver time limit reached in the {step.method} ({step.objective_name}) step"
+            status = PlanStatus.INFEASIBLE if sol.status in IPOPT_INFEASIBLE else PlanStatus.NOT_CONVERGED
+            return status, f"{step.method} ({step.objective_name}) step: IPOPT {sol.status} after {sol.iterations} iterations"
+    if outcome.step2 is None:
+        return PlanStatus.NOT_CONVERGED, "step 2 did not run"
+    return PlanStatus.SOLVED, "warm-started step 2 converged" if outcome.warm_started else "both steps converged"
+
+
+def urdf_label(chaser: Chaser) -> str:
+    """The URDF as the plan file names it: relative to the repository root when inside it."""
+    urdf = chaser.urdf_path
+    if urdf is None:
+        return "<urdf text>"
+    try:
+        return str(urdf.relative_to(repo_root()))
+    except ValueError:
+        return str(urdf)
+
+
+def _solve_stats(outcome: SolveOutcome) -> SolveStats:
+    final, s1, s2 = outcome.final, outcome.step1, outcome.step2
+    return SolveStats(
+        method=final.method,
+        nodes=final.nodes,
+        step1_method=s1.method if s1 else "not run",
+        step1_nodes=s1.nodes if s1 else 0,
+        step1_s=s1.solution.solve_s if s1 else math.nan,
+        step2_s=s2.solution.solve_s if s2 else math.nan,
+        total_s=outcome.total_s,
+        iterations=sum(s.solution.iterations for s in outcome.steps),
+        step1_iterations=s1.solution.iterations if s1 else 0,
+        step2_iterations=s2.solution.iterations if s2 else 0,
+        step1_status=s1.solution.status if s1 else "not run (warm start)",
+        step2_status=s2.solution.status if s2 else "not run",
+        warm_started=outcome.warm_started,
+    )
+
+
+def assemble_plan(
+    problem: CaptureProblem, outcome: SolveOutcome, samples: Samples, verification: Verification, name: str
+) -> Plan:
+    """The Plan of a sampled and verified solution."""
+    chaser = problem.chaser
+    target = outcome.target
+    tf = float(samples.t[-1])
+    status, text = solver_status(outcome)
+    diagnosis: list[str] = []
+    if status is PlanStatus.SOLVED and not verification.passed:
+        status, text = PlanStatus.VERIFICATION_FAILED, "; ".join(verification.failures)
+    if status is not PlanStatus.SOLVED:
+        diagnosis = [text]
+
+    g_pos, _, _ = target.grasp(tf)
+    L_t = outcome.L_t
+    L_b_tf, L_bm_tf = samples.L_b[-1], samples.L_bm[-1]
+    Lt2 = float(L_t @ L_t)
+    eq6 = bool(L_bm_tf @ L_bm_tf <= Lt2 * (1 + 1e-9) and L_bm_tf @ L_t < 0)
+
+    # Delta v at the final configuration
+    m, d = chaser.model, chaser.model.createData()
+    pin.ccrba(m, d, samples.q_final, np.zeros(m.nv))
+    axis, _ = target.spin_axis_and_rate
+    I_c = float(axis @ d.Ig.inertia @ axis)
+    R_sync = float(np.linalg.norm(target.com_position(tf) - d.com[0]))
+    dv = delta_v(L_t, np.asarray(target.state.angular_velocity, dtype=float), chaser.total_mass, I_c, R_sync)
+
+    return Plan(
+        status=status,
+        status_text=text,
+        scenario=name,
+        urdf=urdf_label(chaser),
+        root_joint=chaser.root_joint,
+        grasp_frame=chaser.grasp_frame,
+        joint_names=chaser.arm_joint_names,
+        t=samples.t,
+        q_arm=samples.q_arm,
+        v_arm=samples.v_arm,
+        tau=samples.tau,
+        a_arm=samples.a_arm,
+        base_position=samples.base_position,
+        base_orientation=samples.base_orientation,
+        base_linear_velocity=samples.base_linear_velocity,
+        base_angular_velocity=samples.base_angular_velocity,
+        grasp_position=samples.grasp_position,
+        target=target,
+        momentum=MomentumHistory(samples.L_b, samples.L_bm, samples.L_p, L_t),
+        final_errors=FinalErrors(
+            position_m=verification.final_position_error_m,
+            velocity_mps=verification.final_velocity_error_mps,
+            plan_position_m=float(np.linalg.norm(samples.grasp_position[-1] - g_pos)),
+        ),
+        solve=_solve_stats(outcome),
+        delta_v=dv,
+        verification=verification,
+        summary=CaptureSummary(
+            tf_s=tf,
+            L_b_tf_norm=float(np.linalg.norm(L_b_tf)),
+            L_b_tf_ratio=float(np.linalg.norm(L_b_tf) / math.sqrt(Lt2)) if Lt2 > 0 else math.nan,
+            eq6_satisfied=eq6,
+            peak_torque_nm=np.abs(samples.tau).max(axis=0),
+            kinetic_energy_tf_j=float(problem.kinetic_energy(samples.X[:, -1], outcome.p_target)),
+            omega_b_tf_deg_s=float(np.degrees(np.linalg.norm(samples.base_angular_velocity[-1]))),
+        ),
+        diagnosis=diagnosis,
+    )

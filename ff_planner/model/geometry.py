@@ -1,0 +1,76 @@
+"""The chaser's collision geometry and which body pairs are checked: one owner for both the
+NLP's smooth clearances (``ff_planner.ocp.collision``) and the exact coal check
+(``ff_planner.verify``).
+
+Objects come from the URDF's ``<collision>`` elements (``pin.buildGeomFromUrdfString``). Two
+objects are checked against each other unless their bodies are the same or adjacent
+(parent/child joints) in the kinematic tree, or the pair is disabled in the chaser's SRDF
+(``Chaser.disabled_collision_pairs``). The target is checked against every chaser object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import pinocchio as pin
+
+from ff_planner.target import TargetBody
+
+__all__ = ["ChaserGeometry", "TARGET_OBJECT"]
+
+TARGET_OBJECT = "target_body"
+"""Name of the target's object in ``ChaserGeometry.with_target``'s geometry model."""
+
+
+@dataclass(frozen=True)
+class ChaserGeometry:
+    """Collision objects of one chaser and the index pairs to check.
+
+    Attributes:
+        model: the chaser's Pinocchio geometry model (collision objects only; not to be
+            mutated: ``with_target`` works on a clone).
+        bodies: the body (link) name of each object, by object index.
+        pairs: (i, j), i < j, object index pairs that must keep apart.
+    """
+
+    model: pin.GeometryModel
+    bodies: tuple[str, ...]
+    pairs: tuple[tuple[int, int], ...]
+    _pair_set: frozenset[tuple[int, int]] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_pair_set", frozenset(self.pairs))
+
+    @classmethod
+    def of(cls, model: pin.Model, urdf_xml: str, disabled: frozenset[frozenset[str]]) -> ChaserGeometry:
+        """Build the geometry of the chaser ``model`` from its URDF text and SRDF pairs."""
+        geom = pin.buildGeomFromUrdfString(model, urdf_xml, pin.GeometryType.COLLISION)
+        objs = geom.geometryObjects
+        bodies = tuple(model.frames[g.parentFrame].name for g in objs)
+        joints = [g.parentJoint for g in objs]
+
+        def checked(i: int, j: int) -> bool:
+            a, b = joints[i], joints[j]
+            adjacent = a == b or model.parents[a] == b or model.parents[b] == a
+            return not adjacent and frozenset((bodies[i], bodies[j])) not in disabled
+
+        pairs = tuple((i, j) for i in range(len(objs)) for j in range(i + 1, len(objs)) if checked(i, j))
+        return cls(geom, bodies, pairs)
+
+    def checked(self, i: int, j: int) -> bool:
+        """Whether objects i and j (any order) are checked against each other."""
+        return (min(i, j), max(i, j)) in self._pair_set
+
+    def with_target(self, body: TargetBody) -> tuple[pin.GeometryModel, int]:
+        """A clone of the chaser's geometry model with the target's shape added (object
+        ``TARGET_OBJECT``, placed in the world: set its ``placement`` per instant) and every
+        checked pair registered; returns (model, target object index)."""
+        geom = self.model.clone()
+        target_id = geom.addGeometryObject(
+            pin.GeometryObject(TARGET_OBJECT, 0, 0, pin.SE3.Identity(), body.collision_geometry())
+        )
+        for i, j in self.pairs:
+            geom.addCollisionPair(pin.CollisionPair(i, j))
+        for i in range(target_id):
+            geom.addCollisionPair(pin.CollisionPair(i, target_id))
+        return geom, target_id

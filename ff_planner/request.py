@@ -1,0 +1,123 @@
+"""What a user asks the planner for, in core types (SI, world = the inertial planning frame).
+
+* ``TargetEstimate``: a measured target state (a GNC estimate) at its own stamp, already
+  validated and converted by the door it came through (``ff_planner.ros.validate``, a scenario
+  file); ``state_at_start`` propagates it, torque-free, to the manoeuvre start.
+* ``JointLimits``: the arm's position, rate and torque limits in force for one request.
+* ``CaptureRequest``: one planning request: the target, the chaser's state at t_0, the time
+  bounds, the Eq. 9 weights and the optional bounds. Scenario files become requests in
+  ``ff_planner.scenario.request_from_scenario``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from ff_planner.model.robot import Chaser
+from ff_planner.target import TargetBody, TargetMotion, TargetState
+
+__all__ = ["MayerUnit", "TargetEstimate", "JointLimits", "CaptureRequest"]
+
+MayerUnit = Literal["deg/s", "rad/s"]
+"""Unit of |w_b(t_f)| in the Mayer term k1 |w_b(t_f)| of Eq. 9."""
+
+
+@dataclass(frozen=True)
+class TargetEstimate:
+    """A validated estimate of the target's state at ``stamp_s``; every vector in the world.
+
+    Attributes:
+        stamp_s: the estimate's time on the receiver's clock, s.
+        com_position: centre of mass, m.
+        com_velocity: centre-of-mass velocity, m/s.
+        orientation: unit quaternion (x, y, z, w), body -> world.
+        angular_velocity: rad/s.
+        age_s: the estimate's age when it was received, s (receiver clock).
+        warnings: what the door corrected (e.g. a quaternion normalised).
+    """
+
+    stamp_s: float
+    com_position: np.ndarray
+    com_velocity: np.ndarray
+    orientation: np.ndarray
+    angular_velocity: np.ndarray
+    age_s: float = 0.0
+    warnings: tuple[str, ...] = ()
+
+    def state_at_start(self, body: TargetBody, start_delay_s: float = 0.0) -> TargetState:
+        """The target's state at the manoeuvre start ``stamp_s + start_delay_s``, labelled
+        t = 0 of the plan: the estimate propagated torque-free (``TargetMotion``)."""
+        state = TargetState(0.0, self.com_position, self.com_velocity, self.orientation, self.angular_velocity)
+        if start_delay_s == 0.0:
+            return state
+        return TargetMotion(body, state).retimed(start_delay_s).state
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Arm limits, URDF joint order: positions (rad), rates (rad/s, symmetric), torques
+    (N m, symmetric)."""
+
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    v_limit: np.ndarray
+    tau_limit: np.ndarray
+
+    @classmethod
+    def of_chaser(cls, chaser: Chaser) -> JointLimits:
+        """The URDF's limits."""
+        return cls(chaser.q_arm_lower, chaser.q_arm_upper, chaser.v_arm_limit, chaser.tau_arm_limit)
+
+
+@dataclass(frozen=True)
+class CaptureRequest:
+    """One planning request, in core types (SI, world frame).
+
+    ``target_state`` is the target's state at t = 0 if ``state_at_tf`` is false, else its
+    state at contact (the planner then re-times it to the solution's t_f).
+    """
+
+    target_body: TargetBody
+    target_state: TargetState
+    state_at_tf: bool
+    q0: np.ndarray
+    """Chaser configuration at t_0 (Pinocchio q); the arm is at rest then."""
+    tf_min_s: float
+    tf_max_s: float
+    kappa: tuple[float, float, float]
+    """Eq. 9 weights (k1, k2, k3)."""
+    kinetic_energy_max_j: float | None = None
+    """Bound on the chaser's kinetic energy at t_f, J; None: no bound."""
+    collision_margin_m: float = 0.05
+    eq6: bool = True
+    """Impose the paper's Eq. 6 at t_f."""
+    mayer_omega_unit: MayerUnit = "deg/s"
+    q_arm_lower: np.ndarray | None = None
+    """Joint position limits, rad; None: the URDF's (also for the three below)."""
+    q_arm_upper: np.ndarray | None = None
+    v_arm_limit: np.ndarray | None = None
+    """Joint rate limits, rad/s (symmetric)."""
+    tau_limit: np.ndarray | None = None
+    """Joint torque limits, N m (symmetric)."""
+
+    @property
+    def target_motion(self) -> TargetMotion:
+        """The target's motion from the given state (at t = 0, or at t_f: see ``state_at_tf``)."""
+        return TargetMotion(self.target_body, self.target_state)
+
+    def limits(self, chaser: Chaser) -> JointLimits:
+        """The limits in force for this request: the request's where given, else the URDF's."""
+
+        def pick(value: np.ndarray | None, default: np.ndarray) -> np.ndarray:
+            return default if value is None else np.asarray(value, dtype=float)
+
+        urdf = JointLimits.of_chaser(chaser)
+        return JointLimits(
+            pick(self.q_arm_lower, urdf.q_lower),
+            pick(self.q_arm_upper, urdf.q_upper),
+            pick(self.v_arm_limit, urdf.v_limit),
+            pick(self.tau_limit, urdf.tau_limit),
+        )

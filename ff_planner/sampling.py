@@ -1,0 +1,121 @@
+"""Sampling a solution: the solver's node values through the transcription's own interpolant,
+on a uniform grid, turned into the quantities a plan carries (numeric Pinocchio).
+
+For each sample time t_k = k t_f / (n - 1): the OCP state x(t_k) and torque u(t_k) from the
+interpolant; q(x), v(x) (the base twist from momentum conservation, ``ff_planner.ocp.state``);
+the arm accelerations of the free-floating dynamics; the base pose and twist in the world;
+the grasp frame's position; the momentum split of Eq. 4-5 (``ff_planner.momentum``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ff_planner.momentum import momentum_split
+from ff_planner.ocp.problem import CaptureProblem
+from ff_planner.planner import SolveOutcome
+from ff_planner.target import matrix_to_quat
+from ff_planner.transcription import get_transcription
+
+__all__ = ["Samples", "sample_solution", "torque_interpolant", "MIN_SAMPLES"]
+
+MIN_SAMPLES = 201
+"""Samples of a plan (uniform in time, both ends included)."""
+
+
+@dataclass(frozen=True)
+class Samples:
+    """A solution on a uniform time grid; rows = samples, world frame, SI."""
+
+    t: np.ndarray
+    X: np.ndarray
+    """OCP states x (nx x n): the last column gives T(t_f)."""
+    q_arm: np.ndarray
+    v_arm: np.ndarray
+    a_arm: np.ndarray
+    tau: np.ndarray
+    base_position: np.ndarray
+    base_orientation: np.ndarray
+    """Unit quaternions (x, y, z, w)."""
+    base_linear_velocity: np.ndarray
+    base_angular_velocity: np.ndarray
+    grasp_position: np.ndarray
+    L_b: np.ndarray
+    L_bm: np.ndarray
+    L_p: np.ndarray
+    q_final: np.ndarray
+    """Pinocchio configuration at t_f."""
+
+
+def torque_interpolant(outcome: SolveOutcome) -> Callable[[float], np.ndarray]:
+    """t [s] -> arm torques [N m] of the final step's own interpolant."""
+    final = outcome.final
+    sol = final.solution
+    tr = get_transcription(final.method, final.nodes)
+
+    def tau_of_t(time_s: float) -> np.ndarray:
+        return np.asarray(sol.U @ tr.interpolation_matrix(np.array([time_s / sol.tf]))[0])
+
+    return tau_of_t
+
+
+def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: int = MIN_SAMPLES) -> Samples:
+    """The final step's solution on ``n_samples`` uniform samples of [0, t_f]."""
+    chaser, layout = problem.chaser, problem.layout
+    final = outcome.final
+    sol = final.solution
+    tr = get_transcription(final.method, final.nodes)
+    tf = sol.tf
+    t = np.linspace(0.0, tf, n_samples)
+    W = tr.interpolation_matrix(t / tf)
+    Xs, Us = sol.X @ W.T, sol.U @ W.T
+    p = outcome.p_target
+    m, d = chaser.model, chaser.model.createData()
+    fid = chaser.grasp_frame_id()
+    nb = chaser.nv_base
+    keys = ("q", "v", "a", "pos", "quat", "vlin", "vang", "grasp", "L_b", "L_bm", "L_p")
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in keys}
+    q = np.zeros(m.nq)
+    for k in range(len(t)):
+        x = Xs[:, k]
+        q = problem.configuration(x).full().ravel()
+        v = problem.velocity(x, p).full().ravel()
+        a = problem.dynamics(x, Us[:, k], p).full().ravel()[layout.ns :]
+        pin.framesForwardKinematics(m, d, q)
+        R = d.oMi[1].rotation
+        lin = np.array([v[0], v[1], 0.0]) if layout.planar else v[0:3]
+        ang = np.array([0.0, 0.0, v[2]]) if layout.planar else v[3:6]
+        split = momentum_split(chaser, q, v)
+        rows["q"].append(q[chaser.nq_base :])
+        rows["v"].append(v[nb:])
+        rows["a"].append(a)
+        rows["pos"].append(d.oMi[1].translation.copy())
+        rows["quat"].append(matrix_to_quat(R))
+        rows["vlin"].append(R @ lin)
+        rows["vang"].append(R @ ang)
+        rows["grasp"].append(d.oMf[fid].translation.copy())
+        rows["L_b"].append(split.L_b)
+        rows["L_bm"].append(split.L_bm)
+        rows["L_p"].append(split.L_p)
+    S = {k: np.array(v) for k, v in rows.items()}
+    return Samples(
+        t=t,
+        X=Xs,
+        q_arm=S["q"],
+        v_arm=S["v"],
+        a_arm=S["a"],
+        tau=Us.T,
+        base_position=S["pos"],
+        base_orientation=S["quat"],
+        base_linear_velocity=S["vlin"],
+        base_angular_velocity=S["vang"],
+        grasp_position=S["grasp"],
+        L_b=S["L_b"],
+        L_bm=S["L_bm"],
+        L_p=S["L_p"],
+        q_final=q,
+    )

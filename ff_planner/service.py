@@ -1,0 +1,241 @@
+"""The planning service: the one door into the core for the CLI, the ROS node and the tools.
+
+    service = PlanningService(load_chaser(urdf, "planar", "grasp_tool"), PlannerSettings())
+    service.warm_up()                       # builds the NLPs once, returns the seconds spent
+    plan = service.plan(request)            # solve -> sample -> verify -> assemble: a Plan
+    plan.save("plan.json")
+
+A plan runs the two solver steps (``ff_planner.planner``), samples the solution
+(``ff_planner.sampling``), verifies it against numeric Pinocchio and coal
+(``ff_planner.verify``) and assembles the typed ``Plan`` (``ff_planner.assemble``). Nothing
+symbolic is built per request: the NLPs are built once per structure and reused; only
+``reconfigure`` with a structural change builds new ones. One plan runs at a time (a second
+caller waits); ``cancel`` stops the running plan at its next solver iteration.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ff_planner.assemble import assemble_plan
+from ff_planner.errors import RequestError, ServiceClosed
+from ff_planner.model.robot import Chaser, RootJoint, load_chaser
+from ff_planner.plan import Plan
+from ff_planner.planner import Planner, Trajectory
+from ff_planner.request import CaptureRequest
+from ff_planner.sampling import MIN_SAMPLES, sample_solution, torque_interpolant
+from ff_planner.settings import METHODS, NLPKey, PlannerSettings
+from ff_planner.verify import VerifyTolerances, verify_plan
+
+__all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS"]
+
+
+@dataclass(frozen=True)
+class Reconfiguration:
+    """What ``PlanningService.reconfigure`` changed.
+
+    Attributes:
+        changed: names of the settings that changed (``grasp_frame`` included).
+        rebuilt: the NLPs built for it (empty if nothing structural changed).
+        build_s: seconds spent building them.
+    """
+
+    changed: tuple[str, ...]
+    rebuilt: tuple[NLPKey, ...]
+    build_s: float
+
+    @property
+    def structural(self) -> bool:
+        return bool(self.rebuilt)
+
+    def __str__(self) -> str:
+        if not self.changed:
+            return "nothing changed"
+        built = ", ".join(f"{k.method}/{k.nodes}/{k.objective}" for k in self.rebuilt) or "none"
+        return f"changed {', '.join(self.changed)}; NLPs built: {built} ({self.build_s:.1f} s)"
+
+
+class PlanningService:
+    """Plans verified capture approaches for one chaser.
+
+    Args:
+        chaser: the chaser model (``ff_planner.model.load_chaser``).
+        settings: the planner's transcription and solver settings.
+        tolerances: what verification allows.
+        progress: called with one line of text per stage (NLP builds, solver steps).
+        n_samples: samples of each plan (uniform in time).
+    """
+
+    def __init__(
+        self,
+        chaser: Chaser,
+        settings: PlannerSettings | None = None,
+        *,
+        tolerances: VerifyTolerances | None = None,
+        progress: Callable[[str], None] | None = None,
+        n_samples: int = MIN_SAMPLES,
+    ) -> None:
+        self._progress = progress
+        self._planner = Planner(chaser, settings or PlannerSettings(), progress=progress)
+        self.tolerances = tolerances or VerifyTolerances()
+        self.n_samples = n_samples
+        self._lock = threading.Lock()
+        """Held while planning or reconfiguring: one at a time."""
+        self._run_lock = threading.Lock()
+        self._running: threading.Event | None = None
+        self._closed = False
+
+    @classmethod
+    def from_urdf(
+        cls, urdf: str, root_joint: RootJoint, grasp_frame: str, settings: PlannerSettings | None = None, **kwargs: object
+    ) -> PlanningService:
+        """A service for the chaser in ``urdf`` (a path or the URDF text)."""
+        return cls(load_chaser(urdf, root_joint, grasp_frame), settings, **kwargs)  # type: ignore[arg-type]
+
+    # -- what it is ---------------------------------------------------------------------------
+    @property
+    def chaser(self) -> Chaser:
+        return self._planner.chaser
+
+    @property
+    def settings(self) -> PlannerSettings:
+        return self._planner.settings
+
+    @property
+    def planner(self) -> Planner:
+        """The solver pipeline behind the service (for tests and studies of the NLPs)."""
+        return self._planner
+
+    @property
+    def ready(self) -> bool:
+        """True when the NLPs of the current settings are built."""
+        built = set(self._planner.built)
+        return {self.settings.step1_key, self.settings.step2_key} <= built
+
+    def _say(self, text: str) -> None:
+        if self._progress is not None:
+            self._progress(text)
+
+    # -- building -----------------------------------------------------------------------------
+    def warm_up(self) -> float:
+        """Build the NLPs of the current settings (a no-op once built); returns the seconds
+        spent building."""
+        with self._lock:
+            return self._build()[1]
+
+    def _build(self) -> tuple[tuple[NLPKey, ...], float]:
+        planner = self._planner
+        todo = [k for k in (self.settings.step1_key, self.settings.step2_key) if k not in planner.built]
+        start = time.perf_counter()
+        for key in todo:
+            if self._closed:
+                raise ServiceClosed("the planning service is closed: no NLP is built")
+            planner.nlp(key)
+        build_s = time.perf_counter() - start
+        if todo:
+            self._say(f"NLPs ready in {build_s:.1f} s")
+        return tuple(todo), build_s
+
+    def reconfigure(self, settings: PlannerSettings | None = None, *, grasp_frame: str | None = None) -> Reconfiguration:
+        """Change the settings and/or the grasp frame between plans (waits for a running one).
+
+        Only what is structural is rebuilt: a new grasp frame rebuilds the symbolic problem
+        and both NLPs; new settings build the NLPs whose keys changed and drop unused ones.
+        Returns what changed and what was built.
+        """
+        with self._lock:
+            new = settings or self.settings
+            changed = self.settings.changed_fields(new)
+            if grasp_frame is not None and grasp_frame != self.chaser.grasp_frame:
+                chaser = dataclasses.replace(self.chaser, grasp_frame=grasp_frame)
+                self._planner = Planner(chaser, new, progress=self._progress)
+                changed.append("grasp_frame")
+            else:
+                self._planner.settings = new
+                self._planner.drop_unused()
+            rebuilt, build_s = self._build()
+            result = Reconfiguration(tuple(changed), rebuilt, build_s)
+            self._say(f"reconfigured: {result}")
+            return result
+
+    # -- planning -----------------------------------------------------------------------------
+    def plan(
+        self,
+        request: CaptureRequest,
+        *,
+        name: str = "request",
+        time_limit_s: float | None = None,
+        warm_start: Plan | None = None,
+    ) -> Plan:
+        """Solve, sample, verify and assemble one request.
+
+        Args:
+            request: what to plan for.
+            name: written into the plan as ``scenario``.
+            time_limit_s: wall-time limit of the solver steps (then status ``timeout``).
+            warm_start: a previous plan of this chaser to start step 2 from (step 1 is
+                skipped; if step 2 fails from it, the cold pipeline runs).
+
+        Raises:
+            RequestError: the request cannot be posed (e.g. a target the OCP cannot model,
+                a warm start of another chaser).
+            ServiceClosed: after ``close``.
+        """
+        with self._lock:
+            if self._closed:
+                raise ServiceClosed("the planning service is closed")
+            guess = self._trajectory_of(warm_start) if warm_start is not None else None
+            self._build()
+            token = threading.Event()
+            with self._run_lock:
+                self._running = token
+                if self._closed:  # closed while the NLPs were built
+                    token.set()
+            try:
+                planner = self._planner
+                outcome = planner.solve(request, time_limit_s=time_limit_s, warm_start=guess, should_stop=token.is_set)
+            finally:
+                with self._run_lock:
+                    self._running = None
+            samples = sample_solution(planner.problem, outcome, self.n_samples)
+            q0 = np.asarray(planner.problem.configuration(outcome.x0).full()).ravel()
+            verification = verify_plan(
+                self.chaser,
+                outcome.target,
+                q0,
+                outcome.v0,
+                float(samples.t[-1]),
+                torque_interpolant(outcome),
+                samples,
+                self.tolerances,
+                request.limits(self.chaser),
+            )
+            return assemble_plan(planner.problem, outcome, samples, verification, name)
+
+    def _trajectory_of(self, plan: Plan) -> Trajectory:
+        chaser = self.chaser
+        if plan.root_joint != chaser.root_joint or list(plan.joint_names) != chaser.arm_joint_names:
+            raise RequestError(
+                f"warm_start: the plan is for a {plan.root_joint} chaser with joints {list(plan.joint_names)}, "
+                f"this service plans for a {chaser.root_joint} chaser with {chaser.arm_joint_names}"
+            )
+        X = self._planner.problem.layout.x_of_samples(plan.base_position, plan.base_orientation, plan.q_arm, plan.v_arm)
+        return Trajectory(np.asarray(plan.t, dtype=float), X, np.asarray(plan.tau, dtype=float).T)
+
+    def cancel(self) -> None:
+        """Stop the running plan at its next solver iteration (its status: ``cancelled``);
+        no effect when nothing runs."""
+        with self._run_lock:
+            if self._running is not None:
+                self._running.set()
+
+    def close(self) -> None:
+        """Cancel the running plan and refuse every later one (shutdown)."""
+        self._closed = True
+        self.cancel()

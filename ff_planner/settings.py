@@ -1,0 +1,71 @@
+"""The planner's own numbers (transcription, node counts, solver tolerances), as opposed to the
+problem's (``ff_planner.request``). Every field is structural: it changes the NLPs, which are
+built once per distinct ``NLPKey`` and cached (``ff_planner.planner``)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from ff_planner.errors import UsageError
+from ff_planner.ocp.nlp import Objective
+from ff_planner.transcription import METHODS, Method
+
+__all__ = ["PlannerSettings", "NLPKey", "METHODS", "Method", "MIN_NODES"]
+
+MIN_NODES = 4
+
+
+class NLPKey(NamedTuple):
+    """What makes one NLP: transcription, nodes, objective and the IPOPT options baked in."""
+
+    method: str
+    nodes: int
+    objective: Objective
+    tol: float
+    max_iter: int
+    verbose: bool
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Solver settings of the two-step pipeline (Jankovic & Kirchner, section 4).
+
+    Attributes:
+        method: step-2 transcription (``METHODS``); step 1 is always trapezoidal.
+        nodes: step-2 nodes.
+        step1_nodes: step-1 nodes.
+        step1_tol, step2_tol: IPOPT tolerances of the steps.
+        step1_max_iter, step2_max_iter: IPOPT iteration limits.
+        verbose: print IPOPT's iteration log.
+    """
+
+    method: Method = "chebyshev_lobatto"
+    nodes: int = 30
+    step1_nodes: int = 20
+    step1_tol: float = 1e-4
+    step2_tol: float = 1e-6
+    step1_max_iter: int = 1500
+    step2_max_iter: int = 1500
+    verbose: bool = False
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise UsageError(f"method must be one of {list(METHODS)}, got {self.method!r}")
+        for name in ("nodes", "step1_nodes"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < MIN_NODES:
+                raise UsageError(f"{name} must be an integer >= {MIN_NODES}, got {value!r}")
+
+    @property
+    def step1_key(self) -> NLPKey:
+        return NLPKey("trapezoidal", self.step1_nodes, "min_torque", self.step1_tol, self.step1_max_iter, self.verbose)
+
+    @property
+    def step2_key(self) -> NLPKey:
+        return NLPKey(self.method, self.nodes, "bolza", self.step2_tol, self.step2_max_iter, self.verbose)
+
+    def changed_fields(self, other: PlannerSettings) -> list[str]:
+        """Names of the fields whose values differ between ``self`` and ``other``."""
+        return [f.name for f in dataclasses.fields(self) if getattr(self, f.name) != getattr(other, f.name)]

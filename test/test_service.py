@@ -1,0 +1,148 @@
+"""The planning service, the core's one door: warm-up, plans as typed objects that round-trip
+through the plan file, warm starts, cancel, reconfigure, close, refusals."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import json
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ff_planner.errors import FFPlannerError, RequestError, ServiceClosed
+from ff_planner.model import load_chaser
+from ff_planner.paths import config_dir
+from ff_planner.plan import Plan
+from ff_planner.scenario import load_scenario, request_from_scenario
+from ff_planner.service import PlannerSettings, PlanningService
+from ff_planner.status import PlanStatus
+
+SCENARIO = config_dir() / "scenarios" / "paper_sc_target.yaml"
+
+
+@pytest.fixture(scope="module")
+def sc():
+    return load_scenario(SCENARIO)
+
+
+@pytest.fixture(scope="module")
+def chaser(sc):
+    return load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+
+
+@pytest.fixture(scope="module")
+def service(chaser):
+    return PlanningService(chaser, PlannerSettings())
+
+
+@pytest.fixture(scope="module")
+def request_(sc, chaser):
+    return request_from_scenario(sc, chaser)
+
+
+@pytest.fixture(scope="module")
+def cold_plan(service, request_):
+    return service.plan(request_, name="cold")
+
+
+def test_warm_up_builds_once_and_reports_the_time(service) -> None:
+    assert not service.ready
+    first = service.warm_up()
+    assert service.ready and first > 0.5  # two NLPs were built
+    assert service.warm_up() == pytest.approx(0.0, abs=1e-3)  # nothing left to build
+
+
+def test_plan_is_typed_and_round_trips_through_the_plan_file(cold_plan, tmp_path: Path) -> None:
+    assert cold_plan.status is PlanStatus.SOLVED and cold_plan.solved
+    assert cold_plan.verification.passed and not cold_plan.diagnosis
+    assert cold_plan.summary.tf_s == pytest.approx(cold_plan.tf)
+    path = cold_plan.save(tmp_path / "plan.json")
+    data = json.loads(path.read_text())
+    assert data["schema"] == "ff_planner.plan/1" and data["status"] == "solved"
+    assert "diagnosis" not in data  # only on failure
+    loaded = Plan.load(path)
+    assert loaded.status is PlanStatus.SOLVED
+    assert json.dumps(loaded.to_dict(), sort_keys=True) == json.dumps(json.loads(path.read_text()), sort_keys=True)
+    # the typed parts come back as objects: the target's motion still propagates
+    p_tf, _, _ = loaded.target.grasp(loaded.tf)
+    np.testing.assert_allclose(p_tf, data["target"]["grasp_position_tf"], atol=1e-12)
+
+
+def test_a_broken_plan_file_is_refused_naming_the_key(cold_plan, tmp_path: Path) -> None:
+    data = cold_plan.to_dict()
+    del data["momentum"]
+    (tmp_path / "broken.json").write_text(json.dumps(data))
+    with pytest.raises(FFPlannerError, match="momentum"):
+        Plan.load(tmp_path / "broken.json")
+    data["schema"] = "something/else"
+    (tmp_path / "other.json").write_text(json.dumps(data))
+    with pytest.raises(FFPlannerError, match="schema"):
+        Plan.load(tmp_path / "other.json")
+
+
+def test_warm_start_from_a_previous_plan(service, request_, cold_plan) -> None:
+    faster = dc.replace(
+        request_,
+        target_state=dc.replace(request_.target_state, angular_velocity=1.02 * request_.target_state.angular_velocity),
+    )
+    warm = service.plan(faster, warm_start=cold_plan)
+    assert warm.status is PlanStatus.SOLVED, warm.status_text
+    assert warm.solve.warm_started and warm.solve.step1_iterations == 0
+    cold = service.plan(faster)
+    assert not cold.solve.warm_started
+    assert warm.solve.step2_iterations < cold.solve.step2_iterations
+    assert warm.tf == pytest.approx(cold.tf, rel=1e-3)
+
+
+def test_warm_start_from_another_chaser_is_refused(service, request_, cold_plan) -> None:
+    other = dc.replace(cold_plan, joint_names=["a", "b", "c", "d"])
+    with pytest.raises(RequestError, match="warm_start"):
+        service.plan(request_, warm_start=other)
+
+
+def test_a_tumbling_target_is_refused_by_the_ocp(service, request_) -> None:
+    body = dc.replace(request_.target_body, inertia=np.diag([300.0, 500.0, 800.0]))
+    state = dc.replace(request_.target_state, angular_velocity=np.radians([1.0, 0.0, -5.0]))
+    with pytest.raises(RequestError, match="steady rotation"):
+        service.plan(dc.replace(request_, target_body=body, target_state=state))
+
+
+def test_cancel_stops_the_running_plan(service, request_) -> None:
+    service.warm_up()
+    service.cancel()  # nothing runs: no effect on the next plan
+    out: dict[str, Plan] = {}
+    worker = threading.Thread(target=lambda: out.setdefault("plan", service.plan(request_)))
+    start = time.monotonic()
+    worker.start()
+    time.sleep(0.3)
+    service.cancel()
+    worker.join(timeout=30)
+    assert not worker.is_alive()
+    plan = out["plan"]
+    assert plan.status is PlanStatus.CANCELLED, plan.status_text
+    assert "cancelled" in plan.status_text and plan.diagnosis
+    assert time.monotonic() - start < 2.0  # a full plan takes about 2.3 s here
+    assert service.plan(request_).status is PlanStatus.SOLVED  # the next one runs as usual
+
+
+def test_reconfigure_rebuilds_only_what_is_structural(chaser, request_) -> None:
+    svc = PlanningService(chaser, PlannerSettings(method="trapezoidal", nodes=20, step1_nodes=20))
+    svc.warm_up()
+    same = svc.reconfigure(svc.settings)
+    assert same.changed == () and same.rebuilt == () and not same.structural
+    step1_nlp = svc.planner.nlp(svc.settings.step1_key)
+    change = svc.reconfigure(PlannerSettings(method="trapezoidal", nodes=40, step1_nodes=20))
+    assert change.changed == ("nodes",)
+    assert [k.nodes for k in change.rebuilt] == [40]  # step 1's NLP is kept
+    assert svc.planner.nlp(svc.settings.step1_key) is step1_nlp
+    assert {k.nodes for k in svc.planner.built} == {20, 40} and len(svc.planner.built) == 2
+    assert "nodes" in str(change)
+    frame = svc.reconfigure(grasp_frame="link_4")
+    assert frame.changed == ("grasp_frame",) and len(frame.rebuilt) == 2
+    assert svc.chaser.grasp_frame == "link_4"
+    svc.close()
+    with pytest.raises(ServiceClosed):
+        svc.plan(request_)
