@@ -1,9 +1,16 @@
 #!/usr/bin/env bash
-# Run the test suite with the venv's interpreter. pytest's exit code 5 ("no tests collected")
-# is an error here: a suite that runs nothing must not pass.
+# Run the static checks (ruff, mypy; configured in ruff.toml and mypy.ini), then the test suite
+# with the venv's interpreter. pytest's exit code 5 ("no tests collected") is an error here:
+# a suite that runs nothing must not pass.
 set -uo pipefail
 py=${1:-.venv/bin/python}
 shift || true
+bin=$(dirname "$py")
+echo "==> ruff check (ruff.toml)"
+"$bin/ruff" check ff_planner tools test || { echo "run_tests: ruff found problems (see above)" >&2; exit 1; }
+echo "==> mypy (mypy.ini)"
+"$bin/mypy" || { echo "run_tests: mypy found problems (see above)" >&2; exit 1; }
+echo "==> pytest"
 "$py" -m pytest "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then
