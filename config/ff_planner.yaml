@@ -27,6 +27,8 @@ ff_planner:
     max_spin_rate_deg_s: 30.0         # estimates spinning faster are refused as implausible
     start_delay_s: 0.0                # manoeuvre start = estimate stamp + this (target propagated), s
     output_dir: ""                    # if set, each plan is also written there (plan.json, plan.png)
+    sample_period_s: 0.01             # largest spacing of a plan's samples (plan file, momentum), s
+    trajectory_point_period_s: 0.05   # spacing of the JointTrajectory's points, s
     target:
       mass: 868.92                    # kg
       inertia: [579.28, 0.0, 0.0, 0.0, 579.28, 0.0, 0.0, 0.0, 579.28]   # kg m^2, body frame, row-major

@@ -14,15 +14,18 @@ import pinocchio as pin
 
 from ff_planner.fuel import delta_v
 from ff_planner.model.robot import Chaser
+from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.paths import repo_root
 from ff_planner.plan import CaptureSummary, FinalErrors, MomentumHistory, Plan, SolveStats
 from ff_planner.planner import SolveOutcome
+from ff_planner.request import CaptureRequest
 from ff_planner.sampling import Samples
 from ff_planner.status import IPOPT_INFEASIBLE, IPOPT_STOPPED, PlanStatus
+from ff_planner.target import matrix_to_quat
 from ff_planner.verify import Verification
 
-__all__ = ["solver_status", "assemble_plan", "urdf_label"]
+__all__ = ["solver_status", "assemble_plan", "unsolved_plan", "urdf_label"]
 
 
 def solver_status(outcome: SolveOutcome) -> tuple[PlanStatus, str]:
@@ -137,4 +140,56 @@ def assemble_plan(
             omega_b_tf_deg_s=float(np.degrees(np.linalg.norm(samples.base_angular_velocity[-1]))),
         ),
         diagnosis=diagnosis,
+    )
+
+
+def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, text: str, diagnosis: list[str], name: str) -> Plan:
+    """A Plan for a request that was not solved (a pre-solve check failed): one sample, the
+    chaser's initial state (Eq. 12 pre-load) and the target, with the reasons."""
+    motion = request.target_motion
+    if request.state_at_tf:
+        motion = motion.retimed(request.target_state.t)
+    L_t = motion.angular_momentum()
+    q0 = request.q0
+    v0 = preload_base_velocity(chaser, q0, L_t)
+    split = momentum_split(chaser, q0, v0)
+    m, d = chaser.model, chaser.model.createData()
+    pin.framesForwardKinematics(m, d, q0)
+    pin.ccrba(m, d, q0, np.zeros(m.nv))
+    axis, _ = motion.spin_axis_and_rate
+    R = d.oMi[1].rotation
+    nb = chaser.nv_base
+    lin = np.array([v0[0], v0[1], 0.0]) if chaser.planar else v0[0:3]
+    ang = np.array([0.0, 0.0, v0[2]]) if chaser.planar else v0[3:6]
+    row = np.atleast_2d
+    I_c = float(axis @ d.Ig.inertia @ axis)
+    dv = delta_v(L_t, np.asarray(motion.state.angular_velocity, dtype=float), chaser.total_mass, I_c,
+                 float(np.linalg.norm(motion.com_position(0.0) - d.com[0])))
+    nan = math.nan
+    return Plan(
+        status=status,
+        status_text=text,
+        scenario=name,
+        urdf=urdf_label(chaser),
+        root_joint=chaser.root_joint,
+        grasp_frame=chaser.grasp_frame,
+        joint_names=chaser.arm_joint_names,
+        t=np.zeros(1),
+        q_arm=row(q0[chaser.nq_base :]),
+        v_arm=row(v0[nb:]),
+        tau=np.zeros((1, chaser.n_arm)),
+        a_arm=np.zeros((1, chaser.n_arm)),
+        base_position=row(d.oMi[1].translation),
+        base_orientation=row(matrix_to_quat(R)),
+        base_linear_velocity=row(R @ lin),
+        base_angular_velocity=row(R @ ang),
+        grasp_position=row(d.oMf[chaser.grasp_frame_id()].translation),
+        target=motion,
+        momentum=MomentumHistory(row(split.L_b), row(split.L_bm), row(split.L_p), L_t),
+        final_errors=FinalErrors(nan, nan, nan),
+        solve=SolveStats("not run", 0, "not run", 0, nan, nan, 0.0, 0, 0, 0, "not run", "not run"),
+        delta_v=dv,
+        verification=Verification(passed=False, failures=list(diagnosis)),
+        summary=CaptureSummary(nan, nan, nan, False, np.zeros(chaser.n_arm), nan, nan),
+        diagnosis=list(diagnosis),
     )

@@ -16,6 +16,7 @@ stderr naming the file and field); 3 no feasible plan (the plan file is still wr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -152,6 +153,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError(f"--method must be one of {list(METHODS)}, got {args.method!r}")
     if args.nodes is not None and args.nodes < 4:
         raise UsageError(f"--nodes must be >= 4, got {args.nodes}")
+    if args.sample_period is not None and not (0 < args.sample_period <= 1.0):
+        raise UsageError(f"--sample-period must be in (0, 1] s, got {args.sample_period}")
     say(f"scenario {scenario.name}: {scenario.description}")
     chaser = load_chaser(scenario.chaser.urdf, scenario.chaser.root_joint, scenario.chaser.grasp_frame)
     settings = PlannerSettings(
@@ -161,7 +164,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         verbose=args.verbose,
     )
     service = PlanningService(chaser, settings, progress=say)
-    plan = service.plan(request_from_scenario(scenario, chaser), name=scenario.name)
+    request = request_from_scenario(scenario, chaser)
+    if args.sample_period is not None:
+        request = dataclasses.replace(request, sample_period_s=args.sample_period)
+    plan = service.plan(request, name=scenario.name)
     plan.save(args.output)
     say(f"wrote {args.output}")
     if args.plot:
@@ -171,6 +177,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         say(f"wrote {args.plot}")
     e, err, solve, dv = plan.summary, plan.final_errors, plan.solve, plan.delta_v
     print(f"status        : {plan.status} ({plan.status_text})")
+    if len(plan.t) < 2:  # refused before any solve: there is no trajectory to summarise
+        for reason in plan.diagnosis:
+            print(f"diagnosis     : {reason}")
+        return 3
     print(f"t_f           : {plan.tf:.2f} s")
     print(f"|L_b(t_f)|    : {e.L_b_tf_norm:.3f} N m s = {100 * e.L_b_tf_ratio:.2f} % of |L_t|; Eq. 6 {'holds' if e.eq6_satisfied else 'fails'}")
     print(f"peak torques  : {np.round(e.peak_torque_nm, 2).tolist()} N m")
@@ -214,6 +224,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_plan.add_argument("--plot", help="also draw the plan into this PNG")
     p_plan.add_argument("--method", help="step-2 transcription: chebyshev_lobatto (default) or trapezoidal")
     p_plan.add_argument("--nodes", type=int, help="step-2 nodes (default: the scenario's)")
+    p_plan.add_argument(
+        "--sample-period", type=float, help="largest spacing of the plan file's samples, s (default: the scenario's, 0.01)"
+    )
     p_plan.add_argument("--verbose", action="store_true", help="show IPOPT's iteration log")
     p_plan.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p_plan.set_defaults(func=_cmd_plan)

@@ -23,7 +23,18 @@ from ff_planner.status import PlanStatus
 from ff_planner.target import TargetBody, TargetMotion, TargetState
 from ff_planner.verify import Verification
 
-__all__ = ["SCHEMA", "Plan", "SolveStats", "MomentumHistory", "CaptureSummary", "FinalErrors", "write_plan", "read_plan"]
+__all__ = [
+    "SCHEMA",
+    "Plan",
+    "SolveStats",
+    "MomentumHistory",
+    "CaptureSummary",
+    "FinalErrors",
+    "write_plan",
+    "read_plan",
+    "hermite",
+    "uniform_times",
+]
 
 SCHEMA = "ff_planner.plan/1"
 
@@ -151,6 +162,25 @@ class CaptureSummary:
         )
 
 
+def hermite(t: np.ndarray, y: np.ndarray, dy: np.ndarray, tq: np.ndarray) -> np.ndarray:
+    """Cubic Hermite interpolation of samples ``y`` (rows at times ``t``) with derivatives
+    ``dy`` at the times ``tq`` (clipped to the span): exact for cubics, error O(h^4)."""
+    t = np.asarray(t, dtype=float)
+    tq = np.clip(np.asarray(tq, dtype=float), t[0], t[-1])
+    k = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, len(t) - 2)
+    h = (t[k + 1] - t[k])[:, None]
+    s = ((tq - t[k])[:, None]) / h
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    return np.asarray(h00 * y[k] + h10 * h * dy[k] + h01 * y[k + 1] + h11 * h * dy[k + 1])
+
+
+def uniform_times(tf: float, period_s: float) -> np.ndarray:
+    """0 .. t_f in equal steps of at most ``period_s`` (both ends included)."""
+    n = max(2, math.ceil(tf / period_s - 1e-9) + 1)
+    return np.linspace(0.0, tf, n)
+
+
 def _target_to_dict(target: TargetMotion, tf: float) -> dict[str, Any]:
     body, st = target.body, target.state
     g_pos, g_vel, g_axis = target.grasp(tf)
@@ -246,6 +276,16 @@ class Plan:
     @property
     def tf(self) -> float:
         return float(self.t[-1]) if len(self.t) else math.nan
+
+    def arm_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(q_arm, v_arm, a_arm, tau) at ``times`` (rows): positions and rates by cubic Hermite
+        interpolation of the samples with their derivatives, accelerations and torques linearly
+        (as the plan file's consumers read torques)."""
+        q = hermite(self.t, self.q_arm, self.v_arm, times)
+        v = hermite(self.t, self.v_arm, self.a_arm, times)
+        a = np.array([np.interp(times, self.t, col) for col in self.a_arm.T]).T
+        tau = np.array([np.interp(times, self.t, col) for col in self.tau.T]).T
+        return q, v, a, tau
 
     # -- the plan file ------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

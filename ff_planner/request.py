@@ -102,6 +102,8 @@ class CaptureRequest:
     """Joint rate limits, rad/s (symmetric)."""
     tau_limit: np.ndarray | None = None
     """Joint torque limits, N m (symmetric)."""
+    sample_period_s: float = 0.01
+    """The plan's samples are at most this far apart (and at least ``MIN_SAMPLES``), s."""
 
     @property
     def target_motion(self) -> TargetMotion:

@@ -9,22 +9,34 @@ the grasp frame's position; the momentum split of Eq. 4-5 (``ff_planner.momentum
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from ff_planner.errors import RequestError
 from ff_planner.momentum import momentum_split
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.planner import SolveOutcome
 from ff_planner.target import matrix_to_quat
 from ff_planner.transcription import get_transcription
 
-__all__ = ["Samples", "sample_solution", "torque_interpolant", "MIN_SAMPLES"]
+__all__ = ["Samples", "sample_solution", "sample_count", "solution_torque", "MIN_SAMPLES"]
 
 MIN_SAMPLES = 201
-"""Samples of a plan (uniform in time, both ends included)."""
+"""Fewest samples of a plan (uniform in time, both ends included)."""
+
+
+def sample_count(tf: float, sample_period_s: float) -> int:
+    """Samples of a plan of duration ``tf`` (s): spaced at most ``sample_period_s`` apart and
+    at least ``MIN_SAMPLES``."""
+    if not (sample_period_s > 0 and math.isfinite(sample_period_s)):
+        raise RequestError(f"sample_period_s must be > 0, got {sample_period_s}")
+    if not (tf >= 0 and math.isfinite(tf)):
+        return MIN_SAMPLES
+    return max(MIN_SAMPLES, math.ceil(tf / sample_period_s - 1e-9) + 1)
 
 
 @dataclass(frozen=True)
@@ -51,7 +63,7 @@ class Samples:
     """Pinocchio configuration at t_f."""
 
 
-def torque_interpolant(outcome: SolveOutcome) -> Callable[[float], np.ndarray]:
+def solution_torque(outcome: SolveOutcome) -> Callable[[float], np.ndarray]:
     """t [s] -> arm torques [N m] of the final step's own interpolant."""
     final = outcome.final
     sol = final.solution

@@ -24,6 +24,7 @@ import yaml
 from ff_planner.errors import ScenarioError
 from ff_planner.model.robot import Chaser, RootJoint
 from ff_planner.paths import resolve_repo_path
+from ff_planner.prechecks import plane_problems
 from ff_planner.request import CaptureRequest, MayerUnit
 from ff_planner.target import TargetBody, TargetShape, TargetState, inertia_problem
 
@@ -77,6 +78,8 @@ class ProblemSpec:
     """``"eq6"`` (enforce Eq. 6 at t_f) or ``"none"``."""
     mayer_omega_unit: MayerUnit
     """Unit of |w_b(t_f)| in the Mayer term of Eq. 9: ``"deg/s"`` or ``"rad/s"``."""
+    sample_period_s: float = 0.01
+    """The plan file's samples are at most this far apart, s."""
 
 
 @dataclass(frozen=True)
@@ -222,6 +225,7 @@ def _problem(r: _Reader) -> ProblemSpec:
         collision_margin_m=r.number("collision_margin_m", 0.05, minimum=0.0),
         momentum_condition=cast(MomentumCondition, r.string("momentum_condition", "eq6", choices=("eq6", "none"))),
         mayer_omega_unit=cast(MayerUnit, r.string("mayer_omega_unit", "deg/s", choices=("deg/s", "rad/s"))),
+        sample_period_s=r.number("sample_period_s", 0.01, positive=True),
     )
 
 
@@ -285,7 +289,7 @@ def request_from_scenario(scenario: Scenario, chaser: Chaser) -> CaptureRequest:
         raise ScenarioError(
             scenario.source, "chaser.q_arm0_deg", f"has {len(c.q_arm0)} angles, the arm has {chaser.n_arm} joints"
         )
-    return CaptureRequest(
+    request = CaptureRequest(
         target_body=t.body,
         target_state=t.state,
         state_at_tf=t.state_time == "t_f",
@@ -297,4 +301,13 @@ def request_from_scenario(scenario: Scenario, chaser: Chaser) -> CaptureRequest:
         collision_margin_m=p.collision_margin_m,
         eq6=p.momentum_condition == "eq6",
         mayer_omega_unit=p.mayer_omega_unit,
+        sample_period_s=p.sample_period_s,
     )
+    for problem in plane_problems(chaser, request):  # a planar chaser: the target must be in its plane
+        field = _SCENARIO_FIELDS.get(problem.field, problem.field)
+        raise ScenarioError(scenario.source, field, f"{problem.reason} (chaser.root_joint is planar: the capture is in the x-y plane)")
+    return request
+
+
+_SCENARIO_FIELDS = {"target.angular_velocity": "target.angular_velocity_deg_s"}
+"""Request fields named as the scenario file names them, where the names differ."""

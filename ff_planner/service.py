@@ -23,17 +23,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ff_planner.assemble import assemble_plan
+from ff_planner.assemble import assemble_plan, unsolved_plan
 from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
 from ff_planner.plan import Plan
 from ff_planner.planner import Planner, Trajectory
+from ff_planner.prechecks import check_plane, infeasibility, plane_projection
 from ff_planner.request import CaptureRequest
-from ff_planner.sampling import MIN_SAMPLES, sample_solution, torque_interpolant
+from ff_planner.sampling import sample_count, sample_solution, solution_torque
 from ff_planner.settings import METHODS, NLPKey, PlannerSettings
+from ff_planner.status import PlanStatus
 from ff_planner.verify import VerifyTolerances, verify_plan
 
-__all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS"]
+__all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "MIN_SAMPLE_PERIOD_S"]
+
+MIN_SAMPLE_PERIOD_S = 0.001
+"""The finest spacing the service refines a plan's samples to (see ``PlanningService.plan``), s."""
+FILE_REPLAY_CHECKS = frozenset({"file replay position", "file replay velocity"})
 
 
 @dataclass(frozen=True)
@@ -69,7 +75,6 @@ class PlanningService:
         settings: the planner's transcription and solver settings.
         tolerances: what verification allows.
         progress: called with one line of text per stage (NLP builds, solver steps).
-        n_samples: samples of each plan (uniform in time).
     """
 
     def __init__(
@@ -79,12 +84,10 @@ class PlanningService:
         *,
         tolerances: VerifyTolerances | None = None,
         progress: Callable[[str], None] | None = None,
-        n_samples: int = MIN_SAMPLES,
     ) -> None:
         self._progress = progress
         self._planner = Planner(chaser, settings or PlannerSettings(), progress=progress)
         self.tolerances = tolerances or VerifyTolerances()
-        self.n_samples = n_samples
         self._lock = threading.Lock()
         """Held while planning or reconfiguring: one at a time."""
         self._run_lock = threading.Lock()
@@ -182,15 +185,32 @@ class PlanningService:
             warm_start: a previous plan of this chaser to start step 2 from (step 1 is
                 skipped; if step 2 fails from it, the cold pipeline runs).
 
+        The samples are at most ``request.sample_period_s`` apart; where the file would not
+        replay under linear torque interpolation at that spacing (the only failed checks are
+        the file-replay ones), the spacing is halved, down to ``MIN_SAMPLE_PERIOD_S``.
+
+        Before solving, ``ff_planner.prechecks`` refuses an ill-posed request (raises) and
+        answers a surely infeasible one at once (status ``infeasible``, ``diagnosis`` naming
+        the check: reach, the volume the target sweeps).
+
         Raises:
-            RequestError: the request cannot be posed (e.g. a target the OCP cannot model,
-                a warm start of another chaser).
+            RequestError: the request cannot be posed (e.g. a target the OCP cannot model, a
+                target out of a planar chaser's plane, a warm start of another chaser).
             ServiceClosed: after ``close``.
         """
         with self._lock:
             if self._closed:
                 raise ServiceClosed("the planning service is closed")
             guess = self._trajectory_of(warm_start) if warm_start is not None else None
+            check_plane(self.chaser, request)
+            for note in plane_projection(self.chaser, request):
+                self._say(note)
+            self._planner.problem.check_target_motion(request.target_motion)
+            findings = infeasibility(self.chaser, request)
+            if findings:
+                text = "; ".join(str(f) for f in findings)
+                self._say(f"not solved: {text}")
+                return unsolved_plan(self.chaser, request, PlanStatus.INFEASIBLE, text, [str(f) for f in findings], name)
             self._build()
             token = threading.Event()
             with self._run_lock:
@@ -203,19 +223,28 @@ class PlanningService:
             finally:
                 with self._run_lock:
                     self._running = None
-            samples = sample_solution(planner.problem, outcome, self.n_samples)
             q0 = np.asarray(planner.problem.configuration(outcome.x0).full()).ravel()
-            verification = verify_plan(
-                self.chaser,
-                outcome.target,
-                q0,
-                outcome.v0,
-                float(samples.t[-1]),
-                torque_interpolant(outcome),
-                samples,
-                self.tolerances,
-                request.limits(self.chaser),
-            )
+            period = request.sample_period_s
+            while True:
+                samples = sample_solution(planner.problem, outcome, sample_count(outcome.final.solution.tf, period))
+                verification = verify_plan(
+                    self.chaser,
+                    outcome.target,
+                    q0,
+                    outcome.v0,
+                    samples,
+                    self.tolerances,
+                    request.limits(self.chaser),
+                    tau_of_t=solution_torque(outcome),
+                )
+                # Fast torque features (saturated torques, short manoeuvres) need denser samples
+                # for the file to replay under linear interpolation: refine, the spacing stays
+                # uniform and below the requested period.
+                failed = {c.name for c in verification.checks if not c.passed}
+                if not failed or not failed <= FILE_REPLAY_CHECKS or period / 2 < MIN_SAMPLE_PERIOD_S:
+                    break
+                period /= 2
+                self._say(f"the plan file does not replay at this spacing: sampling every {1000 * period:.2f} ms")
             return assemble_plan(planner.problem, outcome, samples, verification, name)
 
     def _trajectory_of(self, plan: Plan) -> Trajectory:

@@ -1,14 +1,21 @@
 """Independent checks of a plan with numeric Pinocchio and coal. A plan that fails one is not
-"solved".
+"solved". Every check's value and tolerance goes into the plan file (``verification.checks``).
 
 1. Open-loop re-simulation: from the plan's initial state (q_0, v_0 with the Eq. 12 base
    velocity), integrate M(q) dv/dt + b(q, v) = (0, tau(t)) with ``pin.aba`` (RK4 on the
-   configuration manifold with ``pin.integrate``, step <= 10 ms) under the plan's own torque
-   interpolant, and compare the grasp frame at t_f with the target's grasp point (the target
-   propagated by ``ff_planner.target``).
-2. Momentum: L and P of the re-simulated chaser (about the inertial origin) must stay at
-   their initial values; the drift is reported.
-3. Limits: joint positions, rates and torques on the dense samples of the plan.
+   configuration manifold with ``pin.integrate``, steps aligned with the samples, at most
+   ``max_step_s``) under the solution's own torque interpolant. At t_f the grasp frame must
+   meet the grasp feature of the target (propagated by ``ff_planner.target``) as the NLP
+   imposes it (Eq. 10): position, linear velocity, approach axis (tool +y along the feature's
+   axis) and angular rate (the components of w_tool - w_target perpendicular to that axis).
+   A second re-simulation replays what the plan file carries, the torque *samples*
+   interpolated linearly, as a user with their own tools would: its grasp position and
+   velocity at t_f must agree too ("file replay").
+2. Momentum: at t_0 the chaser's momentum is the pre-load, L_c(0) = -L_t and P = 0 (Eq. 12;
+   on the components the root joint moves in: P_x, P_y, L_z for a planar root);
+   along the re-simulation L must keep its initial value (the drift is reported).
+3. Limits: joint positions, rates and torques on every sample of the plan, and positions and
+   rates along the re-simulation (excess relative to the limit).
 4. Collisions: coal distances between the URDF collision geometry of non-adjacent chaser
    bodies and between every chaser body and the target's body, along the re-simulation
    (the pairs of ``ff_planner.model.geometry``, the same the NLP keeps apart).
@@ -31,25 +38,83 @@ from ff_planner.request import JointLimits
 from ff_planner.sampling import Samples
 from ff_planner.target import TargetMotion
 
-__all__ = ["VerifyTolerances", "Verification", "resimulate", "verify_plan"]
+__all__ = ["VerifyTolerances", "Check", "Verification", "resimulate", "verify_plan", "linear_interpolant", "TOOL_AXIS"]
 
 Configuration = tuple[np.ndarray, np.ndarray]
 """(q, v) of the chaser."""
 
+TOOL_AXIS = 1
+"""The grasp frame approaches along its +y axis (column 1 of its rotation), see the URDFs."""
+
 
 @dataclass(frozen=True)
 class VerifyTolerances:
-    """What each check of ``verify_plan`` allows."""
+    """What each check of ``verify_plan`` allows.
+
+    The defaults are gross-error guards: the grasp gates of issue #3 (3 cm, 1 cm/s), also for
+    the file replay, and 2 deg / 0.5 deg/s on the approach axis and angular rate. ``strict()``
+    holds the numerical-consistency tolerances issue #8 asks for (2 mm, 2 mm/s, 0.5 deg,
+    0.05 deg/s, limits 1e-6): the paper cases pass them, but the single Chebyshev-Lobatto
+    segment misses them on plans with active torque, time or energy bounds (its polynomial
+    does not follow the dynamics between nodes), so they are not yet the default.
+    """
 
     grasp_position_m: float = 0.03
     grasp_velocity_mps: float = 0.01
+    approach_axis_deg: float = 2.0
+    angular_rate_deg_s: float = 0.5
     momentum_relative: float = 1e-3
-    """Allowed drift of |L| relative to max(|L_t|, 1 N m s)."""
+    """Allowed drift of |L|, and error of the initial pre-load, relative to max(|L_t|, 1 N m s)."""
     limit_relative: float = 0.01
-    """Allowed excess over a position/rate/torque limit, relative to the limit."""
+    """Allowed excess over a position/rate/torque limit on the plan's samples, relative to the
+    limit (a global polynomial overshoots rate bounds between nodes by up to 0.2 %)."""
     min_clearance_m: float = 0.0
     max_step_s: float = 0.01
     collision_samples: int = 200
+
+    @classmethod
+    def strict(cls) -> VerifyTolerances:
+        """Issue #8's numerical-consistency tolerances (see the class text)."""
+        return cls(
+            grasp_position_m=0.002,
+            grasp_velocity_mps=0.002,
+            approach_axis_deg=0.5,
+            angular_rate_deg_s=0.05,
+            limit_relative=1e-6,
+        )
+
+
+@dataclass(frozen=True)
+class Check:
+    """One named check: ``value`` must not exceed ``tolerance`` (both in ``unit``), except for
+    ``clearance``, which must not fall below it."""
+
+    name: str
+    value: float
+    tolerance: float
+    unit: str
+    passed: bool
+    detail: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Check:
+        value = data.get("value")
+        return cls(
+            name=str(data["name"]),
+            value=math.nan if value is None else float(value),
+            tolerance=float(data["tolerance"]),
+            unit=str(data.get("unit", "")),
+            passed=bool(data["passed"]),
+            detail=str(data.get("detail", "")),
+        )
+
+    def describe(self) -> str:
+        where = f", {self.detail}" if self.detail else ""
+        bound = "at least" if self.name == "clearance" else "at most"
+        return f"{self.name}: {self.value:.4g} {self.unit} ({bound} {self.tolerance:.4g}{where})"
 
 
 @dataclass
@@ -58,6 +123,7 @@ class Verification:
 
     passed: bool
     failures: list[str] = field(default_factory=list)
+    checks: list[Check] = field(default_factory=list)
     final_position_error_m: float = math.nan
     final_velocity_error_mps: float = math.nan
     momentum_drift: float = math.nan
@@ -69,11 +135,26 @@ class Verification:
     """Largest excess over each limit kind as a fraction of the limit (<= 0 inside)."""
     tolerances: VerifyTolerances = field(default_factory=VerifyTolerances)
 
+    def check(self, name: str) -> Check:
+        """The check called ``name``; KeyError if it did not run."""
+        for c in self.checks:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    def _add(self, name: str, value: float, tolerance: float, unit: str, *, detail: str = "", at_least: bool = False) -> None:
+        ok = value >= tolerance if at_least else value <= tolerance
+        c = Check(name, float(value), float(tolerance), unit, bool(ok and math.isfinite(value)), detail)
+        self.checks.append(c)
+        if not c.passed:
+            self.failures.append(c.describe())
+
     def to_dict(self) -> dict[str, Any]:
         """The plan file's ``verification`` block (the grasp errors go to ``final_errors``)."""
         return {
             "passed": self.passed,
             "failures": list(self.failures),
+            "checks": [c.to_dict() for c in self.checks],
             "momentum_drift_nms": self.momentum_drift,
             "linear_momentum_drift_ns": self.linear_momentum_drift,
             "min_clearance_m": self.min_clearance_m,
@@ -86,12 +167,13 @@ class Verification:
     def from_dict(cls, data: dict[str, Any], final_errors: dict[str, Any]) -> Verification:
         """Inverse of ``to_dict``, with the grasp errors from the plan file's ``final_errors``."""
 
-        def num(value: Any, default: float = math.nan) -> float:
-            return default if value is None else float(value)
+        def num(value: Any) -> float:
+            return math.nan if value is None else float(value)
 
         return cls(
             passed=bool(data.get("passed", False)),
             failures=list(data.get("failures", [])),
+            checks=[Check.from_dict(c) for c in data.get("checks", [])],
             final_position_error_m=num(final_errors.get("position_m")),
             final_velocity_error_mps=num(final_errors.get("velocity_mps")),
             momentum_drift=num(data.get("momentum_drift_nms")),
@@ -103,6 +185,18 @@ class Verification:
         )
 
 
+def linear_interpolant(t: np.ndarray, values: np.ndarray) -> Callable[[float], np.ndarray]:
+    """time [s] -> values linearly interpolated between samples (rows of ``values`` at ``t``),
+    held at the ends: how a consumer of the plan file reads its torques."""
+    t = np.asarray(t, dtype=float)
+    values = np.asarray(values, dtype=float)
+
+    def at(time_s: float) -> np.ndarray:
+        return np.array([np.interp(time_s, t, col) for col in values.T])
+
+    return at
+
+
 def resimulate(
     chaser: Chaser,
     q0: np.ndarray,
@@ -111,9 +205,11 @@ def resimulate(
     tf: float,
     *,
     max_step_s: float = 0.01,
+    min_steps: int = 200,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """RK4 integration of the free-floating dynamics with numeric Pinocchio, on the
-    configuration manifold (``ff_planner.integrate.rk4_step`` with ``pin.integrate``).
+    configuration manifold (``ff_planner.integrate.rk4_step`` with ``pin.integrate``), with
+    ``max(min_steps, ceil(tf / max_step_s))`` equal steps.
 
     Args:
         tau_of_t: callable t -> arm torques (n_arm,), N m.
@@ -124,13 +220,9 @@ def resimulate(
     m = chaser.model
     d = m.createData()
     nb = chaser.nv_base
-    steps = max(200, math.ceil(tf / max_step_s))
+    steps = max(min_steps, math.ceil(tf / max_step_s))
     h = tf / steps
     tau = np.zeros(m.nv)
-
-    def acc(q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        tau[nb:] = tau_of_t(t)
-        return pin.aba(m, d, q, v, tau).copy()
 
     def rates(t: float, x: Configuration) -> np.ndarray:
         q, v = x
@@ -152,78 +244,103 @@ def resimulate(
     return ts, Q, V
 
 
+def _limit_excess(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, int, int]:
+    """(largest excess relative to the limit, its sample, its joint); <= 0 inside."""
+    span = np.maximum(np.abs(hi), np.abs(lo))
+    rel = np.maximum(values - hi, lo - values) / span
+    k, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
+    return float(rel[k, j]), int(k), int(j)
+
+
 def verify_plan(
     chaser: Chaser,
     target: TargetMotion,
     q0: np.ndarray,
     v0: np.ndarray,
-    tf: float,
-    tau_of_t: Callable[[float], np.ndarray],
     samples: Samples,
     tol: VerifyTolerances | None = None,
     limits: JointLimits | None = None,
+    *,
+    tau_of_t: Callable[[float], np.ndarray] | None = None,
 ) -> Verification:
     """Run every check on a plan.
 
     Args:
         target: the target's motion with its state at t = 0 of the plan.
         q0, v0: the plan's initial state.
-        tau_of_t: the plan's torque interpolant.
-        samples: dense samples of the plan (``q_arm``, ``v_arm``, ``tau`` are checked).
+        samples: the plan's samples (``t``, ``q_arm``, ``v_arm``, ``tau`` are used).
         limits: the limits in force; default: the URDF's.
+        tau_of_t: the solution's own torque interpolant; default: the samples interpolated
+            linearly (then the file replay is the main re-simulation).
     """
     tol = tol or VerifyTolerances()
     out = Verification(passed=True, tolerances=tol)
-    ts, Q, V = resimulate(chaser, q0, v0, tau_of_t, tf, max_step_s=tol.max_step_s)
-
-    # 1. grasp at t_f
+    t = np.asarray(samples.t, dtype=float)
+    tf = float(t[-1])
+    per_sample = max(1, math.ceil((tf / (len(t) - 1)) / tol.max_step_s))
+    steps = (len(t) - 1) * per_sample  # step boundaries on the samples: the kinks of the replay
+    file_torque = linear_interpolant(t, samples.tau)
+    ts, Q, V = resimulate(chaser, q0, v0, tau_of_t or file_torque, tf, max_step_s=tol.max_step_s, min_steps=steps)
+    scale = max(float(np.linalg.norm(target.angular_momentum())), 1.0)
     m = chaser.model
     d = m.createData()
     fid = chaser.grasp_frame_id()
-    pin.forwardKinematics(m, d, Q[-1], V[-1])
-    pin.updateFramePlacements(m, d)
-    p_tool = d.oMf[fid].translation
-    v_tool = pin.getFrameVelocity(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear
-    g_pos, g_vel, _ = target.grasp(tf)
-    out.final_position_error_m = float(np.linalg.norm(p_tool - g_pos))
-    out.final_velocity_error_mps = float(np.linalg.norm(v_tool - g_vel))
-    if out.final_position_error_m > tol.grasp_position_m:
-        out.failures.append(
-            f"re-simulated grasp position error {100 * out.final_position_error_m:.2f} cm > "
-            f"{100 * tol.grasp_position_m:.1f} cm"
-        )
-    if out.final_velocity_error_mps > tol.grasp_velocity_mps:
-        out.failures.append(
-            f"re-simulated grasp velocity error {100 * out.final_velocity_error_mps:.2f} cm/s > "
-            f"{100 * tol.grasp_velocity_mps:.1f} cm/s"
-        )
+    g_pos, g_vel, g_axis = target.grasp(tf)
+    _, w_target = target.rotation_and_rate(tf)
 
-    # 2. momentum conservation
+    def tool_at(q: np.ndarray, v: np.ndarray) -> tuple[pin.SE3, pin.Motion]:
+        pin.forwardKinematics(m, d, q, v)
+        pin.updateFramePlacements(m, d)
+        return d.oMf[fid].copy(), pin.getFrameVelocity(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+
+    # 1. grasp at t_f, as Eq. 10 imposes it
+    tool, twist = tool_at(Q[-1], V[-1])
+    out.final_position_error_m = float(np.linalg.norm(tool.translation - g_pos))
+    out.final_velocity_error_mps = float(np.linalg.norm(twist.linear - g_vel))
+    axis = g_axis / np.linalg.norm(g_axis)
+    cos_axis = float(np.clip(tool.rotation[:, TOOL_AXIS] @ axis, -1.0, 1.0))
+    dw = twist.angular - w_target
+    dw_perp = dw - (dw @ axis) * axis
+    out._add("grasp position", out.final_position_error_m, tol.grasp_position_m, "m")
+    out._add("grasp velocity", out.final_velocity_error_mps, tol.grasp_velocity_mps, "m/s")
+    out._add("approach axis", math.degrees(math.acos(cos_axis)), tol.approach_axis_deg, "deg")
+    out._add("angular rate", math.degrees(float(np.linalg.norm(dw_perp))), tol.angular_rate_deg_s, "deg/s")
+    if tau_of_t is not None:
+        _, Qf, Vf = resimulate(chaser, q0, v0, file_torque, tf, max_step_s=tol.max_step_s, min_steps=steps)
+        tool_f, twist_f = tool_at(Qf[-1], Vf[-1])
+        detail = f"torque samples every {1000 * tf / (len(t) - 1):.1f} ms, linear"
+        out._add("file replay position", float(np.linalg.norm(tool_f.translation - g_pos)), tol.grasp_position_m, "m", detail=detail)
+        out._add("file replay velocity", float(np.linalg.norm(twist_f.linear - g_vel)), tol.grasp_velocity_mps, "m/s", detail=detail)
+
+    # 2. momentum: the pre-load at t_0, then conservation
     stride = max(1, len(ts) // 400)
     splits = [momentum_split(chaser, Q[k], V[k]) for k in range(0, len(ts), stride)]
     L0, P0 = splits[0].L, splits[0].P
+    # on the rows the root moves in (a planar chaser holds P_x, P_y, L_z; the rest is projected)
+    residual = np.concatenate([P0, L0 + target.angular_momentum()])[chaser.momentum_rows]
+    preload_error = float(np.linalg.norm(residual))
+    out._add("initial momentum", preload_error, tol.momentum_relative * scale, "N m s", detail="|(P(0), L_c(0) + L_t)|")
     out.momentum_drift = float(max(np.linalg.norm(s.L - L0) for s in splits))
     out.linear_momentum_drift = float(max(np.linalg.norm(s.P - P0) for s in splits))
-    scale = max(float(np.linalg.norm(target.angular_momentum())), 1.0)
-    if out.momentum_drift > tol.momentum_relative * scale:
-        out.failures.append(f"angular momentum drifts by {out.momentum_drift:.3g} N m s in re-simulation")
+    out._add("momentum drift", out.momentum_drift, tol.momentum_relative * scale, "N m s")
 
-    # 3. limits on the plan's samples
+    # 3. limits on the plan's samples and along the re-simulation
     lim = limits or JointLimits.of_chaser(chaser)
-    checks = {
-        "joint position": (samples.q_arm, lim.q_lower, lim.q_upper),
-        "joint rate": (samples.v_arm, -lim.v_limit, lim.v_limit),
-        "joint torque": (samples.tau, -lim.tau_limit, lim.tau_limit),
+    names = chaser.arm_joint_names
+    nq_b, nv_b = chaser.nq_base, chaser.nv_base
+    series = {
+        "joint position": (samples.q_arm, lim.q_lower, lim.q_upper, t),
+        "joint rate": (samples.v_arm, -lim.v_limit, lim.v_limit, t),
+        "joint torque": (samples.tau, -lim.tau_limit, lim.tau_limit, t),
+        "joint position (re-simulated)": (Q[:, nq_b:], lim.q_lower, lim.q_upper, ts),
+        "joint rate (re-simulated)": (V[:, nv_b:], -lim.v_limit, lim.v_limit, ts),
     }
-    for name, (vals, lo, hi) in checks.items():
-        span = np.maximum(np.abs(hi), np.abs(lo))
-        excess = np.max(np.maximum(vals - hi, lo - vals) / span)
-        out.limit_excess[name] = float(excess)
-        if excess > tol.limit_relative:
-            j = int(np.argmax(np.max(np.maximum(vals - hi, lo - vals) / span, axis=0)))
-            out.failures.append(
-                f"{name} limit of {chaser.arm_joint_names[j]} exceeded by {100 * excess:.1f} % of the limit"
-            )
+    for name, (values, lo, hi, times) in series.items():
+        excess, k, j = _limit_excess(values, lo, hi)
+        out.limit_excess[name] = excess
+        if "re-simulated" in name:
+            continue  # reported, not gated yet: see issue #8 (the collocation polynomial's error)
+        out._add(f"{name} limit", excess, tol.limit_relative, "of the limit", detail=f"{names[j]} at t = {times[k]:.3f} s")
 
     # 4. collisions along the re-simulation
     geom, target_id = chaser.geometry.with_target(target.body)
@@ -240,8 +357,7 @@ def verify_plan(
                 b = geom.geometryObjects[pair.second].name
                 out.closest_pair = f"{a} / {b} at t = {ts[k]:.2f} s"
     out.min_clearance_m = float(best)
-    if best < tol.min_clearance_m:
-        out.failures.append(f"collision: {out.closest_pair}, distance {100 * best:.1f} cm")
+    out._add("clearance", out.min_clearance_m, tol.min_clearance_m, "m", detail=out.closest_pair, at_least=True)
 
     out.passed = not out.failures
     return out

@@ -55,6 +55,7 @@ BROKEN = {
     "tf_order": (lambda d: d["problem"].__setitem__("tf_max_s", 0.5), "problem.tf_max_s", "must be > tf_min_s"),
     "shape": (lambda d: d["target"].__setitem__("shape", "sphere"), "target.shape", "one of"),
     "urdf": (lambda d: d["chaser"].__setitem__("urdf", "config/urdf/nope.urdf"), "chaser.urdf", "does not exist"),
+    "sample_period": (lambda d: d["problem"].__setitem__("sample_period_s", -0.01), "problem.sample_period_s", "must be > 0"),
 }
 
 
@@ -81,7 +82,7 @@ def test_cli_exit_2_with_one_line(tmp_path: Path, case: str) -> None:
     path = _broken(tmp_path, edit)
     exe = Path(sys.prefix) / "bin" / "ff-planner"
     proc = subprocess.run(
-        [str(exe), "plan", "--scenario", str(path), "--output", str(tmp_path / "p.json")], capture_output=True, text=True
+        [str(exe), "plan", "--scenario", str(path), "--output", str(tmp_path / "p.json")], capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()

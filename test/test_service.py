@@ -104,8 +104,10 @@ def test_warm_start_from_another_chaser_is_refused(service, request_, cold_plan)
 
 
 def test_a_tumbling_target_is_refused_by_the_ocp(service, request_) -> None:
-    body = dc.replace(request_.target_body, inertia=np.diag([300.0, 500.0, 800.0]))
-    state = dc.replace(request_.target_state, angular_velocity=np.radians([1.0, 0.0, -5.0]))
+    # spinning about z, which is not a principal axis of this inertia: the spin axis nutates
+    inertia = np.array([[400.0, 0.0, 80.0], [0.0, 500.0, 0.0], [80.0, 0.0, 600.0]])
+    body = dc.replace(request_.target_body, inertia=inertia)
+    state = dc.replace(request_.target_state, angular_velocity=np.radians([0.0, 0.0, -5.0]))
     with pytest.raises(RequestError, match="steady rotation"):
         service.plan(dc.replace(request_, target_body=body, target_state=state))
 

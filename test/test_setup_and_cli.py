@@ -32,7 +32,7 @@ def _clean_env() -> dict[str, str]:
 def test_second_setup_run_is_a_no_op() -> None:
     # `make -q` exits 0 only if every set-up target is up to date (nothing would run).
     proc = subprocess.run(
-        ["make", "--no-print-directory", "-q", "setup-steps"], cwd=repo_root(), capture_output=True, text=True
+        ["make", "--no-print-directory", "-q", "setup-steps"], cwd=repo_root(), capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 0, f"set-up is not up to date after running it: {proc.stdout}{proc.stderr}"
 
@@ -44,7 +44,7 @@ def test_venv_entry_points_exist(exe: str) -> None:
 
 def test_venv_python_imports_without_environment() -> None:
     code = "import rclpy, ff_planner, ff_planner_msgs.msg; print('ok')"
-    proc = subprocess.run([str(VENV_BIN / "python"), "-c", code], env=_clean_env(), capture_output=True, text=True)
+    proc = subprocess.run([str(VENV_BIN / "python"), "-c", code], env=_clean_env(), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "ok"
 
@@ -52,7 +52,7 @@ def test_venv_python_imports_without_environment() -> None:
 def test_preview_reports_the_paper_initial_state(tmp_path: Path) -> None:
     out = tmp_path / "preview.json"
     proc = subprocess.run(
-        [str(VENV_BIN / "ff-planner"), "preview", "--output", str(out)], env=_clean_env(), capture_output=True, text=True
+        [str(VENV_BIN / "ff-planner"), "preview", "--output", str(out)], env=_clean_env(), capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 0, proc.stderr
     assert "PREVIEW" in proc.stdout and "nothing is planned" in proc.stdout
@@ -65,7 +65,7 @@ def test_bad_urdf_is_exit_2_naming_the_file(tmp_path: Path) -> None:
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'/><joint name='j'/></robot>")
     proc = subprocess.run(
-        [str(VENV_BIN / "ff-planner"), "model", "--urdf", str(bad)], env=_clean_env(), capture_output=True, text=True
+        [str(VENV_BIN / "ff-planner"), "model", "--urdf", str(bad)], env=_clean_env(), capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 2
     assert str(bad) in proc.stderr

@@ -10,7 +10,18 @@ echo "==> ruff check (ruff.toml)"
 "$bin/ruff" check ff_planner tools test || { echo "run_tests: ruff found problems (see above)" >&2; exit 1; }
 echo "==> mypy (mypy.ini)"
 "$bin/mypy" || { echo "run_tests: mypy found problems (see above)" >&2; exit 1; }
-echo "==> pytest"
+if [ "$#" -eq 0 ]; then
+  # the whole suite: a collection that lost tests (an import error, a renamed file) must not pass
+  min_tests=${FF_PLANNER_MIN_TESTS:-175}
+  collected=$("$py" -m pytest --collect-only -q 2>/dev/null | sed -n 's/^\([0-9][0-9]*\) tests\{0,1\} collected.*/\1/p' | tail -n 1)
+  if [ -z "$collected" ] || [ "$collected" -lt "$min_tests" ]; then
+    echo "run_tests: pytest collected ${collected:-no} tests, at least $min_tests expected" >&2
+    exit 1
+  fi
+  echo "==> pytest ($collected tests)"
+else
+  echo "==> pytest $*"
+fi
 "$py" -m pytest "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then

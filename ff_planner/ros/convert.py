@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJ
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ff_planner.model.robot import Chaser
-from ff_planner.plan import Plan
+from ff_planner.plan import Plan, uniform_times
 from ff_planner.request import CaptureRequest, TargetEstimate
 from ff_planner.ros.params import NodeConfig
 from ff_planner.ros.status import result_code
@@ -99,21 +99,26 @@ def capture_request(cfg: NodeConfig, chaser: Chaser, body: TargetBody, estimate:
         kinetic_energy_max_j=t_max if t_max > 0 else None,
         collision_margin_m=cfg["collision_margin_m"],
         mayer_omega_unit=cfg["mayer_omega_unit"],
+        sample_period_s=cfg["sample_period_s"],
     )
 
 
-def joint_trajectory(plan: Plan, stamp: Time, frame_id: str) -> JointTrajectory:
-    """The arm trajectory for joint_trajectory_controller: header.stamp = manoeuvre start."""
+def joint_trajectory(plan: Plan, stamp: Time, frame_id: str, point_period_s: float = 0.05) -> JointTrajectory:
+    """The arm trajectory for joint_trajectory_controller: header.stamp = manoeuvre start,
+    points every ``point_period_s`` at most (0 and t_f included), positions, velocities and
+    accelerations (the controller interpolates them with quintic splines) and torques."""
     msg = JointTrajectory(joint_names=list(plan.joint_names))
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
-    for k, t in enumerate(plan.t):
+    times = uniform_times(plan.tf, point_period_s)
+    q, v, a, tau = plan.arm_at(times)
+    for k, t in enumerate(times):
         msg.points.append(
             JointTrajectoryPoint(
-                positions=plan.q_arm[k].tolist(),
-                velocities=plan.v_arm[k].tolist(),
-                accelerations=plan.a_arm[k].tolist(),
-                effort=plan.tau[k].tolist(),
+                positions=q[k].tolist(),
+                velocities=v[k].tolist(),
+                accelerations=a[k].tolist(),
+                effort=tau[k].tolist(),
                 time_from_start=_duration(float(t)),
             )
         )

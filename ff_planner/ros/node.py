@@ -271,7 +271,7 @@ class FFPlannerNode(Node):
         stamp = convert.manoeuvre_start(estimate, cfg)
         frame = cfg["inertial_frame"]
         if plan.solved:
-            self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame))
+            self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame, cfg["trajectory_point_period_s"]))
             self._pub_base.publish(convert.base_trajectory(plan, stamp, frame))
             self._pub_momentum.publish(convert.momentum_diagnostics(plan, stamp, frame, job.request_id))
             self._pub_markers.publish(convert.markers(plan, stamp, frame))

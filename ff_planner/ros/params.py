@@ -64,6 +64,8 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("max_spin_rate_deg_s", "double", "estimates spinning faster are refused as implausible, deg/s", 0.0, 360.0),
     ParamSpec("start_delay_s", "double", "manoeuvre start = estimate stamp + this, s (the target is propagated to it)", 0.0, 600.0),
     ParamSpec("output_dir", "string", "if set, each plan is also written there as plan.json and plan.png"),
+    ParamSpec("sample_period_s", "double", "largest spacing of a plan's samples (plan file, momentum diagnostics), s", 0.001, 0.1),
+    ParamSpec("trajectory_point_period_s", "double", "spacing of the published JointTrajectory's points, s", 0.001, 1.0),
     ParamSpec("target.mass", "double", "target mass, kg", 1e-3, 1e7),
     ParamSpec("target.inertia", "double[]", "target inertia about its centre of mass, body frame, row-major, kg m^2", length=9),
     ParamSpec("target.grasp_point", "double[]", "grasp point, target body frame, m", length=3),

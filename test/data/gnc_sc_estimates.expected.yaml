@@ -6,17 +6,19 @@
 #   [-6.915, 31.649, 11.097, -51.03] deg, L_t z = -50.80 N m s (noisy rate estimate).
 #   (With the default 5 s period a second plan, 5 s later in sim time, was infeasible: the
 #   nozzle has turned 25 deg further away by then.)
-# Tolerances cover solver and platform variation, not behaviour changes.
+# Tolerances cover solver and platform variation, not behaviour changes (tightened 2026-12-15,
+# issue #8: the bag and the seed are fixed, so the first plan is the same up to IPOPT/MUMPS
+# round-off; a regression to a partial distribution, another t_f or other joints fails).
 min_plans: 1
 max_plans: 1
 # The other 19 estimates wait behind the 60 s period; each one a newer estimate replaces is
 # answered STATUS_SUPERSEDED (18 measured 2026-12-15; the last one is never replaced).
 min_superseded: 15
 t_f_s: 3.745
-t_f_tol_s: 0.2
-l_b_final_norm_max: 2.5        # 5 % of |L_t|: the ideal distribution
+t_f_tol_s: 0.02
+l_b_final_norm_max: 0.05       # 0.1 % of |L_t| (measured 2.8e-5): the ideal distribution
 first_stamp_sec: 1000
 final_joint_positions_deg: [-6.915, 31.649, 11.097, -51.03]
-joint_tol_deg: 3.0
+joint_tol_deg: 0.5
 l_t_z: -50.80
-l_t_tol: 0.5
+l_t_tol: 0.05

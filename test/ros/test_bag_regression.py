@@ -55,7 +55,8 @@ def run_replay(bag: Path, out: Path, rate: float = 2.0) -> dict[str, list]:
         time.sleep(1.0)  # discovery between the player and the node
         replay(player, bag, rate=rate)
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not (node.idle() and any(t == "/ff_planner/plan_result" for t, _, _ in recorder.buffer)):
+        # a planned estimate, not only superseded ones, must have been answered
+        while time.monotonic() < deadline and not (node.idle() and node.plans_done >= 1):
             time.sleep(0.1)
         time.sleep(1.0)
         print(f"replay: {time.monotonic() - t_start:.1f} s in all")
@@ -89,7 +90,7 @@ def test_bag_replay_matches_expectations(replayed: dict[str, list]) -> None:
     assert first.status == 0, first.status_text
     assert first.final_time_s == pytest.approx(exp["t_f_s"], abs=exp["t_f_tol_s"])
     assert first.l_b_final_norm <= exp["l_b_final_norm_max"]
-    assert first.final_position_error_m <= 0.03 and first.final_velocity_error_mps <= 0.01
+    assert first.final_position_error_m <= 0.002 and first.final_velocity_error_mps <= 0.002  # verification tolerances
     # the planned manoeuvre starts at the estimate's (bag, sim) time
     traj = replayed["/ff_planner/joint_trajectory"][0]
     assert traj.header.stamp.sec == exp["first_stamp_sec"]

@@ -4,6 +4,7 @@ concurrency, request/result pairing. One node (NLPs built once) serves the modul
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -131,7 +132,9 @@ def test_estimate_gives_a_valid_trajectory(h: Harness) -> None:
     traj = h.trajectories[-1]
     assert traj.joint_names == ["joint_1", "joint_2", "joint_3", "joint_4"]
     t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in traj.points])
-    assert len(t) >= 200 and t[0] == 0.0 and np.all(np.diff(t) > 0)
+    # one point every trajectory_point_period_s (0.05 s) at most, from 0 to t_f
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0) and np.max(np.diff(t)) <= 0.05 + 1e-9
+    assert t[-1] >= 1.0  # t_f >= tf_min_s
     for p in traj.points:
         for field in (p.positions, p.velocities, p.accelerations, p.effort):
             assert len(field) == 4 and np.all(np.isfinite(field))
@@ -361,7 +364,11 @@ def test_gnc_client_in_another_process_gets_a_trajectory(tmp_path) -> None:
         env=dict(os.environ, ROS_DOMAIN_ID=domain),
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "plan result: status 0" in proc.stdout and "joint trajectory: 201 points" in proc.stdout
+    assert "plan result: status 0" in proc.stdout, proc.stdout
+    # one point every trajectory_point_period_s (0.05 s) from 0 to t_f
+    tf = float(re.search(r"t_f ([0-9.]+) s", proc.stdout).group(1))
+    points = int(re.search(r"joint trajectory: (\d+) points", proc.stdout).group(1))
+    assert abs(points - (tf / 0.05 + 1)) <= 1.5, (points, tf)
     assert (Path(tmp_path) / "plan.json").is_file() and (Path(tmp_path) / "plan.png").is_file()
 
 

@@ -1,0 +1,214 @@
+"""Checks of a request before any solve: what makes it ill-posed (refused, ``RequestError``)
+and what makes it surely infeasible (answered ``infeasible`` at once, with the reason).
+
+Ill-posed, for a planar root (the chaser moves in the world x-y plane through the base's z):
+the target's angular velocity must be along z, its centre of mass must not move along z, its
+approach axis must lie in the plane and the grasp point must be in the grasp frame's plane.
+The NLP drops the out-of-plane parts, so beyond GNC-noise tolerances (``PLANE_TILT_DEG``,
+``PLANE_OFFSET_M``, ``PLANE_SPEED_MPS``) the request is refused naming the field; within
+them the projection is reported (``plane_projection``), never silent.
+
+Surely infeasible:
+  * reach: with zero linear momentum (Eq. 12) the chaser's centre of mass c never moves, and
+    any point of the chaser is within R_max = sum_i (m_i / M) l_i of it, with l_i the length
+    of the kinematic chain from body i's centre of mass to the grasp frame (joint offsets
+    added up: a triangle-inequality bound, whatever the configuration). A grasp point farther
+    than R_max from c at every admissible contact time cannot be reached;
+  * collision at t_0 and the swept volume: the arm at rest at t_0 against the target's body
+    along its rotation over the planning window (one revolution at most), with coal: a
+    negative distance means the arm starts inside the volume the tumbling target sweeps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ff_planner.errors import RequestError
+from ff_planner.model.robot import Chaser
+from ff_planner.request import CaptureRequest
+from ff_planner.target import TargetMotion
+
+__all__ = ["Finding", "plane_problems", "plane_projection", "check_plane", "reach_bound", "infeasibility", "SWEEP_STEP_DEG"]
+
+PLANE_TILT_DEG = 2.0
+"""Largest tilt of the spin axis or the approach axis out of a planar chaser's plane, deg."""
+PLANE_OFFSET_M = 0.02
+"""Largest distance of the grasp point from the grasp frame's plane, m."""
+PLANE_SPEED_MPS = 0.01
+"""Largest centre-of-mass speed out of the plane, m/s."""
+SWEEP_STEP_DEG = 2.0
+"""Rotation of the target between two poses of the swept-volume check, deg."""
+MAX_CONTACT_SAMPLES = 2000
+
+
+@dataclass(frozen=True)
+class Finding:
+    """A named reason a request cannot be planned: ``check`` names the check, ``field`` the
+    request field at fault (if one is), ``reason`` says why with the numbers."""
+
+    check: str
+    reason: str
+    field: str = ""
+
+    def __str__(self) -> str:
+        return f"{self.check}: {self.reason}"
+
+
+def _plane_deviations(chaser: Chaser, request: CaptureRequest) -> list[tuple[str, str, float, float]]:
+    """(field, what, deviation, tolerance) of each out-of-plane quantity of the request."""
+    st, body = request.target_state, request.target_body
+    w = np.asarray(st.angular_velocity, dtype=float)
+    rate = float(np.linalg.norm(w))
+    tilt = math.degrees(math.atan2(float(np.linalg.norm(w[:2])), abs(w[2]))) if rate > 0 else 0.0
+    v_z = abs(float(np.asarray(st.com_velocity, dtype=float)[2]))
+    motion = TargetMotion(body, st)
+    g, _, axis = motion.grasp(st.t)
+    m, d = chaser.model, chaser.model.createData()
+    pin.framesForwardKinematics(m, d, request.q0)
+    plane_z = float(d.oMf[chaser.grasp_frame_id()].translation[2])
+    axis_tilt = math.degrees(math.asin(min(1.0, abs(float(axis[2])) / float(np.linalg.norm(axis)))))
+    return [
+        ("target.angular_velocity", f"spin axis tilted {tilt:.3g} deg out of the x-y plane's normal", tilt, PLANE_TILT_DEG),
+        ("target.com_velocity", f"centre of mass moves at {v_z:.3g} m/s along z", v_z, PLANE_SPEED_MPS),
+        (
+            "target.grasp_point_body",
+            f"grasp point {abs(g[2] - plane_z):.3g} m from the grasp frame's plane z = {plane_z:.3g} m",
+            abs(g[2] - plane_z),
+            PLANE_OFFSET_M,
+        ),
+        ("target.approach_axis_body", f"approach axis tilted {axis_tilt:.3g} deg out of the x-y plane", axis_tilt, PLANE_TILT_DEG),
+    ]
+
+
+def plane_problems(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
+    """What puts the target out of a planar chaser's plane beyond the tolerances (empty for a
+    free flyer)."""
+    if not chaser.planar:
+        return []
+    return [
+        Finding("planar target", f"{what} (at most {tol:g})", field)
+        for field, what, value, tol in _plane_deviations(chaser, request)
+        if value > tol
+    ]
+
+
+def plane_projection(chaser: Chaser, request: CaptureRequest) -> list[str]:
+    """The out-of-plane parts within the tolerances that the planar NLP drops (to report)."""
+    if not chaser.planar:
+        return []
+    return [f"{field}: {what}, projected onto the plane" for field, what, value, tol in _plane_deviations(chaser, request) if 1e-9 < value <= tol]
+
+
+def check_plane(chaser: Chaser, request: CaptureRequest) -> None:
+    """Raise RequestError naming the first field that puts the target out of the plane."""
+    problems = plane_problems(chaser, request)
+    if problems:
+        p = problems[0]
+        raise RequestError(f"{p.field}: {p.reason} (a planar chaser captures in the x-y plane)")
+
+
+def reach_bound(chaser: Chaser) -> float:
+    """R_max of the module text: no point of the grasp frame is farther from the chaser's
+    centre of mass, in any configuration, m."""
+    m = chaser.model
+    fid = chaser.grasp_frame_id()
+    tool_joint = m.frames[fid].parentJoint
+    tool_offset = float(np.linalg.norm(m.frames[fid].placement.translation))
+
+    def chain(j: int) -> list[int]:
+        out = [j]
+        while j > 0:
+            j = m.parents[j]
+            out.append(j)
+        return out
+
+    def joint_distance(a: int, b: int) -> float:
+        up_a, up_b = chain(a), chain(b)
+        common = next(j for j in up_a if j in up_b)
+        links = up_a[: up_a.index(common)] + up_b[: up_b.index(common)]
+        return float(sum(np.linalg.norm(m.jointPlacements[j].translation) for j in links))
+
+    total = sum(m.inertias[j].mass for j in range(1, m.njoints))
+    bound = 0.0
+    for j in range(1, m.njoints):
+        lever = float(np.linalg.norm(m.inertias[j].lever))
+        bound += m.inertias[j].mass / total * (lever + joint_distance(j, tool_joint) + tool_offset)
+    return bound
+
+
+def _contact_times(request: CaptureRequest) -> np.ndarray:
+    """Times (of the request's target motion) at which contact may happen."""
+    if request.state_at_tf:
+        return np.array([request.target_state.t])
+    n = int(min(MAX_CONTACT_SAMPLES, max(2, math.ceil((request.tf_max_s - request.tf_min_s) / 0.05) + 1)))
+    return np.linspace(request.tf_min_s, request.tf_max_s, n)
+
+
+def _sweep_times(request: CaptureRequest, motion: TargetMotion) -> np.ndarray:
+    """Target times from t_0 of the manoeuvre over the window (one revolution at most)."""
+    _, rate = motion.spin_axis_and_rate
+    window = request.tf_max_s if rate == 0 else min(request.tf_max_s, 2 * math.pi / rate)
+    n = 1 if rate == 0 else max(2, math.ceil(math.degrees(rate * window) / SWEEP_STEP_DEG) + 1)
+    offsets = np.linspace(0.0, window, n)
+    # a state given at contact is rewound: t_0 lies t_f before it, for any admissible t_f
+    return offsets - request.tf_max_s if request.state_at_tf else offsets
+
+
+def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
+    """The reasons ``request`` surely has no solution (empty if none is found)."""
+    motion = request.target_motion
+    m, d = chaser.model, chaser.model.createData()
+    q0 = request.q0
+    pin.centerOfMass(m, d, q0)
+    com = np.array(d.com[0])
+    out: list[Finding] = []
+
+    # reach
+    r_max = reach_bound(chaser)
+    dist = min(float(np.linalg.norm(motion.grasp(t)[0] - com)) for t in _contact_times(request))
+    if dist > r_max:
+        window = "at contact" if request.state_at_tf else f"for every t_f in [{request.tf_min_s:g}, {request.tf_max_s:g}] s"
+        out.append(
+            Finding(
+                "reach",
+                f"the grasp point is at least {dist:.3f} m from the chaser's centre of mass {window}; "
+                f"no configuration reaches farther than {r_max:.3f} m",
+            )
+        )
+
+    # collision at t_0, and the volume the target sweeps while the arm is at rest there
+    geom, target_id = chaser.geometry.with_target(motion.body)
+    gdata = pin.GeometryData(geom)  # placements are re-read from ``geom`` at every update
+    times = _sweep_times(request, motion)
+    start = times[0]
+    _, rate = motion.spin_axis_and_rate
+    for t in times:
+        geom.geometryObjects[target_id].placement = motion.shape_placement(t)
+        pin.computeDistances(m, d, geom, gdata, q0)
+        worst = min(range(len(geom.collisionPairs)), key=lambda k: gdata.distanceResults[k].min_distance)
+        depth = gdata.distanceResults[worst].min_distance
+        if depth < 0:
+            pair = geom.collisionPairs[worst]
+            names = f"{geom.geometryObjects[pair.first].name} / {geom.geometryObjects[pair.second].name}"
+            if target_id not in (pair.first, pair.second):
+                reason = f"the chaser at t_0 is in collision with itself: {names}, {100 * -depth:.1f} cm deep"
+            elif t == start and not request.state_at_tf:
+                reason = f"the chaser at t_0 is in collision: {names}, {100 * -depth:.1f} cm deep"
+            elif request.state_at_tf:
+                reason = (
+                    f"the arm at t_0 lies inside the volume the tumbling target sweeps before contact: {names} "
+                    f"overlap by {100 * -depth:.1f} cm with the target as it is {-t:.1f} s before contact"
+                )
+            else:
+                turned = math.degrees(rate * (t - start))
+                reason = (
+                    f"the arm at t_0 lies inside the volume the tumbling target sweeps: {names} overlap by "
+                    f"{100 * -depth:.1f} cm once the target has turned {turned:.0f} deg ({t - start:.1f} s later)"
+                )
+            out.append(Finding("swept volume", reason))
+            break
+    return out
