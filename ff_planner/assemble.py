@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from ff_planner.fuel import delta_v
+from ff_planner.fuel import DeltaV, delta_v
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.ocp.problem import CaptureProblem
@@ -22,7 +22,7 @@ from ff_planner.planner import SolveOutcome
 from ff_planner.request import CaptureRequest
 from ff_planner.sampling import Samples
 from ff_planner.status import IPOPT_INFEASIBLE, IPOPT_STOPPED, PlanStatus
-from ff_planner.target import matrix_to_quat
+from ff_planner.target import TargetMotion, matrix_to_quat
 from ff_planner.verify import Verification
 
 __all__ = ["solver_status", "assemble_plan", "unsolved_plan", "urdf_label"]
@@ -38,7 +38,8 @@ def solver_status(outcome: SolveOutcome) -> tuple[PlanStatus, str]:
                     return PlanStatus.CANCELLED, f"cancelled during the {step.method} ({step.objective_name}) step"
                 return PlanStatus.TIMEOUT, f"solver time limit reached in the {step.method} ({step.objective_name}) step"
             status = PlanStatus.INFEASIBLE if sol.status in IPOPT_INFEASIBLE else PlanStatus.NOT_CONVERGED
-            return status, f"{step.method} ({step.objective_name}) step: IPOPT {sol.status} after {sol.iterations} iterations"
+            starts = f" from {step.starts} t_f guesses ({', '.join(f'{g:g}' for g in step.tf_guesses)} s)" if step.starts > 1 else ""
+            return status, f"{step.method} ({step.objective_name}) step: IPOPT {sol.status} after {sol.iterations} iterations{starts}"
     if outcome.step2 is None:
         return PlanStatus.NOT_CONVERGED, "step 2 did not run"
     return PlanStatus.SOLVED, "warm-started step 2 converged" if outcome.warm_started else "both steps converged"
@@ -53,6 +54,30 @@ def urdf_label(chaser: Chaser) -> str:
         return str(urdf.relative_to(repo_root()))
     except ValueError:
         return str(urdf)
+
+
+def _locked_inertia(chaser: Chaser, q: np.ndarray, axis: np.ndarray) -> tuple[float, np.ndarray]:
+    """(I_c along ``axis`` about the chaser's centre of mass [kg m^2], that centre [m])."""
+    m, d = chaser.model, chaser.model.createData()
+    pin.ccrba(m, d, q, np.zeros(m.nv))
+    return float(axis @ d.Ig.inertia @ axis), np.array(d.com[0])
+
+
+def _delta_v(chaser: Chaser, target: TargetMotion, q0: np.ndarray, q_tf: np.ndarray, tf: float) -> DeltaV:
+    """Both Delta v models (``ff_planner.fuel``) for a capture at t_f from q0."""
+    axis, _ = target.spin_axis_and_rate
+    I_tf, com_tf = _locked_inertia(chaser, q_tf, axis)
+    I_0, _ = _locked_inertia(chaser, q0, axis)
+    return delta_v(
+        target.angular_momentum(),
+        np.asarray(target.state.angular_velocity, dtype=float),
+        chaser.total_mass,
+        target.body.mass,
+        I_tf,
+        I_0,
+        float(np.linalg.norm(target.com_position(tf) - com_tf)),
+        tf,
+    )
 
 
 def _solve_stats(outcome: SolveOutcome) -> SolveStats:
@@ -86,7 +111,8 @@ def assemble_plan(
     if status is PlanStatus.SOLVED and not verification.passed:
         status, text = PlanStatus.VERIFICATION_FAILED, "; ".join(verification.failures)
     if status is not PlanStatus.SOLVED:
-        diagnosis = [text]
+        failed = next((s for s in outcome.steps if not s.solution.success), outcome.final)
+        diagnosis = [text, *failed.solution.violations] if status is not PlanStatus.VERIFICATION_FAILED else list(verification.failures)
 
     g_pos, _, _ = target.grasp(tf)
     L_t = outcome.L_t
@@ -94,13 +120,7 @@ def assemble_plan(
     Lt2 = float(L_t @ L_t)
     eq6 = bool(L_bm_tf @ L_bm_tf <= Lt2 * (1 + 1e-9) and L_bm_tf @ L_t < 0)
 
-    # Delta v at the final configuration
-    m, d = chaser.model, chaser.model.createData()
-    pin.ccrba(m, d, samples.q_final, np.zeros(m.nv))
-    axis, _ = target.spin_axis_and_rate
-    I_c = float(axis @ d.Ig.inertia @ axis)
-    R_sync = float(np.linalg.norm(target.com_position(tf) - d.com[0]))
-    dv = delta_v(L_t, np.asarray(target.state.angular_velocity, dtype=float), chaser.total_mass, I_c, R_sync)
+    dv = _delta_v(chaser, target, problem.configuration(outcome.x0).full().ravel(), samples.q_final, tf)
 
     return Plan(
         status=status,
@@ -155,16 +175,12 @@ def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, t
     split = momentum_split(chaser, q0, v0)
     m, d = chaser.model, chaser.model.createData()
     pin.framesForwardKinematics(m, d, q0)
-    pin.ccrba(m, d, q0, np.zeros(m.nv))
-    axis, _ = motion.spin_axis_and_rate
     R = d.oMi[1].rotation
     nb = chaser.nv_base
     lin = np.array([v0[0], v0[1], 0.0]) if chaser.planar else v0[0:3]
     ang = np.array([0.0, 0.0, v0[2]]) if chaser.planar else v0[3:6]
     row = np.atleast_2d
-    I_c = float(axis @ d.Ig.inertia @ axis)
-    dv = delta_v(L_t, np.asarray(motion.state.angular_velocity, dtype=float), chaser.total_mass, I_c,
-                 float(np.linalg.norm(motion.com_position(0.0) - d.com[0])))
+    dv = _delta_v(chaser, motion, q0, q0, 0.0)  # nothing moved: the figures at t_0
     nan = math.nan
     return Plan(
         status=status,

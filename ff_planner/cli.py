@@ -186,7 +186,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     print(f"peak torques  : {np.round(e.peak_torque_nm, 2).tolist()} N m")
     print(f"grasp error   : {100 * err.position_m:.3f} cm, {100 * err.velocity_mps:.3f} cm/s (re-simulated)")
     print(f"solve         : {solve.step1_s:.2f} s + {solve.step2_s:.2f} s, {solve.iterations} iterations, {solve.total_s:.1f} s in all")
-    print(f"delta v       : method {dv.method_mps:.4f} m/s, synchronisation {dv.sync_mps:.4f} m/s")
+    print(f"delta v       : method {dv.method_mps:.4f} m/s, synchronisation {dv.sync_mps:.4f} m/s (physical model)")
+    print(f"                method {dv.paper_model.method_mps:.4f} m/s, synchronisation {dv.paper_model.sync_mps:.4f} m/s (paper model)")
     return 0 if plan.solved else 3
 
 

@@ -5,7 +5,8 @@ coasting guess (the chaser drifting with zero torque and its pre-loaded momentum
 Step 2: the Bolza objective of Eq. 9 on the requested transcription (by default one
 Chebyshev-Lobatto segment of N nodes), warm-started from step 1 interpolated onto its nodes.
 A warm start (a previous solution's states and torques over time) replaces step 1; if step 2
-fails from it, the cold pipeline runs.
+fails from it, the cold pipeline runs. When IPOPT reports step 1 infeasible, it is started
+again from other t_f guesses (``MULTI_START_TF_S``) before the request is declared infeasible.
 
 NLPs are built once per ``NLPKey`` (``ff_planner.settings``) and cached on the Planner; a
 request only changes bounds and parameters. Users go through ``ff_planner.service``.
@@ -29,6 +30,7 @@ from ff_planner.ocp.nlp import STOPPED, NLPBounds, NLPSolution, TranscribedNLP
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
 from ff_planner.request import CaptureRequest
 from ff_planner.settings import NLPKey, PlannerSettings
+from ff_planner.status import IPOPT_INFEASIBLE
 from ff_planner.target import TargetMotion
 from ff_planner.transcription import get_transcription
 
@@ -36,6 +38,10 @@ __all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner"]
 
 COASTING_STEP_S = 0.1
 """RK4 step of the coasting guess, s."""
+LIMIT_BACKOFF = 0.005
+"""The NLP imposes joint position, rate and torque limits this fraction inside the true ones."""
+MULTI_START_TF_S = (5.0, 10.0, 40.0)
+"""Further t_f guesses of step 1 (clipped to the bounds) when IPOPT reports infeasibility."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +51,9 @@ class StepResult:
     key: NLPKey
     solution: NLPSolution
     build_s: float
+    starts: int = 1
+    """Solves from different t_f guesses this step took (multi-start)."""
+    tf_guesses: tuple[float, ...] = ()
 
     @property
     def method(self) -> str:
@@ -163,15 +172,19 @@ class Planner:
     def _bounds(self, request: CaptureRequest, x0: np.ndarray) -> NLPBounds:
         layout = self.problem.layout
         limits = request.limits(self.chaser)
+        # backed off so that the interpolant, which can overshoot between the points where the
+        # bounds are imposed, keeps every sample within the true limits (verified to 1e-6)
+        span = np.maximum(np.abs(limits.q_lower), np.abs(limits.q_upper)) * LIMIT_BACKOFF
+        keep = 1.0 - LIMIT_BACKOFF
         lower = np.full(layout.nx, -np.inf)
         upper = np.full(layout.nx, np.inf)
-        lower[layout.arm_s], upper[layout.arm_s] = limits.q_lower, limits.q_upper
-        lower[layout.arm_v], upper[layout.arm_v] = -limits.v_limit, limits.v_limit
+        lower[layout.arm_s], upper[layout.arm_s] = limits.q_lower + span, limits.q_upper - span
+        lower[layout.arm_v], upper[layout.arm_v] = -keep * limits.v_limit, keep * limits.v_limit
         return NLPBounds(
             x0=x0,
             x_lower=lower,
             x_upper=upper,
-            u_limit=limits.tau_limit,
+            u_limit=keep * limits.tau_limit,
             tf_min=request.tf_min_s,
             tf_max=request.tf_max_s,
             kinetic_energy_max=np.inf if request.kinetic_energy_max_j is None else request.kinetic_energy_max_j,
@@ -275,9 +288,15 @@ class Planner:
                 step2 = None
         warm = step2 is not None
         if step2 is None:  # the cold pipeline (a stopped solve stops at its first iteration)
-            tf0 = tf_guess if tf_guess is not None else float(np.clip(20.0, request.tf_min_s, request.tf_max_s))
-            X1 = self.coasting_guess(x0, p_target, nlp1.transcription.tau, tf0)
-            step1 = run(nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, "step 1")
+            first = tf_guess if tf_guess is not None else 20.0
+            guesses = list(dict.fromkeys(float(np.clip(g, request.tf_min_s, request.tf_max_s)) for g in (first, *MULTI_START_TF_S)))
+            for n, tf0 in enumerate(guesses, start=1):
+                X1 = self.coasting_guess(x0, p_target, nlp1.transcription.tau, tf0)
+                step1 = run(nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, f"step 1 (t_f guess {tf0:g} s)")
+                step1 = dataclasses.replace(step1, starts=n, tf_guesses=tuple(guesses[:n]))
+                if step1.solution.success or step1.solution.status not in IPOPT_INFEASIBLE or stop():
+                    break
+            assert step1 is not None
             if step1.solution.success:
                 W = nlp1.transcription.interpolation_matrix(nlp2.transcription.tau)
                 sol1 = step1.solution

@@ -175,6 +175,7 @@ class PlanningService:
         name: str = "request",
         time_limit_s: float | None = None,
         warm_start: Plan | None = None,
+        tolerances: VerifyTolerances | None = None,
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -184,6 +185,7 @@ class PlanningService:
             time_limit_s: wall-time limit of the solver steps (then status ``timeout``).
             warm_start: a previous plan of this chaser to start step 2 from (step 1 is
                 skipped; if step 2 fails from it, the cold pipeline runs).
+            tolerances: verify with these instead of the service's.
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (the only failed checks are
@@ -233,7 +235,7 @@ class PlanningService:
                     q0,
                     outcome.v0,
                     samples,
-                    self.tolerances,
+                    tolerances or self.tolerances,
                     request.limits(self.chaser),
                     tau_of_t=solution_torque(outcome),
                 )

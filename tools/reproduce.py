@@ -54,13 +54,14 @@ def main() -> int:
                 f"{1000 * plan.final_errors.position_m:.4f} mm / {1000 * plan.final_errors.velocity_mps:.4f} mm/s | "
                 f"{v.momentum_drift:.1e} | {v.min_clearance_m:.3f} | "
                 f"{s.step1_s:.2f} + {s.step2_s:.2f} s ({s.step1_iterations} + {s.step2_iterations} it) | "
-                f"{dv.method_mps:.4f} / {dv.sync_mps:.4f} |"
+                f"{dv.paper_model.method_mps:.4f} / {dv.paper_model.sync_mps:.4f} | {dv.method_mps:.4f} / {dv.sync_mps:.4f} |"
             )
     print(
         "| scenario | Mayer w_b unit | status | t_f [s] | \\|L_b(t_f)\\| / \\|L_t\\| | Eq. 6 | peak \\|tau\\| [N m] | "
-        "re-sim grasp error at t_f | momentum drift [N m s] | min clearance [m] | solve step 1 + 2 | dv method / sync [m/s] |"
+        "re-sim grasp error at t_f | momentum drift [N m s] | min clearance [m] | solve step 1 + 2 | "
+        "dv paper model: method / sync [m/s] | dv physical model: method / sync [m/s] |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(r)
     return 0

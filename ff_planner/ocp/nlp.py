@@ -87,6 +87,8 @@ class NLPSolution:
     solve_s: float
     objective: float
     constraint_violation: float
+    violations: tuple[str, ...] = ()
+    """On failure: the most violated constraints, named with node and amount."""
 
 
 class TranscribedNLP:
@@ -170,6 +172,10 @@ class TranscribedNLP:
         t0 = time.perf_counter()
         self.solver = ca.nlpsol(f"capture_{transcription.name}_{N}_{objective}", "ipopt", {"x": w, "f": J, "g": g, "p": params}, opts)
         self.build_s = time.perf_counter() - t0
+        arm = problem.chaser.arm_joint_names
+        base = ["base x", "base y", "base yaw"] if layout.planar else ["base x", "base y", "base z", "base qx", "base qy", "base qz", "base qw"]
+        self._joint_names = arm
+        self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
 
     def _bounds(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         N, nx = self.N, self.nx
@@ -230,14 +236,48 @@ class TranscribedNLP:
         U = w[nX : nX + self.nu * self.N].reshape((self.nu, self.N), order="F")
         g = res["g"].full().ravel()
         viol = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
+        success = bool(stats.get("success", False))
         return NLPSolution(
             X=X,
             U=U,
             tf=float(w[-1]),
-            success=bool(stats.get("success", False)),
+            success=success,
             status=str(stats.get("return_status", "unknown")),
             iterations=int(stats.get("iter_count", -1)),
             solve_s=solve_s,
             objective=float(res["f"]),
             constraint_violation=viol,
+            violations=() if success else tuple(self.most_violated(g, lbg, ubg)),
         )
+
+    # -- naming the constraints -----------------------------------------------------------------
+    def _row_label(self, block: str, r: int) -> str:
+        """Name, node and component of row ``r`` of constraint block ``block``."""
+        problem, layout = self.problem, self.problem.layout
+        if block == "defects":
+            return f"dynamics defect of {self._state_names[r % self.nx]} at node {r // self.nx}"
+        if block == "grasp":
+            return f"grasp at t_f: {problem.grasp_equality_names[r]}"
+        if block == "alignment":
+            return "grasp at t_f: approach axis direction"
+        if block == "eq6":
+            return ("Eq. 6 at t_f: |L_bm| <= |L_t|", "Eq. 6 at t_f: L_bm . L_t < 0")[r]
+        if block == "kinetic_energy":
+            return "kinetic energy at t_f"
+        if block == "clearance":
+            n = problem.n_clearances
+            return f"clearance {problem.clearance_names[r % n]} at node {r // n}"
+        if block == "mid_arm":
+            n = layout.nx - layout.arm_s.start
+            return f"limit of {self._state_names[layout.arm_s.start + r % n]} between nodes (point {r // n})"
+        return f"torque limit of {self._joint_names[r % layout.nu]} between nodes (point {r // layout.nu})"
+
+    def most_violated(self, g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, top: int = 5) -> list[str]:
+        """The ``top`` most violated constraints at ``g``: name, node and amount."""
+        amount = np.maximum(lbg - g, g - ubg)
+        order = [int(k) for k in np.argsort(-amount)[:top] if amount[k] > 0]
+        out = []
+        for k in order:
+            block = next(name for name, sl in self._slices.items() if sl.start <= k < sl.stop)
+            out.append(f"{self._row_label(block, k - self._slices[block].start)}: violated by {amount[k]:.3g}")
+        return out

@@ -240,6 +240,11 @@ class CaptureProblem:
             pj, Rj = sym.joint_placement(ch.model.names[sp.joint])(q)
             centers.append(pj + Rj @ ca.DM(sp.center))
         clear = []
+        names = [f"{cm.spheres[i].body} / {cm.spheres[j].body}" for i, j in cm.sphere_pairs]
+        names += [f"{cm.boxes[b].body} / {cm.spheres[i].body}" for b, i in cm.box_pairs]
+        names += [f"{sp.body} / target" for sp in cm.spheres]
+        self.clearance_names = names
+        """Bodies of each clearance row (sphere pairs, box-sphere pairs, sphere-target)."""
         for i, j in cm.sphere_pairs:
             d = centers[i] - centers[j]
             need = cm.spheres[i].radius + cm.spheres[j].radius + margin

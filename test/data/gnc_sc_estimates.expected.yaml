@@ -14,11 +14,13 @@ max_plans: 1
 # The other 19 estimates wait behind the 60 s period; each one a newer estimate replaces is
 # answered STATUS_SUPERSEDED (18 measured 2026-12-15; the last one is never replaced).
 min_superseded: 15
-t_f_s: 3.745
+# Re-measured 2026-12-15 after the NLP's 0.5 % limit back-off (issue #8): t_f = 3.739 s,
+# |L_b(t_f)| = 2.7e-5 N m s, final joints [-7.094, 32.547, 9.804, -50.377] deg.
+t_f_s: 3.739
 t_f_tol_s: 0.02
 l_b_final_norm_max: 0.05       # 0.1 % of |L_t| (measured 2.8e-5): the ideal distribution
 first_stamp_sec: 1000
-final_joint_positions_deg: [-6.915, 31.649, 11.097, -51.03]
+final_joint_positions_deg: [-7.094, 32.547, 9.804, -50.377]
 joint_tol_deg: 0.5
 l_t_z: -50.80
 l_t_tol: 0.05

@@ -14,6 +14,7 @@ import pytest
 
 from ff_planner.model import load_chaser
 from ff_planner.paths import config_dir
+from ff_planner.planner import LIMIT_BACKOFF
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
@@ -72,6 +73,32 @@ def test_generic_spacecraft_reaches_the_ideal_distribution(sc_plan) -> None:
     np.testing.assert_allclose(sc_plan.q_arm[0], np.radians([-60, 45, 45, -30]), atol=1e-9)
 
 
+def test_the_paper_cases_pass_the_strict_tolerances(sc_plan, service) -> None:
+    # issue #8: numerical consistency (2 mm, 2 mm/s, 0.5 deg, 0.05 deg/s, limits 1e-6 on every sample)
+    from ff_planner.verify import VerifyTolerances
+
+    for name in ("paper_sc_target", "paper_vega_rb"):
+        s = load_scenario(SCENARIOS / f"{name}.yaml")
+        plan = service.plan(request_from_scenario(s, service.chaser), tolerances=VerifyTolerances.strict())
+        assert plan.solved, plan.status_text
+        assert all(c.passed for c in plan.verification.checks)
+
+
+def test_reproduction_numbers(sc_plan, service) -> None:
+    # docs/reproduction.md, generic S/C target: t_f and the ideal distribution
+    assert sc_plan.tf == pytest.approx(7.2491, abs=2e-3)
+    assert sc_plan.summary.L_b_tf_ratio <= 1e-3
+    # Delta v, paper model, against the hand formula and the paper's 0.1 / 0.4016 m/s
+    L_t = float(np.linalg.norm(sc_plan.momentum.L_t))
+    m_c = service.chaser.total_mass
+    dv = sc_plan.delta_v
+    assert dv.paper_model.method_mps == pytest.approx(L_t / (m_c * 0.5), rel=1e-12)
+    assert dv.paper_model.method_mps == pytest.approx(0.1, rel=0.02)
+    assert dv.paper_model.sync_mps == pytest.approx(0.4016, rel=0.05)
+    assert dv.method_mps == pytest.approx(L_t / (m_c * 1.0), rel=1e-12)  # physical: r_acs = 1 m
+    assert dv.sync_mps > dv.paper_model.sync_mps  # the fly-around and the de-tumble cost more
+
+
 def test_vega_rocket_body_satisfies_eq6(service) -> None:
     vega = load_scenario(SCENARIOS / "paper_vega_rb.yaml")
     plan = service.plan(request_from_scenario(vega, service.chaser))
@@ -80,6 +107,9 @@ def test_vega_rocket_body_satisfies_eq6(service) -> None:
     L_bm = plan.momentum.L_bm[-1]
     assert np.linalg.norm(L_bm) <= np.linalg.norm(L_t) and L_bm @ L_t < 0
     assert plan.summary.L_b_tf_ratio > 0.05  # the paper's partial distribution
+    # docs/reproduction.md: t_f and |L_b(t_f)| / |L_t| of the Vega case
+    assert plan.tf == pytest.approx(5.0260, abs=2e-3)
+    assert plan.summary.L_b_tf_ratio == pytest.approx(0.5679, abs=2e-3)
 
 
 def test_active_rate_bound_and_eq6(sc_plan, planner) -> None:
@@ -87,13 +117,17 @@ def test_active_rate_bound_and_eq6(sc_plan, planner) -> None:
     L_t = np.linalg.norm(sc_plan.momentum.L_t)
     assert np.linalg.norm(sc_plan.momentum.L_bm[-1]) == pytest.approx(L_t, rel=0.01)
     peak_rate = np.abs(sc_plan.v_arm).max(axis=0)
-    assert np.any(np.abs(peak_rate / planner.chaser.v_arm_limit - 1) < 0.005)
+    # the NLP holds the limits LIMIT_BACKOFF inside the URDF's, so that no sample exceeds them
+    assert np.any(np.abs(peak_rate / planner.chaser.v_arm_limit - (1 - LIMIT_BACKOFF)) < 0.001)
+    assert np.all(peak_rate <= planner.chaser.v_arm_limit)
 
 
 def test_active_torque_bound(service, base_input) -> None:
     plan = service.plan(dc.replace(base_input, tau_limit=np.full(4, 3.0)))
     _assert_verified(plan)
-    assert np.abs(plan.tau).max() == pytest.approx(3.0, rel=0.005)
+    # active at the backed-off bound (the interpolant may rise a little above it between the
+    # points where it is imposed), and within the true limit on every sample
+    assert 3.0 * (1 - LIMIT_BACKOFF) * (1 - 1e-3) <= np.abs(plan.tau).max() <= 3.0
 
 
 def test_active_time_bound(service, base_input, sc_plan) -> None:
@@ -116,7 +150,8 @@ def test_active_joint_position_bound(service, base_input, sc_plan) -> None:
     upper[2] = np.radians(55.0)
     plan = service.plan(dc.replace(base_input, q_arm_upper=upper))
     _assert_verified(plan)
-    assert np.degrees(plan.q_arm[:, 2].max()) == pytest.approx(55.0, abs=0.05)
+    span = max(abs(service.chaser.q_arm_lower[2]), abs(upper[2]))
+    assert plan.q_arm[:, 2].max() == pytest.approx(upper[2] - LIMIT_BACKOFF * span, abs=np.radians(0.05))
 
 
 def test_active_collision_constraint(service, planner, base_input) -> None:
@@ -155,6 +190,8 @@ def test_too_short_a_manoeuvre_is_infeasible_for_ipopt(service, base_input) -> N
     assert plan.status is PlanStatus.INFEASIBLE
     assert "Infeasible" in plan.status_text
     assert plan.diagnosis and "Infeasible" in plan.diagnosis[0]
+    # then the most violated constraints at IPOPT's last point, by name, node and amount
+    assert len(plan.diagnosis) > 1 and all(" at node " in d and "violated by" in d for d in plan.diagnosis[1:])
 
 
 def test_trapezoidal_and_chebyshev_agree(service, base_input, sc_plan) -> None:

@@ -222,15 +222,17 @@ def test_parameter_refusals_and_acceptance(h: Harness) -> None:
         assert not res.successful, name
         assert res.reason, name
     assert h.node.get_parameter("tf_min_s").value == 1.0
-    # accepted, and in force on the next plan
-    (res,) = h.set_params(tf_max_s=3.0)
+    # accepted, and in force on the next plan (the unconstrained optimum is t_f = 3.77 s)
+    (res,) = h.set_params(tf_max_s=3.3)
     assert res.successful, res.reason
-    h.requests.publish(h.request("short-tf"))
-    result = _result_for(h, "short-tf")
-    assert result.status == PlanResult.STATUS_SOLVED, result.status_text
-    assert result.final_time_s == pytest.approx(3.0, abs=1e-6)
-    (res,) = h.set_params(tf_max_s=60.0)
-    assert res.successful
+    try:
+        h.requests.publish(h.request("short-tf"))
+        result = _result_for(h, "short-tf")
+        assert result.status == PlanResult.STATUS_SOLVED, result.status_text
+        assert result.final_time_s == pytest.approx(3.3, abs=1e-6)
+    finally:
+        (res,) = h.set_params(tf_max_s=60.0)
+        assert res.successful
 
 
 def test_parameter_service_answers_during_a_solve(h: Harness) -> None:
