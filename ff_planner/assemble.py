@@ -177,8 +177,7 @@ def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, t
     pin.framesForwardKinematics(m, d, q0)
     R = d.oMi[1].rotation
     nb = chaser.nv_base
-    lin = np.array([v0[0], v0[1], 0.0]) if chaser.planar else v0[0:3]
-    ang = np.array([0.0, 0.0, v0[2]]) if chaser.planar else v0[3:6]
+    lin, ang = chaser.base_velocity_world(R, v0)
     row = np.atleast_2d
     dv = _delta_v(chaser, motion, q0, q0, 0.0)  # nothing moved: the figures at t_0
     nan = math.nan
@@ -197,8 +196,8 @@ def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, t
         a_arm=np.zeros((1, chaser.n_arm)),
         base_position=row(d.oMi[1].translation),
         base_orientation=row(matrix_to_quat(R)),
-        base_linear_velocity=row(R @ lin),
-        base_angular_velocity=row(R @ ang),
+        base_linear_velocity=row(lin),
+        base_angular_velocity=row(ang),
         grasp_position=row(d.oMf[chaser.grasp_frame_id()].translation),
         target=motion,
         momentum=MomentumHistory(row(split.L_b), row(split.L_bm), row(split.L_p), L_t),

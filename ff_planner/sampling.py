@@ -99,16 +99,15 @@ def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: i
         a = problem.dynamics(x, Us[:, k], p).full().ravel()[layout.ns :]
         pin.framesForwardKinematics(m, d, q)
         R = d.oMi[1].rotation
-        lin = np.array([v[0], v[1], 0.0]) if layout.planar else v[0:3]
-        ang = np.array([0.0, 0.0, v[2]]) if layout.planar else v[3:6]
+        lin, ang = chaser.base_velocity_world(R, v)
         split = momentum_split(chaser, q, v)
         rows["q"].append(q[chaser.nq_base :])
         rows["v"].append(v[nb:])
         rows["a"].append(a)
         rows["pos"].append(d.oMi[1].translation.copy())
         rows["quat"].append(matrix_to_quat(R))
-        rows["vlin"].append(R @ lin)
-        rows["vang"].append(R @ ang)
+        rows["vlin"].append(lin)
+        rows["vang"].append(ang)
         rows["grasp"].append(d.oMf[fid].translation.copy())
         rows["L_b"].append(split.L_b)
         rows["L_bm"].append(split.L_bm)

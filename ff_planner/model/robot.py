@@ -114,6 +114,13 @@ class Chaser:
         """Indices in v of the base linear velocity (LOCAL frame)."""
         return [0, 1] if self.root_joint == "planar" else [0, 1, 2]
 
+    def base_velocity_world(self, R_base: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(linear, angular) velocity of the base in the world, m/s and rad/s, from the
+        generalized velocity ``v`` (base twist in the LOCAL frame) and the base rotation."""
+        if self.planar:
+            return R_base @ np.array([v[0], v[1], 0.0]), R_base @ np.array([0.0, 0.0, v[2]])
+        return R_base @ v[0:3], R_base @ v[3:6]
+
     @property
     def total_mass(self) -> float:
         """Mass of the whole chaser, kg."""
