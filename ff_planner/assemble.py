@@ -8,6 +8,7 @@ The pipeline (``ff_planner.service``): ``Planner.solve`` -> ``sampling.sample_so
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -80,6 +81,19 @@ def _delta_v(chaser: Chaser, target: TargetMotion, q0: np.ndarray, q_tf: np.ndar
     )
 
 
+def _identity(chaser: Chaser, status: PlanStatus, text: str, name: str) -> dict[str, Any]:
+    """The Plan fields that say what it is and for which chaser."""
+    return {
+        "status": status,
+        "status_text": text,
+        "scenario": name,
+        "urdf": urdf_label(chaser),
+        "root_joint": chaser.root_joint,
+        "grasp_frame": chaser.grasp_frame,
+        "joint_names": chaser.arm_joint_names,
+    }
+
+
 def _solve_stats(outcome: SolveOutcome) -> SolveStats:
     final, s1, s2 = outcome.final, outcome.step1, outcome.step2
     return SolveStats(
@@ -123,13 +137,7 @@ def assemble_plan(
     dv = _delta_v(chaser, target, problem.configuration(outcome.x0).full().ravel(), samples.q_final, tf)
 
     return Plan(
-        status=status,
-        status_text=text,
-        scenario=name,
-        urdf=urdf_label(chaser),
-        root_joint=chaser.root_joint,
-        grasp_frame=chaser.grasp_frame,
-        joint_names=chaser.arm_joint_names,
+        **_identity(chaser, status, text, name),
         t=samples.t,
         q_arm=samples.q_arm,
         v_arm=samples.v_arm,
@@ -182,13 +190,7 @@ def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, t
     dv = _delta_v(chaser, motion, q0, q0, 0.0)  # nothing moved: the figures at t_0
     nan = math.nan
     return Plan(
-        status=status,
-        status_text=text,
-        scenario=name,
-        urdf=urdf_label(chaser),
-        root_joint=chaser.root_joint,
-        grasp_frame=chaser.grasp_frame,
-        joint_names=chaser.arm_joint_names,
+        **_identity(chaser, status, text, name),
         t=np.zeros(1),
         q_arm=row(q0[chaser.nq_base :]),
         v_arm=row(v0[nb:]),

@@ -12,8 +12,6 @@ The hierarchy::
       UsageError        a command-line option is invalid
       ConfigError       a bundled configuration file (parameter defaults) is incomplete
       ServiceClosed     the planning service was closed (shutdown) and plans nothing more
-
-``ProblemError`` is kept as an alias of ``RequestError`` (its name before the service API).
 """
 
 from __future__ import annotations
@@ -24,7 +22,6 @@ __all__ = [
     "ModelError",
     "ScenarioError",
     "RequestError",
-    "ProblemError",
     "RefusedInput",
     "UsageError",
     "ConfigError",
@@ -56,9 +53,6 @@ class ScenarioError(FFPlannerError):
 
 class RequestError(FFPlannerError):
     """A planning request cannot be posed for this chaser (the reason names the field)."""
-
-
-ProblemError = RequestError
 
 
 class RefusedInput(FFPlannerError):

@@ -24,27 +24,23 @@ from ff_planner.request import TargetEstimate
 from ff_planner.target import inertia_problem, quat_to_matrix
 from ff_planner_msgs.msg import PlanRequest
 
-__all__ = ["Refusal", "check_odometry", "check_request", "QUATERNION_NORMALISE_TOL"]
+__all__ = ["check_odometry", "check_request", "QUATERNION_NORMALISE_TOL"]
 
 QUATERNION_NORMALISE_TOL = 1e-3
 """|norm - 1| up to this is normalised with a warning; beyond it the estimate is refused."""
 
-Refusal = RefusedInput
-"""The error a refused input raises (``ff_planner.errors.RefusedInput``); ``str()`` is the reason."""
-
-
 def _finite(name: str, values: list[float]) -> None:
     if not all(math.isfinite(v) for v in values):
-        raise Refusal(f"{name} has a non-finite value ({values})")
+        raise RefusedInput(f"{name} has a non-finite value ({values})")
 
 
 def check_odometry(
     msg: Odometry, *, inertial_frame: str, now_s: float, max_age_s: float, max_spin_rate_deg_s: float, where: str = "target/odometry"
 ) -> TargetEstimate:
     """Validate a target estimate and convert it to the core's ``TargetEstimate`` (world
-    frame); raises Refusal with the reason."""
+    frame); raises RefusedInput with the reason."""
     if msg.header.frame_id != inertial_frame:
-        raise Refusal(f"{where}: header.frame_id is '{msg.header.frame_id}', expected the inertial frame '{inertial_frame}'")
+        raise RefusedInput(f"{where}: header.frame_id is '{msg.header.frame_id}', expected the inertial frame '{inertial_frame}'")
     p = msg.pose.pose.position
     o = msg.pose.pose.orientation
     v = msg.twist.twist.linear
@@ -57,22 +53,22 @@ def check_odometry(
     n = float(np.linalg.norm(q))
     warnings: list[str] = []
     if n == 0.0:
-        raise Refusal(f"{where}: pose.orientation is the zero quaternion")
+        raise RefusedInput(f"{where}: pose.orientation is the zero quaternion")
     if abs(n - 1.0) > QUATERNION_NORMALISE_TOL:
-        raise Refusal(f"{where}: pose.orientation is not a unit quaternion (norm {n:.6f})")
+        raise RefusedInput(f"{where}: pose.orientation is not a unit quaternion (norm {n:.6f})")
     if abs(n - 1.0) > 1e-9:
         warnings.append(f"{where}: pose.orientation norm {n:.6f} normalised")
     stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
     if stamp == 0.0:
-        raise Refusal(f"{where}: header.stamp is zero")
+        raise RefusedInput(f"{where}: header.stamp is zero")
     age = now_s - stamp
     if age > max_age_s:
-        raise Refusal(f"{where}: estimate is stale ({age:.3f} s old, max_estimate_age_s = {max_age_s})")
+        raise RefusedInput(f"{where}: estimate is stale ({age:.3f} s old, max_estimate_age_s = {max_age_s})")
     if age < -max_age_s:
-        raise Refusal(f"{where}: header.stamp is {-age:.3f} s in the future of the node's clock")
+        raise RefusedInput(f"{where}: header.stamp is {-age:.3f} s in the future of the node's clock")
     rate = math.degrees(math.hypot(w.x, w.y, w.z))  # hypot: no overflow for huge components
     if not rate <= max_spin_rate_deg_s:
-        raise Refusal(f"{where}: spin rate {rate:.2f} deg/s exceeds max_spin_rate_deg_s = {max_spin_rate_deg_s}")
+        raise RefusedInput(f"{where}: spin rate {rate:.2f} deg/s exceeds max_spin_rate_deg_s = {max_spin_rate_deg_s}")
     if not msg.child_frame_id:
         warnings.append(f"{where}: child_frame_id is empty (twist taken in the target body frame)")
     quat = q / n
@@ -89,17 +85,17 @@ def check_odometry(
 
 
 def check_request(msg: PlanRequest) -> None:
-    """Validate the PlanRequest fields beyond the estimate; raises Refusal."""
+    """Validate the PlanRequest fields beyond the estimate; raises RefusedInput."""
     if not msg.request_id:
-        raise Refusal("plan_request: request_id is empty")
+        raise RefusedInput("plan_request: request_id is empty")
     _finite("plan_request: target_mass", [msg.target_mass])
     if msg.target_mass < 0:
-        raise Refusal(f"plan_request: target_mass must be >= 0 (0: use the parameter), got {msg.target_mass}")
+        raise RefusedInput(f"plan_request: target_mass must be >= 0 (0: use the parameter), got {msg.target_mass}")
     inertia = list(msg.target_inertia)
     _finite("plan_request: target_inertia", inertia)
     if any(inertia):
         problem = inertia_problem(np.asarray(inertia).reshape(3, 3))
         if problem:
-            raise Refusal(f"plan_request: target_inertia is not a physical inertia: {problem}")
+            raise RefusedInput(f"plan_request: target_inertia is not a physical inertia: {problem}")
     g = msg.grasp_point
     _finite("plan_request: grasp_point", [g.x, g.y, g.z])
