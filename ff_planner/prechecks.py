@@ -16,12 +16,30 @@ Surely infeasible:
     than R_max from c at every admissible contact time cannot be reached;
   * collision at t_0 and the swept volume: the arm at rest at t_0 against the target's body
     along its rotation over the planning window (one revolution at most), with coal: a
-    negative distance means the arm starts inside the volume the tumbling target sweeps.
+    negative distance means the arm starts inside the volume the tumbling target sweeps;
+  * grasp speed and rate: with joint rates |dphi_i| <= r_i (revolute arm), the grasp frame
+    can neither move nor turn as fast as some grasp features do. Let Sigma = sum_i r_i, c the
+    chaser's centre of mass (fixed: P = 0), L_c its conserved angular momentum about c
+    (|L_c| = |L_t| with the pre-load), I_b the base's inertia. Writing each body's angular
+    velocity w_k = w_b + delta_k (|delta_k| <= Sigma) and its velocity relative to c as
+    w_b x (p_k - c) + u_k, the angular momentum about c is L_c = I_lock(q) w_b + H(q) dphi
+    with I_lock >= I_b (every parallel-axis term is positive semi-definite) and
+    |H dphi| <= sum_k (lambda_max(I_k) Sigma + m_k rho_k (D_k + D_bar)): D_k =
+    sum_{i before k} r_i l_ik bounds body k's velocity from the arm rates with the base held
+    (l_ik the chain from joint i to k's centre of mass), so |u_k| <= D_k + D_bar (D_bar the
+    mass-weighted mean), and rho_k bounds |p_k - c| as R_max does for the tool. Hence
+      |w_b| <= W_b = (|L_c| + |H dphi|_max) / lambda_min(I_b),
+      |w_tool| <= W_b + Sigma,    |v_tool| <= (W_b + Sigma) R_max   (v_c = 0).
+    A grasp feature faster than |v_tool| (its velocity at contact, for every admissible t_f),
+    or a target spinning faster than |w_tool| (the component the grasp must match), cannot
+    be matched. The bounds are loose (they hold in every configuration) and catch gross
+    mismatches only: a fast spinner or a far grasp point for slow joints.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,7 +50,16 @@ from ff_planner.model.robot import Chaser
 from ff_planner.request import CaptureRequest
 from ff_planner.target import TargetMotion
 
-__all__ = ["Finding", "plane_problems", "plane_projection", "check_plane", "reach_bound", "infeasibility", "SWEEP_STEP_DEG"]
+__all__ = [
+    "Finding",
+    "plane_problems",
+    "plane_projection",
+    "check_plane",
+    "reach_bound",
+    "tool_speed_bounds",
+    "infeasibility",
+    "SWEEP_STEP_DEG",
+]
 
 PLANE_TILT_DEG = 2.0
 """Largest tilt of the spin axis or the approach axis out of a planar chaser's plane, deg."""
@@ -111,33 +138,82 @@ def check_plane(chaser: Chaser, request: CaptureRequest) -> None:
         raise RequestError(f"{p.field}: {p.reason} (a planar chaser captures in the x-y plane)")
 
 
-def reach_bound(chaser: Chaser) -> float:
-    """R_max of the module text: no point of the grasp frame is farther from the chaser's
-    centre of mass, in any configuration, m."""
-    m = chaser.model
-    fid = chaser.grasp_frame_id()
-    tool_joint = m.frames[fid].parentJoint
-    tool_offset = float(np.linalg.norm(m.frames[fid].placement.translation))
+class _Chains:
+    """Lengths of the kinematic chain between joint frames and bodies' centres of mass,
+    added up joint offset by joint offset (triangle-inequality bounds on the distances in any
+    configuration)."""
 
-    def chain(j: int) -> list[int]:
+    def __init__(self, chaser: Chaser) -> None:
+        self.model = m = chaser.model
+        fid = chaser.grasp_frame_id()
+        self.tool_joint = m.frames[fid].parentJoint
+        self.tool_offset = float(np.linalg.norm(m.frames[fid].placement.translation))
+        self.bodies = range(1, m.njoints)
+        self.mass = {j: float(m.inertias[j].mass) for j in self.bodies}
+        self.total = sum(self.mass.values())
+        self.lever = {j: float(np.linalg.norm(m.inertias[j].lever)) for j in self.bodies}
+
+    def _up(self, j: int) -> list[int]:
         out = [j]
         while j > 0:
-            j = m.parents[j]
+            j = self.model.parents[j]
             out.append(j)
         return out
 
-    def joint_distance(a: int, b: int) -> float:
-        up_a, up_b = chain(a), chain(b)
+    def joints(self, a: int, b: int) -> float:
+        """Bound on the distance between the frames of joints a and b."""
+        up_a, up_b = self._up(a), self._up(b)
         common = next(j for j in up_a if j in up_b)
         links = up_a[: up_a.index(common)] + up_b[: up_b.index(common)]
-        return float(sum(np.linalg.norm(m.jointPlacements[j].translation) for j in links))
+        return float(sum(np.linalg.norm(self.model.jointPlacements[j].translation) for j in links))
 
-    total = sum(m.inertias[j].mass for j in range(1, m.njoints))
-    bound = 0.0
-    for j in range(1, m.njoints):
-        lever = float(np.linalg.norm(m.inertias[j].lever))
-        bound += m.inertias[j].mass / total * (lever + joint_distance(j, tool_joint) + tool_offset)
-    return bound
+    def to_tool(self, k: int) -> float:
+        """Bound on |p_tool - p_k| (p_k: body k's centre of mass)."""
+        return self.lever[k] + self.joints(k, self.tool_joint) + self.tool_offset
+
+    def between(self, j: int, k: int) -> float:
+        """Bound on |p_j - p_k| (centres of mass)."""
+        return self.lever[j] + self.joints(j, k) + self.lever[k]
+
+    def mean(self, f: Callable[[int], float]) -> float:
+        """Mass-weighted mean of f(k) over the bodies."""
+        return sum(self.mass[k] / self.total * f(k) for k in self.bodies)
+
+
+def reach_bound(chaser: Chaser) -> float:
+    """R_max of the module text: no point of the grasp frame is farther from the chaser's
+    centre of mass, in any configuration, m."""
+    chains = _Chains(chaser)
+    return chains.mean(chains.to_tool)
+
+
+def tool_speed_bounds(chaser: Chaser, rate_limits: np.ndarray, momentum_about_com: float) -> tuple[float, float]:
+    """(|v_tool| bound [m/s] relative to the centre of mass, |w_tool| bound [rad/s]) of the
+    module text, for arm rate limits ``rate_limits`` (rad/s) and |L_c| = ``momentum_about_com``
+    (N m s). Infinite if an arm joint is not revolute (a prismatic rate is a speed)."""
+    m = chaser.model
+    if any(m.joints[j].shortname() not in ("JointModelRZ", "JointModelRY", "JointModelRX", "JointModelRevoluteUnaligned")
+           for j in range(2, m.njoints)):
+        return math.inf, math.inf
+    chains = _Chains(chaser)
+    sigma = float(np.sum(np.abs(rate_limits)))
+    rate = {j: abs(float(rate_limits[j - 2])) for j in range(2, m.njoints)}  # arm joint j -> r
+
+    def drift(k: int) -> float:
+        """Bound on |w_k|, body k's velocity from the arm rates with the base held still."""
+        return sum(rate[i] * (chains.joints(i, k) + chains.lever[k]) for i in chains._up(k) if i in rate)
+
+    drift_mean = chains.mean(drift)
+    h = 0.0
+    for k in chains.bodies:
+        rho = chains.mean(lambda j, k=k: chains.between(j, k))
+        turning = sigma if k in rate or any(i in rate for i in chains._up(k)) else 0.0
+        h += float(np.linalg.eigvalsh(m.inertias[k].inertia).max()) * turning + chains.mass[k] * rho * (drift(k) + drift_mean)
+    base = 1  # the root joint's body
+    lam = float(np.linalg.eigvalsh(m.inertias[base].inertia).min())
+    w_base = (momentum_about_com + h) / lam if lam > 0 else math.inf
+    w_tool = w_base + sigma
+    return w_tool * reach_bound(chaser), w_tool
 
 
 def _contact_times(request: CaptureRequest) -> np.ndarray:
@@ -177,6 +253,28 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
                 "reach",
                 f"the grasp point is at least {dist:.3f} m from the chaser's centre of mass {window}; "
                 f"no configuration reaches farther than {r_max:.3f} m",
+            )
+        )
+
+    # grasp speed and angular rate against what the rate limits allow
+    v_max, w_max = tool_speed_bounds(chaser, request.limits(chaser).v_limit, float(np.linalg.norm(motion.angular_momentum())))
+    speed = min(float(np.linalg.norm(motion.grasp(t)[1])) for t in _contact_times(request))
+    when = "at contact" if request.state_at_tf else "at every admissible contact time"
+    if speed > v_max:
+        out.append(
+            Finding(
+                "grasp speed",
+                f"the grasp point moves at {speed:.3f} m/s {when}; with joint rates within their limits "
+                f"the grasp frame moves at most {v_max:.3f} m/s",
+            )
+        )
+    _, rate = motion.spin_axis_and_rate
+    if rate > w_max:
+        out.append(
+            Finding(
+                "grasp rate",
+                f"the target spins at {math.degrees(rate):.1f} deg/s; with joint rates within their limits "
+                f"the grasp frame turns at most {math.degrees(w_max):.1f} deg/s",
             )
         )
 

@@ -129,3 +129,61 @@ def test_gnc_noise_out_of_the_plane_is_projected_and_said(chaser, sc) -> None:
     check_plane(chaser, noisy)  # within the tolerance: not refused
     (note,) = [n for n in plane_projection(chaser, noisy) if n.startswith("target.angular_velocity")]
     assert "0.5 deg" in note and "projected" in note
+
+
+@pytest.mark.parametrize("urdf_root", [("chaser_planar.urdf", "planar"), ("chaser_3d.urdf", "free_flyer")])
+def test_tool_speed_bounds_hold_in_every_sampled_state(urdf_root) -> None:
+    """The grasp frame's speed and angular rate, with the base velocity from the conserved
+    momentum (P = 0, |L| = 50 N m s in a random direction of the root's rows) and arm rates
+    at random within their limits, never exceed the bounds; and the bounds are not useless
+    (within 10x of the worst sampled state)."""
+    from ff_planner.prechecks import tool_speed_bounds
+
+    urdf, root = urdf_root
+    chaser = load_chaser(config_dir() / "urdf" / urdf, root, "grasp_tool")
+    m, d = chaser.model, chaser.model.createData()
+    fid, nb = chaser.grasp_frame_id(), chaser.nv_base
+    rows = chaser.momentum_rows
+    L = 50.0
+    v_max, w_max = tool_speed_bounds(chaser, chaser.v_arm_limit, L)
+    rng = np.random.default_rng(11)
+    worst_v = worst_w = 0.0
+    for _ in range(400):
+        q = chaser.configuration(rng.uniform(chaser.q_arm_lower, chaser.q_arm_upper))
+        dphi = chaser.v_arm_limit * rng.choice([-1.0, 1.0], size=chaser.n_arm) * rng.uniform(0.8, 1.0, size=chaser.n_arm)
+        h = np.zeros(6)
+        direction = rng.normal(size=3)
+        h[3:] = L * (direction if root == "free_flyer" else np.array([0.0, 0.0, np.sign(direction[2])])) / (
+            np.linalg.norm(direction) if root == "free_flyer" else 1.0
+        )
+        pin.computeCentroidalMap(m, d, q)
+        pin.centerOfMass(m, d, q)
+        T = np.eye(6)
+        T[3:, :3] = pin.skew(d.com[0])
+        A = (T @ d.Ag)[rows]
+        v_b = np.linalg.solve(A[:, :nb], h[rows] - A[:, nb:] @ dphi)
+        v = np.concatenate([v_b, dphi])
+        pin.forwardKinematics(m, d, q, v)
+        pin.updateFramePlacements(m, d)
+        tw = pin.getFrameVelocity(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        worst_v = max(worst_v, float(np.linalg.norm(tw.linear)))
+        worst_w = max(worst_w, float(np.linalg.norm(tw.angular)))
+    assert worst_v <= v_max and worst_w <= w_max
+    assert v_max <= 10 * worst_v and w_max <= 10 * worst_w
+
+
+def test_a_grasp_feature_too_fast_for_the_rate_limits_is_infeasible_at_once(chaser, sc) -> None:
+    """A light target (10 kg m^2, so the pre-load barely turns the base) spinning at 40 deg/s
+    with joint rates capped at 2 deg/s: the grasp frame can neither turn with the nozzle nor
+    keep up with it, and both named checks say so with the numbers. With the URDF's
+    15 deg/s rate limits, the same target passes both checks (they are bounds, not guesses)."""
+    request = request_from_scenario(sc, chaser)
+    assert infeasibility(chaser, request) == []
+    body = dc.replace(request.target_body, inertia=np.eye(3) * 10.0)
+    state = dc.replace(request.target_state, angular_velocity=np.radians([0.0, 0.0, -40.0]))
+    fast = dc.replace(request, target_body=body, target_state=state)
+    assert not {f.check for f in infeasibility(chaser, fast)} & {"grasp rate", "grasp speed"}
+    slow = dc.replace(fast, v_arm_limit=np.full(chaser.n_arm, np.radians(2.0)))
+    found = {f.check: f.reason for f in infeasibility(chaser, slow)}
+    assert "spins at 40.0 deg/s" in found.get("grasp rate", ""), found
+    assert "moves at 1.117 m/s" in found.get("grasp speed", ""), found

@@ -10,13 +10,15 @@ objects are checked against each other unless their bodies are the same or adjac
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+import numpy as np
 import pinocchio as pin
 
 from ff_planner.target import TargetBody
 
-__all__ = ["ChaserGeometry", "TARGET_OBJECT"]
+__all__ = ["ChaserGeometry", "TARGET_OBJECT", "closest_approach"]
 
 TARGET_OBJECT = "target_body"
 """Name of the target's object in ``ChaserGeometry.with_target``'s geometry model."""
@@ -74,3 +76,30 @@ class ChaserGeometry:
         for i in range(target_id):
             geom.addCollisionPair(pin.CollisionPair(i, target_id))
         return geom, target_id
+
+
+def closest_approach(
+    model: pin.Model, geometry: ChaserGeometry, body_a: str, body_b: str, configurations: Iterable[np.ndarray]
+) -> tuple[float, np.ndarray | None]:
+    """The smallest coal distance (m, negative when the shapes overlap) between the collision
+    objects of links ``body_a`` and ``body_b`` over ``configurations`` (full q vectors), and
+    the configuration where it occurs. This is how an SRDF ``disable_collisions`` entry is
+    justified: only a pair whose closest approach stays positive over a dense sample of the
+    joint limits may be disabled."""
+    geom = geometry.model.clone()
+    objects_a = [k for k, b in enumerate(geometry.bodies) if b == body_a]
+    objects_b = [k for k, b in enumerate(geometry.bodies) if b == body_b]
+    if not objects_a or not objects_b:
+        missing = body_a if not objects_a else body_b
+        raise ValueError(f"link {missing!r} has no collision object (links with some: {sorted(set(geometry.bodies))})")
+    for i in objects_a:
+        for j in objects_b:
+            geom.addCollisionPair(pin.CollisionPair(min(i, j), max(i, j)))
+    data, gdata = model.createData(), pin.GeometryData(geom)
+    best, where = float("inf"), None
+    for q in configurations:
+        pin.computeDistances(model, data, geom, gdata, q)
+        d = min(r.min_distance for r in gdata.distanceResults)
+        if d < best:
+            best, where = float(d), np.array(q, dtype=float)
+    return best, where

@@ -17,7 +17,14 @@ log F(p) >= 0: smooth, and well scaled away from the obstacle. Sphere pairs use
 Pairs: every sphere against the target body; spheres against a box of the chaser and
 against each other only when their URDF objects are a checked pair of the chaser's geometry
 (``ff_planner.model.geometry``: bodies neither the same nor adjacent, nor disabled in the
-SRDF), the same pairs the exact coal check of ``ff_planner.verify`` uses.
+SRDF), the same pairs the exact coal check of ``ff_planner.verify`` uses. Of those, a sphere
+pair (or box-sphere pair) whose relative position is the same in every configuration (for
+example the spheres at both ends of a short link, centred on the joints: link_3's last and
+link_5's first sphere of the 3D chaser are always 0.3 m apart) is left out: no motion changes
+its clearance, so there is nothing to plan, and its covering spheres may overlap for good
+even where the exact shapes never touch (the coal check still covers the whole objects).
+Constancy is measured on ``CONSTANT_PAIR_SAMPLES`` random configurations within the joint
+limits (ptp of the distance below ``CONSTANT_PAIR_TOL_M``).
 """
 
 from __future__ import annotations
@@ -37,6 +44,8 @@ __all__ = ["Sphere", "BoxObstacle", "ChaserCollisionModel", "chaser_collision_mo
 
 POWER = 12
 SPHERE_SPACING_M = 0.3
+CONSTANT_PAIR_SAMPLES = 64
+CONSTANT_PAIR_TOL_M = 1e-9
 
 
 @dataclass(frozen=True)
@@ -70,6 +79,8 @@ class ChaserCollisionModel:
     """Index pairs into ``spheres`` that must keep apart."""
     box_pairs: list[tuple[int, int]]
     """(box index, sphere index) pairs that must keep apart."""
+    constant_pairs: int = 0
+    """Checked sphere / box-sphere pairs left out because no configuration changes them."""
 
 
 def chaser_collision_model(chaser: Chaser, spacing: float = SPHERE_SPACING_M) -> ChaserCollisionModel:
@@ -106,7 +117,42 @@ def chaser_collision_model(chaser: Chaser, spacing: float = SPHERE_SPACING_M) ->
     box_pairs = [
         (b, s) for b in range(len(boxes)) for s in range(len(spheres)) if geometry.checked(boxes[b].obj, spheres[s].obj)
     ]
-    return ChaserCollisionModel(spheres, boxes, sphere_pairs, box_pairs)
+    centres, box_frames = _sampled_placements(chaser, spheres, boxes)
+    moving_spheres = [
+        (i, j) for i, j in sphere_pairs if np.ptp(np.linalg.norm(centres[:, i] - centres[:, j], axis=1)) > CONSTANT_PAIR_TOL_M
+    ]
+    moving_boxes = []
+    for b, i in box_pairs:
+        R, p = box_frames[b]
+        local = np.einsum("kji,kj->ki", R, centres[:, i] - p)  # R^T (c - p) per sample
+        if np.ptp(local, axis=0).max() > CONSTANT_PAIR_TOL_M:
+            moving_boxes.append((b, i))
+    dropped = len(sphere_pairs) - len(moving_spheres) + len(box_pairs) - len(moving_boxes)
+    return ChaserCollisionModel(spheres, boxes, moving_spheres, moving_boxes, dropped)
+
+
+def _sampled_placements(
+    chaser: Chaser, spheres: list[Sphere], boxes: list[BoxObstacle]
+) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    """Sphere centres (samples x spheres x 3) and box frames (R: samples x 3 x 3, p: samples x
+    3, per box) in the world at ``CONSTANT_PAIR_SAMPLES`` random arm configurations within the
+    joint limits (fixed seed: the same pairs every build)."""
+    m = chaser.model
+    d = m.createData()
+    rng = np.random.default_rng(0)
+    n = CONSTANT_PAIR_SAMPLES
+    centres = np.zeros((n, len(spheres), 3))
+    box_R = np.zeros((len(boxes), n, 3, 3))
+    box_p = np.zeros((len(boxes), n, 3))
+    for k in range(n):
+        q = chaser.configuration(rng.uniform(chaser.q_arm_lower, chaser.q_arm_upper))
+        pin.forwardKinematics(m, d, q)
+        for i, sp in enumerate(spheres):
+            centres[k, i] = d.oMi[sp.joint].act(sp.center)
+        for b, box in enumerate(boxes):
+            M = d.oMi[box.joint] * box.placement
+            box_R[b, k], box_p[b, k] = M.rotation, M.translation
+    return centres, [(box_R[b], box_p[b]) for b in range(len(boxes))]
 
 
 def superellipsoid_log(p: ca.SX, semi_axes: ca.SX, delta: ca.SX | float, is_cylinder: ca.SX | float) -> ca.SX:

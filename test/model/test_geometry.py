@@ -4,6 +4,7 @@ the coal check verifies, adjacent and SRDF-disabled bodies excluded."""
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from ff_planner.model.geometry import TARGET_OBJECT
 from ff_planner.ocp.collision import chaser_collision_model
@@ -55,3 +56,71 @@ def test_with_target_adds_the_target_to_a_clone(chaser) -> None:
     assert geom.ngeoms == n + 1 and geom.geometryObjects[target_id].name == TARGET_OBJECT
     pairs = {(p.first, p.second) for p in geom.collisionPairs}
     assert pairs == set(geometry.pairs) | {(i, target_id) for i in range(n)}
+
+
+SRDF_SAMPLES = 20000
+"""Random configurations within the joint limits per disabled pair (the SRDF says so)."""
+
+
+def _configurations(chaser, n: int, seed: int = 1):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        yield chaser.configuration(rng.uniform(chaser.q_arm_lower, chaser.q_arm_upper))
+
+
+def test_a_disabled_pair_never_touches_within_the_joint_limits() -> None:
+    """Every SRDF-disabled pair of the bundled 3D chaser keeps a positive distance over a
+    dense sample of the joint limits (tolerance: 1 mm of clearance at least)."""
+    from ff_planner.model.geometry import closest_approach
+    from ff_planner.model.robot import load_chaser
+    from ff_planner.paths import resolve_repo_path
+
+    chaser = load_chaser(resolve_repo_path("config/urdf/chaser_3d.urdf"), "free_flyer", "grasp_tool")
+    assert chaser.disabled_collision_pairs, "the 3D chaser has an SRDF"
+    for pair in chaser.disabled_collision_pairs:
+        a, b = sorted(pair)
+        distance, q = closest_approach(chaser.model, chaser.geometry, a, b, _configurations(chaser, SRDF_SAMPLES))
+        assert distance > 1e-3, f"{a} / {b} is disabled in the SRDF but touches ({distance:.3f} m) at q = {q}"
+
+
+def test_the_sampled_check_finds_the_pairs_that_do_touch() -> None:
+    """The check can fail: the pairs the SRDF must not disable (base_link / link_2, the upper
+    arm entering the base past about 115 deg on joint_2; the folding wrist) are found in
+    contact by the same sampling, and they are checked (not disabled)."""
+    from ff_planner.model.geometry import closest_approach
+    from ff_planner.model.robot import load_chaser
+    from ff_planner.paths import resolve_repo_path
+
+    chaser = load_chaser(resolve_repo_path("config/urdf/chaser_3d.urdf"), "free_flyer", "grasp_tool")
+    geometry = chaser.geometry
+    index = {b: k for k, b in enumerate(geometry.bodies)}
+    for a, b in (("base_link", "link_2"), ("link_3", "link_5"), ("link_4", "link_6")):
+        distance, q = closest_approach(chaser.model, geometry, a, b, _configurations(chaser, SRDF_SAMPLES))
+        assert distance < 0.0, f"{a} / {b}: sampling should find contact, closest {distance:.3f} m"
+        assert geometry.checked(index[a], index[b]), f"{a} / {b} touches, so it must be checked"
+    # base_link / link_2 at rest (joint_2 = 0): clear; folded to 150 deg: inside the base
+    q = np.zeros(chaser.n_arm)
+    clear, _ = closest_approach(chaser.model, geometry, "base_link", "link_2", [chaser.configuration(q)])
+    q[1] = np.radians(150.0)
+    inside, _ = closest_approach(chaser.model, geometry, "base_link", "link_2", [chaser.configuration(q)])
+    assert clear > 0.2 and inside < 0.0
+
+
+def test_pairs_no_motion_changes_are_left_out_of_the_nlp() -> None:
+    """Spheres on the joints of a short link keep one distance in every configuration: the
+    NLP leaves such pairs out (their cover may overlap for good), and keeps every pair whose
+    distance changes."""
+    from ff_planner.model.robot import load_chaser
+    from ff_planner.paths import resolve_repo_path
+
+    chaser = load_chaser(resolve_repo_path("config/urdf/chaser_3d.urdf"), "free_flyer", "grasp_tool")
+    cm = chaser_collision_model(chaser)
+    assert cm.constant_pairs > 0
+    m, d = chaser.model, chaser.model.createData()
+    rng = np.random.default_rng(5)
+    dist = []
+    for _ in range(20):
+        pin.forwardKinematics(m, d, chaser.configuration(rng.uniform(chaser.q_arm_lower, chaser.q_arm_upper)))
+        c = [d.oMi[s.joint].act(s.center) for s in cm.spheres]
+        dist.append([np.linalg.norm(c[i] - c[j]) for i, j in cm.sphere_pairs])
+    assert np.ptp(np.array(dist), axis=0).min() > 1e-6, "every kept sphere pair moves"
