@@ -38,6 +38,7 @@ Surely infeasible:
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -206,7 +207,7 @@ def tool_speed_bounds(chaser: Chaser, rate_limits: np.ndarray, momentum_about_co
     drift_mean = chains.mean(drift)
     h = 0.0
     for k in chains.bodies:
-        rho = chains.mean(lambda j, k=k: chains.between(j, k))
+        rho = chains.mean(functools.partial(chains.between, k=k))
         turning = sigma if k in rate or any(i in rate for i in chains._up(k)) else 0.0
         h += float(np.linalg.eigvalsh(m.inertias[k].inertia).max()) * turning + chains.mass[k] * rho * (drift(k) + drift_mean)
     base = 1  # the root joint's body
