@@ -6,6 +6,8 @@ parameters, and turns Plans back into messages.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -20,6 +22,7 @@ from ff_planner.ros.params import NodeConfig
 from ff_planner.ros.status import result_code
 from ff_planner.status import PlanStatus
 from ff_planner.target import TargetBody, matrix_to_quat
+from ff_planner.verify import VerifyTolerances
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
 __all__ = [
@@ -76,6 +79,17 @@ def target_body(cfg: NodeConfig, request: PlanRequest | None = None) -> TargetBo
         size=tuple(float(s) for s in cfg["target.size"]),
         grasp_point_body=grasp,
         approach_axis_body=axis / np.linalg.norm(axis),
+    )
+
+
+def verify_tolerances(cfg: NodeConfig) -> VerifyTolerances:
+    """The contact tolerances of the ``verification.*`` parameters (the rest: the defaults)."""
+    return dataclasses.replace(
+        VerifyTolerances(),
+        grasp_position_m=cfg["verification.grasp_position_m"],
+        grasp_velocity_mps=cfg["verification.grasp_velocity_mps"],
+        approach_axis_deg=cfg["verification.approach_axis_deg"],
+        angular_rate_deg_s=cfg["verification.angular_rate_deg_s"],
     )
 
 

@@ -264,7 +264,12 @@ class FFPlannerNode(Node):
         try:
             body = convert.target_body(cfg, job.request)
             request = convert.capture_request(cfg, service.chaser, body, estimate)
-            plan = service.plan(request, name=job.request_id or "estimate", time_limit_s=cfg["solver_time_limit_s"])
+            plan = service.plan(
+                request,
+                name=job.request_id or "estimate",
+                time_limit_s=cfg["solver_time_limit_s"],
+                tolerances=convert.verify_tolerances(cfg),
+            )
         except FFPlannerError as exc:
             self._answer(job, PlanStatus.REFUSED, str(exc))
             return

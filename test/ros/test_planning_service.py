@@ -396,3 +396,23 @@ def test_start_delay_propagates_the_target_and_stamps_the_trajectory(h: Harness)
         assert (stamp.sec + 1e-9 * stamp.nanosec) - (sent.sec + 1e-9 * sent.nanosec) == pytest.approx(1.5, abs=1e-6)
     finally:
         h.set_params(start_delay_s=0.0)
+
+
+def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harness) -> None:
+    """The re-simulated grasp error of the paper case is about 1e-8 m: demanding 1e-12 m makes
+    the same plan fail verification, answered STATUS_VERIFICATION_FAILED naming the check,
+    and no trajectory goes out for it."""
+    (res,) = h.set_params(**{"verification.grasp_position_m": 1e-12})
+    assert res.successful, res.reason
+    try:
+        n = len(h.trajectories)
+        h.requests.publish(h.request("too-strict"))
+        result = _result_for(h, "too-strict")
+        assert result.status == PlanResult.STATUS_VERIFICATION_FAILED, result.status_text
+        assert "grasp position" in result.status_text
+        assert len(h.trajectories) == n
+    finally:
+        (res,) = h.set_params(**{"verification.grasp_position_m": 0.03})
+        assert res.successful
+    (res,) = h.set_params(**{"verification.grasp_position_m": 0.0})
+    assert not res.successful and "verification.grasp_position_m" in res.reason
