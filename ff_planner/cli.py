@@ -223,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_plan.add_argument("--scenario", required=True, help="scenario YAML (see config/scenarios/)")
     p_plan.add_argument("--output", required=True, help="plan file to write (JSON)")
     p_plan.add_argument("--plot", help="also draw the plan into this PNG")
-    p_plan.add_argument("--method", help="step-2 transcription: chebyshev_lobatto (default) or trapezoidal")
+    p_plan.add_argument("--method", help="step-2 transcription: chebyshev_lobatto (default, the paper's), hp_radau (experimental) or trapezoidal")
     p_plan.add_argument("--nodes", type=int, help="step-2 nodes (default: the scenario's)")
     p_plan.add_argument(
         "--sample-period", type=float, help="largest spacing of the plan file's samples, s (default: the scenario's, 0.01)"

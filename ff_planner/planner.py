@@ -298,9 +298,11 @@ class Planner:
                     break
             assert step1 is not None
             if step1.solution.success:
-                W = nlp1.transcription.interpolation_matrix(nlp2.transcription.tau)
+                tau2 = nlp2.transcription.tau
+                W = nlp1.transcription.interpolation_matrix(tau2)
+                Wu = nlp1.transcription.control_interpolation_matrix(tau2)
                 sol1 = step1.solution
-                step2 = run(nlp2, settings.step2_key, sol1.X @ W.T, sol1.U @ W.T, sol1.tf, "step 2")
+                step2 = run(nlp2, settings.step2_key, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, "step 2")
         final = step2 if step2 is not None else step1
         assert final is not None, "a solve runs at least one step"
         target0 = motion

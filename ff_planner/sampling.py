@@ -70,7 +70,7 @@ def solution_torque(outcome: SolveOutcome) -> Callable[[float], np.ndarray]:
     tr = get_transcription(final.method, final.nodes)
 
     def tau_of_t(time_s: float) -> np.ndarray:
-        return np.asarray(sol.U @ tr.interpolation_matrix(np.array([time_s / sol.tf]))[0])
+        return np.asarray(sol.U @ tr.control_interpolation_matrix(np.array([time_s / sol.tf]))[0])
 
     return tau_of_t
 
@@ -84,7 +84,7 @@ def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: i
     tf = sol.tf
     t = np.linspace(0.0, tf, n_samples)
     W = tr.interpolation_matrix(t / tf)
-    Xs, Us = sol.X @ W.T, sol.U @ W.T
+    Xs, Us = sol.X @ W.T, sol.U @ tr.control_interpolation_matrix(t / tf).T
     p = outcome.p_target
     m, d = chaser.model, chaser.model.createData()
     fid = chaser.grasp_frame_id()

@@ -41,3 +41,59 @@ def test_unknown_method_is_refused() -> None:
 
     with pytest.raises(FFPlannerError, match="unknown transcription method 'radau'"):
         get_transcription("radau", 10)
+
+
+@pytest.mark.parametrize(("nodes", "degree"), [(21, 4), (30, 4), (13, 3)])
+def test_radau_segments_differentiate_and_integrate_polynomials_exactly(nodes: int, degree: int) -> None:
+    """Each segment's defect rows differentiate polynomials of its degree exactly; the
+    quadrature is exact to degree 2 n_k - 2 on every segment, so to 2 min(n_k) - 2 overall;
+    the state interpolant reproduces such polynomials between nodes."""
+    from ff_planner.transcription.hp_radau import HPRadau
+
+    tr = HPRadau(nodes, degree)
+    tau = tr.tau
+    assert tau[0] == 0.0 and tau[-1] == 1.0 and np.all(np.diff(tau) > 0)
+    assert sum(tr.segment_points) == nodes - 1 and max(tr.segment_points) <= degree
+    n_min = min(tr.segment_points)
+    for k in range(n_min + 1):
+        # d/ds on each segment = (h_k / 2) d/dtau: D x = scale * dx/dtau
+        dk = k * tau ** (k - 1) if k else np.zeros_like(tau)
+        np.testing.assert_allclose(tr.D @ tau**k, tr.scale * dk[1:], atol=1e-12)
+    for k in range(2 * n_min - 1):
+        assert tr.weights @ tau**k == pytest.approx(1.0 / (k + 1), abs=1e-13), k
+    q = np.linspace(0.0, 1.0, 53)
+    np.testing.assert_allclose(tr.interpolation_matrix(q) @ tau**n_min, q**n_min, atol=1e-12)
+    np.testing.assert_allclose(tr.interpolation_matrix(tau), np.eye(nodes), atol=1e-14)
+    # controls: degree n_k - 1 through the collocation points; node 0 tied to segment 0's
+    C = tr.control_equalities()
+    u = 2.0 - 3.0 * tau + tau ** (n_min - 1)
+    np.testing.assert_allclose(C @ u, 0.0, atol=1e-12)
+    np.testing.assert_allclose(tr.control_interpolation_matrix(q) @ u, 2.0 - 3.0 * q + q ** (n_min - 1), atol=1e-12)
+
+
+@pytest.mark.parametrize(("method", "nodes"), [("chebyshev_lobatto", 21), ("hp_radau", 21), ("hp_radau", 41), ("trapezoidal", 41)])
+def test_each_transcription_solves_a_known_optimal_control_problem(method: str, nodes: int) -> None:
+    """min int_0^1 u^2 dt, x'' = u, from rest at 0 to rest at 1: u* = 6 - 12 t, J* = 12. The
+    collocation schemes hit it to 1e-9 (the solution is a polynomial they represent), the
+    trapezoidal rule to 0.5 %; a transcription whose discretisation the optimiser can exploit
+    (an unseen control, an over-determined join) lands below J* and fails here."""
+    import casadi as ca
+
+    tr = get_transcription(method, nodes)
+    X, U = ca.MX.sym("X", 2, nodes), ca.MX.sym("U", 1, nodes)
+    g = [ca.vec(tr.defects(X, ca.vertcat(X[1, :], U), 1.0)), X[:, 0], X[:, -1] - ca.DM([1.0, 0.0])]
+    C = tr.control_equalities()
+    if C is not None:
+        g.append(ca.DM(C) @ U.T)
+    nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "f": tr.integral(U**2, 1.0), "g": ca.vertcat(*g)}
+    solver = ca.nlpsol("toy", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})
+    res = solver(x0=0, lbg=0, ubg=0)
+    w = res["x"].full().ravel()
+    u = w[2 * nodes :]
+    q = np.linspace(0.0, 1.0, 101)
+    u_q = tr.control_interpolation_matrix(q) @ u
+    if method == "trapezoidal":
+        assert float(res["f"]) == pytest.approx(12.0, rel=5e-3)
+    else:
+        assert float(res["f"]) == pytest.approx(12.0, abs=1e-9)
+        np.testing.assert_allclose(u_q, 6.0 - 12.0 * q, atol=1e-8)

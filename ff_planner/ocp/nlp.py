@@ -140,12 +140,16 @@ class TranscribedNLP:
             ("clearance", ca.vec(clear)),
         ]
         # Bounds between the nodes (the polynomial interpolant can overshoot node bounds).
+        C = transcription.control_equalities()
+        if C is not None:
+            blocks.append(("control", ca.vec(U @ ca.DM(C).T)))
         mid = transcription.between_nodes
         self.n_mid = len(mid)
         if self.n_mid:
             Wm = ca.DM(transcription.interpolation_matrix(mid))
+            Wu = ca.DM(transcription.control_interpolation_matrix(mid))
             blocks.append(("mid_arm", ca.vec(X[layout.arm_s.start :, :] @ Wm.T)))
-            blocks.append(("mid_tau", ca.vec(U @ Wm.T)))
+            blocks.append(("mid_tau", ca.vec(U @ Wu.T)))
         self._slices: dict[str, slice] = {}
         start = 0
         for name, expr in blocks:
@@ -255,7 +259,10 @@ class TranscribedNLP:
         """Name, node and component of row ``r`` of constraint block ``block``."""
         problem, layout = self.problem, self.problem.layout
         if block == "defects":
-            return f"dynamics defect of {self._state_names[r % self.nx]} at node {r // self.nx}"
+            node = int(self.transcription.defect_nodes[r // self.nx])
+            return f"dynamics defect of {self._state_names[r % self.nx]} at node {node}"
+        if block == "control":
+            return f"control of {self._joint_names[r % layout.nu]} at node 0 (the transcription's own equality)"
         if block == "grasp":
             return f"grasp at t_f: {problem.grasp_equality_names[r]}"
         if block == "alignment":

@@ -6,7 +6,9 @@ quadrature rule and the interpolant through the node values:
     interpolation (the paper's step 1);
   * ``chebyshev_lobatto``: one global segment on Chebyshev-Lobatto nodes, barycentric
     differentiation matrix, Clenshaw-Curtis weights, barycentric Lagrange interpolation
-    (the paper's step 2).
+    (the paper's step 2);
+  * ``hp_radau``: K short Legendre-Gauss-Radau segments (block-sparse, no overshoot of a
+    global polynomial between nodes).
 
 The registry (``METHODS``, ``get_transcription``) lives here; the modules below import only
 ``base``, so there is no import circle.
@@ -19,15 +21,20 @@ from typing import Literal, get_args
 from ff_planner.errors import FFPlannerError
 from ff_planner.transcription.base import Transcription
 from ff_planner.transcription.chebyshev_lobatto import ChebyshevLobatto
+from ff_planner.transcription.hp_radau import HPRadau
 from ff_planner.transcription.trapezoidal import Trapezoidal
 
-__all__ = ["ChebyshevLobatto", "Method", "METHODS", "Transcription", "Trapezoidal", "get_transcription"]
+__all__ = ["ChebyshevLobatto", "HPRadau", "Method", "METHODS", "Transcription", "Trapezoidal", "get_transcription"]
 
-Method = Literal["trapezoidal", "chebyshev_lobatto"]
+Method = Literal["trapezoidal", "chebyshev_lobatto", "hp_radau"]
 """Name of a transcription."""
 METHODS: tuple[str, ...] = get_args(Method)
 
-_CLASSES: dict[str, type[Transcription]] = {"trapezoidal": Trapezoidal, "chebyshev_lobatto": ChebyshevLobatto}
+_CLASSES: dict[str, type[Transcription]] = {
+    "trapezoidal": Trapezoidal,
+    "chebyshev_lobatto": ChebyshevLobatto,
+    "hp_radau": HPRadau,
+}
 
 
 def get_transcription(name: str, nodes: int) -> Transcription:

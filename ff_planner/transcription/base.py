@@ -49,3 +49,18 @@ class Transcription(ABC):
     @abstractmethod
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
         """W (len(tau_query) x N) such that values at tau_query = W @ node values."""
+
+    def control_interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
+        """As ``interpolation_matrix``, for the controls (the same unless the transcription
+        represents controls otherwise, see ``hp_radau``)."""
+        return self.interpolation_matrix(tau_query)
+
+    def control_equalities(self) -> np.ndarray | None:
+        """C (m x N) with C u = 0 for every control row u (1 x N) the transcription needs
+        (for example a node control that no defect or quadrature sees), or None."""
+        return None
+
+    @property
+    def defect_nodes(self) -> np.ndarray:
+        """Node index of each defect column (``defects`` returns nx x len(defect_nodes))."""
+        return np.arange(self.nodes)

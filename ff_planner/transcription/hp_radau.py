@@ -1,0 +1,178 @@
+"""Multi-segment (hp) Legendre-Gauss-Radau collocation (flipped: each segment's collocation
+points include its end, not its start), in the manner of GPOPS-II.
+
+[0, 1] in normalised time is cut into K segments [tau_k, tau_{k+1}] of length h_k; segment k
+has n_k collocation points r_i, the roots of P_{n_k - 1}(s) - P_{n_k}(s) on (-1, 1] (the last
+is s = 1), mapped by tau = tau_k + h_k (s + 1) / 2. Node 0 is t_0; the nodes of segment k are
+its start (the previous segment's last point) and its n_k collocation points, so there are
+N = 1 + sum_k n_k nodes and the segments share their end points.
+
+  states     x is a polynomial of degree n_k on each segment, through its start and its
+             collocation points (continuous at the joins);
+  defects    sum_j D_k[i, j] x_j = (t_f h_k / 2) f(x_i, u_i) at every collocation point i
+             (D_k the n_k x (n_k + 1) barycentric differentiation matrix on the n_k + 1 support
+             points s = -1, r_1 .. r_n): one defect per node but node 0, whose state is given;
+  controls   u is a polynomial of degree n_k - 1 on each segment, through the collocation
+             points only (so it may jump at a join, as the optimal control of a segment
+             collocated at its own points); the control stored at node 0 is tied to segment
+             0's polynomial extrapolated to t_0 (``control_equalities``);
+  quadrature int_0^t_f g dt = t_f sum_k (h_k / 2) sum_i w_i g(r_i), Radau weights w (exact
+             to degree 2 n_k - 2).
+
+Radau collocation is the standard for direct transcription (Garg et al., Automatica 46,
+2010): unlike Lobatto points shared between segments, it is neither over-determined at the
+joins nor leaves a control the cost cannot see. The NLP is block-sparse (each defect couples
+one segment's nodes), and low-degree segments follow active bounds without a global
+polynomial's ringing between nodes. Segments get as equal a share of the N - 1 collocation
+points as possible, K = ceil((N - 1) / ``degree``), lengths proportional to their share.
+
+Status: experimental, not the default. On the paper cases its step 2 solves in 0.5-1.6 s
+(21-41 nodes), but the solution's joint rates and torques alternate from node to node on the
+rate-limited arcs, and the open-loop re-simulation then misses the grasp by 0.4-2.4 cm
+(S/C) and 0.7-1.6 mm (Vega); the single 30-node Chebyshev segment re-simulates to 1e-8 m.
+The scheme itself is exact on smooth problems (test/test_transcriptions.py); why the capture
+NLP finds these chattering optima is open (issue #9's notes).
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+from numpy.polynomial import legendre
+
+from ff_planner.errors import FFPlannerError
+from ff_planner.transcription.base import Transcription
+from ff_planner.transcription.chebyshev_lobatto import differentiation_matrix
+
+__all__ = ["HPRadau", "DEFAULT_DEGREE", "radau_points", "radau_weights"]
+
+DEFAULT_DEGREE = 4
+"""Collocation points per segment, at most (the state polynomial's degree)."""
+
+
+def radau_points(n: int) -> np.ndarray:
+    """The n flipped Legendre-Gauss-Radau points on (-1, 1], increasing, the last = 1."""
+    if n == 1:
+        return np.array([1.0])
+    c = np.zeros(n + 1)
+    c[n - 1], c[n] = 1.0, -1.0  # P_{n-1} - P_n vanishes at s = 1 and at n - 1 interior points
+    r = np.sort(np.real(legendre.legroots(c)))
+    r[-1] = 1.0
+    return r
+
+
+def radau_weights(r: np.ndarray) -> np.ndarray:
+    """Quadrature weights on the points r: exact for polynomials up to degree len(r) - 1 by
+    construction (moment equations), 2 len(r) - 2 because r are Radau points."""
+    n = len(r)
+    V = np.vander(r, n, increasing=True).T
+    moments = np.array([(1.0 - (-1.0) ** (k + 1)) / (k + 1) for k in range(n)])
+    return np.linalg.solve(V, moments)
+
+
+def _barycentric(points: np.ndarray) -> np.ndarray:
+    diff = points[:, None] - points[None, :]
+    np.fill_diagonal(diff, 1.0)
+    return 1.0 / diff.prod(axis=1)
+
+
+def _lagrange_row(points: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """Barycentric Lagrange weights of the value at s from values at ``points``."""
+    d = s - points
+    hit = np.flatnonzero(np.abs(d) < 1e-14)
+    if hit.size:
+        row = np.zeros(len(points))
+        row[hit[0]] = 1.0
+        return row
+    terms = b / d
+    return terms / terms.sum()
+
+
+class HPRadau(Transcription):
+    name = "hp_radau"
+
+    def __init__(self, nodes: int, degree: int = DEFAULT_DEGREE) -> None:
+        super().__init__(nodes)
+        if degree < 1:
+            raise FFPlannerError(f"hp_radau: points per segment must be at least 1, got {degree}")
+        points = nodes - 1
+        k = math.ceil(points / degree)
+        base, extra = divmod(points, k)
+        self.segment_points = [base + (1 if i < extra else 0) for i in range(k)]
+        first = np.concatenate([[0], np.cumsum(self.segment_points)]).astype(int)
+        self.segment_first_node = first  # node index of each segment's start (and N - 1 at the end)
+        self.segment_bounds = first / points
+        tau = np.zeros(nodes)
+        D = np.zeros((points, nodes))
+        scale = np.zeros(points)
+        weights = np.zeros(nodes)
+        self._segments: list[dict[str, np.ndarray]] = []
+        for seg, n in enumerate(self.segment_points):
+            a, h = self.segment_bounds[seg], self.segment_bounds[seg + 1] - self.segment_bounds[seg]
+            r = radau_points(n)
+            support = np.concatenate([[-1.0], r])
+            b = _barycentric(support)
+            idx = first[seg] + np.arange(n + 1)
+            tau[idx[1:]] = a + 0.5 * h * (r + 1.0)
+            D[np.ix_(idx[1:] - 1, idx)] = differentiation_matrix(support, b)[1:]
+            scale[idx[1:] - 1] = 0.5 * h
+            weights[idx[1:]] = 0.5 * h * radau_weights(r)
+            self._segments.append({"support": support, "b": b, "r": r, "b_r": _barycentric(r)})
+        tau[-1] = 1.0
+        self._tau = tau
+        self.D = D
+        """(N - 1) x N: row i - 1 gives the derivative (in segment s) at node i."""
+        self.scale = scale
+        """h_k / 2 of the segment collocating node i (row i - 1)."""
+        self.weights = weights
+        """int_0^1 g dtau ~ sum_j weights_j g_j (zero at node 0 and at no other node)."""
+
+    @property
+    def tau(self) -> np.ndarray:
+        return self._tau
+
+    @property
+    def defect_nodes(self) -> np.ndarray:
+        return np.arange(1, self.nodes)
+
+    def defects(self, X: ca.MX, F: ca.MX, tf: ca.MX) -> ca.MX:
+        D = ca.sparsify(ca.DM(self.D.T))  # block-sparse
+        return X @ D - tf * (F[:, 1:] @ ca.DM(np.diag(self.scale)))
+
+    def integral(self, g: ca.MX, tf: ca.MX) -> ca.MX:
+        return tf * (g @ ca.DM(self.weights))
+
+    def _segment_of(self, t: float) -> int:
+        return min(int(np.searchsorted(self.segment_bounds, t, side="right")) - 1, len(self.segment_points) - 1)
+
+    def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
+        tq = np.clip(np.asarray(tau_query, dtype=float), 0.0, 1.0)
+        W = np.zeros((len(tq), self.nodes))
+        for i, t in enumerate(tq):
+            seg = self._segment_of(t)
+            data, first = self._segments[seg], self.segment_first_node[seg]
+            s = self._local(seg, t)
+            W[i, first : first + len(data["support"])] = _lagrange_row(data["support"], data["b"], s)
+        return W
+
+    def control_interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
+        tq = np.clip(np.asarray(tau_query, dtype=float), 0.0, 1.0)
+        W = np.zeros((len(tq), self.nodes))
+        for i, t in enumerate(tq):
+            seg = self._segment_of(t)
+            data, first = self._segments[seg], self.segment_first_node[seg]
+            s = self._local(seg, t)
+            W[i, first + 1 : first + 1 + len(data["r"])] = _lagrange_row(data["r"], data["b_r"], s)
+        return W
+
+    def control_equalities(self) -> np.ndarray:
+        # u_0 = segment 0's control polynomial at its start: row (e_0 - W(0)) u = 0
+        row = -self.control_interpolation_matrix(np.array([0.0]))
+        row[0, 0] += 1.0
+        return row
+
+    def _local(self, seg: int, t: float) -> float:
+        a, b = self.segment_bounds[seg], self.segment_bounds[seg + 1]
+        return 2.0 * (t - a) / (b - a) - 1.0
