@@ -39,5 +39,6 @@ ff_planner:
       inertia: [579.28, 0.0, 0.0, 0.0, 579.28, 0.0, 0.0, 0.0, 579.28]   # kg m^2, body frame, row-major
       grasp_point: [0.0, -1.6, 0.0]   # m, body frame
       approach_axis: [0.0, 1.0, 0.0]  # body frame: the tool moves along it into the target
+      feature_radius: 0.05            # the grasp feature (nozzle): a cylinder from the grasp point into the body, m
       shape: box                      # box | cylinder (axis along body y)
       size: [2.0, 2.0, 2.0]           # box edges, or [radius, length], m

@@ -195,6 +195,7 @@ def _target_to_dict(target: TargetMotion, tf: float) -> dict[str, Any]:
         "angular_velocity": _arr(st.angular_velocity),
         "grasp_point_body": _arr(body.grasp_point_body),
         "approach_axis_body": _arr(body.approach_axis_body),
+        "feature_radius_m": body.feature_radius,
         "grasp_position_tf": _arr(g_pos),
         "grasp_velocity_tf": _arr(g_vel),
         "grasp_axis_tf": _arr(g_axis),
@@ -209,6 +210,7 @@ def _target_from_dict(tg: dict[str, Any]) -> TargetMotion:
         size=tuple(float(s) for s in tg["size"]),
         grasp_point_body=np.asarray(tg["grasp_point_body"], dtype=float),
         approach_axis_body=np.asarray(tg["approach_axis_body"], dtype=float),
+        feature_radius=float(tg.get("feature_radius_m", 0.0)),
     )
     state = TargetState(
         t=0.0,

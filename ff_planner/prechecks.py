@@ -280,20 +280,21 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
         )
 
     # collision at t_0, and the volume the target sweeps while the arm is at rest there
-    geom, target_id = chaser.geometry.with_target(motion.body)
+    scene = chaser.geometry.with_target(motion.body)
+    geom = scene.model
     gdata = pin.GeometryData(geom)  # placements are re-read from ``geom`` at every update
     times = _sweep_times(request, motion)
     start = times[0]
     _, rate = motion.spin_axis_and_rate
     for t in times:
-        geom.geometryObjects[target_id].placement = motion.shape_placement(t)
+        scene.place(motion, t)
         pin.computeDistances(m, d, geom, gdata, q0)
         worst = min(range(len(geom.collisionPairs)), key=lambda k: gdata.distanceResults[k].min_distance)
         depth = gdata.distanceResults[worst].min_distance
         if depth < 0:
             pair = geom.collisionPairs[worst]
             names = f"{geom.geometryObjects[pair.first].name} / {geom.geometryObjects[pair.second].name}"
-            if target_id not in (pair.first, pair.second):
+            if not (scene.is_target(pair.first) or scene.is_target(pair.second)):
                 reason = f"the chaser at t_0 is in collision with itself: {names}, {100 * -depth:.1f} cm deep"
             elif t == start and not request.state_at_tf:
                 reason = f"the chaser at t_0 is in collision: {names}, {100 * -depth:.1f} cm deep"

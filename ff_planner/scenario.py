@@ -26,7 +26,7 @@ from ff_planner.model.robot import Chaser, RootJoint
 from ff_planner.paths import resolve_repo_path
 from ff_planner.prechecks import plane_problems
 from ff_planner.request import CaptureRequest, MayerUnit
-from ff_planner.target import TargetBody, TargetShape, TargetState, inertia_problem
+from ff_planner.target import DEFAULT_FEATURE_RADIUS_M, TargetBody, TargetShape, TargetState, inertia_problem
 
 __all__ = [
     "ScenarioError",
@@ -194,6 +194,7 @@ def _target(r: _Reader) -> TargetSpec:
         size=tuple(float(s) for s in size),
         grasp_point_body=r.array("grasp_point_body", (3,)),
         approach_axis_body=axis / np.linalg.norm(axis),
+        feature_radius=r.number("feature_radius_m", DEFAULT_FEATURE_RADIUS_M, minimum=0.0),
     )
     state = TargetState(
         t=0.0,

@@ -79,6 +79,10 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
     return np.array([q.x, q.y, q.z, q.w])
 
 
+DEFAULT_FEATURE_RADIUS_M = 0.05
+"""Radius of the grasp feature (nozzle) when a scenario or message does not give one, m."""
+
+
 @dataclass(frozen=True)
 class TargetBody:
     """Mass properties, shape and grasp feature of the target.
@@ -92,6 +96,10 @@ class TargetBody:
         grasp_point_body: the grasp point in the body frame, m.
         approach_axis_body: unit vector in the body frame along which the tool approaches
             the grasp point (pointing from the grasp point into the target).
+        feature_radius: radius of the grasp feature (the nozzle), m: a cylinder of this radius
+            from the grasp point along the approach axis into the body (``feature_segment``),
+            which every chaser body but the one holding the grasp frame must keep clear of;
+            0 leaves the feature out.
     """
 
     mass: float
@@ -100,6 +108,7 @@ class TargetBody:
     size: tuple[float, ...]
     grasp_point_body: np.ndarray
     approach_axis_body: np.ndarray
+    feature_radius: float = DEFAULT_FEATURE_RADIUS_M
 
     # -- the shape, for collisions and drawing ------------------------------------------------
     @property
@@ -135,6 +144,29 @@ class TargetBody:
             r, length = self.size
             return coal.Cylinder(r, length)
         return coal.Box(*self.size)
+
+    # -- the grasp feature (nozzle) -------------------------------------------------------------
+    def feature_segment(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(start g, unit axis a, length l) of the feature's axis, body frame: from the grasp
+        point g along the approach axis a to the plane through the centre of mass normal to a,
+        l = max(0, -g . a) (the part inside the body is covered by the body)."""
+        g = np.asarray(self.grasp_point_body, dtype=float)
+        a = np.asarray(self.approach_axis_body, dtype=float)
+        a = a / np.linalg.norm(a)
+        return g, a, max(0.0, float(-g @ a))
+
+    @property
+    def has_feature(self) -> bool:
+        """Whether the feature is modelled (a radius and a length above 1 mm)."""
+        return self.feature_radius > 1e-3 and self.feature_segment()[2] > 1e-3
+
+    def feature_geometry(self) -> tuple[coal.CollisionGeometry, pin.SE3]:
+        """The feature as a coal cylinder and its placement in the body frame (the cylinder's
+        own z axis along the approach axis, centred on the segment)."""
+        g, a, length = self.feature_segment()
+        z = np.array([0.0, 0.0, 1.0])
+        R = pin.Quaternion.FromTwoVectors(z, a).toRotationMatrix()
+        return coal.Cylinder(self.feature_radius, length), pin.SE3(R, g + 0.5 * length * a)
 
 
 @dataclass(frozen=True)
@@ -259,6 +291,11 @@ class TargetMotion:
         """Placement (world) of the body's collision shape at t (see ``TargetBody.shape_rotation``)."""
         R, _ = self.rotation_and_rate(t)
         return pin.SE3(R @ self.body.shape_rotation, self.com_position(t))
+
+    def feature_placement(self, t: float) -> pin.SE3:
+        """Placement (world) of the grasp feature's cylinder at t (``TargetBody.feature_geometry``)."""
+        R, _ = self.rotation_and_rate(t)
+        return pin.SE3(R, self.com_position(t)) * self.body.feature_geometry()[1]
 
     # -- the grasp feature --------------------------------------------------------------------
     def grasp(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

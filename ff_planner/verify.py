@@ -17,8 +17,12 @@
 3. Limits: joint positions, rates and torques on every sample of the plan, and positions and
    rates along the re-simulation (excess relative to the limit).
 4. Collisions: coal distances between the URDF collision geometry of non-adjacent chaser
-   bodies and between every chaser body and the target's body, along the re-simulation
-   (the pairs of ``ff_planner.model.geometry``, the same the NLP keeps apart).
+   bodies, between every chaser body and the target's body, and between every body but the
+   gripper and the grasp feature (nozzle), along the re-simulation (the pairs of
+   ``ff_planner.model.geometry``, the same the NLP keeps apart). The NLP imposes its
+   clearances at its nodes only (with ``collision_margin_m`` to spare); this check runs
+   between them, at least every ``collision_period_s`` and ``collision_samples`` times, so a
+   plan that cuts a corner between nodes fails here, naming the pair and the time.
 """
 
 from __future__ import annotations
@@ -71,6 +75,9 @@ class VerifyTolerances:
     min_clearance_m: float = 0.0
     max_step_s: float = 0.01
     collision_samples: int = 200
+    """At least this many instants of the re-simulation are checked for collisions ..."""
+    collision_period_s: float = 0.02
+    """... and at most this far apart, s."""
 
     @classmethod
     def strict(cls) -> VerifyTolerances:
@@ -343,12 +350,14 @@ def verify_plan(
         out._add(f"{name} limit", excess, tol.limit_relative, "of the limit", detail=f"{names[j]} at t = {times[k]:.3f} s")
 
     # 4. collisions along the re-simulation
-    geom, target_id = chaser.geometry.with_target(target.body)
+    scene = chaser.geometry.with_target(target.body)
+    geom = scene.model
     gdata = pin.GeometryData(geom)  # placements are re-read from ``geom`` at every update
-    idx = np.unique(np.linspace(0, len(ts) - 1, tol.collision_samples).round().astype(int))
+    n_check = max(tol.collision_samples, math.ceil(ts[-1] / tol.collision_period_s) + 1)
+    idx = np.unique(np.linspace(0, len(ts) - 1, n_check).round().astype(int))
     best = math.inf
     for k in idx:
-        geom.geometryObjects[target_id].placement = target.shape_placement(ts[k])
+        scene.place(target, ts[k])
         pin.computeDistances(m, d, geom, gdata, Q[k])
         for pair, res in zip(geom.collisionPairs, gdata.distanceResults, strict=True):
             if res.min_distance < best:

@@ -101,3 +101,19 @@ def test_default_tolerances_catch_gross_errors(solved) -> None:
     v = _verify(solved, tol=VerifyTolerances(), tau_of_t=lambda t: 1.2 * torque(t), samples=dc.replace(samples, tau=1.2 * samples.tau))
     assert {"grasp position", "file replay position"} <= _failed(v)
     assert _verify(solved, tol=VerifyTolerances()).passed
+
+
+def test_a_grasp_feature_reaching_past_the_gripper_is_hit_by_the_arm(solved) -> None:
+    """The plan was made around a 5 cm nozzle whose tip the gripper holds; a nozzle 0.7 m
+    longer (its tip 0.7 m further out along the approach axis) runs through the gripper into
+    the link behind it: the clearance check fails naming the feature and that link. The
+    gripper's own body, which must touch the feature, is never counted."""
+    _, _, outcome, _, _ = solved
+    body = outcome.target.body
+    assert body.has_feature
+    g, a, _ = body.feature_segment()
+    longer = dc.replace(body, grasp_point_body=g - 0.7 * a, feature_radius=0.1)
+    v = _verify(solved, target=dc.replace(outcome.target, body=longer))
+    assert "clearance" in _failed(v)
+    detail = v.check("clearance").detail
+    assert "target_feature" in detail and "link_3" in detail, detail

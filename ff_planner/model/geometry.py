@@ -5,7 +5,9 @@ NLP's smooth clearances (``ff_planner.ocp.collision``) and the exact coal check
 Objects come from the URDF's ``<collision>`` elements (``pin.buildGeomFromUrdfString``). Two
 objects are checked against each other unless their bodies are the same or adjacent
 (parent/child joints) in the kinematic tree, or the pair is disabled in the chaser's SRDF
-(``Chaser.disabled_collision_pairs``). The target is checked against every chaser object.
+(``Chaser.disabled_collision_pairs``). The target's body is checked against every chaser
+object; its grasp feature (the nozzle, ``TargetBody.feature_geometry``) against every chaser
+object but those of the body that holds the grasp frame (it is there to touch the feature).
 """
 
 from __future__ import annotations
@@ -16,12 +18,33 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ff_planner.target import TargetBody
+from ff_planner.target import TargetBody, TargetMotion
 
-__all__ = ["ChaserGeometry", "TARGET_OBJECT", "closest_approach"]
+__all__ = ["ChaserGeometry", "TargetCollision", "TARGET_OBJECT", "FEATURE_OBJECT", "closest_approach"]
 
 TARGET_OBJECT = "target_body"
 """Name of the target's object in ``ChaserGeometry.with_target``'s geometry model."""
+FEATURE_OBJECT = "target_feature"
+"""Name of the target's grasp feature (nozzle) object there."""
+
+
+@dataclass
+class TargetCollision:
+    """A chaser geometry model with the target's body (and grasp feature) added and every
+    checked pair registered; ``place`` moves the target's objects to their pose at t."""
+
+    model: pin.GeometryModel
+    target_id: int
+    feature_id: int | None
+
+    def place(self, motion: TargetMotion, t: float) -> None:
+        """Put the target's objects where ``motion`` has them at t (world)."""
+        self.model.geometryObjects[self.target_id].placement = motion.shape_placement(t)
+        if self.feature_id is not None:
+            self.model.geometryObjects[self.feature_id].placement = motion.feature_placement(t)
+
+    def is_target(self, i: int) -> bool:
+        return i in (self.target_id, self.feature_id)
 
 
 @dataclass(frozen=True)
@@ -38,14 +61,17 @@ class ChaserGeometry:
     model: pin.GeometryModel
     bodies: tuple[str, ...]
     pairs: tuple[tuple[int, int], ...]
+    grasp_joint: int = 0
+    """The joint the grasp frame moves with: its objects may touch the grasp feature."""
     _pair_set: frozenset[tuple[int, int]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_pair_set", frozenset(self.pairs))
 
     @classmethod
-    def of(cls, model: pin.Model, urdf_xml: str, disabled: frozenset[frozenset[str]]) -> ChaserGeometry:
-        """Build the geometry of the chaser ``model`` from its URDF text and SRDF pairs."""
+    def of(cls, model: pin.Model, urdf_xml: str, disabled: frozenset[frozenset[str]], grasp_joint: int = 0) -> ChaserGeometry:
+        """Build the geometry of the chaser ``model`` from its URDF text and SRDF pairs;
+        ``grasp_joint`` is the joint of the grasp frame."""
         geom = pin.buildGeomFromUrdfString(model, urdf_xml, pin.GeometryType.COLLISION)
         objs = geom.geometryObjects
         bodies = tuple(model.frames[g.parentFrame].name for g in objs)
@@ -57,25 +83,37 @@ class ChaserGeometry:
             return not adjacent and frozenset((bodies[i], bodies[j])) not in disabled
 
         pairs = tuple((i, j) for i in range(len(objs)) for j in range(i + 1, len(objs)) if checked(i, j))
-        return cls(geom, bodies, pairs)
+        return cls(geom, bodies, pairs, grasp_joint)
 
     def checked(self, i: int, j: int) -> bool:
         """Whether objects i and j (any order) are checked against each other."""
         return (min(i, j), max(i, j)) in self._pair_set
 
-    def with_target(self, body: TargetBody) -> tuple[pin.GeometryModel, int]:
+    def touches_feature(self, i: int) -> bool:
+        """Whether chaser object i belongs to the body holding the grasp frame."""
+        return bool(self.model.geometryObjects[i].parentJoint == self.grasp_joint)
+
+    def with_target(self, body: TargetBody) -> TargetCollision:
         """A clone of the chaser's geometry model with the target's shape added (object
-        ``TARGET_OBJECT``, placed in the world: set its ``placement`` per instant) and every
-        checked pair registered; returns (model, target object index)."""
+        ``TARGET_OBJECT``) and, if modelled, its grasp feature (``FEATURE_OBJECT``), both
+        placed in the world per instant (``TargetCollision.place``), and every checked pair
+        registered."""
         geom = self.model.clone()
+        n = geom.ngeoms
         target_id = geom.addGeometryObject(
             pin.GeometryObject(TARGET_OBJECT, 0, 0, pin.SE3.Identity(), body.collision_geometry())
         )
+        feature_id = None
+        if body.has_feature:
+            shape, _ = body.feature_geometry()
+            feature_id = geom.addGeometryObject(pin.GeometryObject(FEATURE_OBJECT, 0, 0, pin.SE3.Identity(), shape))
         for i, j in self.pairs:
             geom.addCollisionPair(pin.CollisionPair(i, j))
-        for i in range(target_id):
+        for i in range(n):
             geom.addCollisionPair(pin.CollisionPair(i, target_id))
-        return geom, target_id
+            if feature_id is not None and not self.touches_feature(i):
+                geom.addCollisionPair(pin.CollisionPair(i, feature_id))
+        return TargetCollision(geom, target_id, feature_id)
 
 
 def closest_approach(

@@ -57,7 +57,8 @@ class Chaser:
     @cached_property
     def geometry(self) -> ChaserGeometry:
         """The collision objects and checked pairs (built once per chaser)."""
-        return ChaserGeometry.of(self.model, self.urdf_xml, self.disabled_collision_pairs)
+        grasp_joint = int(self.model.frames[self.grasp_frame_id()].parentJoint)
+        return ChaserGeometry.of(self.model, self.urdf_xml, self.disabled_collision_pairs, grasp_joint)
 
     @property
     def disabled_collision_pairs(self) -> frozenset[frozenset[str]]:

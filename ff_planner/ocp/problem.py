@@ -74,8 +74,12 @@ class TargetParameters:
     L_t: np.ndarray
     h0: np.ndarray
     """The chaser's conserved momentum (P, L) on the rows the root moves in, see StateLayout."""
+    feature_radius: float = 0.0
+    """Radius of the grasp feature's cylinder, m (0: not modelled)."""
+    feature_length: float = 0.0
+    """Length of its axis from the grasp point into the body, m (``TargetBody.feature_segment``)."""
 
-    SIZE_FIXED = 3 + 3 + 9 + 3 + 1 + 1 + 3 + 3 + 3 + 3 + 1 + 3 + 3
+    SIZE_FIXED = 3 + 3 + 9 + 3 + 1 + 1 + 3 + 3 + 3 + 3 + 1 + 3 + 3 + 2
 
     @classmethod
     def of(cls, motion: TargetMotion, *, ref_at_tf: bool, h0: np.ndarray) -> TargetParameters:
@@ -96,6 +100,8 @@ class TargetParameters:
             semi_axes=body.semi_axes,
             L_t=motion.angular_momentum(),
             h0=np.asarray(h0, dtype=float),
+            feature_radius=body.feature_radius if body.has_feature else 0.0,
+            feature_length=body.feature_segment()[2] if body.has_feature else 0.0,
         )
 
     def pack(self) -> np.ndarray:
@@ -115,6 +121,7 @@ class TargetParameters:
                 [1.0 if self.is_cylinder else 0.0],
                 self.semi_axes,
                 self.L_t,
+                [self.feature_radius, self.feature_length],
                 self.h0,
             ]
         )
@@ -159,7 +166,7 @@ class CaptureProblem:
         s, dphi = x[: layout.ns], x[layout.ns :]
         q = layout.q_of(s)
         nb = ch.nv_base
-        h0 = p[TargetParameters.SIZE_FIXED :]
+        h0 = p[TargetParameters.SIZE_FIXED :]  # after the fixed block, see TargetParameters.pack
         Ag, _hg, com = sym.ccrba(q, ca.SX.zeros(layout.nv))
         # momentum about the inertial origin: (P, L) = T(com) A_g v with L = L_g + com x P
         T = ca.SX.eye(6)
@@ -191,6 +198,7 @@ class CaptureProblem:
         axis, rate, ref_at_tf = p[15:18], p[18], p[19]
         r_body, a_body, e1_body, e2_body = p[20:23], p[23:26], p[26:29], p[29:32]
         is_cyl, semi, L_t = p[32], p[33:36], p[36:39]
+        feature_r, feature_l = p[39], p[40]
         dt = t - ref_at_tf * tf
         K = _skew(axis)
         R_t = (ca.SX.eye(3) + ca.sin(rate * dt) * K + (1 - ca.cos(rate * dt)) * (K @ K)) @ R_ref
@@ -243,6 +251,8 @@ class CaptureProblem:
         names = [f"{cm.spheres[i].body} / {cm.spheres[j].body}" for i, j in cm.sphere_pairs]
         names += [f"{cm.boxes[b].body} / {cm.spheres[i].body}" for b, i in cm.box_pairs]
         names += [f"{sp.body} / target" for sp in cm.spheres]
+        feature_spheres = [i for i, sp in enumerate(cm.spheres) if not ch.geometry.touches_feature(sp.obj)]
+        names += [f"{cm.spheres[i].body} / grasp feature" for i in feature_spheres]
         self.clearance_names = names
         """Bodies of each clearance row (sphere pairs, box-sphere pairs, sphere-target)."""
         for i, j in cm.sphere_pairs:
@@ -259,6 +269,16 @@ class CaptureProblem:
         for i, sp in enumerate(cm.spheres):
             local = R_t.T @ (centers[i] - c_t)
             clear.append(superellipsoid_log(local, semi, sp.radius + margin, is_cyl))
+        # the grasp feature: a cylinder of radius feature_r on the segment g + a s, 0 <= s <= l
+        # (body frame); a sphere keeps |p - nearest point| >= rho + r + margin. Off (row = 1)
+        # when feature_r = 0.
+        has_feature = ca.if_else(feature_r > 0, 1.0, 0.0)
+        for i in feature_spheres:
+            local = R_t.T @ (centers[i] - c_t)
+            along = ca.fmin(ca.fmax(ca.dot(local - r_body, a_body), 0.0), feature_l)
+            gap = local - r_body - along * a_body
+            need = cm.spheres[i].radius + feature_r + margin
+            clear.append(has_feature * (ca.dot(gap, gap) - need**2) / need**2 + (1.0 - has_feature))
         self.n_clearances = len(clear)
         self.clearance = ca.Function("clearance", [x, t, tf, p, margin], [ca.vertcat(*clear)])
 

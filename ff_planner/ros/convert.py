@@ -79,6 +79,7 @@ def target_body(cfg: NodeConfig, request: PlanRequest | None = None) -> TargetBo
         size=tuple(float(s) for s in cfg["target.size"]),
         grasp_point_body=grasp,
         approach_axis_body=axis / np.linalg.norm(axis),
+        feature_radius=float(cfg["target.feature_radius"]),
     )
 
 

@@ -74,6 +74,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("target.inertia", "double[]", "target inertia about its centre of mass, body frame, row-major, kg m^2", length=9),
     ParamSpec("target.grasp_point", "double[]", "grasp point, target body frame, m", length=3),
     ParamSpec("target.approach_axis", "double[]", "approach direction into the target, body frame", length=3),
+    ParamSpec("target.feature_radius", "double", "grasp feature (nozzle) radius: a cylinder from the grasp point inward, m (0: none)", 0.0, 10.0),
     ParamSpec("target.shape", "string", "target body shape for collisions", choices=("box", "cylinder")),
     ParamSpec("target.size", "double[]", "box edges [x, y, z] or cylinder [radius, length] (axis body y), m"),
 )

@@ -64,18 +64,20 @@ def test_limits_and_collision_geometry(urdf) -> None:
     assert c.total_mass == pytest.approx(868.92 + (140.38 if urdf == PLANAR_URDF else 140.0))
 
 
-def test_srdf_disables_the_always_overlapping_pairs_of_the_3d_chaser() -> None:
+def test_srdf_disables_only_the_pair_that_never_touches() -> None:
+    """The 3D chaser's SRDF keeps link_5 / grasp_tool out (proven clear by sampling in
+    test_geometry.py); the pairs that do touch are checked, by spheres in the NLP."""
     from ff_planner.model import load_chaser
     from ff_planner.ocp.collision import chaser_collision_model
 
     c = load_chaser(URDF_3D, "free_flyer", "grasp_tool")
     disabled = c.disabled_collision_pairs
-    assert frozenset(("link_4", "link_6")) in disabled and len(disabled) == 4
+    assert disabled == {frozenset(("link_5", "grasp_tool"))}
     cm = chaser_collision_model(c)
     bodies = {frozenset((cm.spheres[i].body, cm.spheres[j].body)) for i, j in cm.sphere_pairs}
     bodies |= {frozenset((cm.boxes[b].body, cm.spheres[s].body)) for b, s in cm.box_pairs}
     assert not bodies & disabled
-    assert frozenset(("link_2", "link_4")) in bodies  # still checked
+    assert {frozenset(("link_2", "link_4")), frozenset(("base_link", "link_2")), frozenset(("link_4", "link_6"))} <= bodies
     # the planar chaser has no SRDF: only adjacency is skipped
     planar = load_chaser(PLANAR_URDF, "planar", "grasp_tool")
     assert planar.disabled_collision_pairs == frozenset()

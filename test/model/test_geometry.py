@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from ff_planner.model.geometry import TARGET_OBJECT
 from ff_planner.ocp.collision import chaser_collision_model
@@ -51,11 +52,37 @@ def test_nlp_spheres_use_the_same_pairs(chaser) -> None:
 def test_with_target_adds_the_target_to_a_clone(chaser) -> None:
     geometry = chaser.geometry
     n = geometry.model.ngeoms
-    geom, target_id = geometry.with_target(_target())
+    scene = geometry.with_target(_target())  # grasp point at the centre: no feature to model
+    geom, target_id = scene.model, scene.target_id
     assert geometry.model.ngeoms == n  # the chaser's own model is untouched
     assert geom.ngeoms == n + 1 and geom.geometryObjects[target_id].name == TARGET_OBJECT
+    assert scene.feature_id is None
     pairs = {(p.first, p.second) for p in geom.collisionPairs}
     assert pairs == set(geometry.pairs) | {(i, target_id) for i in range(n)}
+
+
+def test_the_grasp_feature_is_kept_clear_of_every_body_but_the_gripper(chaser) -> None:
+    """A nozzle 0.6 m out of a 2 m box: a cylinder from the grasp point along the approach
+    axis to the body's centre plane; every chaser object is checked against it except the
+    ones of the body holding the grasp frame."""
+    import dataclasses as dc
+
+    from ff_planner.model.geometry import FEATURE_OBJECT
+
+    body = dc.replace(_target(), shape="box", size=(2.0, 2.0, 2.0), grasp_point_body=np.array([0.0, -1.6, 0.0]), feature_radius=0.1)
+    g, a, length = body.feature_segment()
+    assert length == pytest.approx(1.6) and a @ np.array([0.0, 1.0, 0.0]) == pytest.approx(1.0)
+    shape, placement = body.feature_geometry()
+    np.testing.assert_allclose(placement.translation, [0.0, -0.8, 0.0], atol=1e-12)
+    np.testing.assert_allclose(placement.rotation[:, 2], a, atol=1e-12)  # cylinder axis z along a
+    geometry = chaser.geometry
+    scene = geometry.with_target(body)
+    assert scene.feature_id is not None and scene.model.geometryObjects[scene.feature_id].name == FEATURE_OBJECT
+    with_feature = {p.first for p in scene.model.collisionPairs if p.second == scene.feature_id}
+    gripper = {i for i in range(geometry.model.ngeoms) if geometry.touches_feature(i)}
+    assert gripper and "grasp_tool" in {geometry.bodies[i] for i in gripper}
+    assert with_feature == set(range(geometry.model.ngeoms)) - gripper
+    assert not body.__class__(**{**body.__dict__, "feature_radius": 0.0}).has_feature
 
 
 SRDF_SAMPLES = 20000

@@ -277,3 +277,42 @@ def test_3d_chaser_with_a_free_flyer_root_plans_and_verifies() -> None:
     assert plan.summary.eq6_satisfied
     assert np.shape(plan.q_arm)[1] == 6 and np.shape(plan.base_orientation)[1] == 4
     np.testing.assert_allclose(np.linalg.norm(plan.base_orientation, axis=1), 1.0, atol=1e-9)
+
+
+def test_nlp_keeps_every_body_but_the_gripper_off_the_grasp_feature(planner, base_input) -> None:
+    """The feature's clearance rows: a sphere of link_2 on the feature's axis gives -1 (gap 0),
+    one 1 m off it a positive row; the gripper's spheres have no row; radius 0 turns the rows
+    off (= 1)."""
+    import dataclasses as dc
+
+    import pinocchio as pin
+
+    from ff_planner.ocp.problem import TargetParameters
+    from ff_planner.target import TargetMotion
+
+    problem, chaser = planner.problem, planner.chaser
+    names = problem.clearance_names
+    rows = [k for k, n in enumerate(names) if n.endswith("/ grasp feature")]
+    assert rows and not any(n.startswith(("link_4 /", "grasp_tool /")) for n in (names[k] for k in rows))
+    k = next(k for k in rows if names[k].startswith("link_2 /"))
+    # put the grasp point on the first link_2 sphere's centre, feature axis along +y world
+    cm = problem.collision
+    i = next(j for j, sp in enumerate(cm.spheres) if sp.body == "link_2")
+    m, d = chaser.model, chaser.model.createData()
+    pin.forwardKinematics(m, d, base_input.q0)
+    centre = d.oMi[cm.spheres[i].joint].act(cm.spheres[i].center)
+    layout = problem.layout
+    x = np.concatenate([layout.s_of_q(base_input.q0), np.zeros(layout.nu)])
+    body = base_input.target_body  # grasp point (0, -1.6, 0), axis +y body: the feature runs +y from it
+
+    def row(offset: np.ndarray, radius: float) -> float:
+        b = dc.replace(body, feature_radius=radius)
+        com = centre + offset + np.array([0.0, 1.6, 0.0])
+        st = dc.replace(base_input.target_state, t=0.0, com_position=com, orientation=np.array([0.0, 0.0, 0.0, 1.0]))
+        motion = TargetMotion(b, st)
+        p = TargetParameters.of(motion, ref_at_tf=False, h0=np.zeros(layout.n_momentum)).pack()
+        return float(problem.clearance(x, 0.0, 5.0, p, 0.05).full().ravel()[k])
+
+    assert row(np.zeros(3), 0.05) == pytest.approx(-1.0, abs=1e-9)
+    assert row(np.array([1.0, 0.8, 0.0]), 0.05) > 0.0
+    assert row(np.zeros(3), 0.0) == pytest.approx(1.0)
