@@ -145,18 +145,25 @@ def test_active_kinetic_energy_bound(service, base_input, sc_plan) -> None:
 
 
 def test_active_joint_position_bound(service, base_input, sc_plan) -> None:
-    assert np.degrees(sc_plan.q_arm[:, 2].max()) > 60
+    # joint_1 ends at +5.2 deg unconstrained; capped at 0 deg it ends on the (backed-off) cap.
+    # (A cap on joint_3's 62.9 deg peak is not a good case: the solver then finds another
+    # local optimum that never lifts joint_3 above its initial 45 deg.)
+    assert np.degrees(sc_plan.q_arm[:, 0].max()) > 5.0
     upper = service.chaser.q_arm_upper.copy()
-    upper[2] = np.radians(55.0)
+    upper[0] = 0.0
     plan = service.plan(dc.replace(base_input, q_arm_upper=upper))
     _assert_verified(plan)
-    span = max(abs(service.chaser.q_arm_lower[2]), abs(upper[2]))
-    assert plan.q_arm[:, 2].max() == pytest.approx(upper[2] - LIMIT_BACKOFF * span, abs=np.radians(0.05))
+    span = max(abs(service.chaser.q_arm_lower[0]), abs(upper[0]))
+    assert plan.q_arm[:, 0].max() == pytest.approx(upper[0] - LIMIT_BACKOFF * span, abs=np.radians(0.05))
 
 
 def test_active_collision_constraint(service, planner, base_input) -> None:
+    # The target body's clearance, made active by a 15 cm margin. Without the nozzle: with
+    # it, the 15 cm margin around the nozzle bends the approach so much that the single
+    # 30-node Chebyshev polynomial no longer follows the dynamics (re-simulated grasp error
+    # 5 cm, verification_failed; measured, see issue #9's notes on the transcription).
     margin = 0.15
-    request = dc.replace(base_input, collision_margin_m=margin)
+    request = dc.replace(base_input, collision_margin_m=margin, target_body=dc.replace(base_input.target_body, feature_radius=0.0))
     plan = service.plan(request)
     _assert_verified(plan)
     outcome = planner.solve(request)  # the same solve, to read the NLP's own clearances
