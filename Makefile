@@ -83,8 +83,8 @@ demo: setup
 	$(PY) tools/demo_gnc.py
 
 bench: setup
-	@$(PY) tools/bench.py --repeat 3
-	$(PY) tools/bench_node.py --runs 5
+	@$(VENV)/bin/ff-planner bench --repeat 5 --output out/bench
+	$(PY) tools/bench_node.py --runs 5 | tee out/bench/node_latency.txt
 
 lock:
 	@tmp=$$(mktemp -d)

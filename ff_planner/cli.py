@@ -209,6 +209,27 @@ def _cmd_record(args: argparse.Namespace) -> int:
     return record_main(Path(args.output), duration_s=args.duration, topics=topics)
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from ff_planner.bench import DEFAULT_METHODS, MethodSpec, markdown_table, run_bench, write
+
+    methods = list(DEFAULT_METHODS)
+    if args.method:
+        methods = []
+        for item in args.method:
+            name, _, nodes = item.partition(":")
+            if not nodes.isdigit():
+                raise UsageError(f"--method wants METHOD:NODES, e.g. hp_radau:41; got {item!r}")
+            methods.append(MethodSpec(f"{name}, {nodes}", name, int(nodes)))
+    if args.repeat < 1:
+        raise UsageError(f"--repeat must be >= 1, got {args.repeat}")
+    say = (lambda _text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    result = run_bench(args.scenario or ["paper_sc_target", "paper_vega_rb"], methods, repeat=args.repeat, slsqp=not args.no_slsqp, say=say)
+    js, md = write(result, Path(args.output))
+    print(markdown_table(result))
+    print(f"wrote {js} and {md}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ff-planner", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -241,6 +262,14 @@ def build_parser() -> argparse.ArgumentParser:
     p_rec.add_argument("--duration", type=float, default=30.0, help="seconds to record")
     p_rec.add_argument("--topic", action="append", help="topic to record (repeatable; default: all outputs)")
     p_rec.set_defaults(func=_cmd_record)
+    p_bench = sub.add_parser("bench", help="time and verify the planner's methods side by side (what `make bench` runs)")
+    p_bench.add_argument("--scenario", action="append", help="bundled scenario name (repeatable; default: both paper cases)")
+    p_bench.add_argument("--method", action="append", help="METHOD:NODES to compare (repeatable; default: the paper's and the others)")
+    p_bench.add_argument("--repeat", type=int, default=5, help="solves per (scenario, method); the table gives medians")
+    p_bench.add_argument("--no-slsqp", action="store_true", help="skip the SLSQP stand-in for fmincon (minutes)")
+    p_bench.add_argument("--output", default="out/bench", help="folder for bench.json and bench.md")
+    p_bench.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p_bench.set_defaults(func=_cmd_bench)
     return parser
 
 

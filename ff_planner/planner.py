@@ -86,6 +86,22 @@ class Trajectory:
 
 
 @dataclass(frozen=True)
+class PreparedRequest:
+    """What ``Planner.prepare`` derives from a request: the target's motion, the initial
+    state x0 (arm at rest, base velocity v0 of the pre-load), L_t, the NLP's packed target
+    parameters, the weights (k1 in the NLP's units), the bounds and the collision margin."""
+
+    motion: TargetMotion
+    x0: np.ndarray
+    v0: np.ndarray
+    L_t: np.ndarray
+    p_target: np.ndarray
+    kappa: np.ndarray
+    bounds: NLPBounds
+    margin: float
+
+
+@dataclass(frozen=True)
 class SolveOutcome:
     """What the solver steps returned, before sampling and verification."""
 
@@ -215,6 +231,26 @@ class Planner:
         return X
 
     # -- the pipeline -------------------------------------------------------------------------
+    def prepare(self, request: CaptureRequest) -> PreparedRequest:
+        """The numbers every solve of ``request`` starts from (no NLP is built or solved):
+        the initial state with the Eq. 12 pre-load, the packed target parameters, weights and
+        bounds. Raises RequestError if the OCP cannot take the request."""
+        layout = self.problem.layout
+        motion = request.target_motion
+        self.problem.check_target_motion(motion)
+        if request.q0.shape != (self.chaser.model.nq,):
+            raise RequestError(f"q0 must have {self.chaser.model.nq} entries, got shape {request.q0.shape}")
+        L_t = motion.angular_momentum()
+        v0 = preload_base_velocity(self.chaser, request.q0, L_t)
+        x0 = np.concatenate([layout.s_of_q(request.q0), v0[self.chaser.nv_base :]])
+        split = momentum_split(self.chaser, request.q0, v0)
+        h0 = np.concatenate([split.P, split.L])[layout.momentum_rows]
+        p_target = TargetParameters.of(motion, ref_at_tf=request.state_at_tf, h0=h0).pack()
+        kappa = np.asarray(request.kappa, dtype=float)
+        if request.mayer_omega_unit == "deg/s":
+            kappa[0] *= 180.0 / np.pi
+        return PreparedRequest(motion, x0, v0, L_t, p_target, kappa, self._bounds(request, x0), request.collision_margin_m)
+
     def solve(
         self,
         request: CaptureRequest,
@@ -254,22 +290,10 @@ class Planner:
         def stop() -> bool:
             return cancelled() or (deadline is not None and time.monotonic() > deadline)
 
-        layout = self.problem.layout
-        motion = request.target_motion
-        self.problem.check_target_motion(motion)
-        if request.q0.shape != (self.chaser.model.nq,):
-            raise RequestError(f"q0 must have {self.chaser.model.nq} entries, got shape {request.q0.shape}")
-        L_t = motion.angular_momentum()
-        v0 = preload_base_velocity(self.chaser, request.q0, L_t)
-        x0 = np.concatenate([layout.s_of_q(request.q0), v0[self.chaser.nv_base :]])
-        split = momentum_split(self.chaser, request.q0, v0)
-        h0 = np.concatenate([split.P, split.L])[layout.momentum_rows]
-        p_target = TargetParameters.of(motion, ref_at_tf=request.state_at_tf, h0=h0).pack()
-        kappa = np.asarray(request.kappa, dtype=float)
-        if request.mayer_omega_unit == "deg/s":
-            kappa[0] *= 180.0 / np.pi
-        bounds = self._bounds(request, x0)
-        margin = request.collision_margin_m
+        prep = self.prepare(request)
+        layout, motion = self.problem.layout, prep.motion
+        x0, v0, L_t, p_target = prep.x0, prep.v0, prep.L_t, prep.p_target
+        kappa, bounds, margin = prep.kappa, prep.bounds, prep.margin
 
         def run(nlp: TranscribedNLP, key: NLPKey, X0: np.ndarray, U0: np.ndarray, tf0: float, label: str) -> StepResult:
             self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")

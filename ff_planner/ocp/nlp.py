@@ -159,6 +159,7 @@ class TranscribedNLP:
         self.ng = start
         w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
         params = ca.vertcat(p_target, kappa, margin)
+        self._expressions = (w, params, J, g)
         self._stop_check = _StopCheck(w.numel(), self.ng, params.numel())
         opts = {
             "iteration_callback": self._stop_check,
@@ -180,6 +181,24 @@ class TranscribedNLP:
         base = ["base x", "base y", "base yaw"] if layout.planar else ["base x", "base y", "base z", "base qx", "base qy", "base qz", "base qw"]
         self._joint_names = arm
         self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
+
+    def functions(self) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
+        """(f, grad f, g, jac g) of the NLP as CasADi functions of (w, params), exact
+        derivatives (for solvers other than IPOPT, e.g. the bench's SLSQP)."""
+        w, params, J, g = self._expressions
+        f = ca.Function("f", [w, params], [J]).expand()
+        grad = ca.Function("grad_f", [w, params], [ca.gradient(J, w)]).expand()
+        gf = ca.Function("g", [w, params], [g]).expand()
+        jac = ca.Function("jac_g", [w, params], [ca.jacobian(g, w)]).expand()
+        return f, grad, gf, jac
+
+    def decision_vector(self, X: np.ndarray, U: np.ndarray, tf: float) -> np.ndarray:
+        """w = (vec X, vec U, t_f)."""
+        return np.concatenate([np.asarray(X).ravel(order="F"), np.asarray(U).ravel(order="F"), [tf]])
+
+    def bounds_arrays(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lbw, ubw, lbg, ubg) of one solve."""
+        return self._bounds(b)
 
     def _bounds(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         N, nx = self.N, self.nx
@@ -223,7 +242,7 @@ class TranscribedNLP:
         """Solve from the guess (X0, U0, tf0); ``should_stop()``, asked at every iteration,
         stops IPOPT with status ``STOPPED`` when true. Not re-entrant: one solve at a time."""
         lbw, ubw, lbg, ubg = self._bounds(bounds)
-        w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F"), [tf0]])
+        w0 = self.decision_vector(X0, U0, tf0)
         w0 = np.clip(w0, lbw, ubw)
         params = np.concatenate([p_target, kappa, [margin]])
         self._stop_check.should_stop = should_stop

@@ -1,0 +1,295 @@
+"""``ff-planner bench``: the planner's methods side by side on the bundled scenarios.
+
+For each scenario and method, one ``PlanningService`` is built (its NLP build time is
+reported apart), then the request is planned ``repeat`` times; every plan is verified by
+the usual open-loop re-simulation (``ff_planner.verify``), and the table gives the medians
+of the solve times (step 1, step 2, total: IPOPT wall time, without sampling and
+verification), the iterations, the re-simulated grasp error at contact and
+|L_b(t_f)| / |L_t|. The solves are deterministic, so only the times vary between repeats.
+
+A stand-in for the paper's MATLAB fmincon toolchain solves the same step-1 NLP (the
+trapezoidal min-torque problem, the same bounds and start) with ``scipy.optimize``'s SLSQP,
+with exact CasADi gradients and constraint Jacobians (not finite differences, which is what
+fmincon's default would use and which would be slower still); it is timed once, since it
+runs for minutes, and its result is not re-simulated (step 1 is only a guess).
+
+Threads: IPOPT with MUMPS runs single-threaded (``OMP_NUM_THREADS=1``, also for OpenBLAS
+and MKL: ``THREAD_VARIABLES``), which is faster and repeatable on this machine class; the
+values in force are recorded in the JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ff_planner.model import load_chaser
+from ff_planner.paths import config_dir
+from ff_planner.scenario import load_scenario, request_from_scenario
+from ff_planner.service import PlannerSettings, PlanningService
+
+__all__ = ["MethodSpec", "BenchRow", "DEFAULT_METHODS", "THREAD_VARIABLES", "run_bench", "markdown_table", "slsqp_step1"]
+
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+"""Thread-count variables set to 1 unless the user set them (see the module text)."""
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One column of the comparison: a step-2 transcription and its node count."""
+
+    label: str
+    method: str
+    nodes: int
+
+
+DEFAULT_METHODS: tuple[MethodSpec, ...] = (
+    MethodSpec("paper (chebyshev_lobatto, 30)", "chebyshev_lobatto", 30),
+    MethodSpec("hp_radau, 41 (experimental)", "hp_radau", 41),
+    MethodSpec("trapezoidal, 60", "trapezoidal", 60),
+)
+
+
+@dataclass
+class BenchRow:
+    """One (scenario, method): medians over the repeats, and the first plan's accuracy."""
+
+    scenario: str
+    method: str
+    label: str
+    nodes: int
+    build_s: float
+    status: str
+    repeats: int
+    iterations: int
+    step1_s: float
+    step2_s: float
+    total_s: float
+    total_min_s: float
+    total_max_s: float
+    grasp_error_m: float
+    grasp_velocity_error_mps: float
+    file_replay_error_m: float
+    L_b_ratio: float
+    tf_s: float
+    failed_checks: list[str] = field(default_factory=list)
+
+
+def pin_threads() -> dict[str, str]:
+    """Set the thread variables to 1 where unset; return the values in force."""
+    for name in THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+    return {name: os.environ[name] for name in THREAD_VARIABLES}
+
+
+def _check_value(plan: Any, name: str) -> float:
+    for c in plan.verification.checks:
+        if c.name == name:
+            return float(c.value)
+    return float("nan")
+
+
+def bench_method(scenario: str, spec: MethodSpec, repeat: int, say: Callable[[str], None]) -> BenchRow:
+    """Build one service for ``spec`` and plan ``scenario`` ``repeat`` times."""
+    sc = load_scenario(config_dir() / "scenarios" / f"{scenario}.yaml")
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    settings = PlannerSettings(method=spec.method, nodes=spec.nodes, step1_nodes=sc.problem.step1_nodes)  # type: ignore[arg-type]
+    service = PlanningService(chaser, settings)
+    build_s = service.warm_up()
+    request = request_from_scenario(sc, chaser)
+    plans = []
+    for r in range(repeat):
+        plan = service.plan(request, name=f"{scenario} {spec.label} #{r + 1}")
+        plans.append(plan)
+        say(f"  {scenario:<16} {spec.label:<32} #{r + 1}: {plan.status}, {plan.solve.total_s:.3f} s")
+    first = plans[0]
+    totals = [p.solve.total_s for p in plans]
+    return BenchRow(
+        scenario=scenario,
+        method=spec.method,
+        label=spec.label,
+        nodes=spec.nodes,
+        build_s=build_s,
+        status=str(first.status),
+        repeats=repeat,
+        iterations=first.solve.iterations,
+        step1_s=statistics.median(p.solve.step1_s for p in plans),
+        step2_s=statistics.median(p.solve.step2_s for p in plans),
+        total_s=statistics.median(totals),
+        total_min_s=min(totals),
+        total_max_s=max(totals),
+        grasp_error_m=_check_value(first, "grasp position"),
+        grasp_velocity_error_mps=_check_value(first, "grasp velocity"),
+        file_replay_error_m=_check_value(first, "file replay position"),
+        L_b_ratio=float(first.summary.L_b_tf_ratio),
+        tf_s=float(first.tf),
+        failed_checks=[c.name for c in first.verification.checks if not c.passed],
+    )
+
+
+def slsqp_step1(scenario: str, *, max_iter: int = 300, time_limit_s: float = 300.0) -> dict[str, Any]:
+    """The step-1 NLP of ``scenario`` (trapezoidal, min torque) solved with scipy's SLSQP
+    from the planner's own start (coasting guess at t_f = 20 s), exact CasADi derivatives.
+    Returns its time, iterations, status, t_f and objective (IPOPT's for comparison)."""
+    from scipy.optimize import Bounds, minimize
+
+    sc = load_scenario(config_dir() / "scenarios" / f"{scenario}.yaml")
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    service = PlanningService(chaser, PlannerSettings(step1_nodes=sc.problem.step1_nodes))
+    request = request_from_scenario(sc, chaser)
+    planner = service.planner
+    nlp = planner.nlp(service.settings.step1_key)
+    prep = planner.prepare(request)
+    tf0 = float(np.clip(20.0, request.tf_min_s, request.tf_max_s))
+    X0 = planner.coasting_guess(prep.x0, prep.p_target, nlp.transcription.tau, tf0)
+    w0 = nlp.decision_vector(X0, np.zeros((nlp.nu, nlp.N)), tf0)
+    lbw, ubw, lbg, ubg = nlp.bounds_arrays(prep.bounds)
+    params = np.concatenate([prep.p_target, prep.kappa, [prep.margin]])
+    f, grad, g, jac = nlp.functions()
+    eq = np.flatnonzero(lbg == ubg)
+    lo = np.flatnonzero((lbg != ubg) & np.isfinite(lbg))
+    hi = np.flatnonzero((lbg != ubg) & np.isfinite(ubg))
+
+    def g_of(w: np.ndarray) -> np.ndarray:
+        return np.asarray(g(w, params)).ravel()
+
+    def j_of(w: np.ndarray) -> np.ndarray:
+        return np.asarray(jac(w, params).full())
+
+    constraints = [
+        {"type": "eq", "fun": lambda w: g_of(w)[eq] - lbg[eq], "jac": lambda w: j_of(w)[eq]},
+        {"type": "ineq", "fun": lambda w: np.concatenate([g_of(w)[lo] - lbg[lo], ubg[hi] - g_of(w)[hi]]),
+         "jac": lambda w: np.vstack([j_of(w)[lo], -j_of(w)[hi]])},
+    ]
+    deadline = time.monotonic() + time_limit_s
+
+    class _Deadline(Exception):
+        pass
+
+    def callback(_w: np.ndarray) -> None:
+        if time.monotonic() > deadline:
+            raise _Deadline
+
+    ipopt = planner.solve(request)
+    t0 = time.perf_counter()
+    try:
+        res = minimize(
+            lambda w: float(f(w, params)),
+            np.clip(w0, lbw, ubw),
+            jac=lambda w: np.asarray(grad(w, params)).ravel(),
+            bounds=Bounds(np.where(np.isfinite(lbw), lbw, -np.inf), np.where(np.isfinite(ubw), ubw, np.inf)),
+            constraints=constraints,
+            method="SLSQP",
+            options={"maxiter": max_iter, "ftol": 1e-8},
+            callback=callback,
+        )
+        status, iterations, tf, objective = str(res.message), int(res.nit), float(res.x[-1]), float(res.fun)
+        w = res.x
+    except _Deadline:
+        status, iterations, tf, objective, w = f"stopped at the {time_limit_s:g} s limit", -1, float("nan"), float("nan"), w0
+    wall = time.perf_counter() - t0
+    gv = g_of(w)
+    violation = float(np.max(np.concatenate([[0.0], lbg - gv, gv - ubg])))
+    step1 = ipopt.step1.solution if ipopt.step1 is not None else None
+    return {
+        "scenario": scenario,
+        "solver": "scipy.optimize SLSQP, exact CasADi gradients and Jacobians",
+        "nlp": f"step 1: trapezoidal min-torque, {nlp.N} nodes, {w0.size} variables, {lbg.size} constraints",
+        "time_s": wall,
+        "iterations": iterations,
+        "status": status,
+        "tf_s": tf,
+        "objective": objective,
+        "constraint_violation": violation,
+        "ipopt_time_s": step1.solve_s if step1 else float("nan"),
+        "ipopt_iterations": step1.iterations if step1 else -1,
+        "ipopt_tf_s": step1.tf if step1 else float("nan"),
+        "ipopt_objective": step1.objective if step1 else float("nan"),
+    }
+
+
+def run_bench(
+    scenarios: Sequence[str],
+    methods: Sequence[MethodSpec] = DEFAULT_METHODS,
+    *,
+    repeat: int = 5,
+    slsqp: bool = True,
+    say: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """All (scenario, method) rows, the SLSQP stand-in per planar scenario, and the set-up."""
+    threads = pin_threads()
+    rows = []
+    for scenario in scenarios:
+        for spec in methods:
+            say(f"[bench] {scenario}: {spec.label} ...")
+            rows.append(bench_method(scenario, spec, repeat, say))
+    stand_in = []
+    if slsqp:
+        for scenario in scenarios:
+            if scenario.startswith("paper_"):
+                say(f"[bench] {scenario}: step 1 with SLSQP (the fmincon stand-in) ...")
+                stand_in.append(slsqp_step1(scenario))
+    return {
+        "schema": "ff_planner.bench/1",
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()},
+        "threads": threads,
+        "repeat": repeat,
+        "rows": [asdict(r) for r in rows],
+        "slsqp_step1": stand_in,
+    }
+
+
+def markdown_table(result: dict[str, Any]) -> str:
+    """The bench result as the Markdown the README quotes."""
+    lines = [
+        f"Median of {result['repeat']} solves each; solve = IPOPT wall time (step 1 + step 2), without sampling and "
+        f"verification; grasp error = open-loop re-simulation at contact; threads {result['threads']}.",
+        "",
+        "| scenario | method | nodes | status | it | step 1 [s] | step 2 [s] | total [s] (min-max) | grasp error "
+        "[mm, mm/s] | file replay [mm] | \\|L_b(t_f)\\|/\\|L_t\\| | NLP build [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"| {r['scenario']} | {r['label']} | {r['nodes']} | {r['status']} | {r['iterations']} | {r['step1_s']:.3f} | "
+            f"{r['step2_s']:.3f} | {r['total_s']:.3f} ({r['total_min_s']:.3f}-{r['total_max_s']:.3f}) | "
+            f"{1000 * r['grasp_error_m']:.4f}, {1000 * r['grasp_velocity_error_mps']:.4f} | {1000 * r['file_replay_error_m']:.3f} | "
+            f"{100 * r['L_b_ratio']:.2f} % | {r['build_s']:.1f} |"
+        )
+    if result["slsqp_step1"]:
+        lines += [
+            "",
+            "Step 1 alone, the fmincon stand-in against IPOPT (same NLP, same start):",
+            "",
+            "| scenario | solver | time [s] | iterations | status | t_f [s] | objective | max violation |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for s in result["slsqp_step1"]:
+            lines.append(
+                f"| {s['scenario']} | {s['solver']} | {s['time_s']:.2f} | {s['iterations']} | {s['status']} | {s['tf_s']:.3f} | "
+                f"{s['objective']:.5g} | {s['constraint_violation']:.1e} |"
+            )
+            lines.append(
+                f"| {s['scenario']} | IPOPT (MUMPS), exact Hessian | {s['ipopt_time_s']:.2f} | {s['ipopt_iterations']} | | "
+                f"{s['ipopt_tf_s']:.3f} | {s['ipopt_objective']:.5g} | |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def write(result: dict[str, Any], out_dir: Path) -> tuple[Path, Path]:
+    """Write ``bench.json`` and ``bench.md`` into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    js, md = out_dir / "bench.json", out_dir / "bench.md"
+    js.write_text(json.dumps(result, indent=2))
+    md.write_text(markdown_table(result))
+    return js, md

@@ -1,0 +1,29 @@
+"""``ff-planner bench`` (the core of ``make bench``) on a small case: every row verified,
+the numbers it reports are the plans' own, the JSON and Markdown are written. No time is
+asserted (times belong to the bench itself)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from ff_planner.bench import MethodSpec, markdown_table, run_bench, write
+
+
+def test_bench_rows_carry_the_verified_plans_numbers(tmp_path) -> None:
+    spec = MethodSpec("chebyshev_lobatto, 12", "chebyshev_lobatto", 12)
+    result = run_bench(["paper_vega_rb"], [spec], repeat=2, slsqp=False, say=lambda _t: None)
+    (row,) = result["rows"]
+    assert row["scenario"] == "paper_vega_rb" and row["method"] == "chebyshev_lobatto" and row["nodes"] == 12
+    assert row["repeats"] == 2 and row["iterations"] > 0
+    assert row["total_min_s"] <= row["total_s"] <= row["total_max_s"]
+    assert row["step1_s"] > 0 and row["step2_s"] > 0 and row["build_s"] > 0
+    # a plan's own accuracy and momentum split, finite and physical
+    assert math.isfinite(row["grasp_error_m"]) and row["grasp_error_m"] >= 0
+    assert 0.0 < row["L_b_ratio"] < 1.0 and 1.0 <= row["tf_s"] <= 60.0
+    assert (row["status"] == "solved") == (row["failed_checks"] == [])
+    assert result["threads"]["OMP_NUM_THREADS"]
+    js, md = write(result, tmp_path)
+    assert json.loads(js.read_text())["schema"] == "ff_planner.bench/1"
+    text = md.read_text()
+    assert text == markdown_table(result) and "| paper_vega_rb | chebyshev_lobatto, 12 | 12 |" in text
