@@ -30,7 +30,7 @@ limits (ptp of the distance below ``CONSTANT_PAIR_TOL_M``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import coal
@@ -81,6 +81,12 @@ class ChaserCollisionModel:
     """(box index, sphere index) pairs that must keep apart."""
     constant_pairs: int = 0
     """Checked sphere / box-sphere pairs left out because no configuration changes them."""
+    feature_spheres: list[int] = field(default_factory=list)
+    """Spheres kept clear of the target's grasp feature: all but the gripper's own (the body
+    of the grasp frame's joint) and those at a fixed distance from the grasp frame in every
+    configuration (they ride with the hand, e.g. on the wrist's roll axis just behind it, and
+    at contact their clearance to the feature is fixed by the grasp; coal still checks the
+    exact shapes)."""
 
 
 def chaser_collision_model(chaser: Chaser, spacing: float = SPHERE_SPACING_M) -> ChaserCollisionModel:
@@ -117,7 +123,7 @@ def chaser_collision_model(chaser: Chaser, spacing: float = SPHERE_SPACING_M) ->
     box_pairs = [
         (b, s) for b in range(len(boxes)) for s in range(len(spheres)) if geometry.checked(boxes[b].obj, spheres[s].obj)
     ]
-    centres, box_frames = _sampled_placements(chaser, spheres, boxes)
+    centres, box_frames, tool = _sampled_placements(chaser, spheres, boxes)
     moving_spheres = [
         (i, j) for i, j in sphere_pairs if np.ptp(np.linalg.norm(centres[:, i] - centres[:, j], axis=1)) > CONSTANT_PAIR_TOL_M
     ]
@@ -128,15 +134,22 @@ def chaser_collision_model(chaser: Chaser, spacing: float = SPHERE_SPACING_M) ->
         if np.ptp(local, axis=0).max() > CONSTANT_PAIR_TOL_M:
             moving_boxes.append((b, i))
     dropped = len(sphere_pairs) - len(moving_spheres) + len(box_pairs) - len(moving_boxes)
-    return ChaserCollisionModel(spheres, boxes, moving_spheres, moving_boxes, dropped)
+    to_tool = np.linalg.norm(centres - tool[:, None, :], axis=2)  # samples x spheres
+    feature = [
+        i
+        for i, sp in enumerate(spheres)
+        if not geometry.touches_feature(sp.obj) and np.ptp(to_tool[:, i]) > CONSTANT_PAIR_TOL_M
+    ]
+    return ChaserCollisionModel(spheres, boxes, moving_spheres, moving_boxes, dropped, feature)
 
 
 def _sampled_placements(
     chaser: Chaser, spheres: list[Sphere], boxes: list[BoxObstacle]
-) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
-    """Sphere centres (samples x spheres x 3) and box frames (R: samples x 3 x 3, p: samples x
-    3, per box) in the world at ``CONSTANT_PAIR_SAMPLES`` random arm configurations within the
-    joint limits (fixed seed: the same pairs every build)."""
+) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
+    """Sphere centres (samples x spheres x 3), box frames (R: samples x 3 x 3, p: samples x
+    3, per box) and grasp frame positions (samples x 3) in the world at
+    ``CONSTANT_PAIR_SAMPLES`` random arm configurations within the joint limits (fixed seed:
+    the same pairs every build)."""
     m = chaser.model
     d = m.createData()
     rng = np.random.default_rng(0)
@@ -144,15 +157,18 @@ def _sampled_placements(
     centres = np.zeros((n, len(spheres), 3))
     box_R = np.zeros((len(boxes), n, 3, 3))
     box_p = np.zeros((len(boxes), n, 3))
+    tool = np.zeros((n, 3))
+    fid = chaser.grasp_frame_id()
     for k in range(n):
         q = chaser.configuration(rng.uniform(chaser.q_arm_lower, chaser.q_arm_upper))
         pin.forwardKinematics(m, d, q)
+        tool[k] = pin.updateFramePlacement(m, d, fid).translation
         for i, sp in enumerate(spheres):
             centres[k, i] = d.oMi[sp.joint].act(sp.center)
         for b, box in enumerate(boxes):
             M = d.oMi[box.joint] * box.placement
             box_R[b, k], box_p[b, k] = M.rotation, M.translation
-    return centres, [(box_R[b], box_p[b]) for b in range(len(boxes))]
+    return centres, [(box_R[b], box_p[b]) for b in range(len(boxes))], tool
 
 
 def superellipsoid_log(p: ca.SX, semi_axes: ca.SX, delta: ca.SX | float, is_cylinder: ca.SX | float) -> ca.SX:

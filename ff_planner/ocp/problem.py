@@ -251,7 +251,7 @@ class CaptureProblem:
         names = [f"{cm.spheres[i].body} / {cm.spheres[j].body}" for i, j in cm.sphere_pairs]
         names += [f"{cm.boxes[b].body} / {cm.spheres[i].body}" for b, i in cm.box_pairs]
         names += [f"{sp.body} / target" for sp in cm.spheres]
-        feature_spheres = [i for i, sp in enumerate(cm.spheres) if not ch.geometry.touches_feature(sp.obj)]
+        feature_spheres = cm.feature_spheres
         names += [f"{cm.spheres[i].body} / grasp feature" for i in feature_spheres]
         self.clearance_names = names
         """Bodies of each clearance row (sphere pairs, box-sphere pairs, sphere-target)."""
