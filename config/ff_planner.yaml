@@ -30,10 +30,10 @@ ff_planner:
     sample_period_s: 0.01             # largest spacing of a plan's samples (plan file, momentum), s
     trajectory_point_period_s: 0.05   # spacing of the JointTrajectory's points, s
     verification:                     # what a plan must meet at contact, re-simulated (else VERIFICATION_FAILED)
-      grasp_position_m: 0.03
-      grasp_velocity_mps: 0.01
-      approach_axis_deg: 2.0
-      angular_rate_deg_s: 0.5
+      grasp_position_m: 0.002
+      grasp_velocity_mps: 0.002
+      approach_axis_deg: 0.5
+      angular_rate_deg_s: 0.05
     target:
       mass: 868.92                    # kg
       inertia: [579.28, 0.0, 0.0, 0.0, 579.28, 0.0, 0.0, 0.0, 579.28]   # kg m^2, body frame, row-major

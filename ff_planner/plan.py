@@ -65,6 +65,9 @@ class SolveStats:
     step1_status: str
     step2_status: str
     warm_started: bool = False
+    refinements: tuple[int, ...] = ()
+    """Node counts of step 2 before the last, when the plan was refined (see
+    ``PlanningService.plan``); their solve times and iterations are included above."""
 
     @property
     def solve_s(self) -> float:
@@ -72,7 +75,9 @@ class SolveStats:
         return sum(v for v in (self.step1_s, self.step2_s) if math.isfinite(v))
 
     def to_dict(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["refinements"] = list(self.refinements)
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SolveStats:
@@ -90,6 +95,7 @@ class SolveStats:
             step1_status=str(data["step1_status"]),
             step2_status=str(data["step2_status"]),
             warm_started=bool(data.get("warm_started", False)),
+            refinements=tuple(int(n) for n in data.get("refinements", ())),
         )
 
 

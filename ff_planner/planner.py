@@ -259,6 +259,7 @@ class Planner:
         time_limit_s: float | None = None,
         warm_start: Trajectory | None = None,
         should_stop: Callable[[], bool] | None = None,
+        step2_nodes: int | None = None,
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -268,9 +269,11 @@ class Planner:
                 starts); past it the outcome has ``timed_out``.
             warm_start: a previous solution to start step 2 from (step 1 is skipped).
             should_stop: asked at every iteration; true stops the solve (``cancelled``).
+            step2_nodes: step 2 on this many nodes instead of the settings' (its NLP is built
+                once and kept): the service's refinement of a plan that does not re-simulate.
         """
         with self._lock:
-            return self._solve(request, tf_guess, time_limit_s, warm_start, should_stop)
+            return self._solve(request, tf_guess, time_limit_s, warm_start, should_stop, step2_nodes)
 
     def _solve(
         self,
@@ -279,10 +282,12 @@ class Planner:
         time_limit_s: float | None,
         warm_start: Trajectory | None,
         should_stop: Callable[[], bool] | None,
+        step2_nodes: int | None = None,
     ) -> SolveOutcome:
         settings = self.settings
+        key2 = settings.step2_key if step2_nodes is None else settings.step2_key._replace(nodes=step2_nodes)
         nlp1 = self.nlp(settings.step1_key)
-        nlp2 = self.nlp(settings.step2_key)
+        nlp2 = self.nlp(key2)
         start = time.perf_counter()
         deadline = None if time_limit_s is None else time.monotonic() + time_limit_s
         cancelled = should_stop or (lambda: False)
@@ -306,7 +311,7 @@ class Planner:
         if warm_start is not None:
             tf0 = float(np.clip(warm_start.t[-1], request.tf_min_s, request.tf_max_s))
             X0, U0 = warm_start.at(nlp2.transcription.tau * tf0)
-            step2 = run(nlp2, settings.step2_key, X0, U0, tf0, "step 2 (warm start)")
+            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)")
             if not step2.solution.success and not stop():
                 self._say("  the warm start did not converge: solving cold")
                 step2 = None
@@ -326,7 +331,7 @@ class Planner:
                 W = nlp1.transcription.interpolation_matrix(tau2)
                 Wu = nlp1.transcription.control_interpolation_matrix(tau2)
                 sol1 = step1.solution
-                step2 = run(nlp2, settings.step2_key, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, "step 2")
+                step2 = run(nlp2, key2, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, "step 2")
         final = step2 if step2 is not None else step1
         assert final is not None, "a solve runs at least one step"
         target0 = motion

@@ -16,6 +16,7 @@ caller waits); ``cancel`` stops the running plan at its next solver iteration.
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -27,19 +28,37 @@ from ff_planner.assemble import assemble_plan, unsolved_plan
 from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
 from ff_planner.plan import Plan
-from ff_planner.planner import Planner, Trajectory
+from ff_planner.planner import Planner, SolveOutcome, Trajectory
 from ff_planner.prechecks import check_plane, infeasibility, plane_projection
 from ff_planner.request import CaptureRequest
-from ff_planner.sampling import sample_count, sample_solution, solution_torque
+from ff_planner.sampling import Samples, sample_count, sample_solution, solution_torque
 from ff_planner.settings import METHODS, NLPKey, PlannerSettings
 from ff_planner.status import PlanStatus
-from ff_planner.verify import VerifyTolerances, verify_plan
+from ff_planner.verify import Verification, VerifyTolerances, verify_plan
 
 __all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "MIN_SAMPLE_PERIOD_S"]
 
 MIN_SAMPLE_PERIOD_S = 0.001
 """The finest spacing the service refines a plan's samples to (see ``PlanningService.plan``), s."""
 FILE_REPLAY_CHECKS = frozenset({"file replay position", "file replay velocity"})
+SOLUTION_CHECKS = frozenset(
+    {
+        "grasp position",
+        "grasp velocity",
+        "approach axis",
+        "angular rate",
+        "joint position limit",
+        "joint rate limit",
+        "joint torque limit",
+        "joint position limit (re-simulated)",
+        "joint rate limit (re-simulated)",
+    }
+)
+"""Checks a finer transcription can fix: the solution's polynomial does not follow the
+dynamics (re-simulation) or overshoots a limit between its nodes."""
+REFINE_FACTOR = 1.5
+MAX_REFINED_NODES = 60
+"""Step 2 is re-solved on up to this many nodes when the solution checks fail."""
 
 
 @dataclass(frozen=True)
@@ -188,8 +207,14 @@ class PlanningService:
             tolerances: verify with these instead of the service's.
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
-        replay under linear torque interpolation at that spacing (the only failed checks are
-        the file-replay ones), the spacing is halved, down to ``MIN_SAMPLE_PERIOD_S``.
+        replay under linear torque interpolation at that spacing (a file-replay check fails),
+        the spacing is halved, down to ``MIN_SAMPLE_PERIOD_S``.
+
+        Where the solution itself fails verification (it does not re-simulate within the
+        tolerances, or its polynomial overshoots a limit between nodes: ``SOLUTION_CHECKS``),
+        step 2 is solved again from it on ``REFINE_FACTOR`` times the nodes, up to
+        ``MAX_REFINED_NODES`` (each refined NLP is built once, then kept), within the same
+        time limit; the plan says how many nodes it took (``solve.nodes``).
 
         Before solving, ``ff_planner.prechecks`` refuses an ill-posed request (raises) and
         answers a surely infeasible one at once (status ``infeasible``, ``diagnosis`` naming
@@ -220,34 +245,65 @@ class PlanningService:
                 if self._closed:  # closed while the NLPs were built
                     token.set()
             try:
-                planner = self._planner
-                outcome = planner.solve(request, time_limit_s=time_limit_s, warm_start=guess, should_stop=token.is_set)
+                return self._solve_and_verify(request, name, time_limit_s, guess, tolerances or self.tolerances, token)
             finally:
                 with self._run_lock:
                     self._running = None
-            q0 = np.asarray(planner.problem.configuration(outcome.x0).full()).ravel()
-            period = request.sample_period_s
-            while True:
-                samples = sample_solution(planner.problem, outcome, sample_count(outcome.final.solution.tf, period))
-                verification = verify_plan(
-                    self.chaser,
-                    outcome.target,
-                    q0,
-                    outcome.v0,
-                    samples,
-                    tolerances or self.tolerances,
-                    request.limits(self.chaser),
-                    tau_of_t=solution_torque(outcome),
-                )
-                # Fast torque features (saturated torques, short manoeuvres) need denser samples
-                # for the file to replay under linear interpolation: refine, the spacing stays
-                # uniform and below the requested period.
-                failed = {c.name for c in verification.checks if not c.passed}
-                if not failed or not failed <= FILE_REPLAY_CHECKS or period / 2 < MIN_SAMPLE_PERIOD_S:
-                    break
-                period /= 2
-                self._say(f"the plan file does not replay at this spacing: sampling every {1000 * period:.2f} ms")
-            return assemble_plan(planner.problem, outcome, samples, verification, name)
+
+    def _solve_and_verify(
+        self,
+        request: CaptureRequest,
+        name: str,
+        time_limit_s: float | None,
+        guess: Trajectory | None,
+        tolerances: VerifyTolerances,
+        token: threading.Event,
+    ) -> Plan:
+        planner = self._planner
+        start = time.monotonic()
+        nodes = self.settings.nodes
+        earlier: list[Plan] = []
+        while True:
+            left = None if time_limit_s is None else max(0.0, time_limit_s - (time.monotonic() - start))
+            outcome = planner.solve(request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes)
+            samples, verification = self._sample_and_verify(request, outcome, tolerances)
+            plan = assemble_plan(planner.problem, outcome, samples, verification, name)
+            failed = {c.name for c in verification.checks if not c.passed}
+            refine = outcome.success and failed & SOLUTION_CHECKS and nodes < MAX_REFINED_NODES
+            out_of_time = time_limit_s is not None and time.monotonic() - start >= time_limit_s
+            if not refine or token.is_set() or out_of_time:
+                return _with_earlier_rounds(plan, earlier)
+            earlier.append(plan)
+            nodes = min(MAX_REFINED_NODES, math.ceil(REFINE_FACTOR * nodes))
+            self._say(f"the solution does not verify ({', '.join(sorted(failed))}): step 2 again on {nodes} nodes")
+            guess = self._trajectory_of(plan)
+
+    def _sample_and_verify(self, request: CaptureRequest, outcome: SolveOutcome, tolerances: VerifyTolerances) -> tuple[Samples, Verification]:
+        """Sample ``outcome`` and verify it, halving the sample spacing while a file-replay
+        check fails."""
+        planner = self._planner
+        q0 = np.asarray(planner.problem.configuration(outcome.x0).full()).ravel()
+        period = request.sample_period_s
+        while True:
+            samples = sample_solution(planner.problem, outcome, sample_count(outcome.final.solution.tf, period))
+            verification = verify_plan(
+                self.chaser,
+                outcome.target,
+                q0,
+                outcome.v0,
+                samples,
+                tolerances,
+                request.limits(self.chaser),
+                tau_of_t=solution_torque(outcome),
+            )
+            # Fast torque features (saturated torques, short manoeuvres) need denser samples
+            # for the file to replay under linear interpolation: refine, the spacing stays
+            # uniform and below the requested period.
+            failed = {c.name for c in verification.checks if not c.passed}
+            if not failed & FILE_REPLAY_CHECKS or period / 2 < MIN_SAMPLE_PERIOD_S:
+                return samples, verification
+            period /= 2
+            self._say(f"the plan file does not replay at this spacing: sampling every {1000 * period:.2f} ms")
 
     def _trajectory_of(self, plan: Plan) -> Trajectory:
         chaser = self.chaser
@@ -270,3 +326,21 @@ class PlanningService:
         """Cancel the running plan and refuse every later one (shutdown)."""
         self._closed = True
         self.cancel()
+
+
+def _with_earlier_rounds(plan: Plan, earlier: list[Plan]) -> Plan:
+    """``plan`` with the solve times and iterations of the refinement rounds before it added
+    to its statistics (and their node counts listed)."""
+    if not earlier:
+        return plan
+    s = plan.solve
+    before = [p.solve for p in earlier]
+    solve = dataclasses.replace(
+        s,
+        step1_s=sum(b.step1_s for b in before if math.isfinite(b.step1_s)) + (s.step1_s if math.isfinite(s.step1_s) else 0.0),
+        step2_s=sum(b.step2_s for b in before) + s.step2_s,
+        total_s=sum(b.total_s for b in before) + s.total_s,
+        iterations=sum(b.iterations for b in before) + s.iterations,
+        refinements=tuple(b.nodes for b in before),
+    )
+    return dataclasses.replace(plan, solve=solve)

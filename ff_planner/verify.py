@@ -55,23 +55,24 @@ TOOL_AXIS = 1
 class VerifyTolerances:
     """What each check of ``verify_plan`` allows.
 
-    The defaults are gross-error guards: the grasp gates of issue #3 (3 cm, 1 cm/s), also for
-    the file replay, and 2 deg / 0.5 deg/s on the approach axis and angular rate. ``strict()``
-    holds the numerical-consistency tolerances issue #8 asks for (2 mm, 2 mm/s, 0.5 deg,
-    0.05 deg/s, limits 1e-6): the paper cases pass them, but the single Chebyshev-Lobatto
-    segment misses them on plans with active torque, time or energy bounds (its polynomial
-    does not follow the dynamics between nodes), so they are not yet the default.
+    The defaults are numerical-consistency tolerances (issue #8): 2 mm, 2 mm/s, 0.5 deg and
+    0.05 deg/s at contact, for the solution's re-simulation and for the plan file's replay,
+    and no limit exceeded by more than 1e-6 of it, on the samples and along the
+    re-simulation. Where a solution misses them (its polynomial does not follow the dynamics
+    closely enough), ``PlanningService`` re-solves on more nodes before answering
+    ``verification_failed``. ``gross()`` holds the earlier gates (3 cm, 1 cm/s, 2 deg,
+    0.5 deg/s, limits 1 %) for users who only want gross errors caught.
     """
 
-    grasp_position_m: float = 0.03
-    grasp_velocity_mps: float = 0.01
-    approach_axis_deg: float = 2.0
-    angular_rate_deg_s: float = 0.5
+    grasp_position_m: float = 0.002
+    grasp_velocity_mps: float = 0.002
+    approach_axis_deg: float = 0.5
+    angular_rate_deg_s: float = 0.05
     momentum_relative: float = 1e-3
     """Allowed drift of |L|, and error of the initial pre-load, relative to max(|L_t|, 1 N m s)."""
-    limit_relative: float = 0.01
-    """Allowed excess over a position/rate/torque limit on the plan's samples, relative to the
-    limit (a global polynomial overshoots rate bounds between nodes by up to 0.2 %)."""
+    limit_relative: float = 1e-6
+    """Allowed excess over a position/rate/torque limit on the plan's samples and along the
+    re-simulation, relative to the limit (the NLP keeps 0.5 % inside them)."""
     min_clearance_m: float = 0.0
     max_step_s: float = 0.01
     collision_samples: int = 200
@@ -81,14 +82,13 @@ class VerifyTolerances:
 
     @classmethod
     def strict(cls) -> VerifyTolerances:
-        """Issue #8's numerical-consistency tolerances (see the class text)."""
-        return cls(
-            grasp_position_m=0.002,
-            grasp_velocity_mps=0.002,
-            approach_axis_deg=0.5,
-            angular_rate_deg_s=0.05,
-            limit_relative=1e-6,
-        )
+        """Issue #8's numerical-consistency tolerances: the defaults."""
+        return cls()
+
+    @classmethod
+    def gross(cls) -> VerifyTolerances:
+        """Gross-error gates only (see the class text)."""
+        return cls(grasp_position_m=0.03, grasp_velocity_mps=0.01, approach_axis_deg=2.0, angular_rate_deg_s=0.5, limit_relative=0.01)
 
 
 @dataclass(frozen=True)
@@ -345,9 +345,8 @@ def verify_plan(
     for name, (values, lo, hi, times) in series.items():
         excess, k, j = _limit_excess(values, lo, hi)
         out.limit_excess[name] = excess
-        if "re-simulated" in name:
-            continue  # reported, not gated yet: see issue #8 (the collocation polynomial's error)
-        out._add(f"{name} limit", excess, tol.limit_relative, "of the limit", detail=f"{names[j]} at t = {times[k]:.3f} s")
+        label = f"{name.replace(' (re-simulated)', '')} limit{' (re-simulated)' if 're-simulated' in name else ''}"
+        out._add(label, excess, tol.limit_relative, "of the limit", detail=f"{names[j]} at t = {times[k]:.3f} s")
 
     # 4. collisions along the re-simulation
     scene = chaser.geometry.with_target(target.body)

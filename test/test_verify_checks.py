@@ -34,9 +34,9 @@ def _verify(solved, **change):
     chaser, request, outcome, samples, q0 = solved
     args = {"target": outcome.target, "q0": q0, "v0": outcome.v0, "samples": samples, "tau_of_t": solution_torque(outcome)}
     args.update(change)
-    # the checker's logic at issue #8's tolerances (limits at 1 %: the single Chebyshev segment
-    # overshoots a rate bound by 2e-4 between nodes even on the paper's case)
-    tol = change.get("tol", dc.replace(VerifyTolerances.strict(), limit_relative=0.01))
+    # the checker's logic at its default tolerances (issue #8's: 2 mm, 2 mm/s, 0.5 deg,
+    # 0.05 deg/s, limits 1e-6)
+    tol = change.get("tol", VerifyTolerances())
     return verify_plan(chaser, args["target"], args["q0"], args["v0"], args["samples"], tol, request.limits(chaser), tau_of_t=args["tau_of_t"])
 
 
@@ -63,7 +63,7 @@ def test_scaled_torques_miss_the_grasp(solved) -> None:
 def test_a_sample_over_a_rate_limit(solved) -> None:
     chaser, _, _, samples, _ = solved
     v_arm = samples.v_arm.copy()
-    v_arm[100, 1] = 1.02 * chaser.v_arm_limit[1]  # 2 % over: beyond the 1 % allowed
+    v_arm[100, 1] = 1.02 * chaser.v_arm_limit[1]  # 2 % over
     v = _verify(solved, samples=dc.replace(samples, v_arm=v_arm))
     assert _failed(v) == {"joint rate limit"}
     assert "joint_2" in v.check("joint rate limit").detail
@@ -95,12 +95,14 @@ def test_a_colliding_target(solved) -> None:
     assert "target_body" in v.check("clearance").detail
 
 
-def test_default_tolerances_catch_gross_errors(solved) -> None:
+def test_gross_tolerances_catch_gross_errors(solved) -> None:
     _, _, outcome, samples, _ = solved
     torque = solution_torque(outcome)
-    v = _verify(solved, tol=VerifyTolerances(), tau_of_t=lambda t: 1.2 * torque(t), samples=dc.replace(samples, tau=1.2 * samples.tau))
+    gross = VerifyTolerances.gross()
+    assert gross.grasp_position_m == 0.03 and VerifyTolerances().grasp_position_m == 0.002
+    v = _verify(solved, tol=gross, tau_of_t=lambda t: 1.2 * torque(t), samples=dc.replace(samples, tau=1.2 * samples.tau))
     assert {"grasp position", "file replay position"} <= _failed(v)
-    assert _verify(solved, tol=VerifyTolerances()).passed
+    assert _verify(solved, tol=gross).passed
 
 
 def test_a_grasp_feature_reaching_past_the_gripper_is_hit_by_the_arm(solved) -> None:

@@ -412,7 +412,7 @@ def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harn
         assert "grasp position" in result.status_text
         assert len(h.trajectories) == n
     finally:
-        (res,) = h.set_params(**{"verification.grasp_position_m": 0.03})
+        (res,) = h.set_params(**{"verification.grasp_position_m": 0.002})
         assert res.successful
     (res,) = h.set_params(**{"verification.grasp_position_m": 0.0})
     assert not res.successful and "verification.grasp_position_m" in res.reason
