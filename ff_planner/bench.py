@@ -136,6 +136,40 @@ def bench_method(scenario: str, spec: MethodSpec, repeat: int, say: Callable[[st
     )
 
 
+def warm_replan(scenario: str, spec: MethodSpec, repeat: int, *, spin_factor: float = 1.02, delay_s: float = 0.2) -> dict[str, Any]:
+    """A re-plan on a newer estimate: the target seen ``delay_s`` later with its spin rate
+    times ``spin_factor``, planned warm from the first plan (step 2 only) and, for
+    comparison, cold; medians of ``repeat`` solves each, both verified."""
+    import dataclasses as dc
+
+    sc = load_scenario(config_dir() / "scenarios" / f"{scenario}.yaml")
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    service = PlanningService(chaser, PlannerSettings(method=spec.method, nodes=spec.nodes, step1_nodes=sc.problem.step1_nodes))  # type: ignore[arg-type]
+    service.warm_up()
+    request = request_from_scenario(sc, chaser)
+    first = service.plan(request, name=f"{scenario} first")
+    later = first.target.retimed(delay_s).state
+    newer = dc.replace(later, angular_velocity=spin_factor * np.asarray(later.angular_velocity, dtype=float))
+    replan_request = dc.replace(request, target_state=newer, state_at_tf=False)
+    warm = [service.plan(replan_request, name=f"{scenario} warm", warm_start=first) for _ in range(repeat)]
+    cold = [service.plan(replan_request, name=f"{scenario} cold") for _ in range(repeat)]
+    return {
+        "scenario": scenario,
+        "method": spec.label,
+        "change": f"target {delay_s:g} s later, spin rate x {spin_factor:g}",
+        "warm_total_s": statistics.median(p.solve.total_s for p in warm),
+        "warm_iterations": warm[0].solve.iterations,
+        "warm_started": warm[0].solve.warm_started,
+        "warm_status": str(warm[0].status),
+        "cold_total_s": statistics.median(p.solve.total_s for p in cold),
+        "cold_iterations": cold[0].solve.iterations,
+        "cold_status": str(cold[0].status),
+        "tf_first_s": float(first.tf),
+        "tf_warm_s": float(warm[0].tf),
+        "tf_cold_s": float(cold[0].tf),
+    }
+
+
 def slsqp_step1(scenario: str, *, max_iter: int = 300, time_limit_s: float = 300.0) -> dict[str, Any]:
     """The step-1 NLP of ``scenario`` (trapezoidal, min torque) solved with scipy's SLSQP
     from the planner's own start (coasting guess at t_f = 20 s), exact CasADi derivatives.
@@ -232,6 +266,10 @@ def run_bench(
         for spec in methods:
             say(f"[bench] {scenario}: {spec.label} ...")
             rows.append(bench_method(scenario, spec, repeat, say))
+    replans = []
+    for scenario in scenarios:
+        say(f"[bench] {scenario}: warm re-plan ({methods[0].label}) ...")
+        replans.append(warm_replan(scenario, methods[0], repeat))
     stand_in = []
     if slsqp:
         for scenario in scenarios:
@@ -245,6 +283,7 @@ def run_bench(
         "threads": threads,
         "repeat": repeat,
         "rows": [asdict(r) for r in rows],
+        "warm_replan": replans,
         "slsqp_step1": stand_in,
     }
 
@@ -266,6 +305,20 @@ def markdown_table(result: dict[str, Any]) -> str:
             f"{1000 * r['grasp_error_m']:.4f}, {1000 * r['grasp_velocity_error_mps']:.4f} | {1000 * r['file_replay_error_m']:.3f} | "
             f"{100 * r['L_b_ratio']:.2f} % | {r['build_s']:.1f} |"
         )
+    if result.get("warm_replan"):
+        lines += [
+            "",
+            "Re-plan on a newer estimate, warm (step 2 from the previous plan) against cold (both steps):",
+            "",
+            "| scenario | method | change | warm [s] (it, status) | cold [s] (it, status) | t_f first / warm / cold [s] |",
+            "|---|---|---|---|---|---|",
+        ]
+        for w in result["warm_replan"]:
+            lines.append(
+                f"| {w['scenario']} | {w['method']} | {w['change']} | {w['warm_total_s']:.3f} ({w['warm_iterations']}, {w['warm_status']}) | "
+                f"{w['cold_total_s']:.3f} ({w['cold_iterations']}, {w['cold_status']}) | "
+                f"{w['tf_first_s']:.3f} / {w['tf_warm_s']:.3f} / {w['tf_cold_s']:.3f} |"
+            )
     if result["slsqp_step1"]:
         lines += [
             "",

@@ -280,7 +280,7 @@ class PlanningService:
 
     def _sample_and_verify(self, request: CaptureRequest, outcome: SolveOutcome, tolerances: VerifyTolerances) -> tuple[Samples, Verification]:
         """Sample ``outcome`` and verify it, halving the sample spacing while a file-replay
-        check fails."""
+        check of a converged solution fails."""
         planner = self._planner
         q0 = np.asarray(planner.problem.configuration(outcome.x0).full()).ravel()
         period = request.sample_period_s
@@ -300,7 +300,7 @@ class PlanningService:
             # for the file to replay under linear interpolation: refine, the spacing stays
             # uniform and below the requested period.
             failed = {c.name for c in verification.checks if not c.passed}
-            if not failed & FILE_REPLAY_CHECKS or period / 2 < MIN_SAMPLE_PERIOD_S:
+            if not outcome.success or not failed & FILE_REPLAY_CHECKS or period / 2 < MIN_SAMPLE_PERIOD_S:
                 return samples, verification
             period /= 2
             self._say(f"the plan file does not replay at this spacing: sampling every {1000 * period:.2f} ms")

@@ -23,6 +23,10 @@ def test_bench_rows_carry_the_verified_plans_numbers(tmp_path) -> None:
     assert 0.0 < row["L_b_ratio"] < 1.0 and 1.0 <= row["tf_s"] <= 60.0
     assert (row["status"] == "solved") == (row["failed_checks"] == [])
     assert result["threads"]["OMP_NUM_THREADS"]
+    (replan,) = result["warm_replan"]
+    assert replan["warm_started"] and replan["warm_status"] == "solved" and replan["cold_status"] == "solved"
+    assert replan["warm_iterations"] < replan["cold_iterations"]  # step 2 only, from a close guess
+    assert abs(replan["tf_warm_s"] - replan["tf_cold_s"]) < 0.1
     js, md = write(result, tmp_path)
     assert json.loads(js.read_text())["schema"] == "ff_planner.bench/1"
     text = md.read_text()

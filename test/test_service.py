@@ -117,7 +117,6 @@ def test_cancel_stops_the_running_plan(service, request_) -> None:
     service.cancel()  # nothing runs: no effect on the next plan
     out: dict[str, Plan] = {}
     worker = threading.Thread(target=lambda: out.setdefault("plan", service.plan(request_)))
-    start = time.monotonic()
     worker.start()
     time.sleep(0.3)
     service.cancel()
@@ -126,8 +125,14 @@ def test_cancel_stops_the_running_plan(service, request_) -> None:
     plan = out["plan"]
     assert plan.status is PlanStatus.CANCELLED, plan.status_text
     assert "cancelled" in plan.status_text and plan.diagnosis
-    assert time.monotonic() - start < 2.0  # a full plan takes about 2.3 s here
-    assert service.plan(request_).status is PlanStatus.SOLVED  # the next one runs as usual
+    full = service.plan(request_)
+    assert full.status is PlanStatus.SOLVED  # the next one runs as usual
+    # stopped early: fewer iterations than the whole plan (no wall-clock bound: times are
+    # the bench's), and sampled once, not refined
+    assert plan.solve.iterations < full.solve.iterations
+    from ff_planner.sampling import sample_count
+
+    assert len(plan.t) == sample_count(plan.tf, request_.sample_period_s)
 
 
 def test_reconfigure_rebuilds_only_what_is_structural(chaser, request_) -> None:

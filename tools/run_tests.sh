@@ -12,7 +12,7 @@ echo "==> mypy (mypy.ini)"
 "$bin/mypy" || { echo "run_tests: mypy found problems (see above)" >&2; exit 1; }
 if [ "$#" -eq 0 ]; then
   # the whole suite: a collection that lost tests (an import error, a renamed file) must not pass
-  min_tests=${FF_PLANNER_MIN_TESTS:-175}
+  min_tests=${FF_PLANNER_MIN_TESTS:-200}
   collected=$("$py" -m pytest --collect-only -q 2>/dev/null | sed -n 's/^\([0-9][0-9]*\) tests\{0,1\} collected.*/\1/p' | tail -n 1)
   if [ -z "$collected" ] || [ "$collected" -lt "$min_tests" ]; then
     echo "run_tests: pytest collected ${collected:-no} tests, at least $min_tests expected" >&2
