@@ -44,5 +44,6 @@ problem:
   momentum_condition: eq6                 # enforce Eq. 6 at t_f
   # |w_b(t_f)| enters the Mayer term in deg/s, as the paper states its states (Eq. 13).
   # In rad/s, k1 = 1 makes it 57x weaker than the path terms and the ideal distribution is
-  # not the optimum (measured |L_b(t_f)| / |L_t| = 0.48 for this scenario); see README.
+  # not the optimum (measured |L_b(t_f)| / |L_t| = 0.47-0.83 for this scenario, by local optimum);
+  # see docs/reproduction.md.
   mayer_omega_unit: deg/s

@@ -127,6 +127,21 @@ class TargetParameters:
         )
 
 
+CLAMP_SMOOTHING_M = 1e-3
+"""Width of the rounded corners of the smooth clamp onto the feature's segment, m."""
+
+
+def _smooth_clamp(x: ca.SX, upper: ca.SX) -> ca.SX:
+    """x clamped to [0, upper] with corners rounded over ``CLAMP_SMOOTHING_M``
+    (max(x, 0) ~ (x + sqrt(x^2 + e^2)) / 2): a clamp with kinks makes IPOPT's Newton steps
+    zig-zag when a sphere passes the segment's end (measured: 251 instead of 33 step-1
+    iterations on the paper's case)."""
+    e2 = CLAMP_SMOOTHING_M**2
+    lower = 0.5 * (x + ca.sqrt(x * x + e2))
+    d = upper - lower
+    return upper - 0.5 * (d + ca.sqrt(d * d + e2))
+
+
 def _perpendicular_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors perpendicular to a and to each other; e2 = z when a is in the x-y plane."""
     z = np.array([0.0, 0.0, 1.0])
@@ -275,7 +290,7 @@ class CaptureProblem:
         has_feature = ca.if_else(feature_r > 0, 1.0, 0.0)
         for i in feature_spheres:
             local = R_t.T @ (centers[i] - c_t)
-            along = ca.fmin(ca.fmax(ca.dot(local - r_body, a_body), 0.0), feature_l)
+            along = _smooth_clamp(ca.dot(local - r_body, a_body), feature_l)
             gap = local - r_body - along * a_body
             need = cm.spheres[i].radius + feature_r + margin
             clear.append(has_feature * (ca.dot(gap, gap) - need**2) / need**2 + (1.0 - has_feature))

@@ -328,6 +328,6 @@ def test_nlp_keeps_every_body_but_the_gripper_off_the_grasp_feature(planner, bas
         p = TargetParameters.of(motion, ref_at_tf=False, h0=np.zeros(layout.n_momentum)).pack()
         return float(problem.clearance(x, 0.0, 5.0, p, 0.05).full().ravel()[k])
 
-    assert row(np.zeros(3), 0.05) == pytest.approx(-1.0, abs=1e-9)
+    assert row(np.zeros(3), 0.05) == pytest.approx(-1.0, abs=1e-4)  # the smooth clamp rounds the end by 1 mm
     assert row(np.array([1.0, 0.8, 0.0]), 0.05) > 0.0
     assert row(np.zeros(3), 0.0) == pytest.approx(1.0)
