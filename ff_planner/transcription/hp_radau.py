@@ -148,23 +148,22 @@ class HPRadau(Transcription):
         return min(int(np.searchsorted(self.segment_bounds, t, side="right")) - 1, len(self.segment_points) - 1)
 
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
-        tq = np.clip(np.asarray(tau_query, dtype=float), 0.0, 1.0)
-        W = np.zeros((len(tq), self.nodes))
-        for i, t in enumerate(tq):
-            seg = self._segment_of(t)
-            data, first = self._segments[seg], self.segment_first_node[seg]
-            s = self._local(seg, t)
-            W[i, first : first + len(data["support"])] = _lagrange_row(data["support"], data["b"], s)
-        return W
+        return self._segment_interpolation(tau_query, controls=False)
 
     def control_interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
+        return self._segment_interpolation(tau_query, controls=True)
+
+    def _segment_interpolation(self, tau_query: np.ndarray, *, controls: bool) -> np.ndarray:
+        """W for states (each segment's polynomial through its start and its collocation
+        points) or controls (through its collocation points only)."""
         tq = np.clip(np.asarray(tau_query, dtype=float), 0.0, 1.0)
         W = np.zeros((len(tq), self.nodes))
+        points, weights, skip = ("r", "b_r", 1) if controls else ("support", "b", 0)
         for i, t in enumerate(tq):
             seg = self._segment_of(t)
-            data, first = self._segments[seg], self.segment_first_node[seg]
-            s = self._local(seg, t)
-            W[i, first + 1 : first + 1 + len(data["r"])] = _lagrange_row(data["r"], data["b_r"], s)
+            data = self._segments[seg]
+            first = self.segment_first_node[seg] + skip
+            W[i, first : first + len(data[points])] = _lagrange_row(data[points], data[weights], self._local(seg, t))
         return W
 
     def control_equalities(self) -> np.ndarray:
