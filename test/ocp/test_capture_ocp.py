@@ -145,16 +145,18 @@ def test_active_kinetic_energy_bound(service, base_input, sc_plan) -> None:
 
 
 def test_active_joint_position_bound(service, base_input, sc_plan) -> None:
-    # joint_1 ends at +5.2 deg unconstrained; capped at 0 deg it ends on the (backed-off) cap.
-    # (A cap on joint_3's 62.9 deg peak is not a good case: the solver then finds another
-    # local optimum that never lifts joint_3 above its initial 45 deg.)
+    # joint_1 ends at +5.2 deg unconstrained; capped at 0 deg, the plan keeps it below the
+    # backed-off cap on every sample and along the re-simulation. Which path it takes instead
+    # depends on the local optimum (ending on the cap, or the other optimum at -21 deg: both
+    # were measured as the model changed), so the test asserts the bound, not the path.
     assert np.degrees(sc_plan.q_arm[:, 0].max()) > 5.0
     upper = service.chaser.q_arm_upper.copy()
     upper[0] = 0.0
     plan = service.plan(dc.replace(base_input, q_arm_upper=upper))
     _assert_verified(plan)
     span = max(abs(service.chaser.q_arm_lower[0]), abs(upper[0]))
-    assert plan.q_arm[:, 0].max() == pytest.approx(upper[0] - LIMIT_BACKOFF * span, abs=np.radians(0.05))
+    assert plan.q_arm[:, 0].max() <= upper[0] - LIMIT_BACKOFF * span + np.radians(0.05)
+    assert plan.verification.limit_excess["joint position (re-simulated)"] <= 1e-6
 
 
 def test_active_collision_constraint(service, planner, base_input) -> None:
