@@ -266,6 +266,11 @@ class PlanningService:
         while True:
             left = None if time_limit_s is None else max(0.0, time_limit_s - (time.monotonic() - start))
             outcome = planner.solve(request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes)
+            if earlier and not outcome.success:
+                # a refinement round that ran out of time (or was cancelled, or failed): the
+                # answer is the last converged plan, with its verification
+                self._say(f"the refinement on {nodes} nodes did not converge ({outcome.final.solution.status}): keeping {earlier[-1].solve.nodes}")
+                return _with_earlier_rounds(earlier[-1], earlier[:-1])
             samples, verification = self._sample_and_verify(request, outcome, tolerances)
             plan = assemble_plan(planner.problem, outcome, samples, verification, name)
             failed = {c.name for c in verification.checks if not c.passed}
