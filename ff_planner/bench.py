@@ -34,6 +34,7 @@ import numpy as np
 
 from ff_planner.model import load_chaser
 from ff_planner.paths import config_dir
+from ff_planner.request import CaptureRequest
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
 
@@ -98,14 +99,22 @@ def _check_value(plan: Any, name: str) -> float:
     return float("nan")
 
 
-def bench_method(scenario: str, spec: MethodSpec, repeat: int, say: Callable[[str], None]) -> BenchRow:
-    """Build one service for ``spec`` and plan ``scenario`` ``repeat`` times."""
+def _service_for(scenario: str, spec: MethodSpec | None) -> tuple[PlanningService, CaptureRequest]:
+    """A planning service for a bundled scenario (its step-1 nodes; ``spec``'s step 2, else
+    the default one) and the scenario's request."""
     sc = load_scenario(config_dir() / "scenarios" / f"{scenario}.yaml")
     chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
-    settings = PlannerSettings(method=spec.method, nodes=spec.nodes, step1_nodes=sc.problem.step1_nodes)  # type: ignore[arg-type]
-    service = PlanningService(chaser, settings)
+    if spec is None:
+        settings = PlannerSettings(step1_nodes=sc.problem.step1_nodes)
+    else:
+        settings = PlannerSettings(method=spec.method, nodes=spec.nodes, step1_nodes=sc.problem.step1_nodes)  # type: ignore[arg-type]
+    return PlanningService(chaser, settings), request_from_scenario(sc, chaser)
+
+
+def bench_method(scenario: str, spec: MethodSpec, repeat: int, say: Callable[[str], None]) -> BenchRow:
+    """Build one service for ``spec`` and plan ``scenario`` ``repeat`` times."""
+    service, request = _service_for(scenario, spec)
     build_s = service.warm_up()
-    request = request_from_scenario(sc, chaser)
     plans = []
     for r in range(repeat):
         plan = service.plan(request, name=f"{scenario} {spec.label} #{r + 1}")
@@ -142,11 +151,8 @@ def warm_replan(scenario: str, spec: MethodSpec, repeat: int, *, spin_factor: fl
     comparison, cold; medians of ``repeat`` solves each, both verified."""
     import dataclasses as dc
 
-    sc = load_scenario(config_dir() / "scenarios" / f"{scenario}.yaml")
-    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
-    service = PlanningService(chaser, PlannerSettings(method=spec.method, nodes=spec.nodes, step1_nodes=sc.problem.step1_nodes))  # type: ignore[arg-type]
+    service, request = _service_for(scenario, spec)
     service.warm_up()
-    request = request_from_scenario(sc, chaser)
     first = service.plan(request, name=f"{scenario} first")
     later = first.target.retimed(delay_s).state
     newer = dc.replace(later, angular_velocity=spin_factor * np.asarray(later.angular_velocity, dtype=float))
@@ -176,10 +182,7 @@ def slsqp_step1(scenario: str, *, max_iter: int = 300, time_limit_s: float = 300
     Returns its time, iterations, status, t_f and objective (IPOPT's for comparison)."""
     from scipy.optimize import Bounds, minimize
 
-    sc = load_scenario(config_dir() / "scenarios" / f"{scenario}.yaml")
-    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
-    service = PlanningService(chaser, PlannerSettings(step1_nodes=sc.problem.step1_nodes))
-    request = request_from_scenario(sc, chaser)
+    service, request = _service_for(scenario, None)
     planner = service.planner
     nlp = planner.nlp(service.settings.step1_key)
     prep = planner.prepare(request)
