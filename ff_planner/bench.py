@@ -13,9 +13,9 @@ with exact CasADi gradients and constraint Jacobians (not finite differences, wh
 fmincon's default would use and which would be slower still); it is timed once, since it
 runs for minutes, and its result is not re-simulated (step 1 is only a guess).
 
-Threads: IPOPT with MUMPS runs single-threaded (``OMP_NUM_THREADS=1``, also for OpenBLAS
-and MKL: ``THREAD_VARIABLES``), which is faster and repeatable on this machine class; the
-values in force are recorded in the JSON.
+Threads: IPOPT with MUMPS runs single-threaded unless the user set otherwise (importing
+``ff_planner`` sets ``THREAD_VARIABLES`` to 1 where unset, see ``ff_planner``), which is faster
+and repeatable on this machine class; the values in force are recorded in the JSON.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ff_planner import THREAD_VARIABLES, thread_settings
 from ff_planner.model import load_chaser
 from ff_planner.paths import config_dir
 from ff_planner.request import CaptureRequest
@@ -39,10 +40,6 @@ from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
 
 __all__ = ["MethodSpec", "BenchRow", "DEFAULT_METHODS", "THREAD_VARIABLES", "run_bench", "markdown_table", "slsqp_step1"]
-
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-"""Thread-count variables set to 1 unless the user set them (see the module text)."""
-
 
 @dataclass(frozen=True)
 class MethodSpec:
@@ -84,12 +81,6 @@ class BenchRow:
     tf_s: float
     failed_checks: list[str] = field(default_factory=list)
 
-
-def pin_threads() -> dict[str, str]:
-    """Set the thread variables to 1 where unset; return the values in force."""
-    for name in THREAD_VARIABLES:
-        os.environ.setdefault(name, "1")
-    return {name: os.environ[name] for name in THREAD_VARIABLES}
 
 
 def _check_value(plan: Any, name: str) -> float:
@@ -263,7 +254,7 @@ def run_bench(
     say: Callable[[str], None] = print,
 ) -> dict[str, Any]:
     """All (scenario, method) rows, the SLSQP stand-in per planar scenario, and the set-up."""
-    threads = pin_threads()
+    threads = thread_settings()
     rows = []
     for scenario in scenarios:
         for spec in methods:

@@ -1,7 +1,8 @@
 """The two-step solver pipeline of Jankovic & Kirchner, section 4.
 
 Step 1: min int tau^T tau on a coarse trapezoidal grid with relaxed tolerances, from a
-coasting guess (the chaser drifting with zero torque and its pre-loaded momentum).
+coasting guess (the chaser drifting with zero torque and its pre-loaded momentum) over a first t_f
+guess, the geometric mean of the t_f bounds (``default_tf_guess``).
 Step 2: the Bolza objective of Eq. 9 on the requested transcription (by default one
 Chebyshev-Lobatto segment of N nodes), warm-started from step 1 interpolated onto its nodes.
 A warm start (a previous solution's states and torques over time) replaces step 1; if step 2
@@ -15,6 +16,7 @@ request only changes bounds and parameters. Users go through ``ff_planner.servic
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -34,7 +36,7 @@ from ff_planner.status import IPOPT_INFEASIBLE
 from ff_planner.target import TargetMotion
 from ff_planner.transcription import get_transcription
 
-__all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner"]
+__all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_guess"]
 
 COASTING_STEP_S = 0.1
 """RK4 step of the coasting guess, s."""
@@ -138,6 +140,22 @@ class SolveOutcome:
         return self.final.solution.status == STOPPED and not self.cancelled
 
 
+def default_tf_guess(tf_min_s: float, tf_max_s: float) -> float:
+    """The cold pipeline's first t_f guess, s: the geometric mean sqrt(t_min t_max) of the
+    request's bounds (the middle of the range on a log scale; 7.7 s for [1, 60] s).
+
+    Measured on both paper cases (bounds [1, 60] s): from 7.7 s step 1 took 20 and 44 IPOPT
+    iterations and step 2 reached the same optimum (t_f 7.249 s and 5.026 s) as from the
+    former fixed guess of 20 s, which took 113 and 127 step-1 iterations: a coasting guess
+    far longer than the manoeuvre starts step 1 far from any solution. The guess can also
+    pick the local optimum: for a 500 kg box target spinning at +3.5 deg/s the plan from
+    7.7 s is a 3.56 s approach (Bolza cost 0.0147), from 20 s a 35.8 s one (0.0192). A
+    request can set its own (``CaptureRequest.tf_guess_s``)."""
+    lo = max(float(tf_min_s), 1e-3)
+    hi = max(float(tf_max_s), lo)
+    return float(np.sqrt(lo * hi))
+
+
 class Planner:
     """Plans capture approaches for one chaser. Thread-safe: one solve at a time."""
 
@@ -238,6 +256,8 @@ class Planner:
         layout = self.problem.layout
         motion = request.target_motion
         self.problem.check_target_motion(motion)
+        if request.tf_guess_s is not None and not (math.isfinite(request.tf_guess_s) and request.tf_guess_s > 0):
+            raise RequestError(f"tf_guess_s must be a finite number > 0 (s), got {request.tf_guess_s}")
         if request.q0.shape != (self.chaser.model.nq,):
             raise RequestError(f"q0 must have {self.chaser.model.nq} entries, got shape {request.q0.shape}")
         L_t = motion.angular_momentum()
@@ -264,7 +284,9 @@ class Planner:
         """The solver steps for one request.
 
         Args:
-            tf_guess: initial t_f of the cold pipeline, s (default 20 s, clipped to the bounds).
+            tf_guess: initial t_f of the cold pipeline, s (default: the request's
+                ``tf_guess_s``, else ``default_tf_guess``, the geometric mean of its t_f
+                bounds; clipped to the bounds).
             time_limit_s: bounds the solves together (the NLPs are built before the clock
                 starts); past it the outcome has ``timed_out``.
             warm_start: a previous solution to start step 2 from (step 1 is skipped).
@@ -317,7 +339,9 @@ class Planner:
                 step2 = None
         warm = step2 is not None
         if step2 is None:  # the cold pipeline (a stopped solve stops at its first iteration)
-            first = tf_guess if tf_guess is not None else 20.0
+            first = tf_guess if tf_guess is not None else request.tf_guess_s
+            if first is None:
+                first = default_tf_guess(request.tf_min_s, request.tf_max_s)
             guesses = list(dict.fromkeys(float(np.clip(g, request.tf_min_s, request.tf_max_s)) for g in (first, *MULTI_START_TF_S)))
             for n, tf0 in enumerate(guesses, start=1):
                 X1 = self.coasting_guess(x0, p_target, nlp1.transcription.tau, tf0)

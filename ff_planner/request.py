@@ -104,6 +104,10 @@ class CaptureRequest:
     """Joint torque limits, N m (symmetric)."""
     sample_period_s: float = 0.01
     """The plan's samples are at most this far apart (and at least ``MIN_SAMPLES``), s."""
+    tf_guess_s: float | None = None
+    """First t_f guess of the cold pipeline (clipped to the bounds), s; None: the geometric
+    mean of ``tf_min_s`` and ``tf_max_s`` (``ff_planner.planner.default_tf_guess``). The
+    problem has several local optima, and the guess can pick which one is found."""
 
     @property
     def target_motion(self) -> TargetMotion:

@@ -78,6 +78,8 @@ class ProblemSpec:
     """``"eq6"`` (enforce Eq. 6 at t_f) or ``"none"``."""
     mayer_omega_unit: MayerUnit
     """Unit of |w_b(t_f)| in the Mayer term of Eq. 9: ``"deg/s"`` or ``"rad/s"``."""
+    tf_guess_s: float | None = None
+    """First t_f guess of the cold pipeline, s (optional; see ``CaptureRequest.tf_guess_s``)."""
     sample_period_s: float = 0.01
     """The plan file's samples are at most this far apart, s."""
 
@@ -216,6 +218,9 @@ def _problem(r: _Reader) -> ProblemSpec:
     if np.any(kappa < 0):
         raise r.fail("kappa", f"weights must be >= 0, got {kappa.tolist()}")
     t_max = r.raw("kinetic_energy_max_j", None)
+    guess = None if r.raw("tf_guess_s", None) is None else r.number("tf_guess_s", positive=True)
+    if guess is not None and not tf_min <= guess <= tf_max:
+        raise r.fail("tf_guess_s", f"must be within [tf_min_s, tf_max_s] = [{tf_min}, {tf_max}], got {guess}")
     return ProblemSpec(
         tf_min_s=tf_min,
         tf_max_s=tf_max,
@@ -227,6 +232,7 @@ def _problem(r: _Reader) -> ProblemSpec:
         momentum_condition=cast(MomentumCondition, r.string("momentum_condition", "eq6", choices=("eq6", "none"))),
         mayer_omega_unit=cast(MayerUnit, r.string("mayer_omega_unit", "deg/s", choices=("deg/s", "rad/s"))),
         sample_period_s=r.number("sample_period_s", 0.01, positive=True),
+        tf_guess_s=guess,
     )
 
 
@@ -303,6 +309,7 @@ def request_from_scenario(scenario: Scenario, chaser: Chaser) -> CaptureRequest:
         eq6=p.momentum_condition == "eq6",
         mayer_omega_unit=p.mayer_omega_unit,
         sample_period_s=p.sample_period_s,
+        tf_guess_s=p.tf_guess_s,
     )
     for problem in plane_problems(chaser, request):  # a planar chaser: the target must be in its plane
         field = _SCENARIO_FIELDS.get(problem.field, problem.field)

@@ -56,6 +56,8 @@ BROKEN = {
     "shape": (lambda d: d["target"].__setitem__("shape", "sphere"), "target.shape", "one of"),
     "urdf": (lambda d: d["chaser"].__setitem__("urdf", "config/urdf/nope.urdf"), "chaser.urdf", "does not exist"),
     "sample_period": (lambda d: d["problem"].__setitem__("sample_period_s", -0.01), "problem.sample_period_s", "must be > 0"),
+    "tf_guess_outside": (lambda d: d["problem"].__setitem__("tf_guess_s", 90.0), "problem.tf_guess_s", "must be within [tf_min_s, tf_max_s]"),
+    "tf_guess_type": (lambda d: d["problem"].__setitem__("tf_guess_s", "soon"), "problem.tf_guess_s", "must be a number"),
 }
 
 

@@ -79,3 +79,13 @@ def test_package_manifests_are_valid_format_3(path: str) -> None:
     assert pkg.package_format == 3
     build_type = pkg.get_build_type()
     assert build_type == ("ament_python" if path == "package.xml" else "ament_cmake")
+
+
+@pytest.mark.parametrize(("given", "expected"), [(None, "1"), ("3", "3")])
+def test_import_pins_math_threads_unless_the_user_set_them(given: str | None, expected: str) -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    if given is not None:
+        env["OMP_NUM_THREADS"] = given
+    code = "import ff_planner, os; print(os.environ['OMP_NUM_THREADS'], os.environ['OPENBLAS_NUM_THREADS'])"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, timeout=60)
+    assert out.stdout.split() == [expected, "1"]

@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ff_planner.errors import RequestError
 from ff_planner.model import load_chaser
 from ff_planner.paths import config_dir
-from ff_planner.planner import LIMIT_BACKOFF
+from ff_planner.planner import LIMIT_BACKOFF, default_tf_guess
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
@@ -170,7 +171,9 @@ def test_active_collision_constraint(service, planner, base_input) -> None:
     from ff_planner.verify import VerifyTolerances
 
     margin = 0.15
-    request = dc.replace(base_input, collision_margin_m=margin, target_body=dc.replace(base_input.target_body, feature_radius=0.0))
+    # from the first t_f guess of 20 s: from the default (7.7 s) the optimum is a 7.25 s
+    # approach that keeps clear of the target by more than the margin
+    request = dc.replace(base_input, collision_margin_m=margin, tf_guess_s=20.0, target_body=dc.replace(base_input.target_body, feature_radius=0.0))
     tolerances = dc.replace(VerifyTolerances.gross(), limit_relative=0.02)  # re-simulated rate: 1.44 % over
     plan = service.plan(request, tolerances=tolerances)
     _assert_verified(plan, pos_tol=0.03, vel_tol=0.01, limit_tol=0.02)
@@ -197,6 +200,19 @@ def test_unreachable_grasp_point_is_infeasible_before_solving(service, base_inpu
     plan = service.plan(dc.replace(base_input, target_state=far))
     assert plan.status is PlanStatus.INFEASIBLE and plan.solve.iterations == 0
     assert plan.diagnosis and plan.diagnosis[0].startswith("reach:")
+
+
+def test_first_tf_guess_is_the_geometric_mean_of_the_bounds(planner, base_input) -> None:
+    assert default_tf_guess(1.0, 60.0) == pytest.approx(60.0**0.5, rel=1e-12)
+    assert default_tf_guess(4.0, 4.0) == pytest.approx(4.0)
+    assert default_tf_guess(0.0, 100.0) == pytest.approx(0.1**0.5, rel=1e-12)  # t_min 0 taken as 1 ms
+    outcome = planner.solve(dc.replace(base_input, tf_min_s=2.0, tf_max_s=50.0))
+    assert outcome.step1 is not None and outcome.step1.tf_guesses[0] == pytest.approx(10.0, rel=1e-12)
+    outcome = planner.solve(dc.replace(base_input, tf_guess_s=6.5))  # the request's own guess
+    assert outcome.step1 is not None and outcome.step1.tf_guesses[0] == 6.5
+    for bad in (float("nan"), -1.0, 0.0):
+        with pytest.raises(RequestError, match="tf_guess_s"):
+            planner.prepare(dc.replace(base_input, tf_guess_s=bad))
 
 
 def test_too_short_a_manoeuvre_is_infeasible_for_ipopt(service, base_input) -> None:
