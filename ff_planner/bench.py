@@ -33,26 +33,63 @@ from typing import Any
 import numpy as np
 
 from ff_planner import THREAD_VARIABLES, thread_settings
+from ff_planner.errors import UsageError
 from ff_planner.model import load_chaser
 from ff_planner.paths import config_dir
 from ff_planner.request import CaptureRequest
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
 
-__all__ = ["MethodSpec", "BenchRow", "DEFAULT_METHODS", "THREAD_VARIABLES", "run_bench", "markdown_table", "slsqp_step1"]
+__all__ = ["BENCH_SCENARIOS", "MethodSpec", "BenchRow", "DEFAULT_METHODS", "THREAD_VARIABLES", "run_bench", "markdown_table", "slsqp_step1"]
 
 @dataclass(frozen=True)
 class MethodSpec:
-    """One column of the comparison: a step-2 transcription and its node count."""
+    """One column of the comparison: a step-2 transcription, its node count and the solver
+    options of ``PlannerSettings`` that are not the defaults."""
 
     label: str
     method: str
     nodes: int
+    control_smoothing: float = 0.0
+    clearance_hessian: str = "exact"
 
+    @classmethod
+    def parse(cls, text: str) -> MethodSpec:
+        """``METHOD:NODES[:smooth=EPS][:gn]``, e.g. ``hp_radau:31:smooth=1e-5:gn``
+        (``gn``: the Gauss-Newton clearance Hessian)."""
+        parts = text.split(":")
+        if len(parts) < 2 or not parts[1].isdigit():
+            raise UsageError(f"--method wants METHOD:NODES[:smooth=EPS][:gn], e.g. hp_radau:31:smooth=1e-5:gn; got {text!r}")
+        smoothing, hessian = 0.0, "exact"
+        for opt in parts[2:]:
+            if opt == "gn":
+                hessian = "gauss_newton"
+            elif opt.startswith("smooth="):
+                try:
+                    smoothing = float(opt.removeprefix("smooth="))
+                except ValueError:
+                    raise UsageError(f"--method {text!r}: smooth= wants a number, got {opt!r}") from None
+            else:
+                raise UsageError(f"--method {text!r}: unknown option {opt!r} (smooth=EPS or gn)")
+        return cls(text, parts[0], int(parts[1]), smoothing, hessian)
+
+    def settings(self, step1_nodes: int) -> PlannerSettings:
+        return PlannerSettings(
+            method=self.method,  # type: ignore[arg-type]
+            nodes=self.nodes,
+            step1_nodes=step1_nodes,
+            control_smoothing=self.control_smoothing,
+            clearance_hessian=self.clearance_hessian,  # type: ignore[arg-type]
+        )
+
+
+BENCH_SCENARIOS: tuple[str, ...] = ("paper_sc_target", "paper_vega_rb", "sc_target_3d")
+"""The bundled scenarios ``ff-planner bench`` runs by default."""
 
 DEFAULT_METHODS: tuple[MethodSpec, ...] = (
     MethodSpec("paper (chebyshev_lobatto, 30)", "chebyshev_lobatto", 30),
-    MethodSpec("hp_radau, 41 (experimental)", "hp_radau", 41),
+    MethodSpec("chebyshev_lobatto, 30, Gauss-Newton clearance", "chebyshev_lobatto", 30, 0.0, "gauss_newton"),
+    MethodSpec("hp_radau, 31, smoothing 1e-5, Gauss-Newton clearance", "hp_radau", 31, 1e-5, "gauss_newton"),
     MethodSpec("trapezoidal, 60", "trapezoidal", 60),
 )
 
@@ -98,7 +135,7 @@ def _service_for(scenario: str, spec: MethodSpec | None) -> tuple[PlanningServic
     if spec is None:
         settings = PlannerSettings(step1_nodes=sc.problem.step1_nodes)
     else:
-        settings = PlannerSettings(method=spec.method, nodes=spec.nodes, step1_nodes=sc.problem.step1_nodes)  # type: ignore[arg-type]
+        settings = spec.settings(sc.problem.step1_nodes)
     return PlanningService(chaser, settings), request_from_scenario(sc, chaser)
 
 

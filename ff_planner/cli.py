@@ -210,20 +210,15 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from ff_planner.bench import DEFAULT_METHODS, MethodSpec, markdown_table, run_bench, write
+    from ff_planner.bench import BENCH_SCENARIOS, DEFAULT_METHODS, MethodSpec, markdown_table, run_bench, write
 
     methods = list(DEFAULT_METHODS)
     if args.method:
-        methods = []
-        for item in args.method:
-            name, _, nodes = item.partition(":")
-            if not nodes.isdigit():
-                raise UsageError(f"--method wants METHOD:NODES, e.g. hp_radau:41; got {item!r}")
-            methods.append(MethodSpec(f"{name}, {nodes}", name, int(nodes)))
+        methods = [MethodSpec.parse(item) for item in args.method]
     if args.repeat < 1:
         raise UsageError(f"--repeat must be >= 1, got {args.repeat}")
     say = (lambda _text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
-    result = run_bench(args.scenario or ["paper_sc_target", "paper_vega_rb"], methods, repeat=args.repeat, slsqp=not args.no_slsqp, say=say)
+    result = run_bench(args.scenario or list(BENCH_SCENARIOS), methods, repeat=args.repeat, slsqp=not args.no_slsqp, say=say)
     js, md = write(result, Path(args.output))
     print(markdown_table(result))
     print(f"wrote {js} and {md}")
@@ -263,8 +258,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_rec.add_argument("--topic", action="append", help="topic to record (repeatable; default: all outputs)")
     p_rec.set_defaults(func=_cmd_record)
     p_bench = sub.add_parser("bench", help="time and verify the planner's methods side by side (what `make bench` runs)")
-    p_bench.add_argument("--scenario", action="append", help="bundled scenario name (repeatable; default: both paper cases)")
-    p_bench.add_argument("--method", action="append", help="METHOD:NODES to compare (repeatable; default: the paper's and the others)")
+    p_bench.add_argument("--scenario", action="append", help="bundled scenario name (repeatable; default: both paper cases and the 3D one)")
+    p_bench.add_argument(
+        "--method",
+        action="append",
+        help="METHOD:NODES[:smooth=EPS][:gn] to compare, e.g. hp_radau:31:smooth=1e-5:gn (repeatable; default: the paper's and the candidates)",
+    )
     p_bench.add_argument("--repeat", type=int, default=5, help="solves per (scenario, method); the table gives medians")
     p_bench.add_argument("--no-slsqp", action="store_true", help="skip the SLSQP stand-in for fmincon (minutes)")
     p_bench.add_argument("--output", default="out/bench", help="folder for bench.json and bench.md")

@@ -190,6 +190,8 @@ class Planner:
                 tol=key.tol,
                 max_iter=key.max_iter,
                 verbose=key.verbose,
+                smoothing=key.smoothing,
+                clearance_hessian=key.clearance_hessian,
             )
             self._say(f"  built in {self._nlps[key].build_s:.1f} s")
         return self._nlps[key]

@@ -6,15 +6,21 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Literal, NamedTuple, get_args
 
 from ff_planner.errors import UsageError
 from ff_planner.ocp.nlp import Objective
 from ff_planner.transcription import METHODS, Method
 
-__all__ = ["PlannerSettings", "NLPKey", "METHODS", "Method", "MIN_NODES"]
+__all__ = ["PlannerSettings", "NLPKey", "METHODS", "Method", "MIN_NODES", "ClearanceHessian", "CLEARANCE_HESSIANS"]
 
 MIN_NODES = 4
+
+ClearanceHessian = Literal["exact", "gauss_newton"]
+"""How IPOPT's Hessian of the Lagrangian treats the collision-clearance rows: ``exact`` (all
+second derivatives) or ``gauss_newton`` (the clearance rows' curvature left out, see
+``ff_planner.ocp.nlp``)."""
+CLEARANCE_HESSIANS: tuple[str, ...] = get_args(ClearanceHessian)
 
 
 class NLPKey(NamedTuple):
@@ -26,6 +32,9 @@ class NLPKey(NamedTuple):
     tol: float
     max_iter: int
     verbose: bool
+    smoothing: float = 0.0
+    """Weight eps of the control-rate penalty eps int |du/dt|^2 dt added to the objective."""
+    clearance_hessian: str = "exact"
 
 
 @dataclass(frozen=True)
@@ -39,6 +48,12 @@ class PlannerSettings:
         step1_tol, step2_tol: IPOPT tolerances of the steps.
         step1_max_iter, step2_max_iter: IPOPT iteration limits.
         verbose: print IPOPT's iteration log.
+        control_smoothing: step 2's weight eps of eps int |du/dt|^2 dt, in 1/(N m)^2 s
+            units of the Bolza objective (0: off, the paper's objective). A small eps picks,
+            among near-equal optima, the one with smooth torques: without it ``hp_radau``
+            finds solutions whose torques alternate from node to node on rate-limited arcs
+            and that do not re-simulate (issue #9's notes).
+        clearance_hessian: ``CLEARANCE_HESSIANS``; both steps.
     """
 
     method: Method = "chebyshev_lobatto"
@@ -49,6 +64,8 @@ class PlannerSettings:
     step1_max_iter: int = 1500
     step2_max_iter: int = 1500
     verbose: bool = False
+    control_smoothing: float = 0.0
+    clearance_hessian: ClearanceHessian = "exact"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -57,14 +74,30 @@ class PlannerSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < MIN_NODES:
                 raise UsageError(f"{name} must be an integer >= {MIN_NODES}, got {value!r}")
+        eps = self.control_smoothing
+        if isinstance(eps, bool) or not isinstance(eps, int | float) or not (eps >= 0 and eps < float("inf")):
+            raise UsageError(f"control_smoothing must be a finite number >= 0, got {eps!r}")
+        if self.clearance_hessian not in CLEARANCE_HESSIANS:
+            raise UsageError(f"clearance_hessian must be one of {list(CLEARANCE_HESSIANS)}, got {self.clearance_hessian!r}")
 
     @property
     def step1_key(self) -> NLPKey:
-        return NLPKey("trapezoidal", self.step1_nodes, "min_torque", self.step1_tol, self.step1_max_iter, self.verbose)
+        return NLPKey(
+            "trapezoidal", self.step1_nodes, "min_torque", self.step1_tol, self.step1_max_iter, self.verbose, 0.0, self.clearance_hessian
+        )
 
     @property
     def step2_key(self) -> NLPKey:
-        return NLPKey(self.method, self.nodes, "bolza", self.step2_tol, self.step2_max_iter, self.verbose)
+        return NLPKey(
+            self.method,
+            self.nodes,
+            "bolza",
+            self.step2_tol,
+            self.step2_max_iter,
+            self.verbose,
+            float(self.control_smoothing),
+            self.clearance_hessian,
+        )
 
     def changed_fields(self, other: PlannerSettings) -> list[str]:
         """Names of the fields whose values differ between ``self`` and ``other``."""

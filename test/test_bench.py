@@ -31,3 +31,16 @@ def test_bench_rows_carry_the_verified_plans_numbers(tmp_path) -> None:
     assert json.loads(js.read_text())["schema"] == "ff_planner.bench/1"
     text = md.read_text()
     assert text == markdown_table(result) and "| paper_vega_rb | chebyshev_lobatto, 12 | 12 |" in text
+
+
+def test_method_spec_parses_options_and_refuses_bad_ones() -> None:
+    import pytest
+
+    from ff_planner.errors import UsageError
+
+    spec = MethodSpec.parse("hp_radau:31:smooth=1e-5:gn")
+    assert (spec.method, spec.nodes, spec.control_smoothing, spec.clearance_hessian) == ("hp_radau", 31, 1e-5, "gauss_newton")
+    assert MethodSpec.parse("trapezoidal:60").settings(20).clearance_hessian == "exact"
+    for bad in ("hp_radau", "hp_radau:x", "hp_radau:31:smooth=abc", "hp_radau:31:fast"):
+        with pytest.raises(UsageError):
+            MethodSpec.parse(bad)

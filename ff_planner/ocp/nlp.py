@@ -103,9 +103,13 @@ class TranscribedNLP:
         tol: float,
         max_iter: int,
         verbose: bool = False,
+        smoothing: float = 0.0,
+        clearance_hessian: str = "exact",
     ) -> None:
         if objective not in OBJECTIVES:
             raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        if clearance_hessian not in ("exact", "gauss_newton"):
+            raise RequestError(f"clearance_hessian must be 'exact' or 'gauss_newton', got {clearance_hessian!r}")
         self.problem = problem
         self.transcription = transcription
         self.objective = objective
@@ -130,6 +134,10 @@ class TranscribedNLP:
         else:
             running = problem.bolza_running.map(N)(X, U, ca.repmat(kappa, 1, N))
             J = problem.bolza_terminal(xf, p_target, kappa) + transcription.integral(running, tf)
+        if smoothing > 0:
+            # eps int |du/dt|^2 dt ~ eps sum_k |u_{k+1} - u_k|^2 / (t_f dtau_k)
+            dtau = ca.DM(np.diff(tau)).T
+            J = J + smoothing * ca.sum2(ca.sum1(ca.diff(U, 1, 1) ** 2) / dtau) / tf
         clear = problem.clearance.map(N)(X, times, ca.repmat(tf, 1, N), P, ca.repmat(margin, 1, N))
         blocks = [
             ("defects", ca.vec(defects)),
@@ -175,12 +183,35 @@ class TranscribedNLP:
             "ipopt.mu_strategy": "adaptive",
         }
         t0 = time.perf_counter()
+        if clearance_hessian == "gauss_newton":
+            opts["hess_lag"] = self._hessian_without_clearance(w, params, J, g)
         self.solver = ca.nlpsol(f"capture_{transcription.name}_{N}_{objective}", "ipopt", {"x": w, "f": J, "g": g, "p": params}, opts)
         self.build_s = time.perf_counter() - t0
         arm = problem.chaser.arm_joint_names
         base = ["base x", "base y", "base yaw"] if layout.planar else ["base x", "base y", "base z", "base qx", "base qy", "base qz", "base qw"]
         self._joint_names = arm
         self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
+
+    def _hessian_without_clearance(self, w: ca.MX, params: ca.MX, J: ca.MX, g: ca.MX) -> ca.Function:
+        """IPOPT's Hessian of the Lagrangian, lam_f grad^2 f + sum_i lam_g,i grad^2 g_i, with
+        the clearance rows' terms left out (upper triangle, SX).
+
+        The clearance rows (sphere pairs, the target and the grasp feature at every node) are
+        most of the NLP's second derivatives, yet inactive almost everywhere, where their
+        multipliers vanish at the solution; leaving them out keeps Newton's convergence there
+        and makes each iteration cheaper. Where a clearance is active the step is no longer a
+        Newton step (linear rather than quadratic convergence near the solution), but the
+        first-order conditions IPOPT stops on are unchanged: the solution is a KKT point of
+        the same NLP."""
+        nlp = ca.Function("nlp", [w, params], [J, g]).expand()
+        ws, ps = ca.SX.sym("w", w.numel()), ca.SX.sym("p", params.numel())
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", self.ng)
+        f_s, g_s = nlp(ws, ps)
+        keep = np.ones(self.ng)
+        keep[self._slices["clearance"]] = 0.0
+        lagrangian = lam_f * f_s + ca.dot(lam_g * ca.DM(keep), g_s)
+        H = ca.triu(ca.hessian(lagrangian, ws)[0])
+        return ca.Function("hess_lag", [ws, ps, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
     def functions(self) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
         """(f, grad f, g, jac g) of the NLP as CasADi functions of (w, params), exact

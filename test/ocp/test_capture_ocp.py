@@ -349,3 +349,73 @@ def test_nlp_keeps_every_body_but_the_gripper_off_the_grasp_feature(planner, bas
     assert row(np.zeros(3), 0.05) == pytest.approx(-1.0, abs=1e-4)  # the smooth clamp rounds the end by 1 mm
     assert row(np.array([1.0, 0.8, 0.0]), 0.05) > 0.0
     assert row(np.zeros(3), 0.0) == pytest.approx(1.0)
+
+
+def test_gauss_newton_hessian_leaves_out_exactly_the_clearance_rows(planner) -> None:
+    from ff_planner.ocp.nlp import TranscribedNLP
+
+    tr = get_transcription("trapezoidal", 6)
+    exact = TranscribedNLP(planner.problem, tr, "min_torque", tol=1e-4, max_iter=10)
+    gn = TranscribedNLP(planner.problem, tr, "min_torque", tol=1e-4, max_iter=10, clearance_hessian="gauss_newton")
+    hess_exact = exact.solver.get_function("nlp_hess_l")
+    hess_gn = gn.solver.get_function("nlp_hess_l")
+    rng = np.random.default_rng(3)
+    w = rng.normal(size=hess_exact.size1_in(0)) * 0.3
+    p = rng.normal(size=hess_exact.size1_in(1))
+    clear = exact._slices["clearance"]
+    only_clear = np.zeros(exact.ng)
+    only_clear[clear] = rng.uniform(0.5, 1.0, clear.stop - clear.start)
+    rest = rng.uniform(-1, 1, exact.ng)
+    rest[clear] = 0.0
+
+    def h(fun, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
+        return np.asarray(fun(w, p, lam_f, lam_g).full())
+
+    # the clearance rows' curvature is there in the exact Hessian and gone in Gauss-Newton's ...
+    assert np.abs(h(hess_exact, 0.0, only_clear)).max() > 1e-3
+    assert np.abs(h(hess_gn, 0.0, only_clear)).max() == 0.0
+    # ... and everything else is the same
+    np.testing.assert_allclose(h(hess_gn, 0.7, rest), h(hess_exact, 0.7, rest), rtol=1e-9, atol=1e-9)
+
+
+def test_smoothing_penalty_is_eps_times_the_integral_of_the_squared_torque_rate(planner) -> None:
+    from ff_planner.ocp.nlp import TranscribedNLP
+
+    tr = get_transcription("trapezoidal", 5)
+    plain = TranscribedNLP(planner.problem, tr, "bolza", tol=1e-6, max_iter=10)
+    eps = 0.25
+    smooth = TranscribedNLP(planner.problem, tr, "bolza", tol=1e-6, max_iter=10, smoothing=eps)
+    f0 = plain.solver.get_function("nlp_f")
+    f1 = smooth.solver.get_function("nlp_f")
+    nx, nu, N = plain.nx, plain.nu, plain.N
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(nx, N)) * 0.1
+    tf = 4.0
+    t = tr.tau * tf
+    U = np.vstack([np.full(N, 2.0) * t + 1.0 * j for j in range(nu)])  # du/dt = 2 N m/s in each joint
+    w = plain.decision_vector(X, U, tf)
+    p = rng.normal(size=f0.size1_in(1))
+    extra = float(f1(w, p)[0]) - float(f0(w, p)[0])
+    assert extra == pytest.approx(eps * nu * 2.0**2 * tf, rel=1e-9)
+
+
+def test_fast_candidate_verifies_at_the_strict_tolerances(sc) -> None:
+    # hp_radau with the torque-rate penalty (1e-5) and the Gauss-Newton clearance Hessian: without
+    # the penalty its torques alternate from node to node and it misses the grasp by 1-5 mm
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    settings = PlannerSettings(method="hp_radau", nodes=31, step1_nodes=20, control_smoothing=1e-5, clearance_hessian="gauss_newton")
+    service = PlanningService(chaser, settings)
+    plan = service.plan(request_from_scenario(sc, chaser))
+    _assert_verified(plan)
+    assert plan.summary.L_b_tf_ratio < 0.01  # the ideal distribution, as with the paper's method
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "reason"),
+    [("control_smoothing", -1e-3, "finite number >= 0"), ("control_smoothing", float("nan"), "finite"), ("clearance_hessian", "bfgs", "one of")],
+)
+def test_bad_solver_options_are_refused(field: str, value: object, reason: str) -> None:
+    from ff_planner.errors import UsageError
+
+    with pytest.raises(UsageError, match=reason):
+        PlannerSettings(**{field: value})
