@@ -30,8 +30,11 @@ Status: experimental, not the default. On the paper cases its step 2 solves in 0
 (21-41 nodes), but the solution's joint rates and torques alternate from node to node on the
 rate-limited arcs, and the open-loop re-simulation then misses the grasp by 0.4-2.4 cm
 (S/C) and 0.7-1.6 mm (Vega); the single 30-node Chebyshev segment re-simulates to 1e-8 m.
-The scheme itself is exact on smooth problems (test/test_transcriptions.py); why the capture
-NLP finds these chattering optima is open (issue #9's notes).
+The scheme itself is exact on smooth problems (test/test_transcriptions.py). The chatter is a
+near-degenerate direction of the capture NLP (the rate-limited arc fixes the states, the
+alternating controls cost almost nothing extra): a small torque-rate penalty removes it.
+With ``PlannerSettings.control_smoothing = 1e-5`` and 31 nodes both paper cases re-simulate
+to 0.07 / 0.12 mm (test/ocp/test_capture_ocp.py, ``make bench``).
 """
 
 from __future__ import annotations
