@@ -23,6 +23,7 @@ ff_planner:
     solver_time_limit_s: 60.0
     plan_on_estimate: true
     min_replan_period_s: 5.0
+    warm_start: true             # an estimate's plan starts from the last solved one (step 2 only)
     max_estimate_age_s: 2.0
     max_spin_rate_deg_s: 30.0         # estimates spinning faster are refused as implausible
     start_delay_s: 0.0                # manoeuvre start = estimate stamp + this (target propagated), s

@@ -117,6 +117,8 @@ class FFPlannerNode(Node):
         self._last = {"status": "none", "message": "no plan yet"}
         self.service: PlanningService | None = None
         self._service_structure: tuple[Any, ...] | None = None
+        self._warm_plan: Plan | None = None
+        """The last solved plan of the current service structure: an estimate's warm start."""
         self.plans_done = 0
         self._worker = threading.Thread(target=self._run, name="ff_planner_worker", daemon=True)
         self._worker.start()
@@ -246,6 +248,7 @@ class FFPlannerNode(Node):
             service.warm_up()
         elif self._service_structure != cfg.structure():
             self._state = "building the NLPs"
+            self._warm_plan = None
             self.service.reconfigure(settings, grasp_frame=cfg["grasp_frame"])
         self._service_structure = cfg.structure()
         return self.service
@@ -264,10 +267,12 @@ class FFPlannerNode(Node):
         try:
             body = convert.target_body(cfg, job.request)
             request = convert.capture_request(cfg, service.chaser, body, estimate)
+            warm = self._warm_plan if cfg["warm_start"] and job.kind == "estimate" else None
             plan = service.plan(
                 request,
                 name=job.request_id or "estimate",
                 time_limit_s=cfg["solver_time_limit_s"],
+                warm_start=warm,
                 tolerances=convert.verify_tolerances(cfg),
             )
         except FFPlannerError as exc:
@@ -276,6 +281,7 @@ class FFPlannerNode(Node):
         stamp = convert.manoeuvre_start(estimate, cfg)
         frame = cfg["inertial_frame"]
         if plan.solved:
+            self._warm_plan = plan
             self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame, cfg["trajectory_point_period_s"]))
             self._pub_base.publish(convert.base_trajectory(plan, stamp, frame))
             self._pub_momentum.publish(convert.momentum_diagnostics(plan, stamp, frame, job.request_id))
@@ -306,6 +312,7 @@ class FFPlannerNode(Node):
                 solve_time_s=f"{result.solve_time_s:.3f}",
                 t_f_s=f"{plan.tf:.3f}",
                 l_b_final_norm=f"{plan.summary.L_b_tf_norm:.4f}",
+                warm_started=str(plan.solve.warm_started),
             )
         self._last = {"status": str(status), "message": text}
         self._diagnose(diagnostic_level(status), f"{status}: {text}", values)

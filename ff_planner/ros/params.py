@@ -60,6 +60,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("solver_time_limit_s", "double", "wall-time limit of both solver steps, s (then TIMEOUT)", 0.1, 3600.0),
     ParamSpec("plan_on_estimate", "bool", "plan on target/odometry estimates (else only on requests)"),
     ParamSpec("min_replan_period_s", "double", "at most one estimate-triggered plan per this period, s", 0.0, 3600.0),
+    ParamSpec("warm_start", "bool", "plan an estimate from the last solved plan (step 2 only; cold if that fails)"),
     ParamSpec("max_estimate_age_s", "double", "estimates older than this (node clock) are refused, s", 0.0, 3600.0),
     ParamSpec("max_spin_rate_deg_s", "double", "estimates spinning faster are refused as implausible, deg/s", 0.0, 360.0),
     ParamSpec("start_delay_s", "double", "manoeuvre start = estimate stamp + this, s (the target is propagated to it)", 0.0, 600.0),

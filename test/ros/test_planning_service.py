@@ -416,3 +416,30 @@ def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harn
         assert res.successful
     (res,) = h.set_params(**{"verification.grasp_position_m": 0.0})
     assert not res.successful and "verification.grasp_position_m" in res.reason
+
+
+def test_an_estimate_is_planned_warm_from_the_last_solved_plan(h: Harness) -> None:
+    def warm_flags() -> list[str]:
+        return [kv.value for d in h.diagnostics for s in d.status for kv in s.values if kv.key == "warm_started"]
+
+    (res,) = h.set_params(min_replan_period_s=0.0)
+    assert res.successful
+    try:
+        for spin_deg_s, warm in ((-5.0, None), (-5.1, "True")):
+            n, k = len(h.trajectories), len(warm_flags())
+            odom = h.odometry()
+            odom.twist.twist.angular.z = math.radians(spin_deg_s)
+            h.estimates.publish(odom)
+            assert h.wait(lambda n=n: len(h.trajectories) > n, 120), "no trajectory for a good estimate"
+            assert h.wait(lambda k=k: len(warm_flags()) > k, 10)
+            if warm is not None:  # the first may be warm from an earlier test's plan
+                assert warm_flags()[-1] == warm
+        (res,) = h.set_params(warm_start=False)
+        assert res.successful
+        n, k = len(h.trajectories), len(warm_flags())
+        h.estimates.publish(h.odometry())
+        assert h.wait(lambda: len(h.trajectories) > n, 120)
+        assert h.wait(lambda: len(warm_flags()) > k, 10)
+        assert warm_flags()[-1] == "False"
+    finally:
+        h.set_params(min_replan_period_s=5.0, warm_start=True)
