@@ -49,10 +49,10 @@ class PlannerSettings:
         step1_max_iter, step2_max_iter: IPOPT iteration limits.
         verbose: print IPOPT's iteration log.
         control_smoothing: step 2's weight eps of eps int |du/dt|^2 dt, in 1/(N m)^2 s
-            units of the Bolza objective (0: off, the paper's objective). A small eps picks,
-            among near-equal optima, the one with smooth torques: without it ``hp_radau``
-            finds solutions whose torques alternate from node to node on rate-limited arcs
-            and that do not re-simulate (issue #9's notes).
+            units of the Bolza objective (0: off, the paper's objective). A small eps favours,
+            among near-equal optima, smooth torques: ``hp_radau`` finds solutions whose
+            torques alternate from node to node on rate-limited arcs and that do not
+            re-simulate; 1e-5 damps that (measured in ``ff_planner.transcription.hp_radau``).
         clearance_hessian: ``CLEARANCE_HESSIANS``; both steps.
     """
 

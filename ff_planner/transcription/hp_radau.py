@@ -32,9 +32,11 @@ rate-limited arcs, and the open-loop re-simulation then misses the grasp by 0.4-
 (S/C) and 0.7-1.6 mm (Vega); the single 30-node Chebyshev segment re-simulates to 1e-8 m.
 The scheme itself is exact on smooth problems (test/test_transcriptions.py). The chatter is a
 near-degenerate direction of the capture NLP (the rate-limited arc fixes the states, the
-alternating controls cost almost nothing extra): a small torque-rate penalty removes it.
-With ``PlannerSettings.control_smoothing = 1e-5`` and 31 nodes both paper cases re-simulate
-to 0.07 / 0.12 mm (test/ocp/test_capture_ocp.py, ``make bench``).
+alternating controls cost almost nothing extra); a small torque-rate penalty
+(``PlannerSettings.control_smoothing = 1e-5``) damps it but does not make 31 nodes enough:
+measured there, the S/C case missed by 3.9 mm and Vega's angular rate by 0.13 deg/s; the
+service's refinement (31 -> 47 -> 60 nodes) then gave verified plans, re-simulated to 0.07 and
+0.12 mm, in 3.6-4.2 s of solve (``make bench``), slower than the paper's 30-node segment.
 """
 
 from __future__ import annotations

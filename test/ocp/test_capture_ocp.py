@@ -399,15 +399,16 @@ def test_smoothing_penalty_is_eps_times_the_integral_of_the_squared_torque_rate(
     assert extra == pytest.approx(eps * nu * 2.0**2 * tf, rel=1e-9)
 
 
-def test_fast_candidate_verifies_at_the_strict_tolerances(sc) -> None:
-    # hp_radau with the torque-rate penalty (1e-5) and the Gauss-Newton clearance Hessian: without
-    # the penalty its torques alternate from node to node and it misses the grasp by 1-5 mm
+def test_hp_radau_with_the_torque_rate_penalty_verifies_at_the_strict_tolerances(sc) -> None:
+    # hp_radau with the torque-rate penalty (1e-5) and the Gauss-Newton clearance Hessian, through
+    # the service's refinement (31 nodes miss by 3.9 mm; measured: verified at 60 nodes)
     chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
     settings = PlannerSettings(method="hp_radau", nodes=31, step1_nodes=20, control_smoothing=1e-5, clearance_hessian="gauss_newton")
     service = PlanningService(chaser, settings)
     plan = service.plan(request_from_scenario(sc, chaser))
     _assert_verified(plan)
     assert plan.summary.L_b_tf_ratio < 0.01  # the ideal distribution, as with the paper's method
+    assert plan.solve.nodes <= 60 and all(n < plan.solve.nodes for n in plan.solve.refinements)
 
 
 @pytest.mark.parametrize(
