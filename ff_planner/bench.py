@@ -102,6 +102,8 @@ class BenchRow:
     method: str
     label: str
     nodes: int
+    final_nodes: int
+    """Step-2 nodes of the first plan after the service's refinement (= ``nodes`` if none)."""
     build_s: float
     status: str
     repeats: int
@@ -155,6 +157,7 @@ def bench_method(scenario: str, spec: MethodSpec, repeat: int, say: Callable[[st
         method=spec.method,
         label=spec.label,
         nodes=spec.nodes,
+        final_nodes=first.solve.nodes,
         build_s=build_s,
         status=str(first.status),
         repeats=repeat,
@@ -319,6 +322,11 @@ def run_bench(
     }
 
 
+def _nodes(row: dict[str, Any]) -> str:
+    final = row.get("final_nodes", row["nodes"])
+    return str(row["nodes"]) if final == row["nodes"] else f"{row['nodes']} → {final}"
+
+
 def markdown_table(result: dict[str, Any]) -> str:
     """The bench result as the Markdown the README quotes."""
     lines = [
@@ -331,7 +339,7 @@ def markdown_table(result: dict[str, Any]) -> str:
     ]
     for r in result["rows"]:
         lines.append(
-            f"| {r['scenario']} | {r['label']} | {r['nodes']} | {r['status']} | {r['iterations']} | {r['step1_s']:.3f} | "
+            f"| {r['scenario']} | {r['label']} | {_nodes(r)} | {r['status']} | {r['iterations']} | {r['step1_s']:.3f} | "
             f"{r['step2_s']:.3f} | {r['total_s']:.3f} ({r['total_min_s']:.3f}-{r['total_max_s']:.3f}) | "
             f"{1000 * r['grasp_error_m']:.4f}, {1000 * r['grasp_velocity_error_mps']:.4f} | {1000 * r['file_replay_error_m']:.3f} | "
             f"{100 * r['L_b_ratio']:.2f} % | {r['build_s']:.1f} |"
