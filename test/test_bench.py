@@ -30,7 +30,10 @@ def test_bench_rows_carry_the_verified_plans_numbers(tmp_path) -> None:
     js, md = write(result, tmp_path)
     assert json.loads(js.read_text())["schema"] == "ff_planner.bench/1"
     text = md.read_text()
-    assert text == markdown_table(result) and "| paper_vega_rb | chebyshev_lobatto, 12 | 12 |" in text
+    # the nodes column says where the service's refinement ended (12 nodes do not verify here)
+    assert 12 <= row["final_nodes"] <= 60
+    nodes = "12" if row["final_nodes"] == 12 else f"12 → {row['final_nodes']}"
+    assert text == markdown_table(result) and f"| paper_vega_rb | chebyshev_lobatto, 12 | {nodes} |" in text
 
 
 def test_method_spec_parses_options_and_refuses_bad_ones() -> None:
