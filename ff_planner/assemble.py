@@ -110,6 +110,9 @@ def _solve_stats(outcome: SolveOutcome) -> SolveStats:
         step1_status=s1.solution.status if s1 else "not run (warm start)",
         step2_status=s2.solution.status if s2 else "not run",
         warm_started=outcome.warm_started,
+        tf_guesses=s1.tf_guesses if s1 else (),
+        control_smoothing=final.key.smoothing,
+        clearance_hessian=final.key.clearance_hessian,
     )
 
 

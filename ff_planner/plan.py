@@ -68,6 +68,13 @@ class SolveStats:
     refinements: tuple[int, ...] = ()
     """Node counts of step 2 before the last, when the plan was refined (see
     ``PlanningService.plan``); their solve times and iterations are included above."""
+    tf_guesses: tuple[float, ...] = ()
+    """Step 1's t_f guesses, s: the request's ``tf_guess_s`` or the geometric mean of its
+    bounds, then more where IPOPT reported infeasibility (empty after a warm start)."""
+    control_smoothing: float = 0.0
+    """Step 2's torque-rate penalty eps (``PlannerSettings.control_smoothing``)."""
+    clearance_hessian: str = "exact"
+    """``PlannerSettings.clearance_hessian`` of the final step."""
 
     @property
     def solve_s(self) -> float:
@@ -77,6 +84,7 @@ class SolveStats:
     def to_dict(self) -> dict[str, Any]:
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         out["refinements"] = list(self.refinements)
+        out["tf_guesses"] = list(self.tf_guesses)
         return out
 
     @classmethod
@@ -96,6 +104,9 @@ class SolveStats:
             step2_status=str(data["step2_status"]),
             warm_started=bool(data.get("warm_started", False)),
             refinements=tuple(int(n) for n in data.get("refinements", ())),
+            tf_guesses=tuple(float(g) for g in data.get("tf_guesses", ())),
+            control_smoothing=float(data.get("control_smoothing", 0.0)),
+            clearance_hessian=str(data.get("clearance_hessian", "exact")),
         )
 
 

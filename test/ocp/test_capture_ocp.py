@@ -267,6 +267,14 @@ def test_plan_file_contract(sc_plan, tmp_path: Path) -> None:
         assert key in data["target"]
     assert set(data["final_errors"]) >= {"position_m", "velocity_mps"}
     assert set(data["solve"]) >= {"method", "nodes", "step1_s", "step2_s", "total_s", "iterations"}
+    # provenance: the first t_f guess (the bounds' geometric mean) and the solver options
+    assert data["solve"]["tf_guesses"][0] == pytest.approx(60.0**0.5, rel=1e-12)
+    assert data["solve"]["control_smoothing"] == 0.0 and data["solve"]["clearance_hessian"] == "exact"
+    from ff_planner.plan import SolveStats
+
+    assert SolveStats.from_dict(data["solve"]) == sc_plan.solve
+    older = {k: v for k, v in data["solve"].items() if k not in ("tf_guesses", "control_smoothing", "clearance_hessian")}
+    assert SolveStats.from_dict(older).tf_guesses == () and SolveStats.from_dict(older).clearance_hessian == "exact"
     assert set(data["delta_v"]) >= {"method_mps", "sync_mps"}
     # momentum split sums to the conserved total at every sample
     L = np.asarray(data["momentum"]["L_b"]) + np.asarray(data["momentum"]["L_bm"]) + np.asarray(data["momentum"]["L_p"])
