@@ -25,7 +25,7 @@ for _name in THREAD_VARIABLES:
 
 
 def thread_settings() -> dict[str, str]:
-    """The thread variables in force (recorded in bench results and plan diagnostics)."""
+    """The thread variables in force (recorded in the bench results)."""
     return {name: _os.environ.get(name, "") for name in THREAD_VARIABLES}
 
 

@@ -6,21 +6,15 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Literal, NamedTuple, get_args
+from typing import NamedTuple
 
 from ff_planner.errors import UsageError
-from ff_planner.ocp.nlp import Objective
+from ff_planner.ocp.nlp import CLEARANCE_HESSIANS, ClearanceHessian, Objective
 from ff_planner.transcription import METHODS, Method
 
 __all__ = ["PlannerSettings", "NLPKey", "METHODS", "Method", "MIN_NODES", "ClearanceHessian", "CLEARANCE_HESSIANS"]
 
 MIN_NODES = 4
-
-ClearanceHessian = Literal["exact", "gauss_newton"]
-"""How IPOPT's Hessian of the Lagrangian treats the collision-clearance rows: ``exact`` (all
-second derivatives) or ``gauss_newton`` (the clearance rows' curvature left out, see
-``ff_planner.ocp.nlp``)."""
-CLEARANCE_HESSIANS: tuple[str, ...] = get_args(ClearanceHessian)
 
 
 class NLPKey(NamedTuple):

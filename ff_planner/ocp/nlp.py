@@ -21,11 +21,16 @@ from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 from ff_planner.status import IPOPT_STOPPED
 from ff_planner.transcription.base import Transcription
 
-__all__ = ["NLPSolution", "NLPBounds", "TranscribedNLP", "Objective", "OBJECTIVES", "STOPPED"]
+__all__ = ["NLPSolution", "NLPBounds", "TranscribedNLP", "Objective", "OBJECTIVES", "ClearanceHessian", "CLEARANCE_HESSIANS", "STOPPED"]
 
 Objective = Literal["min_torque", "bolza"]
 """Step 1's min int tau^T tau (Eq. 8) or step 2's Bolza objective (Eq. 9)."""
 OBJECTIVES: tuple[str, ...] = get_args(Objective)
+ClearanceHessian = Literal["exact", "gauss_newton"]
+"""How IPOPT's Hessian of the Lagrangian treats the collision-clearance rows: ``exact`` (all
+second derivatives) or ``gauss_newton`` (the clearance rows' curvature left out, see
+``TranscribedNLP._hessian_without_clearance``)."""
+CLEARANCE_HESSIANS: tuple[str, ...] = get_args(ClearanceHessian)
 STOPPED = IPOPT_STOPPED
 """IPOPT's status when the stop callback stopped it."""
 
@@ -108,8 +113,8 @@ class TranscribedNLP:
     ) -> None:
         if objective not in OBJECTIVES:
             raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
-        if clearance_hessian not in ("exact", "gauss_newton"):
-            raise RequestError(f"clearance_hessian must be 'exact' or 'gauss_newton', got {clearance_hessian!r}")
+        if clearance_hessian not in CLEARANCE_HESSIANS:
+            raise RequestError(f"clearance_hessian must be one of {list(CLEARANCE_HESSIANS)}, got {clearance_hessian!r}")
         self.problem = problem
         self.transcription = transcription
         self.objective = objective
@@ -183,16 +188,19 @@ class TranscribedNLP:
             "ipopt.mu_strategy": "adaptive",
         }
         t0 = time.perf_counter()
+        nlp: dict[str, ca.MX] | ca.Function = {"x": w, "f": J, "g": g, "p": params}
         if clearance_hessian == "gauss_newton":
-            opts["hess_lag"] = self._hessian_without_clearance(w, params, J, g)
-        self.solver = ca.nlpsol(f"capture_{transcription.name}_{N}_{objective}", "ipopt", {"x": w, "f": J, "g": g, "p": params}, opts)
+            # expanded once, for the custom Hessian and for IPOPT's other functions alike
+            nlp = ca.Function("nlp", [w, params], [J, g], ["x", "p"], ["f", "g"]).expand()
+            opts["hess_lag"] = self._hessian_without_clearance(nlp)
+        self.solver = ca.nlpsol(f"capture_{transcription.name}_{N}_{objective}", "ipopt", nlp, opts)
         self.build_s = time.perf_counter() - t0
         arm = problem.chaser.arm_joint_names
         base = ["base x", "base y", "base yaw"] if layout.planar else ["base x", "base y", "base z", "base qx", "base qy", "base qz", "base qw"]
         self._joint_names = arm
         self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
 
-    def _hessian_without_clearance(self, w: ca.MX, params: ca.MX, J: ca.MX, g: ca.MX) -> ca.Function:
+    def _hessian_without_clearance(self, nlp: ca.Function) -> ca.Function:
         """IPOPT's Hessian of the Lagrangian, lam_f grad^2 f + sum_i lam_g,i grad^2 g_i, with
         the clearance rows' terms left out (upper triangle, SX).
 
@@ -202,9 +210,8 @@ class TranscribedNLP:
         and makes each iteration cheaper. Where a clearance is active the step is no longer a
         Newton step (linear rather than quadratic convergence near the solution), but the
         first-order conditions IPOPT stops on are unchanged: the solution is a KKT point of
-        the same NLP."""
-        nlp = ca.Function("nlp", [w, params], [J, g]).expand()
-        ws, ps = ca.SX.sym("w", w.numel()), ca.SX.sym("p", params.numel())
+        the same NLP. ``nlp``: (x, p) -> (f, g), expanded to SX."""
+        ws, ps = ca.SX.sym("w", nlp.size1_in(0)), ca.SX.sym("p", nlp.size1_in(1))
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", self.ng)
         f_s, g_s = nlp(ws, ps)
         keep = np.ones(self.ng)
