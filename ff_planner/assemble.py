@@ -113,6 +113,8 @@ def _solve_stats(outcome: SolveOutcome) -> SolveStats:
         tf_guesses=s1.tf_guesses if s1 else (),
         control_smoothing=final.key.smoothing,
         clearance_hessian=final.key.clearance_hessian,
+        clearance_rows=final.key.clearance_rows,
+        step1_clearance_rows=s1.key.clearance_rows if s1 else "",
     )
 
 

@@ -52,26 +52,35 @@ class MethodSpec:
     nodes: int
     control_smoothing: float = 0.0
     clearance_hessian: str = "exact"
+    clearance_rows: str = "pairs"
+    step1_clearance_rows: str = "smooth_min"
 
     @classmethod
     def parse(cls, text: str) -> MethodSpec:
-        """``METHOD:NODES[:smooth=EPS][:gn]``, e.g. ``hp_radau:31:smooth=1e-5:gn``
-        (``gn``: the Gauss-Newton clearance Hessian)."""
+        """``METHOD:NODES[:smooth=EPS][:gn][:smin][:s1pairs]``, e.g.
+        ``hp_radau:60:smooth=1e-5:gn:smin`` (``gn``: the Gauss-Newton clearance Hessian;
+        ``smin``: step 2 with one clearance row per node, the smooth minimum of the pairs;
+        ``s1pairs``: step 1 with one row per pair, as the paper's method, instead of the
+        default smooth minimum)."""
         parts = text.split(":")
         if len(parts) < 2 or not parts[1].isdigit():
-            raise UsageError(f"--method wants METHOD:NODES[:smooth=EPS][:gn], e.g. hp_radau:31:smooth=1e-5:gn; got {text!r}")
-        smoothing, hessian = 0.0, "exact"
+            raise UsageError(f"--method wants METHOD:NODES[:smooth=EPS][:gn][:smin], e.g. hp_radau:60:smooth=1e-5:gn:smin; got {text!r}")
+        smoothing, hessian, rows, rows1 = 0.0, "exact", "pairs", "smooth_min"
         for opt in parts[2:]:
             if opt == "gn":
                 hessian = "gauss_newton"
+            elif opt == "smin":
+                rows = "smooth_min"
+            elif opt == "s1pairs":
+                rows1 = "pairs"
             elif opt.startswith("smooth="):
                 try:
                     smoothing = float(opt.removeprefix("smooth="))
                 except ValueError:
                     raise UsageError(f"--method {text!r}: smooth= wants a number, got {opt!r}") from None
             else:
-                raise UsageError(f"--method {text!r}: unknown option {opt!r} (smooth=EPS or gn)")
-        return cls(text, parts[0], int(parts[1]), smoothing, hessian)
+                raise UsageError(f"--method {text!r}: unknown option {opt!r} (smooth=EPS, gn, smin or s1pairs)")
+        return cls(text, parts[0], int(parts[1]), smoothing, hessian, rows, rows1)
 
     def settings(self, step1_nodes: int) -> PlannerSettings:
         return PlannerSettings(
@@ -80,6 +89,8 @@ class MethodSpec:
             step1_nodes=step1_nodes,
             control_smoothing=self.control_smoothing,
             clearance_hessian=self.clearance_hessian,  # type: ignore[arg-type]
+            clearance_rows=self.clearance_rows,  # type: ignore[arg-type]
+            step1_clearance_rows=self.step1_clearance_rows,  # type: ignore[arg-type]
         )
 
 
@@ -87,9 +98,10 @@ BENCH_SCENARIOS: tuple[str, ...] = ("paper_sc_target", "paper_vega_rb", "sc_targ
 """The bundled scenarios ``ff-planner bench`` runs by default."""
 
 DEFAULT_METHODS: tuple[MethodSpec, ...] = (
-    MethodSpec("paper (chebyshev_lobatto, 30)", "chebyshev_lobatto", 30),
+    MethodSpec("paper (chebyshev_lobatto, 30; clearance pairs in both steps)", "chebyshev_lobatto", 30, step1_clearance_rows="pairs"),
+    MethodSpec("default (chebyshev_lobatto, 30; step 1 smooth-min clearance)", "chebyshev_lobatto", 30),
     MethodSpec("chebyshev_lobatto, 30, Gauss-Newton clearance", "chebyshev_lobatto", 30, 0.0, "gauss_newton"),
-    MethodSpec("hp_radau, 31, smoothing 1e-5, Gauss-Newton clearance", "hp_radau", 31, 1e-5, "gauss_newton"),
+    MethodSpec("hp_radau, 60, smoothing 1e-5, GN, smooth-min clearance", "hp_radau", 60, 1e-5, "gauss_newton", "smooth_min"),
     MethodSpec("trapezoidal, 60", "trapezoidal", 60),
 )
 

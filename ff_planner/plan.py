@@ -75,6 +75,11 @@ class SolveStats:
     """Step 2's torque-rate penalty eps (``PlannerSettings.control_smoothing``)."""
     clearance_hessian: str = "exact"
     """``PlannerSettings.clearance_hessian`` of the final step."""
+    clearance_rows: str = "pairs"
+    """``PlannerSettings.clearance_rows`` of the final step."""
+    step1_clearance_rows: str = "pairs"
+    """``PlannerSettings.step1_clearance_rows`` (files written before it existed: ``pairs``,
+    what step 1 then used; empty after a warm start)."""
 
     @property
     def solve_s(self) -> float:
@@ -107,6 +112,8 @@ class SolveStats:
             tf_guesses=tuple(float(g) for g in data.get("tf_guesses", ())),
             control_smoothing=float(data.get("control_smoothing", 0.0)),
             clearance_hessian=str(data.get("clearance_hessian", "exact")),
+            clearance_rows=str(data.get("clearance_rows", "pairs")),
+            step1_clearance_rows=str(data.get("step1_clearance_rows", "pairs")),
         )
 
 

@@ -192,6 +192,7 @@ class Planner:
                 verbose=key.verbose,
                 smoothing=key.smoothing,
                 clearance_hessian=key.clearance_hessian,
+                clearance_rows=key.clearance_rows,
             )
             self._say(f"  built in {self._nlps[key].build_s:.1f} s")
         return self._nlps[key]

@@ -9,10 +9,20 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from ff_planner.errors import UsageError
-from ff_planner.ocp.nlp import CLEARANCE_HESSIANS, ClearanceHessian, Objective
+from ff_planner.ocp.nlp import CLEARANCE_HESSIANS, CLEARANCE_ROWS, ClearanceHessian, ClearanceRows, Objective
 from ff_planner.transcription import METHODS, Method
 
-__all__ = ["PlannerSettings", "NLPKey", "METHODS", "Method", "MIN_NODES", "ClearanceHessian", "CLEARANCE_HESSIANS"]
+__all__ = [
+    "PlannerSettings",
+    "NLPKey",
+    "METHODS",
+    "Method",
+    "MIN_NODES",
+    "ClearanceHessian",
+    "CLEARANCE_HESSIANS",
+    "ClearanceRows",
+    "CLEARANCE_ROWS",
+]
 
 MIN_NODES = 4
 
@@ -29,6 +39,7 @@ class NLPKey(NamedTuple):
     smoothing: float = 0.0
     """Weight eps of the control-rate penalty eps int |du/dt|^2 dt added to the objective."""
     clearance_hessian: str = "exact"
+    clearance_rows: str = "pairs"
 
 
 @dataclass(frozen=True)
@@ -48,6 +59,13 @@ class PlannerSettings:
             torques alternate from node to node on rate-limited arcs and that do not
             re-simulate; 1e-5 damps that (measured in ``ff_planner.transcription.hp_radau``).
         clearance_hessian: ``CLEARANCE_HESSIANS``; both steps.
+        clearance_rows: step 2's ``CLEARANCE_ROWS``: one NLP row per sphere pair (the default),
+            or one per node, their smooth minimum (conservative: it keeps the same pairs apart
+            with up to ln(n) / beta to spare).
+        step1_clearance_rows: step 1's. The smooth minimum by default: step 1 is only step 2's
+            starting guess, and with one clearance row per node instead of 85 its iterations
+            are several times cheaper (measured: 16 ms against 109 ms on a 20-node step 1);
+            on the bundled scenarios step 2 reaches the same optima from it.
     """
 
     method: Method = "chebyshev_lobatto"
@@ -60,6 +78,8 @@ class PlannerSettings:
     verbose: bool = False
     control_smoothing: float = 0.0
     clearance_hessian: ClearanceHessian = "exact"
+    clearance_rows: ClearanceRows = "pairs"
+    step1_clearance_rows: ClearanceRows = "smooth_min"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -73,11 +93,22 @@ class PlannerSettings:
             raise UsageError(f"control_smoothing must be a finite number >= 0, got {eps!r}")
         if self.clearance_hessian not in CLEARANCE_HESSIANS:
             raise UsageError(f"clearance_hessian must be one of {list(CLEARANCE_HESSIANS)}, got {self.clearance_hessian!r}")
+        for name in ("clearance_rows", "step1_clearance_rows"):
+            if getattr(self, name) not in CLEARANCE_ROWS:
+                raise UsageError(f"{name} must be one of {list(CLEARANCE_ROWS)}, got {getattr(self, name)!r}")
 
     @property
     def step1_key(self) -> NLPKey:
         return NLPKey(
-            "trapezoidal", self.step1_nodes, "min_torque", self.step1_tol, self.step1_max_iter, self.verbose, 0.0, self.clearance_hessian
+            "trapezoidal",
+            self.step1_nodes,
+            "min_torque",
+            self.step1_tol,
+            self.step1_max_iter,
+            self.verbose,
+            0.0,
+            self.clearance_hessian,
+            self.step1_clearance_rows,
         )
 
     @property
@@ -91,6 +122,7 @@ class PlannerSettings:
             self.verbose,
             float(self.control_smoothing),
             self.clearance_hessian,
+            self.clearance_rows,
         )
 
     def changed_fields(self, other: PlannerSettings) -> list[str]:

@@ -44,6 +44,10 @@ def test_method_spec_parses_options_and_refuses_bad_ones() -> None:
     spec = MethodSpec.parse("hp_radau:31:smooth=1e-5:gn")
     assert (spec.method, spec.nodes, spec.control_smoothing, spec.clearance_hessian) == ("hp_radau", 31, 1e-5, "gauss_newton")
     assert MethodSpec.parse("trapezoidal:60").settings(20).clearance_hessian == "exact"
+    plain = MethodSpec.parse("chebyshev_lobatto:30").settings(20)
+    assert (plain.clearance_rows, plain.step1_clearance_rows) == ("pairs", "smooth_min")  # the defaults
+    both = MethodSpec.parse("hp_radau:60:smin:s1pairs").settings(20)
+    assert (both.clearance_rows, both.step1_clearance_rows) == ("smooth_min", "pairs")
     for bad in ("hp_radau", "hp_radau:x", "hp_radau:31:smooth=abc", "hp_radau:31:fast"):
         with pytest.raises(UsageError):
             MethodSpec.parse(bad)

@@ -25,6 +25,12 @@ its clearance, so there is nothing to plan, and its covering spheres may overlap
 even where the exact shapes never touch (the coal check still covers the whole objects).
 Constancy is measured on ``CONSTANT_PAIR_SAMPLES`` random configurations within the joint
 limits (ptp of the distance below ``CONSTANT_PAIR_TOL_M``).
+
+Every row is a dimensionless relative clearance, 0 where the pair touches with the margin
+and positive apart. A node's rows can also enter the NLP as one row, their smooth minimum
+(``smooth_min``, the Kreisselmeier-Steinhauser function): it never exceeds the smallest row,
+so smooth_min >= 0 implies every row >= 0 (conservative, by at most ln(n) / beta, and by
+~0 when one pair is much closer than the others).
 """
 
 from __future__ import annotations
@@ -40,12 +46,24 @@ import pinocchio as pin
 from ff_planner.errors import ModelError
 from ff_planner.model.robot import Chaser
 
-__all__ = ["Sphere", "BoxObstacle", "ChaserCollisionModel", "chaser_collision_model", "superellipsoid_log"]
+__all__ = [
+    "Sphere",
+    "BoxObstacle",
+    "ChaserCollisionModel",
+    "chaser_collision_model",
+    "superellipsoid_log",
+    "smooth_min",
+    "SMOOTH_MIN_SHARPNESS",
+]
 
 POWER = 12
 SPHERE_SPACING_M = 0.3
 CONSTANT_PAIR_SAMPLES = 64
 CONSTANT_PAIR_TOL_M = 1e-9
+SMOOTH_MIN_SHARPNESS = 100.0
+"""beta of ``smooth_min`` for the clearance rows (dimensionless): at most ln(n) / beta below the
+true minimum of n rows, 0.044 for 85 rows, i.e. 2.2 % of a sphere pair's required distance
+or 0.4 % of an obstacle's inflated size where all rows are equally close."""
 
 
 @dataclass(frozen=True)
@@ -184,3 +202,17 @@ def superellipsoid_log(p: ca.SX, semi_axes: ca.SX, delta: ca.SX | float, is_cyli
     cyl = radial**half + ((p[1] / (k2 * (semi_axes[1] + delta))) ** 2) ** half
     F = is_cylinder * cyl + (1 - is_cylinder) * box
     return ca.log(F + 1e-12)
+
+
+def smooth_min(values: ca.SX, sharpness: float) -> ca.SX:
+    """The Kreisselmeier-Steinhauser lower bound of min_i g_i, for a column ``values`` = g:
+
+      KS(g) = m - ln(sum_i exp(-beta (g_i - m))) / beta,   m = min_i g_i,
+
+    with min_i g_i - ln(n) / beta <= KS(g) <= min_i g_i. Smooth in g (m cancels: the
+    exponent's shift is exact, and its derivative multiplies 1 - sum_i w_i = 0), and free of
+    overflow for any g (every exponent is <= 0)."""
+    if sharpness <= 0 or not math.isfinite(sharpness):
+        raise ModelError(f"smooth_min: the sharpness must be finite and > 0, got {sharpness!r}")
+    m = ca.mmin(values)
+    return m - ca.log(ca.sum1(ca.exp(-sharpness * (values - m)))) / sharpness

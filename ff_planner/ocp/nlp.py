@@ -21,7 +21,18 @@ from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 from ff_planner.status import IPOPT_STOPPED
 from ff_planner.transcription.base import Transcription
 
-__all__ = ["NLPSolution", "NLPBounds", "TranscribedNLP", "Objective", "OBJECTIVES", "ClearanceHessian", "CLEARANCE_HESSIANS", "STOPPED"]
+__all__ = [
+    "NLPSolution",
+    "NLPBounds",
+    "TranscribedNLP",
+    "Objective",
+    "OBJECTIVES",
+    "ClearanceHessian",
+    "CLEARANCE_HESSIANS",
+    "ClearanceRows",
+    "CLEARANCE_ROWS",
+    "STOPPED",
+]
 
 Objective = Literal["min_torque", "bolza"]
 """Step 1's min int tau^T tau (Eq. 8) or step 2's Bolza objective (Eq. 9)."""
@@ -31,6 +42,12 @@ ClearanceHessian = Literal["exact", "gauss_newton"]
 second derivatives) or ``gauss_newton`` (the clearance rows' curvature left out, see
 ``TranscribedNLP._hessian_without_clearance``)."""
 CLEARANCE_HESSIANS: tuple[str, ...] = get_args(ClearanceHessian)
+ClearanceRows = Literal["pairs", "smooth_min"]
+"""How the collision clearances enter the NLP at each node: one row per pair (``pairs``), or
+one row, their smooth minimum (``smooth_min``, ``ff_planner.ocp.collision.smooth_min``:
+conservative, never above the closest pair). With 85 pairs per node, the pairs are most of
+the NLP's rows (and of IPOPT's KKT system); one row per node keeps the same pairs apart."""
+CLEARANCE_ROWS: tuple[str, ...] = get_args(ClearanceRows)
 STOPPED = IPOPT_STOPPED
 """IPOPT's status when the stop callback stopped it."""
 
@@ -110,11 +127,15 @@ class TranscribedNLP:
         verbose: bool = False,
         smoothing: float = 0.0,
         clearance_hessian: str = "exact",
+        clearance_rows: str = "pairs",
     ) -> None:
         if objective not in OBJECTIVES:
             raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         if clearance_hessian not in CLEARANCE_HESSIANS:
             raise RequestError(f"clearance_hessian must be one of {list(CLEARANCE_HESSIANS)}, got {clearance_hessian!r}")
+        if clearance_rows not in CLEARANCE_ROWS:
+            raise RequestError(f"clearance_rows must be one of {list(CLEARANCE_ROWS)}, got {clearance_rows!r}")
+        self.clearance_rows = clearance_rows
         self.problem = problem
         self.transcription = transcription
         self.objective = objective
@@ -143,7 +164,8 @@ class TranscribedNLP:
             # eps int |du/dt|^2 dt ~ eps sum_k |u_{k+1} - u_k|^2 / (t_f dtau_k)
             dtau = ca.DM(np.diff(tau)).T
             J = J + smoothing * ca.sum2(ca.sum1(ca.diff(U, 1, 1) ** 2) / dtau) / tf
-        clear = problem.clearance.map(N)(X, times, ca.repmat(tf, 1, N), P, ca.repmat(margin, 1, N))
+        clearance = problem.clearance if clearance_rows == "pairs" else problem.clearance_min
+        clear = clearance.map(N)(X, times, ca.repmat(tf, 1, N), P, ca.repmat(margin, 1, N))
         blocks = [
             ("defects", ca.vec(defects)),
             ("grasp", problem.grasp_equality(xf, tf, p_target)),
@@ -329,6 +351,8 @@ class TranscribedNLP:
         if block == "kinetic_energy":
             return "kinetic energy at t_f"
         if block == "clearance":
+            if self.clearance_rows == "smooth_min":
+                return f"clearance at node {r} (smooth minimum over the {problem.n_clearances} pairs)"
             n = problem.n_clearances
             return f"clearance {problem.clearance_names[r % n]} at node {r // n}"
         if block == "mid_arm":

@@ -16,7 +16,8 @@ v = (v_b(q, dphi; h0), dphi) with the base twist from momentum conservation:
   bounds         joint positions, rates, torques; t_min <= t_f <= t_max    Eq. 11 (as variable bounds)
   momentum       |L_bm(t_f)|^2 <= |L_t|^2 and L_bm(t_f) . L_t <= -eps_L   Eq. 6
   energy         T(t_f) <= T_max (optional; T_max = inf disables it)
-  collisions     log-superellipsoid and sphere-pair clearances >= 0 at every node
+  collisions     log-superellipsoid and sphere-pair clearances >= 0 at every node (one row
+                 per pair, or their smooth minimum >= 0, ``clearance_min``)
   momentum       conserved by construction (v_b from h0). With the base twist as a state
                  instead, a 30-node Chebyshev solution was seen to lose 95 % of L over 60 s
                  (the solver traded discretisation error for momentum), and imposing
@@ -37,7 +38,7 @@ import numpy as np
 
 from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
-from ff_planner.ocp.collision import ChaserCollisionModel, chaser_collision_model, superellipsoid_log
+from ff_planner.ocp.collision import SMOOTH_MIN_SHARPNESS, ChaserCollisionModel, chaser_collision_model, smooth_min, superellipsoid_log
 from ff_planner.ocp.state import StateLayout
 from ff_planner.target import TargetMotion, quat_to_matrix
 
@@ -296,6 +297,11 @@ class CaptureProblem:
             clear.append(has_feature * (ca.dot(gap, gap) - need**2) / need**2 + (1.0 - has_feature))
         self.n_clearances = len(clear)
         self.clearance = ca.Function("clearance", [x, t, tf, p, margin], [ca.vertcat(*clear)])
+        self.clearance_min = ca.Function(
+            "clearance_min", [x, t, tf, p, margin], [smooth_min(ca.vertcat(*clear), SMOOTH_MIN_SHARPNESS)]
+        )
+        """One row, the smooth minimum of ``clearance`` (``ff_planner.ocp.collision.smooth_min``):
+        >= 0 implies every clearance row >= 0."""
 
     # -- numeric helpers ----------------------------------------------------------------------
     def check_target_motion(self, motion: TargetMotion) -> None:
