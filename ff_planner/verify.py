@@ -9,13 +9,18 @@
    imposes it (Eq. 10): position, linear velocity, approach axis (tool +y along the feature's
    axis) and angular rate (the components of w_tool - w_target perpendicular to that axis).
    A second re-simulation replays what the plan file carries, the torque *samples*
-   interpolated linearly, as a user with their own tools would: its grasp position and
-   velocity at t_f must agree too ("file replay").
+   interpolated linearly, as a user with their own tools would ("file replay"; it runs when
+   the solution's own interpolant is given): its grasp position and velocity at t_f must
+   agree too ("file replay position", "file replay velocity"), and along the whole path its
+   grasp frame must stay within ``file_replay_path_m`` (1 mm, CONTRACTS.md) of the
+   solution's re-simulation, compared at the same steps ("file replay path": the largest
+   distance and its time).
 2. Momentum: at t_0 the chaser's momentum is the pre-load, L_c(0) = -L_t and P = 0 (Eq. 12;
    on the components the root joint moves in: P_x, P_y, L_z for a planar root);
    along the re-simulation L must keep its initial value (the drift is reported).
 3. Limits: joint positions, rates and torques on every sample of the plan, and positions and
-   rates along the re-simulation (excess relative to the limit).
+   rates along the re-simulation and along the file replay (excess relative to the limit;
+   "joint position limit (re-simulated)", "joint rate limit (file replay)", ...).
 4. Collisions: coal distances between the URDF collision geometry of non-adjacent chaser
    bodies, between every chaser body and the target's body, and between every body but the
    gripper and the grasp feature (nozzle), along the re-simulation (the pairs of
@@ -29,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -57,15 +62,22 @@ class VerifyTolerances:
 
     The defaults are numerical-consistency tolerances (issue #8): 2 mm, 2 mm/s, 0.5 deg and
     0.05 deg/s at contact, for the solution's re-simulation and for the plan file's replay,
-    and no limit exceeded by more than 1e-6 of it, on the samples and along the
-    re-simulation. Where a solution misses them (its polynomial does not follow the dynamics
-    closely enough), ``PlanningService`` re-solves on more nodes before answering
-    ``verification_failed``. ``gross()`` holds the earlier gates (3 cm, 1 cm/s, 2 deg,
-    0.5 deg/s, limits 1 %) for users who only want gross errors caught.
+    the file replay within 1 mm of the solution's re-simulation all along the path, and no
+    limit exceeded by more than 1e-6 of it, on the samples and along both re-simulations.
+    Where a solution misses them (its polynomial does not follow the dynamics closely
+    enough), ``PlanningService`` re-solves on more nodes before answering
+    ``verification_failed``; where only the file replay misses them, it samples the solution
+    more densely. ``gross()`` holds the earlier gates (3 cm, 1 cm/s, 2 deg, 0.5 deg/s,
+    limits 1 %, and 3 cm along the file replay's path) for users who only want gross errors
+    caught.
     """
 
     grasp_position_m: float = 0.002
     grasp_velocity_mps: float = 0.002
+    file_replay_path_m: float = 0.001
+    """Largest distance, at any step, between the grasp frame of the file replay and that of
+    the solution's re-simulation, m: CONTRACTS.md's promise that a consumer interpolating the
+    samples linearly reproduces the solution within 1 mm at the grasp frame."""
     approach_axis_deg: float = 0.5
     angular_rate_deg_s: float = 0.05
     momentum_relative: float = 1e-3
@@ -88,7 +100,25 @@ class VerifyTolerances:
     @classmethod
     def gross(cls) -> VerifyTolerances:
         """Gross-error gates only (see the class text)."""
-        return cls(grasp_position_m=0.03, grasp_velocity_mps=0.01, approach_axis_deg=2.0, angular_rate_deg_s=0.5, limit_relative=0.01)
+        return cls(
+            grasp_position_m=0.03,
+            grasp_velocity_mps=0.01,
+            file_replay_path_m=0.03,
+            approach_axis_deg=2.0,
+            angular_rate_deg_s=0.5,
+            limit_relative=0.01,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The plan file's ``verification.tolerances``."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> VerifyTolerances:
+        """Inverse of ``to_dict``: a field the file lacks (older files) takes its default, a
+        field this version does not know (newer files) is ignored."""
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in known})
 
 
 @dataclass(frozen=True)
@@ -167,7 +197,7 @@ class Verification:
             "min_clearance_m": self.min_clearance_m,
             "closest_pair": self.closest_pair,
             "limit_excess": dict(self.limit_excess),
-            "tolerances": asdict(self.tolerances),
+            "tolerances": self.tolerances.to_dict(),
         }
 
     @classmethod
@@ -188,7 +218,7 @@ class Verification:
             min_clearance_m=num(data.get("min_clearance_m")),
             closest_pair=str(data.get("closest_pair", "")),
             limit_excess={k: num(v) for k, v in data.get("limit_excess", {}).items()},
-            tolerances=VerifyTolerances(**data.get("tolerances", {})),
+            tolerances=VerifyTolerances.from_dict(data.get("tolerances", {})),
         )
 
 
@@ -259,6 +289,12 @@ def _limit_excess(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[f
     return float(rel[k, j]), int(k), int(j)
 
 
+def _tool_position(chaser: Chaser, d: pin.Data, fid: int, q: np.ndarray) -> np.ndarray:
+    """The grasp frame's position at configuration ``q``, world, m."""
+    pin.framesForwardKinematics(chaser.model, d, q)
+    return np.array(d.oMf[fid].translation)
+
+
 def verify_plan(
     chaser: Chaser,
     target: TargetMotion,
@@ -312,12 +348,25 @@ def verify_plan(
     out._add("grasp velocity", out.final_velocity_error_mps, tol.grasp_velocity_mps, "m/s")
     out._add("approach axis", math.degrees(math.acos(cos_axis)), tol.approach_axis_deg, "deg")
     out._add("angular rate", math.degrees(float(np.linalg.norm(dw_perp))), tol.angular_rate_deg_s, "deg/s")
+    replay: tuple[np.ndarray, np.ndarray] | None = None
     if tau_of_t is not None:
-        _, Qf, Vf = resimulate(chaser, q0, v0, file_torque, tf, max_step_s=tol.max_step_s, min_steps=steps)
+        ts_f, Qf, Vf = resimulate(chaser, q0, v0, file_torque, tf, max_step_s=tol.max_step_s, min_steps=steps)
+        replay = (Qf, Vf)
         tool_f, twist_f = tool_at(Qf[-1], Vf[-1])
-        detail = f"torque samples every {1000 * tf / (len(t) - 1):.1f} ms, linear"
+        detail = f"torque samples every {1000 * tf / (len(t) - 1):.3g} ms, linear"
         out._add("file replay position", float(np.linalg.norm(tool_f.translation - g_pos)), tol.grasp_position_m, "m", detail=detail)
         out._add("file replay velocity", float(np.linalg.norm(twist_f.linear - g_vel)), tol.grasp_velocity_mps, "m/s", detail=detail)
+        # the whole path: both re-simulations step on the same grid (same tf, same steps)
+        assert len(ts_f) == len(ts)
+        gap = np.array([np.linalg.norm(_tool_position(chaser, d, fid, Qf[k]) - _tool_position(chaser, d, fid, Q[k])) for k in range(len(ts))])
+        k_max = int(np.argmax(gap))
+        out._add(
+            "file replay path",
+            float(gap[k_max]),
+            tol.file_replay_path_m,
+            "m",
+            detail=f"largest at t = {ts[k_max]:.3f} s, against the solution's re-simulation; {detail}",
+        )
 
     # 2. momentum: the pre-load at t_0, then conservation
     stride = max(1, len(ts) // 400)
@@ -342,10 +391,15 @@ def verify_plan(
         "joint position (re-simulated)": (Q[:, nq_b:], lim.q_lower, lim.q_upper, ts),
         "joint rate (re-simulated)": (V[:, nv_b:], -lim.v_limit, lim.v_limit, ts),
     }
+    if replay is not None:
+        Qf, Vf = replay
+        series["joint position (file replay)"] = (Qf[:, nq_b:], lim.q_lower, lim.q_upper, ts)
+        series["joint rate (file replay)"] = (Vf[:, nv_b:], -lim.v_limit, lim.v_limit, ts)
     for name, (values, lo, hi, times) in series.items():
         excess, k, j = _limit_excess(values, lo, hi)
         out.limit_excess[name] = excess
-        label = f"{name.replace(' (re-simulated)', '')} limit{' (re-simulated)' if 're-simulated' in name else ''}"
+        kind, paren, where = name.partition(" (")
+        label = f"{kind} limit{' (' + where if paren else ''}"  # "joint rate (file replay)" -> "joint rate limit (file replay)"
         out._add(label, excess, tol.limit_relative, "of the limit", detail=f"{names[j]} at t = {times[k]:.3f} s")
 
     # 4. collisions along the re-simulation

@@ -17,17 +17,24 @@ from ff_planner.verify import VerifyTolerances, verify_plan
 
 
 @pytest.fixture(scope="module")
-def solved():
+def pipeline():
+    """(service, request, outcome) of the paper's S/C case."""
     sc = load_scenario(config_dir() / "scenarios" / "paper_sc_target.yaml")
     chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
     service = PlanningService(chaser, PlannerSettings())
     request = request_from_scenario(sc, chaser)
-    planner = service.planner
-    outcome = planner.solve(request)
+    outcome = service.planner.solve(request)
     assert outcome.success
+    return service, request, outcome
+
+
+@pytest.fixture(scope="module")
+def solved(pipeline):
+    service, request, outcome = pipeline
+    planner = service.planner
     samples = sample_solution(planner.problem, outcome, sample_count(outcome.final.solution.tf, 0.01))
     q0 = planner.problem.configuration(outcome.x0).full().ravel()
-    return chaser, request, outcome, samples, q0
+    return service.chaser, request, outcome, samples, q0
 
 
 def _verify(solved, **change):
@@ -49,7 +56,73 @@ def test_the_good_plan_passes_every_check(solved) -> None:
     assert v.passed, v.failures
     names = {c.name for c in v.checks}
     assert {"grasp position", "approach axis", "angular rate", "initial momentum", "file replay position", "clearance"} <= names
+    assert {"file replay path", "joint position limit (file replay)", "joint rate limit (file replay)"} <= names
     assert all(c.value <= c.tolerance for c in v.checks if c.name != "clearance")
+    # CONTRACTS.md: the file reproduces the solution within 1 mm at the grasp frame, all along
+    path = v.check("file replay path")
+    assert path.tolerance == 1e-3 and 0.0 < path.value < 1e-3 and path.unit == "m"
+    assert "at t = " in path.detail
+
+
+def _coarse(pipeline, n: int):
+    """The same solution on ``n`` samples (the service samples at >= 201, every 10 ms)."""
+    service, _, outcome = pipeline
+    return sample_solution(service.planner.problem, outcome, n)
+
+
+def test_coarse_samples_fail_the_file_replay_path(pipeline, solved) -> None:
+    # 41 samples of a 7.25 s plan (181 ms apart): the solution itself re-simulates as well
+    # as ever, but the file, its torques interpolated linearly, does not: centimetres off
+    # the solution's path, and over a rate limit the solution keeps 0.5 % inside
+    # (measured: 47 mm, 20 % over)
+    v = _verify(solved, samples=_coarse(pipeline, 41))
+    failed = _failed(v)
+    assert {"file replay path", "joint rate limit (file replay)"} <= failed
+    assert not failed & {"grasp position", "grasp velocity", "joint rate limit", "joint rate limit (re-simulated)"}
+    assert v.check("file replay path").value > 1e-3
+    assert v.limit_excess["joint rate (file replay)"] > 1e-6 >= v.limit_excess["joint rate (re-simulated)"]
+
+
+def test_the_path_check_catches_what_the_contact_checks_miss(pipeline, solved) -> None:
+    # 301 samples (24 ms apart): at t_f the replay is within the 2 mm contact tolerance
+    # (measured 0.93 mm) but on its way it strays more than the contract's 1 mm from the
+    # solution (measured 1.23 mm), which only the path check sees
+    v = _verify(solved, samples=_coarse(pipeline, 301))
+    assert v.check("file replay position").passed
+    assert _failed(v) == {"file replay path"}
+    assert v.check("file replay path").value > 1e-3
+
+
+def test_a_file_replay_over_a_position_limit(solved) -> None:
+    # limits hugging the plan's own joint envelope (1 mrad to spare): the plan and its
+    # re-simulation keep inside; a file whose torques are 10 % off drifts out
+    chaser, request, outcome, samples, q0 = solved
+    lim = request.limits(chaser)
+    tight = dc.replace(lim, q_lower=samples.q_arm.min(axis=0) - 1e-3, q_upper=samples.q_arm.max(axis=0) + 1e-3)
+    wrong_file = dc.replace(samples, tau=1.1 * samples.tau)
+    v = verify_plan(chaser, outcome.target, q0, outcome.v0, wrong_file, VerifyTolerances(), tight, tau_of_t=solution_torque(outcome))
+    failed = _failed(v)
+    assert "joint position limit (file replay)" in failed
+    assert not failed & {"joint position limit", "joint position limit (re-simulated)", "grasp position"}
+
+
+def test_without_the_solution_interpolant_no_file_replay_runs(solved) -> None:
+    # then the samples interpolated linearly are the re-simulation itself
+    chaser, request, outcome, samples, q0 = solved
+    v = verify_plan(chaser, outcome.target, q0, outcome.v0, samples, VerifyTolerances(), request.limits(chaser))
+    names = {c.name for c in v.checks}
+    assert not {n for n in names if "file replay" in n}
+    assert "joint rate (file replay)" not in v.limit_excess
+
+
+def test_tolerances_round_trip_and_older_files_load() -> None:
+    tol = VerifyTolerances.gross()
+    assert tol.file_replay_path_m == 0.03 and VerifyTolerances.strict().file_replay_path_m == 1e-3
+    assert VerifyTolerances.from_dict(tol.to_dict()) == tol
+    older = VerifyTolerances().to_dict()
+    del older["file_replay_path_m"]  # plan files written before the path check
+    assert VerifyTolerances.from_dict(older) == VerifyTolerances()
+    assert VerifyTolerances.from_dict({**older, "a_later_field": 1.0}) == VerifyTolerances()
 
 
 def test_scaled_torques_miss_the_grasp(solved) -> None:
