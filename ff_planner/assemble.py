@@ -119,9 +119,16 @@ def _solve_stats(outcome: SolveOutcome) -> SolveStats:
 
 
 def assemble_plan(
-    problem: CaptureProblem, outcome: SolveOutcome, samples: Samples, verification: Verification, name: str
+    problem: CaptureProblem,
+    outcome: SolveOutcome,
+    samples: Samples,
+    verification: Verification,
+    name: str,
+    *,
+    requested_sample_period_s: float = math.nan,
 ) -> Plan:
-    """The Plan of a sampled and verified solution."""
+    """The Plan of a sampled and verified solution; ``requested_sample_period_s``: the
+    request's sample period (the samples may be denser, see ``PlanningService.plan``)."""
     chaser = problem.chaser
     target = outcome.target
     tf = float(samples.t[-1])
@@ -173,6 +180,7 @@ def assemble_plan(
             omega_b_tf_deg_s=float(np.degrees(np.linalg.norm(samples.base_angular_velocity[-1]))),
         ),
         diagnosis=diagnosis,
+        requested_sample_period_s=requested_sample_period_s,
     )
 
 
@@ -214,4 +222,5 @@ def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, t
         verification=Verification(passed=False, failures=list(diagnosis)),
         summary=CaptureSummary(nan, nan, nan, False, np.zeros(chaser.n_arm), nan, nan),
         diagnosis=list(diagnosis),
+        requested_sample_period_s=request.sample_period_s,
     )

@@ -1,7 +1,8 @@
 """The Plan result and the plan file (``"schema": "ff_planner.plan/1"``, see CONTRACTS.md).
 
 SI units, radians, world = the inertial planning frame, quaternions (x, y, z, w). Time series
-are sampled from the solution's own interpolant on a uniform grid with t[0] = 0, t[-1] = t_f.
+are sampled from the solution's own interpolant on a uniform grid with t[0] = 0, t[-1] = t_f,
+``sample_period_s`` apart (written at the top level, with ``requested_sample_period_s``).
 A ``Plan`` holds typed parts (the target's motion, the verification, Delta v, the solver
 statistics); it becomes a dictionary only when written (``Plan.save``) and is rebuilt from
 one by ``Plan.load``.
@@ -294,10 +295,21 @@ class Plan:
     """Figures of merit (written as ``extra``)."""
     diagnosis: list[str] = field(default_factory=list)
     """On failure: named reasons (the solver's status, failed checks)."""
+    requested_sample_period_s: float = math.nan
+    """The request's ``sample_period_s``, s (NaN, written null, in files written before it
+    was recorded). The samples are at most this far apart, closer where the file needed
+    denser samples to replay (``PlanningService.plan``): see ``sample_period_s``."""
 
     @property
     def solved(self) -> bool:
         return self.status is PlanStatus.SOLVED
+
+    @property
+    def sample_period_s(self) -> float:
+        """The spacing of the samples, t_f / (n - 1), s (NaN for a single sample): the
+        request's period or less (rounded to fit t_f, at least ``MIN_SAMPLES`` samples, or
+        halved where the file would not replay at the request's)."""
+        return float(self.t[-1] / (len(self.t) - 1)) if len(self.t) > 1 else math.nan
 
     @property
     def tf(self) -> float:
@@ -325,6 +337,8 @@ class Plan:
             "root_joint": self.root_joint,
             "grasp_frame": self.grasp_frame,
             "joint_names": list(self.joint_names),
+            "sample_period_s": self.sample_period_s,
+            "requested_sample_period_s": self.requested_sample_period_s,
         }
         out.update({k: _arr(getattr(self, k)) for k in _SERIES})
         out.update(
@@ -363,6 +377,8 @@ class Plan:
                 verification=Verification.from_dict(data["verification"], data["final_errors"]),
                 summary=CaptureSummary.from_dict(data["extra"]),
                 diagnosis=list(data.get("diagnosis", [])),
+                # ``sample_period_s`` is the spacing of ``t``; older files lack both
+                requested_sample_period_s=_num(data.get("requested_sample_period_s")),
             )
         except KeyError as exc:
             raise FFPlannerError(f"{source}: missing key {exc.args[0]!r}") from exc

@@ -40,7 +40,17 @@ __all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "
 
 MIN_SAMPLE_PERIOD_S = 0.001
 """The finest spacing the service refines a plan's samples to (see ``PlanningService.plan``), s."""
-FILE_REPLAY_CHECKS = frozenset({"file replay position", "file replay velocity"})
+FILE_REPLAY_CHECKS = frozenset(
+    {
+        "file replay position",
+        "file replay velocity",
+        "file replay path",
+        "joint position limit (file replay)",
+        "joint rate limit (file replay)",
+    }
+)
+"""Checks of the plan file's replay (its torque samples interpolated linearly): denser
+samples fix them when the solution itself verifies."""
 SOLUTION_CHECKS = frozenset(
     {
         "grasp position",
@@ -207,8 +217,11 @@ class PlanningService:
             tolerances: verify with these instead of the service's.
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
-        replay under linear torque interpolation at that spacing (a file-replay check fails),
-        the spacing is halved, down to ``MIN_SAMPLE_PERIOD_S``.
+        replay under linear torque interpolation at that spacing (only file-replay checks
+        fail, ``FILE_REPLAY_CHECKS``: the solution itself verifies), the spacing is halved
+        and the plan verified again, down to ``MIN_SAMPLE_PERIOD_S``; the plan says the
+        spacing it has (``Plan.sample_period_s``) next to the request's
+        (``Plan.requested_sample_period_s``).
 
         Where the solution itself fails verification (it does not re-simulate within the
         tolerances, or its polynomial overshoots a limit between nodes: ``SOLUTION_CHECKS``),
@@ -272,7 +285,7 @@ class PlanningService:
                 self._say(f"the refinement on {nodes} nodes did not converge ({outcome.final.solution.status}): keeping {earlier[-1].solve.nodes}")
                 return _with_earlier_rounds(earlier[-1], earlier[:-1])
             samples, verification = self._sample_and_verify(request, outcome, tolerances)
-            plan = assemble_plan(planner.problem, outcome, samples, verification, name)
+            plan = assemble_plan(planner.problem, outcome, samples, verification, name, requested_sample_period_s=request.sample_period_s)
             failed = {c.name for c in verification.checks if not c.passed}
             refine = outcome.success and failed & SOLUTION_CHECKS and nodes < MAX_REFINED_NODES
             out_of_time = time_limit_s is not None and time.monotonic() - start >= time_limit_s
@@ -284,13 +297,16 @@ class PlanningService:
             guess = self._trajectory_of(plan)
 
     def _sample_and_verify(self, request: CaptureRequest, outcome: SolveOutcome, tolerances: VerifyTolerances) -> tuple[Samples, Verification]:
-        """Sample ``outcome`` and verify it, halving the sample spacing while a file-replay
-        check of a converged solution fails."""
+        """Sample ``outcome`` and verify it, halving the sample spacing (down to
+        ``MIN_SAMPLE_PERIOD_S``) while file-replay checks, and only they, fail for a converged
+        solution."""
         planner = self._planner
         q0 = np.asarray(planner.problem.configuration(outcome.x0).full()).ravel()
+        tf = outcome.final.solution.tf
         period = request.sample_period_s
         while True:
-            samples = sample_solution(planner.problem, outcome, sample_count(outcome.final.solution.tf, period))
+            n = sample_count(tf, period)
+            samples = sample_solution(planner.problem, outcome, n)
             verification = verify_plan(
                 self.chaser,
                 outcome.target,
@@ -303,12 +319,14 @@ class PlanningService:
             )
             # Fast torque features (saturated torques, short manoeuvres) need denser samples
             # for the file to replay under linear interpolation: refine, the spacing stays
-            # uniform and below the requested period.
+            # uniform and below the requested period. Where another check fails too, denser
+            # samples cannot save the plan (the solution is refined or refused instead).
             failed = {c.name for c in verification.checks if not c.passed}
-            if not outcome.success or not failed & FILE_REPLAY_CHECKS or period / 2 < MIN_SAMPLE_PERIOD_S:
+            spacing = tf / (n - 1)  # at most ``period``: less for a short plan (MIN_SAMPLES)
+            if not outcome.success or not failed or not failed <= FILE_REPLAY_CHECKS or spacing <= MIN_SAMPLE_PERIOD_S * (1 + 1e-9):
                 return samples, verification
-            period /= 2
-            self._say(f"the plan file does not replay at this spacing: sampling every {1000 * period:.2f} ms")
+            period = max(MIN_SAMPLE_PERIOD_S, spacing / 2)
+            self._say(f"the plan file does not replay at this spacing ({', '.join(sorted(failed))}): sampling every {1000 * period:.3g} ms")
 
     def _trajectory_of(self, plan: Plan) -> Trajectory:
         chaser = self.chaser

@@ -71,6 +71,37 @@ def test_plan_is_typed_and_round_trips_through_the_plan_file(cold_plan, tmp_path
     np.testing.assert_allclose(p_tf, data["target"]["grasp_position_tf"], atol=1e-12)
 
 
+def test_the_plan_file_says_its_sample_period(cold_plan, request_, tmp_path: Path) -> None:
+    data = json.loads(cold_plan.save(tmp_path / "plan.json").read_text())
+    n = len(data["t"])
+    assert data["requested_sample_period_s"] == request_.sample_period_s == 0.01
+    assert data["sample_period_s"] == pytest.approx(data["t"][-1] / (n - 1), rel=1e-12)
+    assert data["sample_period_s"] <= data["requested_sample_period_s"]
+    np.testing.assert_allclose(np.diff(data["t"]), data["sample_period_s"], rtol=1e-9)
+    # files written before these fields load: the spacing is that of ``t``, the request unknown
+    del data["sample_period_s"], data["requested_sample_period_s"]
+    older = Plan.from_dict(data)
+    assert older.sample_period_s == pytest.approx(cold_plan.sample_period_s, rel=1e-12)
+    assert np.isnan(older.requested_sample_period_s)
+
+
+def test_too_coarse_a_sample_period_is_densified_until_the_file_replays(service, request_) -> None:
+    # 0.1 s requested: the 7.25 s plan gets its 201 samples (36 ms apart), at which the file
+    # replays 2.7 mm off the solution (measured; test_verify_checks). The service halves the
+    # spacing until every file-replay check passes, and the plan says so.
+    plan = service.plan(dc.replace(request_, sample_period_s=0.1))
+    assert plan.solved, plan.status_text
+    assert plan.requested_sample_period_s == 0.1
+    intervals = len(plan.t) - 1
+    halvings = np.log2(intervals / 200)
+    assert halvings >= 1 and halvings == round(halvings), intervals  # 201 samples, halved k times
+    assert plan.sample_period_s == pytest.approx(plan.tf / intervals, rel=1e-12)
+    assert plan.sample_period_s >= 0.001  # MIN_SAMPLE_PERIOD_S
+    v = plan.verification
+    assert v.passed and all(v.check(name).passed for name in ("file replay path", "file replay position", "joint rate limit (file replay)"))
+    assert v.check("file replay path").value < 1e-3
+
+
 def test_a_broken_plan_file_is_refused_naming_the_key(cold_plan, tmp_path: Path) -> None:
     data = cold_plan.to_dict()
     del data["momentum"]
