@@ -39,7 +39,8 @@ from ff_planner.verify import Verification, VerifyTolerances, verify_plan
 __all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "MIN_SAMPLE_PERIOD_S"]
 
 MIN_SAMPLE_PERIOD_S = 0.001
-"""The finest spacing the service refines a plan's samples to (see ``PlanningService.plan``), s."""
+"""The service halves a plan's sample spacing no further than this (``PlanningService.plan``),
+s: from the default 10 ms, the finest is 1.25 ms."""
 FILE_REPLAY_CHECKS = frozenset(
     {
         "file replay position",
@@ -217,9 +218,10 @@ class PlanningService:
             tolerances: verify with these instead of the service's.
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
-        replay under linear torque interpolation at that spacing (only file-replay checks
-        fail, ``FILE_REPLAY_CHECKS``: the solution itself verifies), the spacing is halved
-        and the plan verified again, down to ``MIN_SAMPLE_PERIOD_S``; the plan says the
+        replay under linear torque interpolation at that spacing (a check of
+        ``FILE_REPLAY_CHECKS`` fails), the spacing is halved and the plan verified again, no
+        finer than ``MIN_SAMPLE_PERIOD_S`` (the re-simulations step with the samples, so the
+        solution's own checks are re-run more finely too); the plan says the
         spacing it has (``Plan.sample_period_s``) next to the request's
         (``Plan.requested_sample_period_s``).
 
@@ -298,8 +300,7 @@ class PlanningService:
 
     def _sample_and_verify(self, request: CaptureRequest, outcome: SolveOutcome, tolerances: VerifyTolerances) -> tuple[Samples, Verification]:
         """Sample ``outcome`` and verify it, halving the sample spacing (down to
-        ``MIN_SAMPLE_PERIOD_S``) while file-replay checks, and only they, fail for a converged
-        solution."""
+        ``MIN_SAMPLE_PERIOD_S``) while a file-replay check of a converged solution fails."""
         planner = self._planner
         q0 = np.asarray(planner.problem.configuration(outcome.x0).full()).ravel()
         tf = outcome.final.solution.tf
@@ -319,14 +320,19 @@ class PlanningService:
             )
             # Fast torque features (saturated torques, short manoeuvres) need denser samples
             # for the file to replay under linear interpolation: refine, the spacing stays
-            # uniform and below the requested period. Where another check fails too, denser
-            # samples cannot save the plan (the solution is refined or refused instead).
+            # uniform and below the requested period. Densified too where a solution check
+            # fails with a file-replay one: the re-simulation's steps are aligned with the
+            # samples, so denser samples integrate the solution's own interpolant more
+            # finely as well (measured: hp_radau, 60 nodes, S/C case: the angular rate at
+            # contact fails, over 0.05 deg/s, on 10 ms steps and passes, 0.02 deg/s, on 5 ms).
             failed = {c.name for c in verification.checks if not c.passed}
-            spacing = tf / (n - 1)  # at most ``period``: less for a short plan (MIN_SAMPLES)
-            if not outcome.success or not failed or not failed <= FILE_REPLAY_CHECKS or spacing <= MIN_SAMPLE_PERIOD_S * (1 + 1e-9):
+            if not outcome.success or not failed & FILE_REPLAY_CHECKS or period / 2 < MIN_SAMPLE_PERIOD_S:
                 return samples, verification
-            period = max(MIN_SAMPLE_PERIOD_S, spacing / 2)
-            self._say(f"the plan file does not replay at this spacing ({', '.join(sorted(failed))}): sampling every {1000 * period:.3g} ms")
+            period /= 2
+            while sample_count(tf, period) == n and period / 2 >= MIN_SAMPLE_PERIOD_S:
+                period /= 2  # a short plan's MIN_SAMPLES are closer than the period: halve on
+            replay = ", ".join(sorted(failed & FILE_REPLAY_CHECKS))
+            self._say(f"the plan file does not replay at this spacing ({replay}): sampling every {1000 * period:.3g} ms")
 
     def _trajectory_of(self, plan: Plan) -> Trajectory:
         chaser = self.chaser

@@ -88,15 +88,15 @@ def test_the_plan_file_says_its_sample_period(cold_plan, request_, tmp_path: Pat
 def test_too_coarse_a_sample_period_is_densified_until_the_file_replays(service, request_) -> None:
     # 0.1 s requested: the 7.25 s plan gets its 201 samples (36 ms apart), at which the file
     # replays 2.7 mm off the solution (measured; test_verify_checks). The service halves the
-    # spacing until every file-replay check passes, and the plan says so.
+    # period until every file-replay check passes, and the plan says so.
+    from ff_planner.sampling import sample_count
+
     plan = service.plan(dc.replace(request_, sample_period_s=0.1))
     assert plan.solved, plan.status_text
     assert plan.requested_sample_period_s == 0.1
-    intervals = len(plan.t) - 1
-    halvings = np.log2(intervals / 200)
-    assert halvings >= 1 and halvings == round(halvings), intervals  # 201 samples, halved k times
-    assert plan.sample_period_s == pytest.approx(plan.tf / intervals, rel=1e-12)
-    assert plan.sample_period_s >= 0.001  # MIN_SAMPLE_PERIOD_S
+    assert plan.sample_period_s < plan.tf / 200  # denser than the request's 201 samples
+    assert len(plan.t) in {sample_count(plan.tf, 0.1 / 2**k) for k in range(1, 7)}  # 0.1 s halved, >= 1 ms
+    assert plan.sample_period_s == pytest.approx(plan.tf / (len(plan.t) - 1), rel=1e-12)
     v = plan.verification
     assert v.passed and all(v.check(name).passed for name in ("file replay path", "file replay position", "joint rate limit (file replay)"))
     assert v.check("file replay path").value < 1e-3
