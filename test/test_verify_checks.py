@@ -18,10 +18,12 @@ from ff_planner.verify import VerifyTolerances, verify_plan
 
 @pytest.fixture(scope="module")
 def pipeline():
-    """(service, request, outcome) of the paper's S/C case."""
+    """(service, request, outcome) of the paper's S/C case, planned as the paper does (clearance
+    pairs in step 1 too: the 7.249 s optimum, whose 10 ms samples replay within 0.21 mm; the
+    measured numbers below are of it)."""
     sc = load_scenario(config_dir() / "scenarios" / "paper_sc_target.yaml")
     chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
-    service = PlanningService(chaser, PlannerSettings())
+    service = PlanningService(chaser, PlannerSettings(step1_clearance_rows="pairs"))
     request = request_from_scenario(sc, chaser)
     outcome = service.planner.solve(request)
     assert outcome.success

@@ -240,9 +240,16 @@ def test_trapezoidal_and_chebyshev_agree(service, base_input, sc_plan) -> None:
 
 
 def test_sample_period_sets_the_plan_file_spacing(service, base_input) -> None:
+    # uniform, at most the requested period apart: that period, or the service halved it
+    # until the file replayed (measured: the S/C plan needs 2.5 ms to stay within 1 mm)
     plan = service.plan(dc.replace(base_input, sample_period_s=0.005))
     assert plan.solved
-    assert np.max(np.diff(plan.t)) <= 0.005 + 1e-12 and len(plan.t) == int(np.ceil(plan.tf / 0.005 - 1e-9)) + 1
+    assert plan.requested_sample_period_s == 0.005
+    spacing = np.diff(plan.t)
+    np.testing.assert_allclose(spacing, plan.sample_period_s, rtol=1e-9)
+    halvings = np.log2(0.005 / plan.sample_period_s)
+    assert halvings >= -1e-9 and len(plan.t) == int(np.ceil(plan.tf / (0.005 / 2 ** round(halvings)) - 1e-9)) + 1
+    assert plan.verification.check("file replay path").passed
 
 
 def test_plan_file_contract(sc_plan, tmp_path: Path) -> None:
