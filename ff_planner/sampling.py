@@ -92,11 +92,14 @@ def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: i
     keys = ("q", "v", "a", "pos", "quat", "vlin", "vang", "grasp", "L_b", "L_bm", "L_p")
     rows: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     q = np.zeros(m.nq)
-    for k in range(len(t)):
-        x = Xs[:, k]
-        q = problem.configuration(x).full().ravel()
-        v = problem.velocity(x, p).full().ravel()
-        a = problem.dynamics(x, Us[:, k], p).full().ravel()[layout.ns :]
+    # one call per function over all samples (CasADi maps a function over stacked columns)
+    n = len(t)
+    P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
+    Q_all = np.asarray(problem.configuration(Xs).full()).reshape(m.nq, n)
+    V_all = np.asarray(problem.velocity(Xs, P).full()).reshape(m.nv, n)
+    A_all = np.asarray(problem.dynamics(Xs, Us, P).full())[layout.ns :, :]
+    for k in range(n):
+        q, v, a = Q_all[:, k].copy(), V_all[:, k].copy(), A_all[:, k].copy()
         pin.framesForwardKinematics(m, d, q)
         R = d.oMi[1].rotation
         lin, ang = chaser.base_velocity_world(R, v)
