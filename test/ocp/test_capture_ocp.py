@@ -481,7 +481,7 @@ def test_clearance_min_is_negative_exactly_where_a_pair_row_is(planner, base_inp
     assert seen_negative and seen_positive  # both sides were exercised
 
 
-def test_smooth_min_rows_replace_the_pair_rows_one_per_node(planner) -> None:
+def test_smooth_min_rows_replace_the_pair_rows_one_per_node(planner, base_input) -> None:
     from ff_planner.ocp.nlp import TranscribedNLP
 
     tr = get_transcription("trapezoidal", 6)
@@ -492,16 +492,9 @@ def test_smooth_min_rows_replace_the_pair_rows_one_per_node(planner) -> None:
     sl = smin._slices["clearance"]
     assert sl.stop - sl.start == 6
     g = np.zeros(smin.ng)
-    lbg, ubg = smin.bounds_arrays(_any_bounds(smin))[2:]
+    lbg, ubg = smin.bounds_arrays(planner.prepare(base_input).bounds)[2:]
     g[sl.start + 2] = -0.5
     assert any("clearance at node 2 (smooth minimum" in v for v in smin.most_violated(g, lbg, ubg))
-
-
-def _any_bounds(nlp):
-    from ff_planner.ocp.nlp import NLPBounds
-
-    nx, nu = nlp.nx, nlp.nu
-    return NLPBounds(np.zeros(nx), -np.ones(nx), np.ones(nx), np.ones(nu), 1.0, 10.0, float("inf"), False)
 
 
 def test_smooth_min_clearance_plans_verify_on_the_vega_case() -> None:
