@@ -1,7 +1,8 @@
 """``ff-planner bench``: the planner's methods side by side on the bundled scenarios.
 
-For each scenario and method, one ``PlanningService`` is built (its NLP build time is
-reported apart), then the request is planned ``repeat`` times; every plan is verified by
+For each scenario and method, one ``PlanningService`` is built (the time its NLPs took to be
+ready is reported apart, with whether they were derived or loaded from the NLP cache,
+``ff_planner.ocp.nlp_cache``), then the request is planned ``repeat`` times; every plan is verified by
 the usual open-loop re-simulation (``ff_planner.verify``), and the table gives the medians
 of the solve times (step 1, step 2, total: IPOPT wall time, without sampling and
 verification), the iterations, the re-simulated grasp error at contact and
@@ -117,6 +118,9 @@ class BenchRow:
     final_nodes: int
     """Step-2 nodes of the first plan after the service's refinement (= ``nodes`` if none)."""
     build_s: float
+    """Seconds to make the NLPs ready: derived (and stored), or loaded from the NLP cache."""
+    nlp_source: str
+    """``built``, ``loaded``, or ``built+loaded`` (one of each): where ``build_s`` went."""
     status: str
     repeats: int
     iterations: int
@@ -157,6 +161,7 @@ def bench_method(scenario: str, spec: MethodSpec, repeat: int, say: Callable[[st
     """Build one service for ``spec`` and plan ``scenario`` ``repeat`` times."""
     service, request = _service_for(scenario, spec)
     build_s = service.warm_up()
+    nlp_source = "+".join(sorted({service.planner.nlp(k).source.split("+")[0] for k in (service.settings.step1_key, service.settings.step2_key)}))
     plans = []
     for r in range(repeat):
         plan = service.plan(request, name=f"{scenario} {spec.label} #{r + 1}")
@@ -171,6 +176,7 @@ def bench_method(scenario: str, spec: MethodSpec, repeat: int, say: Callable[[st
         nodes=spec.nodes,
         final_nodes=first.solve.nodes,
         build_s=build_s,
+        nlp_source=nlp_source,
         status=str(first.status),
         repeats=repeat,
         iterations=first.solve.iterations,
@@ -346,7 +352,7 @@ def markdown_table(result: dict[str, Any]) -> str:
         f"verification; grasp error = open-loop re-simulation at contact; threads {result['threads']}.",
         "",
         "| scenario | method | nodes | status | it | step 1 [s] | step 2 [s] | total [s] (min-max) | grasp error "
-        "[mm, mm/s] | file replay [mm] | \\|L_b(t_f)\\|/\\|L_t\\| | NLP build [s] |",
+        "[mm, mm/s] | file replay [mm] | \\|L_b(t_f)\\|/\\|L_t\\| | NLPs ready [s] |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in result["rows"]:
@@ -354,7 +360,7 @@ def markdown_table(result: dict[str, Any]) -> str:
             f"| {r['scenario']} | {r['label']} | {_nodes(r)} | {r['status']} | {r['iterations']} | {r['step1_s']:.3f} | "
             f"{r['step2_s']:.3f} | {r['total_s']:.3f} ({r['total_min_s']:.3f}-{r['total_max_s']:.3f}) | "
             f"{1000 * r['grasp_error_m']:.4f}, {1000 * r['grasp_velocity_error_mps']:.4f} | {1000 * r['file_replay_error_m']:.3f} | "
-            f"{100 * r['L_b_ratio']:.2f} % | {r['build_s']:.1f} |"
+            f"{100 * r['L_b_ratio']:.2f} % | {r['build_s']:.1f} ({r.get('nlp_source', 'built')}) |"
         )
     if result.get("warm_replan"):
         lines += [

@@ -55,6 +55,17 @@ def _load(args: argparse.Namespace) -> Chaser:
     return load_chaser(args.urdf, args.root_joint, args.grasp_frame)
 
 
+def _nlp_cache_line() -> str:
+    from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled
+
+    if not cache_enabled():
+        return "off (FF_PLANNER_NLP_CACHE)"
+    cache = NLPCache()
+    entries = cache.entries() if cache.root.is_dir() else []
+    used = sum(size for _, size, _ in entries)
+    return f"{cache.root} ({len(entries)} entries, {used / 1e9:.2f} of {cache.max_bytes / 1e9:.1f} GB)"
+
+
 def _print_model(chaser: Chaser) -> None:
     m = chaser.model
     print(f"chaser URDF   : {chaser.urdf_path}")
@@ -62,6 +73,7 @@ def _print_model(chaser: Chaser) -> None:
     print(f"total mass    : {chaser.total_mass:.2f} kg")
     print(f"grasp frame   : {chaser.grasp_frame}")
     print(f"bridge cache  : {chaser.symbolic.directory}")
+    print(f"NLP cache     : {_nlp_cache_line()}")
     print("arm joints    :  name        lower[deg]  upper[deg]  rate[deg/s]  torque[N m]")
     for i, name in enumerate(chaser.arm_joint_names):
         print(

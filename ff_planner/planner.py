@@ -29,6 +29,7 @@ from ff_planner.integrate import rk4_step
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.ocp.nlp import STOPPED, NLPBounds, NLPSolution, TranscribedNLP
+from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
 from ff_planner.request import CaptureRequest
 from ff_planner.settings import NLPKey, PlannerSettings
@@ -160,11 +161,23 @@ class Planner:
     """Plans capture approaches for one chaser. Thread-safe: one solve at a time."""
 
     def __init__(
-        self, chaser: Chaser, settings: PlannerSettings | None = None, progress: Callable[[str], None] | None = None
+        self,
+        chaser: Chaser,
+        settings: PlannerSettings | None = None,
+        progress: Callable[[str], None] | None = None,
+        *,
+        nlp_cache: NLPCache | bool = True,
     ) -> None:
+        """``nlp_cache``: where built NLPs are kept on disk (``ff_planner.ocp.nlp_cache``);
+        True: the default folder, unless ``$FF_PLANNER_NLP_CACHE`` is ``0``/``off``/``no``;
+        False: build every NLP."""
         self.chaser = chaser
         self.settings = settings or PlannerSettings()
         self.progress = progress
+        if nlp_cache is True:
+            self.nlp_cache: NLPCache | None = NLPCache(progress=progress) if cache_enabled() else None
+        else:
+            self.nlp_cache = nlp_cache or None
         self.problem = CaptureProblem(chaser)
         self._nlps: dict[NLPKey, TranscribedNLP] = {}
         self._lock = threading.Lock()
@@ -183,7 +196,8 @@ class Planner:
         """The cached NLP for ``key``, built on first use."""
         if key not in self._nlps:
             self._say(f"building the {key.method} NLP with {key.nodes} nodes ({key.objective}) ...")
-            self._nlps[key] = TranscribedNLP(
+            fingerprint = nlp_fingerprint(self.chaser.fingerprint(), key._asdict()) if self.nlp_cache else None
+            self._nlps[key] = nlp = TranscribedNLP(
                 self.problem,
                 get_transcription(key.method, key.nodes),
                 key.objective,
@@ -193,8 +207,15 @@ class Planner:
                 smoothing=key.smoothing,
                 clearance_hessian=key.clearance_hessian,
                 clearance_rows=key.clearance_rows,
+                cache=self.nlp_cache,
+                fingerprint=fingerprint,
             )
-            self._say(f"  built in {self._nlps[key].build_s:.1f} s")
+            if nlp.source == "loaded":
+                self._say(f"  loaded from the NLP cache in {nlp.build_s:.1f} s")
+            elif nlp.source == "built+stored":
+                self._say(f"  built in {nlp.build_s:.1f} s (including storing it in the NLP cache)")
+            else:
+                self._say(f"  built in {nlp.build_s:.1f} s")
         return self._nlps[key]
 
     def drop_unused(self) -> list[NLPKey]:

@@ -27,6 +27,7 @@ import numpy as np
 from ff_planner.assemble import assemble_plan, unsolved_plan
 from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
+from ff_planner.ocp.nlp_cache import NLPCache
 from ff_planner.plan import Plan
 from ff_planner.planner import Planner, SolveOutcome, Trajectory
 from ff_planner.prechecks import check_plane, infeasibility, plane_projection
@@ -105,6 +106,8 @@ class PlanningService:
         settings: the planner's transcription and solver settings.
         tolerances: what verification allows.
         progress: called with one line of text per stage (NLP builds, solver steps).
+        nlp_cache: where built NLPs are kept on disk (``ff_planner.planner.Planner``): True
+            for the default folder, False for none, or an ``NLPCache``.
     """
 
     def __init__(
@@ -114,9 +117,10 @@ class PlanningService:
         *,
         tolerances: VerifyTolerances | None = None,
         progress: Callable[[str], None] | None = None,
+        nlp_cache: NLPCache | bool = True,
     ) -> None:
         self._progress = progress
-        self._planner = Planner(chaser, settings or PlannerSettings(), progress=progress)
+        self._planner = Planner(chaser, settings or PlannerSettings(), progress=progress, nlp_cache=nlp_cache)
         self.tolerances = tolerances or VerifyTolerances()
         self._lock = threading.Lock()
         """Held while planning or reconfiguring: one at a time."""
@@ -187,7 +191,7 @@ class PlanningService:
             changed = self.settings.changed_fields(new)
             if grasp_frame is not None and grasp_frame != self.chaser.grasp_frame:
                 chaser = dataclasses.replace(self.chaser, grasp_frame=grasp_frame)
-                self._planner = Planner(chaser, new, progress=self._progress)
+                self._planner = Planner(chaser, new, progress=self._progress, nlp_cache=self._planner.nlp_cache or False)
                 changed.append("grasp_frame")
             else:
                 self._planner.settings = new

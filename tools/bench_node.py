@@ -3,8 +3,10 @@
 usage: .venv/bin/python tools/bench_node.py [--runs N]
 Starts the node (min_replan_period_s = 0), waits until its heartbeat says idle, then sends
 one estimate at a time (the generic S/C target, fresh stamps) and times publish -> the
-JointTrajectory's arrival. "cold" is the first plan after start-up (NLPs built, first
-solve); "from launch" adds the start-up itself (process start, model, NLP build).
+JointTrajectory's arrival. "cold" is the first plan after start-up; "from launch" adds the start-up
+itself (process start, model, NLPs). The node is launched twice on one temporary NLP cache
+(``FF_PLANNER_NLP_CACHE_DIR``): the first launch builds the NLPs and stores them, the second
+loads them (its ready time is the "warm cache" figure) and is the one whose latency is timed.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ import random
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
@@ -35,11 +39,34 @@ def main() -> int:
     args = ap.parse_args()
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(100, 200)))
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    rclpy.init()
+    with tempfile.TemporaryDirectory(prefix="ff_planner_nlp_cache.") as cache:
+        # the first launch builds the NLPs into an empty cache, the second loads them from it
+        env = dict(os.environ, FF_PLANNER_NLP_CACHE_DIR=cache)
+        first = _launch(env, runs=0)
+        second = _launch(env, runs=args.runs)
+    print(f"node ready {first.ready_s:.1f} s after launch with an empty NLP cache, {second.ready_s:.1f} s with a warm one")
+    cold, warm = second.latencies[0], second.latencies[1:]
+    print(f"estimate -> trajectory: cold {cold:.2f} s (from launch {second.ready_s + cold:.1f} s); "
+          f"warm median {statistics.median(warm):.2f} s over {len(warm)} (min {min(warm):.2f}, max {max(warm):.2f})")
+    rclpy.try_shutdown()
+    return 0
+
+
+@dataclass
+class Launch:
+    ready_s: float
+    """Launch -> the node's heartbeat says idle and it has subscribed to the target."""
+    latencies: list[float]
+    """Estimate sent -> trajectory received, s; the first is the cold plan."""
+
+
+def _launch(env: dict[str, str], runs: int) -> Launch:
     launch = time.monotonic()
     proc = subprocess.Popen(
-        [str(Path(sys.prefix) / "bin" / "ff-planner-node"), "--ros-args", "-p", "min_replan_period_s:=0.0", "--log-level", "warn"]
+        [str(Path(sys.prefix) / "bin" / "ff-planner-node"), "--ros-args", "-p", "min_replan_period_s:=0.0", "--log-level", "warn"],
+        env=env,
     )
-    rclpy.init()
     n = Node("bench_gnc")
     trajs: list[float] = []
     state = {"idle": False}
@@ -57,7 +84,7 @@ def main() -> int:
             rclpy.spin_once(n, timeout_sec=0.1)
         ready = time.monotonic()
         latencies = []
-        for _ in range(args.runs + 1):
+        for _ in range(runs + 1):
             seen = len(trajs)
             o = Odometry()
             o.header.stamp = n.get_clock().now().to_msg()
@@ -70,14 +97,9 @@ def main() -> int:
             while len(trajs) == seen:
                 rclpy.spin_once(n, timeout_sec=0.05)
             latencies.append(trajs[-1] - sent)
-        cold, warm = latencies[0], latencies[1:]
-        print(f"node ready {ready - launch:.1f} s after launch")
-        print(f"estimate -> trajectory: cold {cold:.2f} s (from launch {ready - launch + cold:.1f} s); "
-              f"warm median {statistics.median(warm):.2f} s over {len(warm)} (min {min(warm):.2f}, max {max(warm):.2f})")
-        return 0
+        return Launch(ready - launch, latencies)
     finally:
         n.destroy_node()
-        rclpy.try_shutdown()
         proc.terminate()
         proc.wait(timeout=30)
 

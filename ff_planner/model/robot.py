@@ -12,6 +12,7 @@ No gravity acts (orbit: free fall); both models are built with zero gravity.
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -74,6 +75,18 @@ class Chaser:
         except ElementTree.ParseError as exc:
             raise ModelError(f"SRDF {srdf} could not be parsed: {exc}") from exc
         return frozenset(frozenset((e.get("link1", ""), e.get("link2", ""))) for e in root.iter("disable_collisions"))
+
+    def fingerprint(self) -> dict[str, object]:
+        """What the symbolic problem of this chaser is built from, as JSON-able data (part of
+        the NLP cache key, ``ff_planner.ocp.nlp_cache``): the URDF text's SHA-256, root joint,
+        grasp frame, disabled collision pairs and the bridge's cache key."""
+        return {
+            "urdf_sha256": hashlib.sha256(self.urdf_xml.encode()).hexdigest(),
+            "root_joint": self.root_joint,
+            "grasp_frame": self.grasp_frame,
+            "disabled_collision_pairs": sorted(sorted(pair) for pair in self.disabled_collision_pairs),
+            "bridge": self.symbolic.key,
+        }
 
     # -- sizes and index sets -------------------------------------------------------------
     @property

@@ -9,14 +9,15 @@ solve without rebuilding anything symbolic.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
 import casadi as ca
 import numpy as np
 
 from ff_planner.errors import RequestError
+from ff_planner.ocp.nlp_cache import NLP_FUNCTIONS, CacheMiss, NLPCache
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 from ff_planner.status import IPOPT_STOPPED
 from ff_planner.transcription.base import Transcription
@@ -128,7 +129,13 @@ class TranscribedNLP:
         smoothing: float = 0.0,
         clearance_hessian: str = "exact",
         clearance_rows: str = "pairs",
+        cache: NLPCache | None = None,
+        fingerprint: Mapping[str, Any] | None = None,
     ) -> None:
+        """``cache`` and ``fingerprint`` (both or neither): load IPOPT's functions from the
+        cache entry of ``fingerprint`` if there is a good one, else derive them and store them
+        there (``ff_planner.ocp.nlp_cache``). ``self.source`` says which happened:
+        ``"built"``, ``"built+stored"`` or ``"loaded"``; ``self.build_s`` is the time either took."""
         if objective not in OBJECTIVES:
             raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         if clearance_hessian not in CLEARANCE_HESSIANS:
@@ -196,7 +203,7 @@ class TranscribedNLP:
         params = ca.vertcat(p_target, kappa, margin)
         self._expressions = (w, params, J, g)
         self._stop_check = _StopCheck(w.numel(), self.ng, params.numel())
-        opts = {
+        opts: dict[str, Any] = {
             "iteration_callback": self._stop_check,
             "expand": True,
             "print_time": False,
@@ -208,19 +215,55 @@ class TranscribedNLP:
             "ipopt.max_iter": max_iter,
             "ipopt.linear_solver": "mumps",
             "ipopt.mu_strategy": "adaptive",
+            # the parameters' multipliers are never used: their function (a second Lagrangian
+            # gradient, with respect to p) is neither built nor cached
+            "calc_lam_p": False,
+            "no_nlp_grad": True,
         }
+        name = f"capture_{transcription.name}_{N}_{objective}"
         t0 = time.perf_counter()
-        nlp: dict[str, ca.MX] | ca.Function = {"x": w, "f": J, "g": g, "p": params}
-        if clearance_hessian == "gauss_newton":
-            # expanded once, for the custom Hessian and for IPOPT's other functions alike
-            nlp = ca.Function("nlp", [w, params], [J, g], ["x", "p"], ["f", "g"]).expand()
-            opts["hess_lag"] = self._hessian_without_clearance(nlp)
-        self.solver = ca.nlpsol(f"capture_{transcription.name}_{N}_{objective}", "ipopt", nlp, opts)
+        self.source = "built"
+        loaded: dict[str, ca.Function] | None = None
+        if cache is not None and fingerprint is not None:
+            try:
+                loaded = cache.load(fingerprint, {"nx": w.numel(), "np": params.numel(), "ng": self.ng})
+            except CacheMiss:
+                loaded = None
+        if loaded is not None:
+            self.solver = self._solver_from(name, loaded, w.numel(), params.numel(), opts)
+            self.source = "loaded"
+        else:
+            nlp: dict[str, ca.MX] | ca.Function = {"x": w, "f": J, "g": g, "p": params}
+            if clearance_hessian == "gauss_newton":
+                # expanded once, for the custom Hessian and for IPOPT's other functions alike
+                nlp = ca.Function("nlp", [w, params], [J, g], ["x", "p"], ["f", "g"]).expand()
+                opts["hess_lag"] = self._hessian_without_clearance(nlp)
+            self.solver = ca.nlpsol(name, "ipopt", nlp, opts)
+            if cache is not None and fingerprint is not None:
+                built_s = time.perf_counter() - t0
+                stored = cache.store(fingerprint, {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}, built_s)
+                if stored is not None:
+                    self.source = "built+stored"
         self.build_s = time.perf_counter() - t0
         arm = problem.chaser.arm_joint_names
         base = ["base x", "base y", "base yaw"] if layout.planar else ["base x", "base y", "base z", "base qx", "base qy", "base qz", "base qw"]
         self._joint_names = arm
         self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
+
+    @staticmethod
+    def _solver_from(name: str, functions: Mapping[str, ca.Function], nx: int, n_p: int, opts: dict[str, Any]) -> ca.Function:
+        """IPOPT on functions loaded from the cache: its objective and constraints call the
+        loaded f and g, and the derivatives are the loaded ones (nothing is differentiated)."""
+        x, p = ca.MX.sym("x", nx), ca.MX.sym("p", n_p)
+        oracle = ca.Function("nlp", [x, p], [functions["nlp_f"](x, p), functions["nlp_g"](x, p)], ["x", "p"], ["f", "g"])
+        opts = dict(opts)
+        opts.update(
+            expand=False,
+            grad_f=functions["nlp_grad_f"],
+            jac_g=functions["nlp_jac_g"],
+            hess_lag=functions["nlp_hess_l"],
+        )
+        return ca.nlpsol(name, "ipopt", oracle, opts)
 
     def _hessian_without_clearance(self, nlp: ca.Function) -> ca.Function:
         """IPOPT's Hessian of the Lagrangian, lam_f grad^2 f + sum_i lam_g,i grad^2 g_i, with

@@ -200,6 +200,8 @@ class FFPlannerNode(Node):
             self._model_error = f"planner not built: {exc}"
             self.get_logger().error(self._model_error)
         self._state = "idle"
+        if self.context.ok():
+            self._heartbeat()  # say it now rather than at the next 1 Hz beat: the node is ready
         while not self._stop.is_set():
             with self._wake:
                 job = self._take_job()
