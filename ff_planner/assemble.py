@@ -13,12 +13,13 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ff_planner.chaser_state import momentum_of
 from ff_planner.fuel import DeltaV, delta_v
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.paths import repo_root
-from ff_planner.plan import CaptureSummary, FinalErrors, MomentumHistory, Plan, SolveStats
+from ff_planner.plan import CaptureSummary, ChaserStart, FinalErrors, MomentumHistory, Plan, SolveStats
 from ff_planner.planner import SolveOutcome
 from ff_planner.request import CaptureRequest
 from ff_planner.sampling import Samples
@@ -94,6 +95,17 @@ def _identity(chaser: Chaser, status: PlanStatus, text: str, name: str) -> dict[
     }
 
 
+def chaser_start(chaser: Chaser, q0: np.ndarray, v0: np.ndarray, L_t: np.ndarray, measured: bool) -> ChaserStart:
+    """The plan's ``ChaserStart``: h = A(q0) v0 and its difference from the Eq. 12 pre-load
+    (0, -L_t) on the rows the root moves in."""
+    h = momentum_of(chaser, q0, v0)
+    ideal = np.concatenate([np.zeros(3), -np.asarray(L_t, dtype=float)])
+    error = np.zeros(6)
+    rows = chaser.momentum_rows
+    error[rows] = (h - ideal)[rows]
+    return ChaserStart("measured" if measured else "assumed", np.array(q0, dtype=float), np.array(v0, dtype=float), h, error)
+
+
 def _solve_stats(outcome: SolveOutcome) -> SolveStats:
     final, s1, s2 = outcome.final, outcome.step1, outcome.step2
     return SolveStats(
@@ -146,7 +158,9 @@ def assemble_plan(
     Lt2 = float(L_t @ L_t)
     eq6 = bool(L_bm_tf @ L_bm_tf <= Lt2 * (1 + 1e-9) and L_bm_tf @ L_t < 0)
 
-    dv = _delta_v(chaser, target, problem.configuration(outcome.x0).full().ravel(), samples.q_final, tf)
+    q0 = problem.configuration(outcome.x0).full().ravel()
+    dv = _delta_v(chaser, target, q0, samples.q_final, tf)
+    start = chaser_start(chaser, q0, outcome.v0, L_t, outcome.request.v0 is not None)
 
     return Plan(
         **_identity(chaser, status, text, name),
@@ -180,19 +194,21 @@ def assemble_plan(
             omega_b_tf_deg_s=float(np.degrees(np.linalg.norm(samples.base_angular_velocity[-1]))),
         ),
         diagnosis=diagnosis,
+        chaser_start=start,
         requested_sample_period_s=requested_sample_period_s,
     )
 
 
 def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, text: str, diagnosis: list[str], name: str) -> Plan:
     """A Plan for a request that was not solved (a pre-solve check failed): one sample, the
-    chaser's initial state (Eq. 12 pre-load) and the target, with the reasons."""
+    chaser's initial state (the request's, else the Eq. 12 pre-load) and the target, with
+    the reasons."""
     motion = request.target_motion
     if request.state_at_tf:
         motion = motion.retimed(request.target_state.t)
     L_t = motion.angular_momentum()
     q0 = request.q0
-    v0 = preload_base_velocity(chaser, q0, L_t)
+    v0 = preload_base_velocity(chaser, q0, L_t) if request.v0 is None else np.asarray(request.v0, dtype=float)
     split = momentum_split(chaser, q0, v0)
     m, d = chaser.model, chaser.model.createData()
     pin.framesForwardKinematics(m, d, q0)
@@ -222,5 +238,6 @@ def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, t
         verification=Verification(passed=False, failures=list(diagnosis)),
         summary=CaptureSummary(nan, nan, nan, False, np.zeros(chaser.n_arm), nan, nan),
         diagnosis=list(diagnosis),
+        chaser_start=chaser_start(chaser, q0, v0, L_t, request.v0 is not None),
         requested_sample_period_s=request.sample_period_s,
     )

@@ -31,6 +31,7 @@ __all__ = [
     "MomentumHistory",
     "CaptureSummary",
     "FinalErrors",
+    "ChaserStart",
     "write_plan",
     "read_plan",
     "hermite",
@@ -134,6 +135,46 @@ class MomentumHistory:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> MomentumHistory:
         return cls(*(np.asarray(data[k], dtype=float) for k in ("L_b", "L_bm", "L_p", "L_t")))
+
+
+@dataclass(frozen=True)
+class ChaserStart:
+    """The chaser's state at t = 0 of the plan and the momentum the plan conserves.
+
+    ``source``: ``assumed`` (the paper's chaser: arm at rest, base pre-loaded by Eq. 12) or
+    ``measured`` (the request's state, e.g. the measured one propagated to the start).
+    ``momentum``: h = (P, L) = A(q0) v0, world, about the inertial origin (N s, N m s).
+    ``preload_error``: h - (0, -L_t), the part of the momentum the pre-load did not get right,
+    on the components the root joint moves in (others are 0)."""
+
+    source: str
+    q0: np.ndarray
+    v0: np.ndarray
+    momentum: np.ndarray
+    preload_error: np.ndarray
+
+    @property
+    def preload_error_ratio(self) -> float:
+        """|L - (-L_t)| / |L_t| (NaN without a target momentum)."""
+        return math.nan if not math.isfinite(self._lt_norm) or self._lt_norm == 0 else float(np.linalg.norm(self.preload_error[3:]) / self._lt_norm)
+
+    @property
+    def _lt_norm(self) -> float:
+        return float(np.linalg.norm(self.momentum[3:] - self.preload_error[3:]))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "source": self.source,
+            "q0": _arr(self.q0),
+            "v0": _arr(self.v0),
+            "momentum": _arr(self.momentum),
+            "preload_error": _arr(self.preload_error),
+            "preload_error_ratio": self.preload_error_ratio,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ChaserStart:
+        return cls(str(data["source"]), *(np.asarray(data[k], dtype=float) for k in ("q0", "v0", "momentum", "preload_error")))
 
 
 @dataclass(frozen=True)
@@ -295,6 +336,9 @@ class Plan:
     """Figures of merit (written as ``extra``)."""
     diagnosis: list[str] = field(default_factory=list)
     """On failure: named reasons (the solver's status, failed checks)."""
+    chaser_start: ChaserStart | None = None
+    """The chaser's start and the momentum the plan conserves (None in files written before
+    it was recorded)."""
     requested_sample_period_s: float = math.nan
     """The request's ``sample_period_s``, s (NaN, written null, in files written before it
     was recorded). The samples are at most this far apart, closer where the file needed
@@ -350,6 +394,8 @@ class Plan:
             verification=self.verification.to_dict(),
             extra=self.summary.to_dict(),
         )
+        if self.chaser_start is not None:
+            out["chaser_start"] = self.chaser_start.to_dict()
         if self.diagnosis:
             out["diagnosis"] = list(self.diagnosis)
         return out
@@ -377,6 +423,7 @@ class Plan:
                 verification=Verification.from_dict(data["verification"], data["final_errors"]),
                 summary=CaptureSummary.from_dict(data["extra"]),
                 diagnosis=list(data.get("diagnosis", [])),
+                chaser_start=ChaserStart.from_dict(data["chaser_start"]) if "chaser_start" in data else None,
                 # ``sample_period_s`` is the spacing of ``t``; older files lack both
                 requested_sample_period_s=_num(data.get("requested_sample_period_s")),
             )

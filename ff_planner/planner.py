@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import RequestError
 from ff_planner.integrate import rk4_step
 from ff_planner.model.robot import Chaser
@@ -275,7 +276,8 @@ class Planner:
     # -- the pipeline -------------------------------------------------------------------------
     def prepare(self, request: CaptureRequest) -> PreparedRequest:
         """The numbers every solve of ``request`` starts from (no NLP is built or solved):
-        the initial state with the Eq. 12 pre-load, the packed target parameters, weights and
+        the initial state (the request's, else the assumed chaser with the Eq. 12 pre-load),
+        the packed target parameters (with the momentum the chaser conserves), weights and
         bounds. Raises RequestError if the OCP cannot take the request."""
         layout = self.problem.layout
         motion = request.target_motion
@@ -285,7 +287,10 @@ class Planner:
         if request.q0.shape != (self.chaser.model.nq,):
             raise RequestError(f"q0 must have {self.chaser.model.nq} entries, got shape {request.q0.shape}")
         L_t = motion.angular_momentum()
-        v0 = preload_base_velocity(self.chaser, request.q0, L_t)
+        if request.v0 is None:
+            v0 = preload_base_velocity(self.chaser, request.q0, L_t)
+        else:
+            v0 = ChaserState.checked(self.chaser, 0.0, request.q0, request.v0, "the request's chaser state").v
         x0 = np.concatenate([layout.s_of_q(request.q0), v0[self.chaser.nv_base :]])
         split = momentum_split(self.chaser, request.q0, v0)
         h0 = np.concatenate([split.P, split.L])[layout.momentum_rows]

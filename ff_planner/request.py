@@ -84,7 +84,7 @@ class CaptureRequest:
     target_state: TargetState
     state_at_tf: bool
     q0: np.ndarray
-    """Chaser configuration at t_0 (Pinocchio q); the arm is at rest then."""
+    """Chaser configuration at t_0 (Pinocchio q)."""
     tf_min_s: float
     tf_max_s: float
     kappa: tuple[float, float, float]
@@ -104,6 +104,11 @@ class CaptureRequest:
     """Joint torque limits, N m (symmetric)."""
     sample_period_s: float = 0.01
     """The plan's samples are at most this far apart (and at least ``MIN_SAMPLES``), s."""
+    v0: np.ndarray | None = None
+    """Chaser generalized velocity at t_0 (Pinocchio v: the base twist in the base's LOCAL
+    frame, then the arm's joint rates), e.g. the measured state propagated to the start
+    (``ff_planner.chaser_state``); the plan conserves its momentum A(q0) v0. None: the
+    assumed chaser of the paper, arm at rest and the base pre-loaded with -L_t (Eq. 12)."""
     tf_guess_s: float | None = None
     """First t_f guess of the cold pipeline (clipped to the bounds), s; None: the geometric
     mean of ``tf_min_s`` and ``tf_max_s`` (``ff_planner.planner.default_tf_guess``). The

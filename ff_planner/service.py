@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ff_planner.assemble import assemble_plan, unsolved_plan
+from ff_planner.chaser_state import momentum_of
 from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
 from ff_planner.ocp.nlp_cache import NLPCache
@@ -321,6 +322,7 @@ class PlanningService:
                 tolerances,
                 request.limits(self.chaser),
                 tau_of_t=solution_torque(outcome),
+                momentum0=None if request.v0 is None else momentum_of(self.chaser, q0, outcome.v0),
             )
             # Fast torque features (saturated torques, short manoeuvres) need denser samples
             # for the file to replay under linear interpolation: refine, the spacing stays

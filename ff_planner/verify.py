@@ -305,6 +305,7 @@ def verify_plan(
     limits: JointLimits | None = None,
     *,
     tau_of_t: Callable[[float], np.ndarray] | None = None,
+    momentum0: np.ndarray | None = None,
 ) -> Verification:
     """Run every check on a plan.
 
@@ -315,6 +316,8 @@ def verify_plan(
         limits: the limits in force; default: the URDF's.
         tau_of_t: the solution's own torque interpolant; default: the samples interpolated
             linearly (then the file replay is the main re-simulation).
+        momentum0: the momentum h = (P, L) the plan must start with (a measured chaser's
+            A(q0) v0, world, about the origin); default: the Eq. 12 pre-load (0, -L_t).
     """
     tol = tol or VerifyTolerances()
     out = Verification(passed=True, tolerances=tol)
@@ -373,9 +376,13 @@ def verify_plan(
     splits = [momentum_split(chaser, Q[k], V[k]) for k in range(0, len(ts), stride)]
     L0, P0 = splits[0].L, splits[0].P
     # on the rows the root moves in (a planar chaser holds P_x, P_y, L_z; the rest is projected)
-    residual = np.concatenate([P0, L0 + target.angular_momentum()])[chaser.momentum_rows]
-    preload_error = float(np.linalg.norm(residual))
-    out._add("initial momentum", preload_error, tol.momentum_relative * scale, "N m s", detail="|(P(0), L_c(0) + L_t)|")
+    if momentum0 is None:
+        residual = np.concatenate([P0, L0 + target.angular_momentum()])[chaser.momentum_rows]
+        detail = "|(P(0), L_c(0) + L_t)|"
+    else:
+        residual = (np.concatenate([P0, L0]) - np.asarray(momentum0, dtype=float))[chaser.momentum_rows]
+        detail = "|(P(0), L_c(0)) - the measured chaser's momentum|"
+    out._add("initial momentum", float(np.linalg.norm(residual)), tol.momentum_relative * scale, "N m s", detail=detail)
     out.momentum_drift = float(max(np.linalg.norm(s.L - L0) for s in splits))
     out.linear_momentum_drift = float(max(np.linalg.norm(s.P - P0) for s in splits))
     out._add("momentum drift", out.momentum_drift, tol.momentum_relative * scale, "N m s")

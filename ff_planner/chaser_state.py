@@ -1,0 +1,139 @@
+"""The chaser's measured state, its momentum, and its motion until a plan starts.
+
+A measured state is (q, v) in Pinocchio's conventions (``ff_planner.model.robot``): q the
+configuration (base pose, then the arm's joint angles), v the generalized velocity (the base
+twist in the base's LOCAL frame, then the joint rates), at a time ``stamp_s`` on the
+planner's clock. With no external force, the chaser's momentum h = (P, L) is constant:
+
+    P = m dc/dt,   L = sum_i (I_i w_i + m_i c_i x dc_i/dt)   (world frame, about the inertial origin)
+
+so h = A(q) v with A(q) the momentum map about the origin, from Pinocchio's centroidal map
+A_G(q) (about the centre of mass c): A_P = A_G,lin, A_L = A_G,ang + [c]x A_G,lin.
+
+Until the plan starts, the arm follows a known joint motion (held at its measured rates, or
+the plan it is executing), and the base moves as momentum conservation dictates: on the rows
+the root joint moves in (``Chaser.momentum_rows``), A_b(q) v_b = h - A_m(q) dphi. ``propagate``
+integrates that with RK4 on the configuration manifold (``pin.integrate``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ff_planner.errors import RequestError
+from ff_planner.integrate import rk4_step
+from ff_planner.model.robot import Chaser
+
+__all__ = [
+    "ChaserState",
+    "ArmMotion",
+    "momentum_map",
+    "momentum_of",
+    "base_velocity_for",
+    "propagate",
+    "held_rates",
+    "PROPAGATION_STEP_S",
+]
+
+PROPAGATION_STEP_S = 0.01
+"""Largest RK4 step of ``propagate``, s."""
+UNIT_NORM_TOL = 1e-6
+"""How far from 1 the base's rotation parametrisation (quaternion, or (cos, sin)) may be."""
+
+ArmMotion = Callable[[float], tuple[np.ndarray, np.ndarray]]
+"""t (s, from the propagation's start) -> (arm joint angles [rad], joint rates [rad/s])."""
+
+
+@dataclass(frozen=True)
+class ChaserState:
+    """The chaser's state at ``stamp_s``: Pinocchio q (nq) and v (nv, base twist LOCAL)."""
+
+    stamp_s: float
+    q: np.ndarray
+    v: np.ndarray
+
+    @classmethod
+    def checked(cls, chaser: Chaser, stamp_s: float, q: np.ndarray, v: np.ndarray, where: str = "chaser state") -> ChaserState:
+        """A state after checking it fits ``chaser``: sizes, finite values, a unit rotation
+        parametrisation. Raises RequestError naming what is wrong."""
+        q = np.asarray(q, dtype=float).ravel()
+        v = np.asarray(v, dtype=float).ravel()
+        m = chaser.model
+        if q.shape != (m.nq,) or v.shape != (m.nv,):
+            raise RequestError(f"{where}: q must have {m.nq} and v {m.nv} entries, got {q.size} and {v.size}")
+        if not (math.isfinite(stamp_s) and np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise RequestError(f"{where}: stamp, q and v must be finite")
+        rot = q[2:4] if chaser.planar else q[3:7]
+        if abs(float(np.linalg.norm(rot)) - 1.0) > UNIT_NORM_TOL:
+            name = "(cos theta, sin theta)" if chaser.planar else "the base quaternion"
+            raise RequestError(f"{where}: {name} must have unit norm, got {np.linalg.norm(rot):.9f}")
+        return cls(float(stamp_s), q, v)
+
+    def momentum(self, chaser: Chaser) -> np.ndarray:
+        """h = (P, L) = A(q) v, world frame, about the inertial origin (N s, N m s)."""
+        return momentum_of(chaser, self.q, self.v)
+
+
+def momentum_map(chaser: Chaser, q: np.ndarray) -> np.ndarray:
+    """A(q) (6 x nv): (P, L about the inertial origin) = A(q) v (see the module text)."""
+    data = chaser.model.createData()
+    Ag = np.array(pin.computeCentroidalMap(chaser.model, data, q))
+    com = np.array(data.com[0])
+    A = Ag.copy()
+    A[3:] += pin.skew(com) @ Ag[:3]
+    return A
+
+
+def momentum_of(chaser: Chaser, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """h = A(q) v (6), N s and N m s."""
+    return momentum_map(chaser, q) @ np.asarray(v, dtype=float)
+
+
+def base_velocity_for(chaser: Chaser, q: np.ndarray, v_arm: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """The generalized velocity (nv) whose arm part is ``v_arm`` and whose momentum is ``h``
+    on the rows the root moves in: A_b v_b = h - A_m v_arm."""
+    A = momentum_map(chaser, q)
+    nb = chaser.nv_base
+    rows = chaser.momentum_rows
+    v = np.zeros(chaser.model.nv)
+    v[nb:] = v_arm
+    v[:nb] = np.linalg.solve(A[np.ix_(rows, range(nb))], (np.asarray(h) - A[:, nb:] @ v_arm)[rows])
+    return v
+
+
+def held_rates(q_arm: np.ndarray, v_arm: np.ndarray) -> ArmMotion:
+    """The arm moving on at constant joint rates (its controller holding them)."""
+    q_arm, v_arm = np.array(q_arm, dtype=float), np.array(v_arm, dtype=float)
+    return lambda t: (q_arm + t * v_arm, v_arm)
+
+
+def propagate(chaser: Chaser, state: ChaserState, duration_s: float, arm: ArmMotion | None = None) -> ChaserState:
+    """The chaser ``duration_s`` later (stamp included): the arm on ``arm`` (default: its
+    measured rates held), the base as momentum conservation moves it (the module text).
+
+    The arm's part of the result is ``arm(duration_s)`` exactly; the base's comes from RK4
+    on the manifold with steps of at most ``PROPAGATION_STEP_S``."""
+    if not (math.isfinite(duration_s) and duration_s >= 0):
+        raise RequestError(f"propagation time must be finite and >= 0 s, got {duration_s}")
+    nqb, nb = chaser.nq_base, chaser.nv_base
+    if arm is None:
+        arm = held_rates(state.q[nqb:], state.v[nb:])
+    h = state.momentum(chaser)
+    model = chaser.model
+
+    def velocity(t: float, q: np.ndarray) -> np.ndarray:
+        return base_velocity_for(chaser, q, arm(t)[1], h)
+
+    q = state.q.copy()
+    steps = max(1, math.ceil(duration_s / PROPAGATION_STEP_S)) if duration_s > 0 else 0
+    dt = duration_s / steps if steps else 0.0
+    for k in range(steps):
+        q = rk4_step(velocity, k * dt, q, dt, lambda x, dx: pin.integrate(model, x, dx))
+    q_arm, v_arm = arm(duration_s)
+    q[nqb:] = q_arm
+    return ChaserState(state.stamp_s + duration_s, q, base_velocity_for(chaser, q, v_arm, h))

@@ -1,0 +1,146 @@
+"""The measured chaser: momentum about the origin, the base velocity that keeps it, the
+propagation to a plan's start, the checks at the door, and a plan from a measured state."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ff_planner.chaser_state import ChaserState, base_velocity_for, held_rates, momentum_of, propagate
+from ff_planner.errors import RequestError
+from ff_planner.momentum import momentum_split, preload_base_velocity
+from ff_planner.paths import config_dir
+from ff_planner.sampling import sample_count, sample_solution, solution_torque
+from ff_planner.scenario import load_scenario, request_from_scenario
+from ff_planner.service import PlannerSettings, PlanningService
+from ff_planner.verify import verify_plan
+
+
+def _random_state(chaser, seed: int) -> ChaserState:
+    rng = np.random.default_rng(seed)
+    q = pin.randomConfiguration(chaser.model, -np.ones(chaser.model.nq), np.ones(chaser.model.nq))
+    return ChaserState.checked(chaser, 0.0, q, rng.normal(size=chaser.model.nv) * 0.1)
+
+
+def test_the_momentum_is_pinocchios_about_the_origin(chaser) -> None:
+    for seed in range(5):
+        s = _random_state(chaser, seed)
+        split = momentum_split(chaser, s.q, s.v)
+        np.testing.assert_allclose(momentum_of(chaser, s.q, s.v), np.concatenate([split.P, split.L]), atol=1e-10)
+
+
+def test_the_base_velocity_for_a_momentum_gives_that_momentum_back(chaser) -> None:
+    s = _random_state(chaser, 7)
+    h = s.momentum(chaser)
+    nb = chaser.nv_base
+    v = base_velocity_for(chaser, s.q, s.v[nb:], h)
+    np.testing.assert_allclose(v, s.v, atol=1e-10)
+    other = base_velocity_for(chaser, s.q, s.v[nb:] + 0.05, h)
+    rows = chaser.momentum_rows
+    np.testing.assert_allclose(momentum_of(chaser, s.q, other)[rows], h[rows], atol=1e-10)
+    assert np.abs(other[:nb] - s.v[:nb]).max() > 1e-4  # the base takes up the arm's change
+
+
+def test_propagation_keeps_the_momentum_and_moves_the_arm_as_told(chaser) -> None:
+    s = _random_state(chaser, 11)
+    later = propagate(chaser, s, 0.73)
+    assert later.stamp_s == pytest.approx(0.73)
+    rows = chaser.momentum_rows
+    np.testing.assert_allclose(later.momentum(chaser)[rows], s.momentum(chaser)[rows], atol=1e-9)
+    nq, nb = chaser.nq_base, chaser.nv_base
+    np.testing.assert_allclose(later.q[nq:], s.q[nq:] + 0.73 * s.v[nb:], atol=1e-12)
+    # two halves land where one whole does (to the integrator's accuracy)
+    halves = propagate(chaser, propagate(chaser, s, 0.365), 0.365)
+    np.testing.assert_allclose(halves.q, later.q, atol=1e-8)
+
+
+def test_a_locked_planar_arm_turns_the_base_at_a_constant_rate(planar_chaser) -> None:
+    """Arm at rest: the chaser is one rigid body, its planar twist is constant, so the yaw
+    grows linearly and the centre of mass moves on a straight line (an independent check of
+    the propagation)."""
+    sc = load_scenario(config_dir() / "scenarios" / "paper_sc_target.yaml")
+    req = request_from_scenario(sc, planar_chaser)
+    v = preload_base_velocity(planar_chaser, req.q0, req.target_motion.angular_momentum())
+    v[:2] = [0.01, -0.02]
+    s = ChaserState.checked(planar_chaser, 0.0, req.q0, v)
+    later = propagate(planar_chaser, s, 4.0, held_rates(req.q0[4:], np.zeros(planar_chaser.n_arm)))
+    yaw0, yaw1 = np.arctan2(s.q[3], s.q[2]), np.arctan2(later.q[3], later.q[2])
+    assert yaw1 - yaw0 == pytest.approx(4.0 * v[2], abs=1e-9)
+    assert later.v[2] == pytest.approx(v[2], abs=1e-12)
+    c0, c1 = momentum_split(planar_chaser, s.q, s.v).com, momentum_split(planar_chaser, later.q, later.v).com
+    P = momentum_split(planar_chaser, s.q, s.v).P
+    np.testing.assert_allclose(c1 - c0, 4.0 * P / planar_chaser.total_mass, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("q", "v", "match"),
+    [
+        ("short", None, "entries"),
+        ("nan", None, "finite"),
+        ("unit", None, "unit norm"),
+    ],
+)
+def test_a_bad_chaser_state_is_refused_with_the_reason(chaser, q, v, match) -> None:
+    s = _random_state(chaser, 3)
+    bad_q = s.q.copy()
+    if q == "short":
+        bad_q = bad_q[:-1]
+    elif q == "nan":
+        bad_q[-1] = np.nan
+    else:
+        bad_q[2 if chaser.planar else 3] *= 1.5
+    with pytest.raises(RequestError, match=match):
+        ChaserState.checked(chaser, 0.0, bad_q, s.v)
+
+
+@pytest.fixture(scope="module")
+def measured_case(planar_chaser):
+    """The paper's S/C case from a measured chaser: the pre-load 3 % short of -L_t, the arm
+    moving, the state propagated 0.5 s to the plan's start."""
+    sc = load_scenario(config_dir() / "scenarios" / "paper_sc_target.yaml")
+    req = request_from_scenario(sc, planar_chaser)
+    v = preload_base_velocity(planar_chaser, req.q0, 0.97 * req.target_motion.angular_momentum())
+    v[planar_chaser.nv_base :] = [0.01, -0.02, 0.0, 0.01]
+    start = propagate(planar_chaser, ChaserState.checked(planar_chaser, 0.0, req.q0, v), 0.5)
+    service = PlanningService(planar_chaser, PlannerSettings(step1_nodes=sc.problem.step1_nodes))
+    request = dataclasses.replace(req, q0=start.q, v0=start.v)
+    return planar_chaser, start, service.plan(request, name="measured"), service, request
+
+
+def test_a_plan_from_a_measured_state_starts_there_and_conserves_its_momentum(measured_case) -> None:
+    chaser, start, plan, _, _ = measured_case
+    assert plan.solved, plan.status_text
+    nq, nb = chaser.nq_base, chaser.nv_base
+    np.testing.assert_array_equal(plan.q_arm[0], start.q[nq:])
+    np.testing.assert_allclose(plan.v_arm[0], start.v[nb:], atol=1e-12)
+    np.testing.assert_allclose(plan.base_position[0, :2], start.q[:2], atol=1e-12)
+    np.testing.assert_allclose(plan.base_angular_velocity[0, 2], start.v[2], atol=1e-9)
+    h = start.momentum(chaser)
+    L = plan.momentum.L_b + plan.momentum.L_bm + plan.momentum.L_p
+    np.testing.assert_allclose(L[:, 2], h[5], rtol=1e-6)
+    cs = plan.chaser_start
+    assert cs is not None and cs.source == "measured"
+    np.testing.assert_allclose(cs.momentum, h, atol=1e-9)
+    L_t = plan.momentum.L_t
+    expected = np.linalg.norm(momentum_split(chaser, start.q, start.v).L + L_t) / np.linalg.norm(L_t)
+    assert cs.preload_error_ratio == pytest.approx(expected, rel=1e-9)
+    assert 0.02 < cs.preload_error_ratio < 0.05  # the 3 % short pre-load, with the arm's rates
+    assert plan.to_dict()["chaser_start"]["source"] == "measured"
+
+
+def test_the_initial_momentum_check_catches_a_plan_that_conserves_the_wrong_momentum(measured_case) -> None:
+    chaser, start, plan, service, request = measured_case
+    outcome = service.planner.solve(request)
+    samples = sample_solution(service.planner.problem, outcome, sample_count(outcome.final.solution.tf, 0.01))
+    h = start.momentum(chaser)
+
+    def initial_momentum(**kw):
+        v = verify_plan(chaser, outcome.target, start.q, start.v, samples, tau_of_t=solution_torque(outcome), **kw)
+        return v.check("initial momentum")
+
+    assert initial_momentum(momentum0=h).passed
+    assert not initial_momentum(momentum0=h * 1.05).passed
+    assert not initial_momentum().passed  # the Eq. 12 pre-load, which this chaser misses by 3 %
