@@ -10,6 +10,7 @@ one by ``Plan.load``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field, fields
@@ -368,6 +369,42 @@ class Plan:
         a = np.array([np.interp(times, self.t, col) for col in self.a_arm.T]).T
         tau = np.array([np.interp(times, self.t, col) for col in self.tau.T]).T
         return q, v, a, tau
+
+    def tail(self, t0: float) -> Plan:
+        """The plan from its time ``t0`` on, re-timed to start at 0 (a warm start for a plan
+        that joins this one at t0). The first sample is interpolated: the arm by
+        ``arm_at``, the other series linearly (quaternions re-normalised); the target's
+        motion is re-timed with it."""
+        t = np.asarray(self.t, dtype=float)
+        if not (t[0] <= t0 < t[-1]):
+            raise FFPlannerError(f"tail: t0 = {t0} s is outside the plan's [{t[0]}, {t[-1]}) s")
+        keep = t > t0 + 1e-12
+        times = np.concatenate([[t0], t[keep]])
+
+        def lin(y: np.ndarray) -> np.ndarray:
+            y = np.asarray(y, dtype=float)
+            first = np.array([np.interp(t0, t, col) for col in y.T])
+            return np.vstack([first, y[keep]])
+
+        q, v, a, tau = self.arm_at(np.array([t0]))
+        quat = lin(self.base_orientation)
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        m = self.momentum
+        return dataclasses.replace(
+            self,
+            t=times - t0,
+            q_arm=np.vstack([q, self.q_arm[keep]]),
+            v_arm=np.vstack([v, self.v_arm[keep]]),
+            a_arm=np.vstack([a, self.a_arm[keep]]),
+            tau=np.vstack([tau, self.tau[keep]]),
+            base_position=lin(self.base_position),
+            base_orientation=quat,
+            base_linear_velocity=lin(self.base_linear_velocity),
+            base_angular_velocity=lin(self.base_angular_velocity),
+            grasp_position=lin(self.grasp_position),
+            target=self.target.retimed(t0),
+            momentum=MomentumHistory(lin(m.L_b), lin(m.L_bm), lin(m.L_p), m.L_t),
+        )
 
     # -- the plan file ------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

@@ -34,6 +34,7 @@ __all__ = [
     "TargetSpec",
     "ProblemSpec",
     "Scenario",
+    "FieldReader",
     "load_scenario",
     "parse_scenario",
     "request_from_scenario",
@@ -171,6 +172,10 @@ class _Reader:
         if abs(n - 1.0) > QUATERNION_TOLERANCE:
             raise self.fail(key, f"must be a unit quaternion [x, y, z, w], norm is {n:.6g}")
         return q / n
+
+
+FieldReader = _Reader
+"""Typed, validated access to a YAML mapping (for other YAML inputs, e.g. noise models)."""
 
 
 def _inertia(r: _Reader, key: str) -> np.ndarray:

@@ -1,0 +1,147 @@
+"""The simulated chaser: a free-floating Pinocchio plant driven by joint torques, and a
+joint-level tracking controller like ros2_control's joint_trajectory_controller.
+
+Plant: the chaser's URDF model with the base's rotational inertia scaled by
+``1 + base_inertia_error`` (the planner keeps the URDF's: the model error of the noise
+model). dv/dt = ABA(q, v, tau) (``pin.aba``, zero gravity, no force on the base), integrated
+with RK4 on the configuration manifold over one control period, the torque held (zero-order
+hold, as a drive applies a command until the next one).
+
+Controller, at ``rate_hz``: the reference (q_ref, v_ref, tau_ff) is read from the trajectory
+as a joint_trajectory_controller samples it (positions and rates by cubic Hermite
+interpolation between the points, the torque linearly), and
+
+    tau = clip(tau_ff + Kp (q_ref - q) + Kd (v_ref - v), -tau_max, tau_max)
+
+with Kp = M_jj w^2 and Kd = 2 zeta M_jj w from the diagonal of the joint-space inertia at
+the start (a critically damped joint of bandwidth w = 2 pi ``bandwidth_hz``). Before a
+trajectory starts and after it ends, the reference is the trajectory's first or last point
+held at rest (the controller's hold position), with no feed-forward torque.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ff_planner.integrate import rk4_step
+from ff_planner.model.robot import Chaser
+from ff_planner.plan import Plan
+
+__all__ = ["Plant", "ControllerGains", "JointTrackingController", "Reference"]
+
+
+class Plant:
+    """The true chaser (see the module text).
+
+    Args:
+        chaser: the planner's chaser (its URDF model).
+        base_inertia_error: relative error of the base's rotational inertia (plant / URDF - 1).
+        q, v: the initial state (Pinocchio conventions).
+    """
+
+    def __init__(self, chaser: Chaser, base_inertia_error: float, q: np.ndarray, v: np.ndarray) -> None:
+        self.chaser = chaser
+        model = chaser.model.copy()
+        base = model.inertias[1]
+        model.inertias[1] = pin.Inertia(base.mass, base.lever, base.inertia * (1.0 + base_inertia_error))
+        self.model = model
+        self.data = model.createData()
+        self.q = np.array(q, dtype=float)
+        self.v = np.array(v, dtype=float)
+        self.t = 0.0
+
+    def step(self, tau_arm: np.ndarray, dt: float) -> None:
+        """Advance by dt (s) with the arm torques held (N m)."""
+        tau = np.zeros(self.model.nv)
+        tau[self.chaser.nv_base :] = tau_arm
+        model, data, nq = self.model, self.data, self.model.nq
+
+        def f(_t: float, x: np.ndarray) -> np.ndarray:
+            q, v = x[:nq], x[nq:]
+            return np.concatenate([v, pin.aba(model, data, q, v, tau)])
+
+        def retract(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+            return np.concatenate([pin.integrate(model, x[:nq], dx[: model.nv]), x[nq:] + dx[model.nv :]])
+
+        x = rk4_step(f, self.t, np.concatenate([self.q, self.v]), dt, retract)
+        self.q, self.v = x[:nq], x[nq:]
+        self.t += dt
+
+    def tool(self) -> tuple[pin.SE3, pin.Motion]:
+        """The grasp frame's pose and velocity (LOCAL_WORLD_ALIGNED), world."""
+        fid = self.chaser.grasp_frame_id()
+        pin.forwardKinematics(self.model, self.data, self.q, self.v)
+        pin.updateFramePlacements(self.model, self.data)
+        return self.data.oMf[fid].copy(), pin.getFrameVelocity(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Per-joint PD gains (N m / rad, N m s / rad) and the rate the controller runs at."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    rate_hz: float
+    bandwidth_hz: float
+    damping: float
+
+    @classmethod
+    def critically_damped(
+        cls, chaser: Chaser, q: np.ndarray, bandwidth_hz: float = 2.0, damping: float = 1.0, rate_hz: float = 500.0
+    ) -> ControllerGains:
+        """Kp = M_jj w^2, Kd = 2 zeta M_jj w, M the joint-space inertia at q (``pin.crba``)."""
+        data = chaser.model.createData()
+        M = pin.crba(chaser.model, data, q)
+        nb = chaser.nv_base
+        m = np.diag(M)[nb:]
+        w = 2 * math.pi * bandwidth_hz
+        return cls(m * w * w, 2 * damping * m * w, rate_hz, bandwidth_hz, damping)
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "kp": self.kp.tolist(),
+            "kd": self.kd.tolist(),
+            "rate_hz": self.rate_hz,
+            "bandwidth_hz": self.bandwidth_hz,
+            "damping": self.damping,
+            "law": "tau = clip(tau_ff + Kp (q_ref - q) + Kd (v_ref - v), -tau_max, tau_max), zero-order hold",
+        }
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A trajectory the controller follows: ``plan`` with its t = 0 at ``start_s``."""
+
+    plan: Plan
+    start_s: float
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + self.plan.tf
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_ref, v_ref, tau_ff) at simulation time t (held at rest outside the plan)."""
+        p = self.plan
+        if t <= self.start_s:
+            return p.q_arm[0], np.zeros(p.q_arm.shape[1]), np.zeros(p.q_arm.shape[1])
+        if t >= self.end_s:
+            return p.q_arm[-1], np.zeros(p.q_arm.shape[1]), np.zeros(p.q_arm.shape[1])
+        q, v, _, tau = p.arm_at(np.array([t - self.start_s]))
+        return q[0], v[0], tau[0]
+
+
+class JointTrackingController:
+    """The PD + feed-forward law of the module text."""
+
+    def __init__(self, gains: ControllerGains, tau_limit: np.ndarray) -> None:
+        self.gains = gains
+        self.tau_limit = np.asarray(tau_limit, dtype=float)
+
+    def torque(self, q_arm: np.ndarray, v_arm: np.ndarray, ref: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+        q_ref, v_ref, tau_ff = ref
+        tau = tau_ff + self.gains.kp * (q_ref - q_arm) + self.gains.kd * (v_ref - v_arm)
+        return np.clip(tau, -self.tau_limit, self.tau_limit)
