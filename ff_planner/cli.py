@@ -237,6 +237,52 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import json
+
+    from ff_planner.plan import json_safe
+    from ff_planner.sim import SimSettings, load_noise
+    from ff_planner.sim.study import ScenarioRig
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(f"[ff-planner] {text}", file=sys.stderr, flush=True)
+
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    settings = SimSettings(tracking_rate_hz=args.tracking_rate_hz, latency_s=args.latency).checked()
+    noise = load_noise(args.noise)
+    say(f"setting up {args.scenario} (nominal plan: the truth of the simulation) ...")
+    rig = ScenarioRig(args.scenario, progress=say)
+    say(f"run: seed {args.seed}, noise {noise.name}, re-planning at {settings.tracking_rate_hz:g} Hz")
+    result = rig.run(noise, settings, args.seed)
+    out = Path(args.output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(json_safe(result.to_dict()), indent=1) + "\n")
+    say(f"wrote {out}")
+    runs = [result]
+    if args.plot:
+        from ff_planner.sim.plots import plot_simulation
+
+        if settings.tracking_rate_hz > 0:
+            say("the same seed open loop, for the figure ...")
+            runs.append(rig.run(noise, dataclasses.replace(settings, tracking_rate_hz=0.0), args.seed))
+        plot_simulation(runs, args.plot)
+        say(f"wrote {args.plot}")
+    for r in runs:
+        mode = f"tracking at {r.settings.tracking_rate_hz:g} Hz" if r.settings.tracking_rate_hz > 0 else "open loop"
+        if r.contact is None:
+            print(f"{mode:<20}: no contact, the first plan failed: {r.failure}")
+            continue
+        c = r.contact
+        used = sum(p.used for p in r.replans)
+        print(
+            f"{mode:<20}: contact at t = {c.time_s:.2f} s, {100 * c.position_error_m:.2f} cm, {100 * c.velocity_error_mps:.2f} cm/s, "
+            f"{c.axis_error_deg:.2f} deg; {used} of {len(r.replans)} plans used"
+        )
+    return 0 if result.contact is not None else 3
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ff-planner", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -281,6 +327,16 @@ def build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--output", default="out/bench", help="folder for bench.json and bench.md")
     p_bench.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p_bench.set_defaults(func=_cmd_bench)
+    p_sim = sub.add_parser("simulate", help="a capture in closed loop: noisy estimates, re-planning, tracking controller, Pinocchio plant")
+    p_sim.add_argument("--scenario", required=True, help="scenario YAML (see config/scenarios/)")
+    p_sim.add_argument("--noise", default="default", help="noise model: default, none, or a YAML file (see ff_planner.sim.noise)")
+    p_sim.add_argument("--tracking-rate-hz", type=float, default=2.0, help="re-planning rate, Hz (0: open loop, one plan)")
+    p_sim.add_argument("--latency", type=float, default=0.3, help="a plan starts this long after its request, s")
+    p_sim.add_argument("--seed", type=int, default=0, help="seed of the estimate errors")
+    p_sim.add_argument("--output", required=True, help="result file to write (JSON, schema ff_planner.sim/1)")
+    p_sim.add_argument("--plot", help="also draw the errors over time, with and without tracking, into this PNG")
+    p_sim.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p_sim.set_defaults(func=_cmd_simulate)
     return parser
 
 

@@ -34,6 +34,7 @@ __all__ = [
     "FinalErrors",
     "ChaserStart",
     "write_plan",
+    "json_safe",
     "read_plan",
     "hermite",
     "uniform_times",
@@ -473,7 +474,7 @@ class Plan:
         """Write the plan file (creating folders); NaN and inf are written as null."""
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(_finite(self.to_dict()), indent=1) + "\n")
+        p.write_text(json.dumps(json_safe(self.to_dict()), indent=1) + "\n")
         return p
 
     @classmethod
@@ -482,14 +483,14 @@ class Plan:
         return cls.from_dict(read_plan(path), str(path))
 
 
-def _finite(obj: Any) -> Any:
-    """JSON has no NaN/inf: write them as null."""
+def json_safe(obj: Any) -> Any:
+    """JSON has no NaN/inf: write them as null (in nested dicts and lists)."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, list):
-        return [_finite(v) for v in obj]
+        return [json_safe(v) for v in obj]
     return obj
 
 

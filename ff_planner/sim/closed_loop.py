@@ -63,7 +63,8 @@ class SimSettings:
     tf_band_s: float = 0.5
     """Tracking: the contact time may move by at most this much per re-plan, s."""
     min_horizon_s: float = 1.0
-    """No re-plan joins later than this before contact, s."""
+    """No re-plan joins later than this before contact, s (measured on the Vega case: a plan
+    requested 1.3 s before contact, 0.5 s horizon, was infeasible after an 18 s cold retry)."""
     controller_rate_hz: float = 500.0
     bandwidth_hz: float = 2.0
     """The joint controller's bandwidth (critically damped PD), Hz."""
