@@ -8,7 +8,9 @@ ff_planner:
     root_joint: planar                                       # read-only: planar | free_flyer
     grasp_frame: grasp_tool
     inertial_frame: inertial          # estimates must be in this frame; the chaser base is at its origin at t_0
-    arm_initial_positions_deg: [-60.0, 45.0, 45.0, -30.0]     # Eq. 13 (arm at rest at t_0)
+    chaser_state_source: measured     # measured: joint_states + chaser/odometry; assumed: the two lines below and Eq. 12
+    max_chaser_state_age_s: 0.5       # a measured chaser state older than this is refused, s
+    arm_initial_positions_deg: [-60.0, 45.0, 45.0, -30.0]     # assumed chaser: Eq. 13 (arm at rest at t_0)
     kappa1: 1.0                       # Eq. 9 weights
     kappa2: 0.02
     kappa3: 0.001

@@ -64,7 +64,8 @@ class Launch:
 def _launch(env: dict[str, str], runs: int) -> Launch:
     launch = time.monotonic()
     proc = subprocess.Popen(
-        [str(Path(sys.prefix) / "bin" / "ff-planner-node"), "--ros-args", "-p", "min_replan_period_s:=0.0", "--log-level", "warn"],
+        [str(Path(sys.prefix) / "bin" / "ff-planner-node"), "--ros-args", "-p", "min_replan_period_s:=0.0",
+         "-p", "chaser_state_source:=assumed", "--log-level", "warn"],
         env=env,
     )
     n = Node("bench_gnc")

@@ -1,9 +1,11 @@
 """The demo: a GNC-like client talks to ff-planner-node over ROS 2.
 
 Starts ``ff-planner-node`` in its own process (default parameters: the paper's generic
-spacecraft scenario, ``output_dir:=out``), publishes one target estimate on
-``target/odometry`` as a GNC stack would, waits for the trajectory, the momentum diagnostics
-and the plan result, and prints what came back. The node writes out/plan.json and
+spacecraft scenario, ``output_dir:=out``), publishes the chaser's measured state as a GNC
+stack and the arm's drivers would (``joint_states`` and ``chaser/odometry`` at 5 Hz: the arm
+at rest at the paper's angles, the base turning with its Eq. 12 pre-load) and one target
+estimate on ``target/odometry``, waits for the trajectory, the momentum diagnostics and the
+plan result, and prints what came back. The node writes out/plan.json and
 out/plan.png.
 
 usage: .venv/bin/python tools/demo_gnc.py [--timeout S]
@@ -27,8 +29,11 @@ import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from ff_planner.model import load_chaser
+from ff_planner.momentum import preload_base_velocity
 from ff_planner.ros.node import LATCHED_QOS, RESULT_QOS
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanResult
 
@@ -72,6 +77,25 @@ def main() -> int:
             got.setdefault("result", m)
 
     gnc.create_subscription(PlanResult, "/ff_planner/plan_result", on_result, RESULT_QOS)
+    joints_pub = gnc.create_publisher(JointState, "/joint_states", 10)
+    base_pub = gnc.create_publisher(Odometry, "/chaser/odometry", 10)
+    chaser = load_chaser(REPO / "config" / "urdf" / "chaser_planar.urdf", "planar", "grasp_tool")
+    q_arm = np.radians([-60.0, 45.0, 45.0, -30.0])
+    L_t = np.array([0.0, 0.0, 579.28 * math.radians(-5.0)])  # the target's I w, about its centre at rest
+    w_base = float(preload_base_velocity(chaser, chaser.configuration(q_arm), L_t)[2])
+    t_zero = time.monotonic()
+
+    def publish_chaser() -> None:
+        stamp = gnc.get_clock().now().to_msg()
+        js = JointState(name=chaser.arm_joint_names, position=q_arm.tolist(), velocity=[0.0] * len(q_arm))
+        js.header.stamp = stamp
+        joints_pub.publish(js)
+        yaw = w_base * (time.monotonic() - t_zero)
+        b = Odometry()
+        b.header.stamp, b.header.frame_id, b.child_frame_id = stamp, "inertial", "base_link"
+        b.pose.pose.orientation.z, b.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        b.twist.twist.angular.z = w_base
+        base_pub.publish(b)
     pub = gnc.create_publisher(Odometry, "/target/odometry", QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
     try:
         # wait for the node to subscribe, then send the estimate once a second until a plan starts
@@ -79,6 +103,7 @@ def main() -> int:
         sent_at: float | None = None
         while time.monotonic() - t_start < args.timeout and "result" not in got:
             rclpy.spin_once(gnc, timeout_sec=0.2)
+            publish_chaser()
             if proc.poll() is not None:
                 print(f"demo: the node exited with code {proc.returncode}", file=sys.stderr)
                 return 1

@@ -15,6 +15,7 @@ from geometry_msgs.msg import Point, Quaternion, Transform, Twist, Vector3
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ff_planner.chaser_state import ChaserState, propagate
 from ff_planner.model.robot import Chaser
 from ff_planner.plan import Plan, uniform_times
 from ff_planner.request import CaptureRequest, TargetEstimate
@@ -94,20 +95,40 @@ def verify_tolerances(cfg: NodeConfig) -> VerifyTolerances:
     )
 
 
-def manoeuvre_start(estimate: TargetEstimate, cfg: NodeConfig) -> Time:
-    """Stamp of the plan's t = 0: the estimate's stamp plus ``start_delay_s``."""
-    return to_time(estimate.stamp_s + float(cfg["start_delay_s"]))
+def start_time_s(estimate: TargetEstimate, cfg: NodeConfig, measured: ChaserState | None = None) -> float:
+    """The manoeuvre start on the node's clock, s: the estimate's stamp plus ``start_delay_s``,
+    or the measured chaser state's stamp if that is later (the chaser is never propagated
+    backwards in time; the target is propagated forward to the start instead)."""
+    start = estimate.stamp_s + float(cfg["start_delay_s"])
+    return max(start, measured.stamp_s) if measured is not None else start
 
 
-def capture_request(cfg: NodeConfig, chaser: Chaser, body: TargetBody, estimate: TargetEstimate) -> CaptureRequest:
-    """A live request: the target at the manoeuvre start (the core propagates the estimate by
-    ``start_delay_s``), the chaser as the parameters assume it then."""
+def manoeuvre_start(estimate: TargetEstimate, cfg: NodeConfig, measured: ChaserState | None = None) -> Time:
+    """Stamp of the plan's t = 0 (``start_time_s``)."""
+    return to_time(start_time_s(estimate, cfg, measured))
+
+
+def capture_request(
+    cfg: NodeConfig, chaser: Chaser, body: TargetBody, estimate: TargetEstimate, measured: ChaserState | None = None
+) -> CaptureRequest:
+    """A live request at the manoeuvre start (``start_time_s``): the target propagated there
+    (torque-free), and the chaser either ``measured`` (propagated from its stamp to the
+    start with the arm at its measured rates and the base on momentum conservation,
+    ``ff_planner.chaser_state.propagate``; the plan conserves its momentum) or, if None, as
+    the parameters assume it (the arm at rest, Eq. 12 pre-load)."""
     t_max = cfg["kinetic_energy_max_j"]
+    start_s = start_time_s(estimate, cfg, measured)
+    if measured is not None:
+        at_start = propagate(chaser, measured, start_s - measured.stamp_s)
+        q0, v0 = at_start.q, at_start.v
+    else:
+        q0, v0 = chaser.configuration(np.radians(cfg["arm_initial_positions_deg"])), None
     return CaptureRequest(
         target_body=body,
-        target_state=estimate.state_at_start(body, float(cfg["start_delay_s"])),
+        target_state=estimate.state_at_start(body, start_s - estimate.stamp_s),
         state_at_tf=False,
-        q0=chaser.configuration(np.radians(cfg["arm_initial_positions_deg"])),
+        q0=q0,
+        v0=v0,
         tf_min_s=cfg["tf_min_s"],
         tf_max_s=cfg["tf_max_s"],
         kappa=(cfg["kappa1"], cfg["kappa2"], cfg["kappa3"]),

@@ -33,9 +33,11 @@ from rclpy._rclpy_pybind11 import RCLError  # type: ignore[import-not-found]  # 
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import FFPlannerError, RefusedInput
 from ff_planner.model import Chaser, load_chaser
 from ff_planner.paths import resolve_repo_path
@@ -45,7 +47,7 @@ from ff_planner.request import TargetEstimate
 from ff_planner.ros import convert
 from ff_planner.ros.params import SPECS, NodeConfig, defaults, descriptor, validate_changes
 from ff_planner.ros.status import diagnostic_level
-from ff_planner.ros.validate import check_odometry, check_request
+from ff_planner.ros.validate import check_chaser_state, check_odometry, check_request
 from ff_planner.service import PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
@@ -107,6 +109,12 @@ class FFPlannerNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Odometry, "target/odometry", self._on_estimate, ESTIMATE_QOS)
         self.create_subscription(PlanRequest, "~/plan_request", self._on_request, REQUEST_QOS)
+        self._chaser_lock = threading.Lock()
+        self._joint_states: JointState | None = None
+        self._chaser_odometry: Odometry | None = None
+        """The latest chaser state messages, checked together when a plan starts."""
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, ESTIMATE_QOS)
+        self.create_subscription(Odometry, "chaser/odometry", self._on_chaser_odometry, ESTIMATE_QOS)
         self.create_timer(1.0, self._heartbeat)
 
         self._jobs: collections.deque[_Job] = collections.deque()
@@ -180,6 +188,31 @@ class FFPlannerNode(Node):
             self._wake.notify()
         if replaced is not None:
             self._answer(replaced, PlanStatus.SUPERSEDED, "a newer estimate replaced this one before it was planned")
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        with self._chaser_lock:
+            self._joint_states = msg
+
+    def _on_chaser_odometry(self, msg: Odometry) -> None:
+        with self._chaser_lock:
+            self._chaser_odometry = msg
+
+    def measured_chaser(self, cfg: NodeConfig) -> ChaserState:
+        """The measured chaser from the latest joint_states and chaser/odometry (checked
+        now); raises RefusedInput with the reason."""
+        if self.chaser is None:
+            raise RefusedInput(self._model_error)
+        with self._chaser_lock:
+            joints, odom = self._joint_states, self._chaser_odometry
+        return check_chaser_state(
+            joints,
+            odom,
+            self.chaser,
+            inertial_frame=cfg["inertial_frame"],
+            now_s=self._now_s(),
+            max_age_s=cfg["max_chaser_state_age_s"],
+            max_spin_rate_deg_s=cfg["max_spin_rate_deg_s"],
+        )
 
     def _on_request(self, msg: PlanRequest) -> None:
         try:
@@ -268,8 +301,13 @@ class FFPlannerNode(Node):
             return
         estimate = job.estimate
         try:
+            measured = self.measured_chaser(cfg) if cfg["chaser_state_source"] == "measured" else None
+        except RefusedInput as exc:
+            self._answer(job, PlanStatus.REFUSED, str(exc))
+            return
+        try:
             body = convert.target_body(cfg, job.request)
-            request = convert.capture_request(cfg, service.chaser, body, estimate)
+            request = convert.capture_request(cfg, service.chaser, body, estimate, measured)
             warm = self._warm_plan if cfg["warm_start"] and job.kind == "estimate" else None
             plan = service.plan(
                 request,
@@ -281,7 +319,7 @@ class FFPlannerNode(Node):
         except FFPlannerError as exc:
             self._answer(job, PlanStatus.REFUSED, str(exc))
             return
-        stamp = convert.manoeuvre_start(estimate, cfg)
+        stamp = convert.manoeuvre_start(estimate, cfg, measured)
         frame = cfg["inertial_frame"]
         if plan.solved:
             self._warm_plan = plan

@@ -45,7 +45,15 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("root_joint", "string", "root joint of the free-floating base", read_only=True, choices=("planar", "free_flyer")),
     ParamSpec("grasp_frame", "string", "chaser frame that grasps (changing it rebuilds the NLP)"),
     ParamSpec("inertial_frame", "string", "frame id of the inertial planning frame; the chaser base is at its origin at t_0"),
-    ParamSpec("arm_initial_positions_deg", "double[]", "arm joint angles at t_0 (arm at rest), deg, URDF order"),
+    ParamSpec(
+        "chaser_state_source",
+        "string",
+        "measured: plan from joint_states and chaser/odometry (refused without a fresh state); assumed: the arm at "
+        "arm_initial_positions_deg, at rest, the base at the inertial origin pre-loaded with -L_t (Eq. 12)",
+        choices=("measured", "assumed"),
+    ),
+    ParamSpec("max_chaser_state_age_s", "double", "joint_states and chaser/odometry older than this (node clock) are refused, s", 0.0, 3600.0),
+    ParamSpec("arm_initial_positions_deg", "double[]", "assumed chaser: arm joint angles at t_0 (arm at rest), deg, URDF order"),
     ParamSpec("kappa1", "double", "Eq. 9 weight of |w_b(t_f)|", 0.0, 1e6),
     ParamSpec("kappa2", "double", "Eq. 9 weight of the integral of dphi^T dphi", 0.0, 1e6),
     ParamSpec("kappa3", "double", "Eq. 9 weight of the integral of tau^T tau", 0.0, 1e6),

@@ -18,16 +18,26 @@ import math
 
 import numpy as np
 from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
 
-from ff_planner.errors import RefusedInput
+from ff_planner.chaser_state import ChaserState
+from ff_planner.errors import RefusedInput, RequestError
+from ff_planner.model.robot import Chaser
+from ff_planner.prechecks import PLANE_OFFSET_M, PLANE_SPEED_MPS, PLANE_TILT_DEG
 from ff_planner.request import TargetEstimate
 from ff_planner.target import inertia_problem, quat_to_matrix
 from ff_planner_msgs.msg import PlanRequest
 
-__all__ = ["check_odometry", "check_request", "QUATERNION_NORMALISE_TOL"]
+__all__ = ["check_odometry", "check_request", "check_chaser_state", "QUATERNION_NORMALISE_TOL", "CHASER_STAMP_SKEW_S"]
 
 QUATERNION_NORMALISE_TOL = 1e-3
 """|norm - 1| up to this is normalised with a warning; beyond it the estimate is refused."""
+
+CHASER_STAMP_SKEW_S = 0.1
+"""joint_states and chaser/odometry further apart in time than this are refused, s."""
+PLANAR_OUT_OF_PLANE_RATE_DEG_S = 0.5
+"""A planar chaser's base may turn about x and y at most this fast (GNC noise), deg/s."""
+
 
 def _finite(name: str, values: list[float]) -> None:
     if not all(math.isfinite(v) for v in values):
@@ -99,3 +109,110 @@ def check_request(msg: PlanRequest) -> None:
             raise RefusedInput(f"plan_request: target_inertia is not a physical inertia: {problem}")
     g = msg.grasp_point
     _finite("plan_request: grasp_point", [g.x, g.y, g.z])
+
+
+def _stamp_of(msg: JointState | Odometry) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def check_chaser_state(
+    joints: JointState | None,
+    odom: Odometry | None,
+    chaser: Chaser,
+    *,
+    inertial_frame: str,
+    now_s: float,
+    max_age_s: float,
+    max_spin_rate_deg_s: float,
+) -> ChaserState:
+    """The measured chaser (Pinocchio q, v) from the latest ``joint_states`` and
+    ``chaser/odometry``; raises RefusedInput naming what is missing, stale or inconsistent.
+
+    ``chaser/odometry``: the base pose in ``inertial_frame`` and its twist in the base frame
+    (nav_msgs' convention, which is Pinocchio's LOCAL base velocity). A planar chaser's base
+    must stay near the plane (``ff_planner.prechecks`` tolerances); what is out of the plane is
+    dropped. ``joint_states``: every arm joint by name (other joints are ignored), positions
+    and velocities. The state is stamped with the odometry's stamp; the two stamps may differ
+    by at most ``CHASER_STAMP_SKEW_S``."""
+    if joints is None or odom is None:
+        missing = [name for name, msg in (("joint_states", joints), ("chaser/odometry", odom)) if msg is None]
+        raise RefusedInput(f"no measured chaser state: nothing received on {' and '.join(missing)} (chaser_state_source = measured)")
+    stamps = {}
+    for where, msg in (("joint_states", joints), ("chaser/odometry", odom)):
+        stamp = _stamp_of(msg)
+        if stamp == 0.0:
+            raise RefusedInput(f"{where}: header.stamp is zero")
+        age = now_s - stamp
+        if age > max_age_s:
+            raise RefusedInput(f"{where}: the chaser state is stale ({age:.3f} s old, max_chaser_state_age_s = {max_age_s})")
+        if age < -max_age_s:
+            raise RefusedInput(f"{where}: header.stamp is {-age:.3f} s in the future of the node's clock")
+        stamps[where] = stamp
+    skew = abs(stamps["joint_states"] - stamps["chaser/odometry"])
+    if skew > CHASER_STAMP_SKEW_S:
+        raise RefusedInput(f"joint_states and chaser/odometry are {skew:.3f} s apart (at most {CHASER_STAMP_SKEW_S} s)")
+    # -- the arm
+    names = list(joints.name)
+    n = len(names)
+    if len(joints.position) != n or len(joints.velocity) != n:
+        raise RefusedInput(
+            f"joint_states: {n} names, {len(joints.position)} positions and {len(joints.velocity)} velocities (the measured state needs all three)"
+        )
+    index = {name: k for k, name in enumerate(names)}
+    arm = chaser.arm_joint_names
+    absent = [j for j in arm if j not in index]
+    if absent:
+        raise RefusedInput(f"joint_states: no {absent} (the arm's joints are {arm})")
+    q_arm = np.array([joints.position[index[j]] for j in arm], dtype=float)
+    v_arm = np.array([joints.velocity[index[j]] for j in arm], dtype=float)
+    _finite("joint_states: position", q_arm.tolist())
+    _finite("joint_states: velocity", v_arm.tolist())
+    lo, hi = chaser.q_arm_lower, chaser.q_arm_upper
+    for j, name in enumerate(arm):
+        if not lo[j] - 1e-3 <= q_arm[j] <= hi[j] + 1e-3:
+            raise RefusedInput(
+                f"joint_states: {name} at {math.degrees(q_arm[j]):.2f} deg is outside its limits "
+                f"[{math.degrees(lo[j]):.1f}, {math.degrees(hi[j]):.1f}] deg"
+            )
+        if abs(v_arm[j]) > 10 * chaser.v_arm_limit[j]:
+            raise RefusedInput(f"joint_states: {name} moves at {math.degrees(v_arm[j]):.3g} deg/s, ten times its rate limit or more")
+    # -- the base
+    if odom.header.frame_id != inertial_frame:
+        raise RefusedInput(f"chaser/odometry: header.frame_id is '{odom.header.frame_id}', expected the inertial frame '{inertial_frame}'")
+    p, o = odom.pose.pose.position, odom.pose.pose.orientation
+    v, w = odom.twist.twist.linear, odom.twist.twist.angular
+    for part, values in (("pose.position", [p.x, p.y, p.z]), ("pose.orientation", [o.x, o.y, o.z, o.w]),
+                         ("twist.linear", [v.x, v.y, v.z]), ("twist.angular", [w.x, w.y, w.z])):
+        _finite(f"chaser/odometry: {part}", values)
+    quat = np.array([o.x, o.y, o.z, o.w])
+    norm = float(np.linalg.norm(quat))
+    if not abs(norm - 1.0) <= QUATERNION_NORMALISE_TOL:
+        raise RefusedInput(f"chaser/odometry: pose.orientation is not a unit quaternion (norm {norm:.6g})")
+    rate = math.degrees(math.hypot(w.x, w.y, w.z))
+    if not rate <= max_spin_rate_deg_s:
+        raise RefusedInput(f"chaser/odometry: base turns at {rate:.3g} deg/s, more than max_spin_rate_deg_s = {max_spin_rate_deg_s}")
+    R = quat_to_matrix(quat / norm)
+    lin, ang = np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z])
+    if chaser.planar:
+        tilt = math.degrees(math.acos(float(np.clip(R[2, 2], -1.0, 1.0))))
+        v_world = R @ lin
+        checks = (
+            ("base tilted", tilt, PLANE_TILT_DEG, "deg out of the x-y plane"),
+            ("base z", abs(p.z), PLANE_OFFSET_M, "m off the plane"),
+            ("base speed along z", abs(float(v_world[2])), PLANE_SPEED_MPS, "m/s"),
+            ("base turn rate about x, y", math.degrees(math.hypot(w.x, w.y)), PLANAR_OUT_OF_PLANE_RATE_DEG_S, "deg/s"),
+        )
+        for what, value, limit, unit in checks:
+            if value > limit:
+                raise RefusedInput(f"chaser/odometry: {what} {value:.3g} {unit}, more than a planar chaser allows ({limit})")
+        yaw = math.atan2(R[1, 0], R[0, 0])
+        q_base = np.array([p.x, p.y, math.cos(yaw), math.sin(yaw)])
+        v_base = np.array([lin[0], lin[1], ang[2]])
+    else:
+        q_base = np.concatenate([[p.x, p.y, p.z], quat / norm])
+        v_base = np.concatenate([lin, ang])
+    try:
+        q, v_full = np.concatenate([q_base, q_arm]), np.concatenate([v_base, v_arm])
+        return ChaserState.checked(chaser, stamps["chaser/odometry"], q, v_full, "measured chaser")
+    except RequestError as exc:
+        raise RefusedInput(str(exc)) from exc

@@ -37,7 +37,12 @@ def run_replay(bag: Path, out: Path, rate: float = 2.0) -> dict[str, list]:
     ctx = Context()
     rclpy.init(context=ctx)
     # one estimate-triggered plan per 60 s of bag time: the first estimate only
-    overrides = [Parameter("use_sim_time", value=True), Parameter("min_replan_period_s", value=60.0)]
+    # the bag holds target estimates only: the node plans for the assumed chaser
+    overrides = [
+        Parameter("use_sim_time", value=True),
+        Parameter("min_replan_period_s", value=60.0),
+        Parameter("chaser_state_source", value="assumed"),
+    ]
     node = FFPlannerNode(context=ctx, parameter_overrides=overrides)
     player = Node("bag_player", context=ctx)
     recorder_node = Node("bag_recorder", context=ctx)

@@ -20,7 +20,9 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -35,7 +37,9 @@ class Harness:
     def __init__(self) -> None:
         self.ctx = Context()
         rclpy.init(context=self.ctx)
-        self.node = FFPlannerNode(context=self.ctx)
+        # the shared node plans for the assumed chaser; the measured one is tested on its own
+        self.overrides = {"chaser_state_source": "assumed"}
+        self.node = FFPlannerNode(context=self.ctx, parameter_overrides=[Parameter(k, value=v) for k, v in self.overrides.items()])
         self.client = Node("gnc_test_client", context=self.ctx)
         self.results: list[PlanResult] = []
         self.trajectories: list[JointTrajectory] = []
@@ -49,6 +53,8 @@ class Harness:
         c.create_subscription(MarkerArray, "/ff_planner/markers", self.markers.append, LATCHED_QOS)
         c.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 50)
         self.estimates = c.create_publisher(Odometry, "/target/odometry", QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
+        self.joint_states = c.create_publisher(JointState, "/joint_states", 10)
+        self.chaser_odometry = c.create_publisher(Odometry, "/chaser/odometry", 10)
         self.requests = c.create_publisher(PlanRequest, "/ff_planner/plan_request", QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE))
         self.set_client = c.create_client(SetParameters, "/ff_planner/set_parameters")
         self.get_client = c.create_client(GetParameters, "/ff_planner/get_parameters")
@@ -122,7 +128,9 @@ def test_defaults_equal_the_params_file(h: Harness) -> None:
     d = defaults()
     for spec in SPECS:
         value = h.node.get_parameter(spec.name).value
-        assert (list(value) if isinstance(value, list | tuple | np.ndarray) else value) == d[spec.name], spec.name
+        expected = h.overrides.get(spec.name, d[spec.name])
+        assert (list(value) if isinstance(value, list | tuple | np.ndarray) else value) == expected, spec.name
+    assert d["chaser_state_source"] == "measured"  # the default: plan from the measured chaser
 
 
 def test_estimate_gives_a_valid_trajectory(h: Harness) -> None:
@@ -443,3 +451,70 @@ def test_an_estimate_is_planned_warm_from_the_last_solved_plan(h: Harness) -> No
         assert warm_flags()[-1] == "False"
     finally:
         h.set_params(min_replan_period_s=5.0, warm_start=True)
+
+
+def _publish_chaser(h: Harness, *, age_s: float = 0.0, drop_joint: bool = False, w_base: float | None = None) -> np.ndarray:
+    """The chaser's measured state as its drivers and GNC publish it: the arm at rest at the
+    paper's angles, the base at the origin turning with the Eq. 12 pre-load. Returns q_arm."""
+    from builtin_interfaces.msg import Time
+
+    from ff_planner.momentum import preload_base_velocity
+
+    chaser = h.node.chaser
+    q_arm = np.radians([-60.0, 45.0, 45.0, -30.0])
+    if w_base is None:
+        w_base = float(preload_base_velocity(chaser, chaser.configuration(q_arm), np.array([0, 0, 579.28 * math.radians(-5.0)]))[2])
+    now = h.node.get_clock().now().nanoseconds * 1e-9 - age_s
+    stamp = Time(sec=int(now), nanosec=int((now % 1) * 1e9))
+    names = chaser.arm_joint_names[1:] if drop_joint else chaser.arm_joint_names
+    js = JointState(name=names, position=q_arm[-len(names):].tolist(), velocity=[0.0] * len(names))
+    js.header.stamp = stamp
+    b = Odometry()
+    b.header.stamp, b.header.frame_id, b.child_frame_id = stamp, "inertial", "base_link"
+    b.pose.pose.orientation.w = 1.0
+    b.twist.twist.angular.z = w_base
+    h.joint_states.publish(js)
+    h.chaser_odometry.publish(b)
+    return q_arm
+
+
+def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_incomplete(h: Harness) -> None:
+    assert all(r.successful for r in h.set_params(chaser_state_source="measured"))
+    try:
+        # nothing received yet
+        h.requests.publish(h.request("measured-none"))
+        none = _result_for(h, "measured-none")
+        assert none.status == PlanResult.STATUS_REFUSED and "no measured chaser state" in none.status_text, none.status_text
+        # stale, then a joint missing
+        _publish_chaser(h, age_s=5.0)
+        assert h.wait(lambda: h.node._chaser_odometry is not None, 5)
+        h.requests.publish(h.request("measured-stale"))
+        stale = _result_for(h, "measured-stale")
+        assert stale.status == PlanResult.STATUS_REFUSED and "stale" in stale.status_text, stale.status_text
+        _publish_chaser(h, drop_joint=True)
+        time.sleep(0.3)
+        h.requests.publish(h.request("measured-partial"))
+        partial = _result_for(h, "measured-partial")
+        assert partial.status == PlanResult.STATUS_REFUSED and "joint_1" in partial.status_text, partial.status_text
+        # fresh and complete: planned from it, the trajectory starts at the measured joints;
+        # the chaser state is newer than the estimate, so the manoeuvre starts at its stamp
+        # (the estimate is propagated forward to it, the chaser never backward)
+        before = len(h.trajectories)
+        estimate = h.odometry()
+        time.sleep(0.2)
+        q_arm = _publish_chaser(h)
+        assert h.wait(lambda: h.node._joint_states is not None and list(h.node._joint_states.name) == h.node.chaser.arm_joint_names, 5)
+        chaser_stamp = h.node._chaser_odometry.header.stamp
+        h.requests.publish(h.request("measured-good", estimate))
+        good = _result_for(h, "measured-good")
+        assert good.status == PlanResult.STATUS_SOLVED, good.status_text
+        assert h.wait(lambda: len(h.trajectories) > before, 10)
+        traj = h.trajectories[-1]
+        np.testing.assert_allclose(traj.points[0].positions, q_arm, atol=1e-9)
+        def secs(stamp) -> float:
+            return stamp.sec + 1e-9 * stamp.nanosec
+
+        assert secs(traj.header.stamp) == pytest.approx(secs(chaser_stamp), abs=1e-6)  # float seconds round the ns
+        assert secs(chaser_stamp) > secs(estimate.header.stamp) + 0.1
+    finally:
+        assert all(r.successful for r in h.set_params(chaser_state_source="assumed"))
