@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from ff_planner.chaser_state import momentum_of
@@ -176,3 +177,28 @@ def test_ff_planner_simulate_writes_the_result_file(tmp_path: Path, capsys) -> N
     assert len(data["series"]["t"]) == len(data["series"]["predicted_miss_m"]) > 100
     assert "open loop" in capsys.readouterr().out
     assert cli_main(["simulate", "--scenario", str(SC), "--seed", "-1", "--output", str(out), "--quiet"]) == 2
+
+
+def test_gains_sized_on_the_floating_base_inertia_do_not_chatter(monkeypatch) -> None:
+    """Vega, no errors, open loop: the feed-forward alone stays below the limits, so the
+    feedback must too. Gains sized on the fixed-base inertia M_mm (up to 2x too stiff for
+    the joints near the base) made 72 % of the control steps hit a torque limit here."""
+    import ff_planner.sim.plant as plant
+
+    raw: list[float] = []
+    original = plant.JointTrackingController.torque
+
+    def spy(self, q, v, ref):
+        q_ref, v_ref, tau_ff = ref
+        raw.append(float(np.max(np.abs(tau_ff + self.gains.kp * (q_ref - q) + self.gains.kd * (v_ref - v)) / self.tau_limit)))
+        return original(self, q, v, ref)
+
+    monkeypatch.setattr(plant.JointTrackingController, "torque", spy)
+    vega = ScenarioRig(config_dir() / "scenarios" / "paper_vega_rb.yaml")
+    r = vega.run(NOISE_MODELS["none"], SimSettings(tracking_rate_hz=0.0), seed=0)
+    assert r.contact is not None and r.contact.position_error_m < 1e-3
+    assert max(raw) < 0.95  # never at a limit
+    chaser = vega.service.chaser
+    fixed_base = np.diag(pin.crba(chaser.model, chaser.model.createData(), vega.request.q0))[chaser.nv_base :]
+    gains = ControllerGains.critically_damped(chaser, vega.request.q0)
+    assert gains.kp[0] < 0.7 * fixed_base[0] * (2 * math.pi * 2.0) ** 2

@@ -69,6 +69,9 @@ class SimSettings:
     bandwidth_hz: float = 2.0
     """The joint controller's bandwidth (critically damped PD), Hz."""
     record_rate_hz: float = 50.0
+    torque_headroom: float = 0.0
+    """The plans keep their torques within (1 - this) of the drives' limits, leaving the rest
+    to the controller's feedback (0: the plans may use the full limits)."""
 
     def checked(self) -> SimSettings:
         if not (math.isfinite(self.tracking_rate_hz) and 0 <= self.tracking_rate_hz <= 50):
@@ -77,6 +80,8 @@ class SimSettings:
             raise FFPlannerError(f"latency must be in (0, 10] s, got {self.latency_s}")
         if self.tracking_rate_hz > 0 and self.latency_s >= 1 / self.tracking_rate_hz:
             raise FFPlannerError(f"latency {self.latency_s} s must be shorter than the re-plan period {1 / self.tracking_rate_hz:.3g} s")
+        if not 0 <= self.torque_headroom < 1:
+            raise FFPlannerError(f"torque headroom must be in [0, 1), got {self.torque_headroom}")
         if not (10 <= self.controller_rate_hz <= 10000):
             raise FFPlannerError(f"controller rate must be in [10, 10000] Hz, got {self.controller_rate_hz}")
         return self
@@ -196,6 +201,8 @@ def simulate(
     gains = ControllerGains.critically_damped(chaser, q0, settings.bandwidth_hz, rate_hz=settings.controller_rate_hz)
     limits = request.limits(chaser)
     controller = JointTrackingController(gains, limits.tau_limit)
+    if settings.torque_headroom > 0:
+        request = dataclasses.replace(request, tau_limit=(1.0 - settings.torque_headroom) * limits.tau_limit)
     nb = chaser.nv_base
 
     def plan_from(t_request: float, reference: Reference | None) -> tuple[Plan | None, Replan]:

@@ -13,8 +13,9 @@ interpolation between the points, the torque linearly), and
 
     tau = clip(tau_ff + Kp (q_ref - q) + Kd (v_ref - v), -tau_max, tau_max)
 
-with Kp = M_jj w^2 and Kd = 2 zeta M_jj w from the diagonal of the joint-space inertia at
-the start (a critically damped joint of bandwidth w = 2 pi ``bandwidth_hz``). Before a
+with Kp = H_jj w^2 and Kd = 2 zeta H_jj w from the diagonal of the arm's inertia with the
+base free (H = M_mm - M_mb M_bb^-1 M_bm, at the start): a critically damped joint of
+bandwidth w = 2 pi ``bandwidth_hz`` as the drive sees it on a floating base. Before a
 trajectory starts and after it ends, the reference is the trajectory's first or last point
 held at rest (the controller's hold position), with no feed-forward torque.
 """
@@ -93,11 +94,17 @@ class ControllerGains:
     def critically_damped(
         cls, chaser: Chaser, q: np.ndarray, bandwidth_hz: float = 2.0, damping: float = 1.0, rate_hz: float = 500.0
     ) -> ControllerGains:
-        """Kp = M_jj w^2, Kd = 2 zeta M_jj w, M the joint-space inertia at q (``pin.crba``)."""
+        """Kp = H_jj w^2, Kd = 2 zeta H_jj w with H the arm's inertia with the base free,
+        H = M_mm - M_mb M_bb^-1 M_bm (M from ``pin.crba`` at q): the inertia a joint drive
+        sees on a free-floating base. The fixed-base M_mm is far larger for the joints near
+        the base (here up to 10x), and gains sized on it make the loop chatter at the torque
+        limits."""
         data = chaser.model.createData()
-        M = pin.crba(chaser.model, data, q)
+        M = np.array(pin.crba(chaser.model, data, q))
+        M = np.triu(M) + np.triu(M, 1).T
         nb = chaser.nv_base
-        m = np.diag(M)[nb:]
+        H = M[nb:, nb:] - M[nb:, :nb] @ np.linalg.solve(M[:nb, :nb], M[:nb, nb:])
+        m = np.diag(H)
         w = 2 * math.pi * bandwidth_hz
         return cls(m * w * w, 2 * damping * m * w, rate_hz, bandwidth_hz, damping)
 
