@@ -39,6 +39,20 @@ PLANAR_OUT_OF_PLANE_RATE_DEG_S = 0.5
 """A planar chaser's base may turn about x and y at most this fast (GNC noise), deg/s."""
 
 
+def _stamp_and_age(msg: JointState | Odometry, where: str, now_s: float, max_age_s: float, what: str, param: str) -> tuple[float, float]:
+    """(stamp, age) of ``msg`` on the node's clock, s; refused when zero, older than
+    ``max_age_s`` or as far in the future."""
+    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    if stamp == 0.0:
+        raise RefusedInput(f"{where}: header.stamp is zero")
+    age = now_s - stamp
+    if age > max_age_s:
+        raise RefusedInput(f"{where}: {what} is stale ({age:.3f} s old, {param} = {max_age_s})")
+    if age < -max_age_s:
+        raise RefusedInput(f"{where}: header.stamp is {-age:.3f} s in the future of the node's clock")
+    return stamp, age
+
+
 def _finite(name: str, values: list[float]) -> None:
     if not all(math.isfinite(v) for v in values):
         raise RefusedInput(f"{name} has a non-finite value ({values})")
@@ -68,14 +82,7 @@ def check_odometry(
         raise RefusedInput(f"{where}: pose.orientation is not a unit quaternion (norm {n:.6f})")
     if abs(n - 1.0) > 1e-9:
         warnings.append(f"{where}: pose.orientation norm {n:.6f} normalised")
-    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-    if stamp == 0.0:
-        raise RefusedInput(f"{where}: header.stamp is zero")
-    age = now_s - stamp
-    if age > max_age_s:
-        raise RefusedInput(f"{where}: estimate is stale ({age:.3f} s old, max_estimate_age_s = {max_age_s})")
-    if age < -max_age_s:
-        raise RefusedInput(f"{where}: header.stamp is {-age:.3f} s in the future of the node's clock")
+    stamp, age = _stamp_and_age(msg, where, now_s, max_age_s, "estimate", "max_estimate_age_s")
     rate = math.degrees(math.hypot(w.x, w.y, w.z))  # hypot: no overflow for huge components
     if not rate <= max_spin_rate_deg_s:
         raise RefusedInput(f"{where}: spin rate {rate:.2f} deg/s exceeds max_spin_rate_deg_s = {max_spin_rate_deg_s}")
@@ -111,8 +118,6 @@ def check_request(msg: PlanRequest) -> None:
     _finite("plan_request: grasp_point", [g.x, g.y, g.z])
 
 
-def _stamp_of(msg: JointState | Odometry) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
 def check_chaser_state(
@@ -139,15 +144,7 @@ def check_chaser_state(
         raise RefusedInput(f"no measured chaser state: nothing received on {' and '.join(missing)} (chaser_state_source = measured)")
     stamps = {}
     for where, msg in (("joint_states", joints), ("chaser/odometry", odom)):
-        stamp = _stamp_of(msg)
-        if stamp == 0.0:
-            raise RefusedInput(f"{where}: header.stamp is zero")
-        age = now_s - stamp
-        if age > max_age_s:
-            raise RefusedInput(f"{where}: the chaser state is stale ({age:.3f} s old, max_chaser_state_age_s = {max_age_s})")
-        if age < -max_age_s:
-            raise RefusedInput(f"{where}: header.stamp is {-age:.3f} s in the future of the node's clock")
-        stamps[where] = stamp
+        stamps[where], _ = _stamp_and_age(msg, where, now_s, max_age_s, "the chaser state", "max_chaser_state_age_s")
     skew = abs(stamps["joint_states"] - stamps["chaser/odometry"])
     if skew > CHASER_STAMP_SKEW_S:
         raise RefusedInput(f"joint_states and chaser/odometry are {skew:.3f} s apart (at most {CHASER_STAMP_SKEW_S} s)")
