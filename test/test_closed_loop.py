@@ -103,15 +103,27 @@ def test_the_plant_conserves_momentum_and_has_the_inertia_error_on_the_base_only
     assert abs(momentum_of(chaser, plant.q, plant.v)[5] - h()[5]) > 1e-3
 
 
-def test_the_controller_is_pd_plus_feed_forward_within_the_torque_limits(rig) -> None:
+def test_the_controller_is_a_critically_damped_loop_on_the_floating_arm(rig) -> None:
+    """A 0.1 mrad step on every joint (small enough to stay below the torque limits), no
+    feed-forward, on the true (error-free) plant: the
+    error decays as a critically damped loop of the stated bandwidth would,
+    e(t) = e0 (1 + w t) exp(-w t), in every joint (the inertia-weighted law decouples them)."""
     chaser = rig.service.chaser
-    gains = ControllerGains.critically_damped(chaser, rig.request.q0, bandwidth_hz=2.0)
-    assert np.all(gains.kp > 0) and np.allclose(gains.kd**2, 4 * gains.kp * (gains.kp / (2 * math.pi * 2.0) ** 2))
-    c = JointTrackingController(gains, np.full(4, 30.0))
-    q = np.zeros(4)
-    tau = c.torque(q, q, (np.full(4, 1e-4), np.zeros(4), np.array([1.0, 0.0, 0.0, 0.0])))
-    np.testing.assert_allclose(tau, np.array([1.0, 0, 0, 0]) + gains.kp * 1e-4)
-    assert np.all(c.torque(q, q, (np.full(4, 10.0), np.zeros(4), np.zeros(4))) == 30.0)
+    q0 = rig.request.q0
+    gains = ControllerGains.critically_damped(chaser, q0, bandwidth_hz=2.0)
+    c = JointTrackingController(chaser, gains, np.full(4, 30.0))
+    plant = Plant(chaser, 0.0, q0, np.zeros(chaser.model.nv))
+    q_ref = q0[chaser.nq_base :] + 1e-4
+    hold = (q_ref, np.zeros(4), np.zeros(4))
+    w = 2 * math.pi * 2.0
+    for _ in range(100):  # 0.2 s at 500 Hz
+        plant.step(c.torque(plant.q, plant.v, hold), 0.002)
+    e = q_ref - plant.q[chaser.nq_base :]
+    expected = 1e-4 * (1 + w * 0.2) * math.exp(-w * 0.2)  # 0.0285 mrad
+    np.testing.assert_allclose(e, expected, rtol=0.02)  # the zero-order hold: about 1 %
+    # and the torques are clipped at the limits
+    far = (q_ref + 10.0, np.zeros(4), np.zeros(4))
+    assert np.all(np.abs(c.torque(plant.q, plant.v, far)) == 30.0)
 
 
 def test_a_reference_holds_before_and_after_its_plan_and_a_tail_is_the_plan_later(rig) -> None:
@@ -181,16 +193,16 @@ def test_ff_planner_simulate_writes_the_result_file(tmp_path: Path, capsys) -> N
 
 def test_gains_sized_on_the_floating_base_inertia_do_not_chatter(monkeypatch) -> None:
     """Vega, no errors, open loop: the feed-forward alone stays below the limits, so the
-    feedback must too. Gains sized on the fixed-base inertia M_mm (up to 2x too stiff for
-    the joints near the base) made 72 % of the control steps hit a torque limit here."""
+    feedback must too. Per-joint gains sized on the fixed-base inertia M_mm (up to 2x too
+    stiff for the joints near the base) made 72 % of the control steps hit a torque limit
+    here; the diagonal law chatters on noisy plans (``ff_planner.sim.plant``)."""
     import ff_planner.sim.plant as plant
 
     raw: list[float] = []
     original = plant.JointTrackingController.torque
 
     def spy(self, q, v, ref):
-        q_ref, v_ref, tau_ff = ref
-        raw.append(float(np.max(np.abs(tau_ff + self.gains.kp * (q_ref - q) + self.gains.kd * (v_ref - v)) / self.tau_limit)))
+        raw.append(float(np.max(np.abs(ref[2] + self.feedback(q, v, ref)) / self.tau_limit)))
         return original(self, q, v, ref)
 
     monkeypatch.setattr(plant.JointTrackingController, "torque", spy)

@@ -44,7 +44,7 @@ from ff_planner.plan import Plan
 from ff_planner.request import CaptureRequest, TargetEstimate
 from ff_planner.service import PlanningService
 from ff_planner.sim.noise import EstimateErrors, Estimator, NoiseModel
-from ff_planner.sim.plant import ControllerGains, JointTrackingController, Plant, Reference
+from ff_planner.sim.plant import JOIN_TOLERANCE_S, ControllerGains, JointTrackingController, Plant, Reference
 from ff_planner.target import TargetMotion
 from ff_planner.verify import TOOL_AXIS
 
@@ -67,7 +67,9 @@ class SimSettings:
     requested 1.3 s before contact, 0.5 s horizon, was infeasible after an 18 s cold retry)."""
     controller_rate_hz: float = 500.0
     bandwidth_hz: float = 2.0
-    """The joint controller's bandwidth (critically damped PD), Hz."""
+    """The joint controller's bandwidth (critically damped), Hz."""
+    controller_law: str = "inertia_weighted"
+    """``inertia_weighted`` or ``diagonal`` (``ff_planner.sim.plant``)."""
     record_rate_hz: float = 50.0
     torque_headroom: float = 0.0
     """The plans keep their torques within (1 - this) of the drives' limits, leaving the rest
@@ -80,6 +82,8 @@ class SimSettings:
             raise FFPlannerError(f"latency must be in (0, 10] s, got {self.latency_s}")
         if self.tracking_rate_hz > 0 and self.latency_s >= 1 / self.tracking_rate_hz:
             raise FFPlannerError(f"latency {self.latency_s} s must be shorter than the re-plan period {1 / self.tracking_rate_hz:.3g} s")
+        if self.controller_law not in ("inertia_weighted", "diagonal"):
+            raise FFPlannerError(f"controller law must be inertia_weighted or diagonal, got {self.controller_law!r}")
         if not 0 <= self.torque_headroom < 1:
             raise FFPlannerError(f"torque headroom must be in [0, 1), got {self.torque_headroom}")
         if not (10 <= self.controller_rate_hz <= 10000):
@@ -198,9 +202,9 @@ def simulate(
     L_est = TargetMotion(body0, first.state_at_start(body0)).angular_momentum()
     q0 = np.array(request.q0, dtype=float)
     plant = Plant(chaser, noise.base_inertia_error, q0, preload_base_velocity(chaser, q0, L_est))
-    gains = ControllerGains.critically_damped(chaser, q0, settings.bandwidth_hz, rate_hz=settings.controller_rate_hz)
+    gains = ControllerGains.critically_damped(chaser, q0, settings.bandwidth_hz, rate_hz=settings.controller_rate_hz, law=settings.controller_law)
     limits = request.limits(chaser)
-    controller = JointTrackingController(gains, limits.tau_limit)
+    controller = JointTrackingController(chaser, gains, limits.tau_limit)
     if settings.torque_headroom > 0:
         request = dataclasses.replace(request, tau_limit=(1.0 - settings.torque_headroom) * limits.tau_limit)
     nb = chaser.nv_base
@@ -287,7 +291,7 @@ def simulate(
     step = 0
     while plant.t < reference.end_s - 1e-12:
         t = plant.t
-        if pending is not None and t >= pending[1] - 1e-12:
+        if pending is not None and t >= pending[1] - JOIN_TOLERANCE_S:
             reference = Reference(pending[0], pending[1])
             pending = None
         if t >= next_replan - 1e-12:
@@ -305,7 +309,7 @@ def simulate(
             series["predicted_miss_m"].append(float(np.linalg.norm(reference.plan.grasp_position[-1] - g_tc)))
             series["tracking_error_rad"].append(float(np.max(np.abs(ref[0] - plant.q[chaser.nq_base :]))))
             series["tool_to_grasp_m"].append(float(np.linalg.norm(tool.translation - truth.grasp(t)[0])))
-        tau = controller.torque(plant.q[chaser.nq_base :], plant.v[nb:], ref)
+        tau = controller.torque(plant.q, plant.v, ref)
         plant.step(tau, min(dt, reference.end_s - t))
         step += 1
 

@@ -11,13 +11,17 @@ Controller, at ``rate_hz``: the reference (q_ref, v_ref, tau_ff) is read from th
 as a joint_trajectory_controller samples it (positions and rates by cubic Hermite
 interpolation between the points, the torque linearly), and
 
-    tau = clip(tau_ff + Kp (q_ref - q) + Kd (v_ref - v), -tau_max, tau_max)
+    tau = clip(tau_ff + H(q) (w^2 (q_ref - q) + 2 zeta w (v_ref - v)), -tau_max, tau_max)
 
-with Kp = H_jj w^2 and Kd = 2 zeta H_jj w from the diagonal of the arm's inertia with the
-base free (H = M_mm - M_mb M_bb^-1 M_bm, at the start): a critically damped joint of
-bandwidth w = 2 pi ``bandwidth_hz`` as the drive sees it on a floating base. Before a
-trajectory starts and after it ends, the reference is the trajectory's first or last point
-held at rest (the controller's hold position), with no feed-forward torque.
+with H(q) = M_mm - M_mb M_bb^-1 M_bm the arm's inertia with the base free (M from
+``pin.crba`` at the measured q, the planner's model): every joint direction a critically
+damped loop of bandwidth w = 2 pi ``bandwidth_hz`` (law ``inertia_weighted``, the default).
+Law ``diagonal`` is the per-joint PD of a plain joint_trajectory_controller, Kp_j = H_jj w^2,
+Kd_j = 2 zeta H_jj w with H at the start: measured on the Vega case, it is unstable at 2 Hz
+and 500 Hz once the arm's inertia is badly conditioned (smallest eigenvalue of H 0.11 kg m^2
+against H_11 = 130 kg m^2: the diagonal gains excite the light direction), and its errors
+grow to 4 mrad before contact. Before a trajectory starts and after it ends, the reference
+is the trajectory's first or last point held at rest, with no feed-forward torque.
 """
 
 from __future__ import annotations
@@ -32,7 +36,11 @@ from ff_planner.integrate import rk4_step
 from ff_planner.model.robot import Chaser
 from ff_planner.plan import Plan
 
-__all__ = ["Plant", "ControllerGains", "JointTrackingController", "Reference"]
+__all__ = ["Plant", "ControllerGains", "JointTrackingController", "Reference", "floating_arm_inertia"]
+
+
+JOIN_TOLERANCE_S = 1e-9
+"""A reference is followed from this long before its start (rounding of the switch step), s."""
 
 
 class Plant:
@@ -80,33 +88,48 @@ class Plant:
         return self.data.oMf[fid].copy(), pin.getFrameVelocity(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
 
 
+def floating_arm_inertia(chaser: Chaser, q: np.ndarray) -> np.ndarray:
+    """H(q) = M_mm - M_mb M_bb^-1 M_bm (n_arm x n_arm, kg m^2): the arm's inertia with the base
+    free, the Schur complement of the base block of the joint-space inertia (``pin.crba``)."""
+    data = chaser.model.createData()
+    M = np.array(pin.crba(chaser.model, data, q))
+    M = np.triu(M) + np.triu(M, 1).T
+    nb = chaser.nv_base
+    return M[nb:, nb:] - M[nb:, :nb] @ np.linalg.solve(M[:nb, :nb], M[:nb, nb:])
+
+
 @dataclass(frozen=True)
 class ControllerGains:
-    """Per-joint PD gains (N m / rad, N m s / rad) and the rate the controller runs at."""
+    """The feedback law (module text), its per-joint PD gains at the start (N m / rad,
+    N m s / rad; used by law ``diagonal``) and the rate the controller runs at."""
 
     kp: np.ndarray
     kd: np.ndarray
     rate_hz: float
     bandwidth_hz: float
     damping: float
+    law: str = "inertia_weighted"
 
     @classmethod
     def critically_damped(
-        cls, chaser: Chaser, q: np.ndarray, bandwidth_hz: float = 2.0, damping: float = 1.0, rate_hz: float = 500.0
+        cls,
+        chaser: Chaser,
+        q: np.ndarray,
+        bandwidth_hz: float = 2.0,
+        damping: float = 1.0,
+        rate_hz: float = 500.0,
+        law: str = "inertia_weighted",
     ) -> ControllerGains:
         """Kp = H_jj w^2, Kd = 2 zeta H_jj w with H the arm's inertia with the base free,
         H = M_mm - M_mb M_bb^-1 M_bm (M from ``pin.crba`` at q): the inertia a joint drive
         sees on a free-floating base. The fixed-base M_mm is far larger for the joints near
         the base (here up to 10x), and gains sized on it make the loop chatter at the torque
         limits."""
-        data = chaser.model.createData()
-        M = np.array(pin.crba(chaser.model, data, q))
-        M = np.triu(M) + np.triu(M, 1).T
-        nb = chaser.nv_base
-        H = M[nb:, nb:] - M[nb:, :nb] @ np.linalg.solve(M[:nb, :nb], M[:nb, nb:])
-        m = np.diag(H)
+        if law not in ("inertia_weighted", "diagonal"):
+            raise ValueError(f"controller law must be 'inertia_weighted' or 'diagonal', got {law!r}")
+        m = np.diag(floating_arm_inertia(chaser, q))
         w = 2 * math.pi * bandwidth_hz
-        return cls(m * w * w, 2 * damping * m * w, rate_hz, bandwidth_hz, damping)
+        return cls(m * w * w, 2 * damping * m * w, rate_hz, bandwidth_hz, damping, law)
 
     def to_dict(self) -> dict[str, object]:
         return {
@@ -115,7 +138,13 @@ class ControllerGains:
             "rate_hz": self.rate_hz,
             "bandwidth_hz": self.bandwidth_hz,
             "damping": self.damping,
-            "law": "tau = clip(tau_ff + Kp (q_ref - q) + Kd (v_ref - v), -tau_max, tau_max), zero-order hold",
+            "law": self.law,
+            "equation": (
+                "tau = clip(tau_ff + H(q) (w^2 (q_ref - q) + 2 zeta w (v_ref - v)), -tau_max, tau_max), H the arm's floating-base inertia"
+                if self.law == "inertia_weighted"
+                else "tau = clip(tau_ff + Kp (q_ref - q) + Kd (v_ref - v), -tau_max, tau_max)"
+            )
+            + ", zero-order hold",
         }
 
 
@@ -133,22 +162,36 @@ class Reference:
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_ref, v_ref, tau_ff) at simulation time t (held at rest outside the plan)."""
         p = self.plan
-        if t <= self.start_s:
+        local = t - self.start_s
+        if local < -JOIN_TOLERANCE_S:
             return p.q_arm[0], np.zeros(p.q_arm.shape[1]), np.zeros(p.q_arm.shape[1])
-        if t >= self.end_s:
+        if local > p.tf:
             return p.q_arm[-1], np.zeros(p.q_arm.shape[1]), np.zeros(p.q_arm.shape[1])
-        q, v, _, tau = p.arm_at(np.array([t - self.start_s]))
+        # from the join on (a controller switches a step at t_join +- rounding): the plan itself,
+        # so the switch keeps the reference's rate and torque, not the hold's zeros
+        q, v, _, tau = p.arm_at(np.array([min(max(local, 0.0), p.tf)]))
         return q[0], v[0], tau[0]
 
 
 class JointTrackingController:
-    """The PD + feed-forward law of the module text."""
+    """The feed-forward + feedback law of the module text, on the planner's model."""
 
-    def __init__(self, gains: ControllerGains, tau_limit: np.ndarray) -> None:
+    def __init__(self, chaser: Chaser, gains: ControllerGains, tau_limit: np.ndarray) -> None:
+        self.chaser = chaser
         self.gains = gains
         self.tau_limit = np.asarray(tau_limit, dtype=float)
 
-    def torque(self, q_arm: np.ndarray, v_arm: np.ndarray, ref: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        q_ref, v_ref, tau_ff = ref
-        tau = tau_ff + self.gains.kp * (q_ref - q_arm) + self.gains.kd * (v_ref - v_arm)
-        return np.clip(tau, -self.tau_limit, self.tau_limit)
+    def feedback(self, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+        """The feedback torque (N m) at the measured (q, v) (full Pinocchio state)."""
+        q_ref, v_ref, _ = ref
+        nq, nb = self.chaser.nq_base, self.chaser.nv_base
+        e, de = q_ref - q[nq:], v_ref - v[nb:]
+        g = self.gains
+        if g.law == "diagonal":
+            return g.kp * e + g.kd * de
+        w = 2 * math.pi * g.bandwidth_hz
+        return floating_arm_inertia(self.chaser, q) @ (w * w * e + 2 * g.damping * w * de)
+
+    def torque(self, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+        """The commanded arm torques (N m), clipped at the limits."""
+        return np.clip(ref[2] + self.feedback(q, v, ref), -self.tau_limit, self.tau_limit)
