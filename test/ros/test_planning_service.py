@@ -415,7 +415,9 @@ def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harn
     try:
         n = len(h.trajectories)
         h.requests.publish(h.request("too-strict"))
-        result = _result_for(h, "too-strict")
+        # a plan that does not verify is refined twice (45, then 60 nodes: two NLP builds,
+        # stored in the NLP cache, about 2 min on a loaded 2-core machine) before the answer
+        result = _result_for(h, "too-strict", timeout_s=600)
         assert result.status == PlanResult.STATUS_VERIFICATION_FAILED, result.status_text
         assert "grasp position" in result.status_text
         assert len(h.trajectories) == n
