@@ -3,8 +3,9 @@
 Starts ``ff-planner-node`` in its own process (default parameters: the paper's generic
 spacecraft scenario, ``output_dir:=out``), publishes the chaser's measured state as a GNC
 stack and the arm's drivers would (``joint_states`` and ``chaser/odometry`` at 5 Hz: the arm
-at rest at the paper's angles, the base turning with its Eq. 12 pre-load) and one target
-estimate on ``target/odometry``, waits for the trajectory, the momentum diagnostics and the
+at rest at the paper's angles, the base turning with its Eq. 12 pre-load from the moment the
+estimate is sent, the paper's t_0) and, once the node reports itself idle (its NLPs are
+ready), one target estimate on ``target/odometry``, waits for the trajectory, the momentum diagnostics and the
 plan result, and prints what came back. The node writes out/plan.json and
 out/plan.png.
 
@@ -26,6 +27,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -83,14 +85,24 @@ def main() -> int:
     q_arm = np.radians([-60.0, 45.0, 45.0, -30.0])
     L_t = np.array([0.0, 0.0, 579.28 * math.radians(-5.0)])  # the target's I w, about its centre at rest
     w_base = float(preload_base_velocity(chaser, chaser.configuration(q_arm), L_t)[2])
-    t_zero = time.monotonic()
+    # the GNC pre-loads the base when it asks for the plan: the base's yaw starts from 0 at
+    # the first estimate (until then it is published at yaw 0), as the paper's t_0
+    clock: dict[str, float] = {}
+    idle = {"seen": False}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == "ff_planner: planning" and any(kv.key == "state" and kv.value == "idle" for kv in st.values):
+                idle["seen"] = True
+
+    gnc.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
 
     def publish_chaser() -> None:
         stamp = gnc.get_clock().now().to_msg()
         js = JointState(name=chaser.arm_joint_names, position=q_arm.tolist(), velocity=[0.0] * len(q_arm))
         js.header.stamp = stamp
         joints_pub.publish(js)
-        yaw = w_base * (time.monotonic() - t_zero)
+        yaw = w_base * (time.monotonic() - clock["t0"]) if "t0" in clock else 0.0
         b = Odometry()
         b.header.stamp, b.header.frame_id, b.child_frame_id = stamp, "inertial", "base_link"
         b.pose.pose.orientation.z, b.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
@@ -107,7 +119,9 @@ def main() -> int:
             if proc.poll() is not None:
                 print(f"demo: the node exited with code {proc.returncode}", file=sys.stderr)
                 return 1
-            if pub.get_subscription_count() and (sent_at is None or time.monotonic() - sent_at > 5.0) and "traj" not in got:
+            ready = idle["seen"] and pub.get_subscription_count()
+            if ready and (sent_at is None or time.monotonic() - sent_at > 5.0) and "traj" not in got:
+                clock.setdefault("t0", time.monotonic())
                 o = Odometry()
                 o.header.stamp = gnc.get_clock().now().to_msg()
                 o.header.frame_id = "inertial"
