@@ -28,6 +28,7 @@ import pinocchio as pin
 from ff_planner.errors import RequestError
 from ff_planner.integrate import rk4_step
 from ff_planner.model.robot import Chaser
+from ff_planner.momentum import momentum_split
 
 __all__ = [
     "ChaserState",
@@ -80,7 +81,8 @@ class ChaserState:
 
 
 def momentum_map(chaser: Chaser, q: np.ndarray) -> np.ndarray:
-    """A(q) (6 x nv): (P, L about the inertial origin) = A(q) v (see the module text)."""
+    """A(q) (6 x nv): (P, L about the inertial origin) = A(q) v (see the module text); its
+    product with v is ``momentum_of``."""
     data = chaser.model.createData()
     Ag = np.array(pin.computeCentroidalMap(chaser.model, data, q))
     com = np.array(data.com[0])
@@ -90,8 +92,10 @@ def momentum_map(chaser: Chaser, q: np.ndarray) -> np.ndarray:
 
 
 def momentum_of(chaser: Chaser, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """h = A(q) v (6), N s and N m s."""
-    return momentum_map(chaser, q) @ np.asarray(v, dtype=float)
+    """h = (P, L) = A(q) v (6), N s and N m s: ``ff_planner.momentum.momentum_split``'s P and
+    L = L_b + L_bm + L_p."""
+    split = momentum_split(chaser, q, np.asarray(v, dtype=float))
+    return np.concatenate([split.P, split.L])
 
 
 def base_velocity_for(chaser: Chaser, q: np.ndarray, v_arm: np.ndarray, h: np.ndarray) -> np.ndarray:

@@ -88,10 +88,11 @@ class Plant:
         return self.data.oMf[fid].copy(), pin.getFrameVelocity(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
 
 
-def floating_arm_inertia(chaser: Chaser, q: np.ndarray) -> np.ndarray:
+def floating_arm_inertia(chaser: Chaser, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
     """H(q) = M_mm - M_mb M_bb^-1 M_bm (n_arm x n_arm, kg m^2): the arm's inertia with the base
-    free, the Schur complement of the base block of the joint-space inertia (``pin.crba``)."""
-    data = chaser.model.createData()
+    free, the Schur complement of the base block of the joint-space inertia (``pin.crba``);
+    ``data``: the model's work data to reuse (a new one if None)."""
+    data = data if data is not None else chaser.model.createData()
     M = np.array(pin.crba(chaser.model, data, q))
     M = np.triu(M) + np.triu(M, 1).T
     nb = chaser.nv_base
@@ -180,6 +181,8 @@ class JointTrackingController:
         self.chaser = chaser
         self.gains = gains
         self.tau_limit = np.asarray(tau_limit, dtype=float)
+        self._data = chaser.model.createData()
+        """Work data for H(q), reused at every control step."""
 
     def feedback(self, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
         """The feedback torque (N m) at the measured (q, v) (full Pinocchio state)."""
@@ -190,7 +193,7 @@ class JointTrackingController:
         if g.law == "diagonal":
             return g.kp * e + g.kd * de
         w = 2 * math.pi * g.bandwidth_hz
-        return floating_arm_inertia(self.chaser, q) @ (w * w * e + 2 * g.damping * w * de)
+        return floating_arm_inertia(self.chaser, q, self._data) @ (w * w * e + 2 * g.damping * w * de)
 
     def torque(self, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
         """The commanded arm torques (N m), clipped at the limits."""
