@@ -11,15 +11,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ff_planner.chaser_state import momentum_of
+from ff_planner.chaser_state import ChaserState, momentum_of
 from ff_planner.cli import main as cli_main
 from ff_planner.errors import FFPlannerError, ScenarioError
+from ff_planner.momentum import preload_base_velocity
 from ff_planner.paths import config_dir
 from ff_planner.sim import NOISE_MODELS, NoiseModel, SimSettings, load_noise
 from ff_planner.sim.noise import Estimator
-from ff_planner.sim.plant import ControllerGains, JointTrackingController, Plant, Reference
+from ff_planner.sim.plant import ControllerGains, JointTrackingController, Plant
 from ff_planner.sim.study import ScenarioRig
 from ff_planner.target import quat_to_matrix
+from ff_planner.tracking import Executing, TrackingSettings, join_request
 
 SC = config_dir() / "scenarios" / "paper_sc_target.yaml"
 
@@ -128,7 +130,7 @@ def test_the_controller_is_a_critically_damped_loop_on_the_floating_arm(rig) -> 
 
 def test_a_reference_holds_before_and_after_its_plan_and_a_tail_is_the_plan_later(rig) -> None:
     plan = rig.nominal
-    ref = Reference(plan, 1.0)
+    ref = Executing(plan, 1.0)
     q, v, tau = ref.at(0.5)
     np.testing.assert_array_equal(q, plan.q_arm[0])
     assert not v.any() and not tau.any()
@@ -144,6 +146,36 @@ def test_a_reference_holds_before_and_after_its_plan_and_a_tail_is_the_plan_late
     np.testing.assert_allclose(tail.target.grasp(0.0)[0], plan.target.grasp(t0)[0], atol=1e-9)
     with pytest.raises(FFPlannerError, match="outside"):
         plan.tail(plan.tf + 1)
+
+
+def test_a_join_starts_on_the_executing_arm_with_the_measured_momentum_and_refuses_late_joins(rig) -> None:
+    """``join_request``: the arm at the join is the executing trajectory's, the momentum the
+    measured one (a chaser 3 % off the plan's momentum), t_f stays in the band around the
+    executing contact; a join too near contact or before the measurement is refused."""
+    chaser, plan = rig.service.chaser, rig.nominal
+    executing = Executing(plan, 10.0)
+    t_meas, t_join = 11.0, 11.3
+    q_r, v_r, _ = executing.at(t_meas)
+    nb = chaser.nv_base
+    q_full = chaser.configuration(q_r)
+    v_base = 1.03 * preload_base_velocity(chaser, q_full, plan.momentum.L_t)[:nb]  # the arm moving, the base 3 % off
+    measured = ChaserState.checked(chaser, t_meas, q_full, np.concatenate([v_base, v_r]), "test")
+    settings = TrackingSettings(tf_band_s=0.5, min_horizon_s=1.0)
+    join = join_request(chaser, rig.request, executing, measured, t_join, plan.target.retimed(t_join - 10.0).state, settings)
+    q_j, v_j, _ = executing.at(t_join)
+    np.testing.assert_allclose(join.start.q[chaser.nq_base :], q_j, atol=1e-12)
+    np.testing.assert_allclose(join.start.v[nb:], v_j, atol=1e-12)
+    np.testing.assert_allclose(momentum_of(chaser, join.start.q, join.start.v), momentum_of(chaser, measured.q, measured.v), atol=1e-8)
+    remaining = executing.end_s - t_join
+    assert join.request.tf_min_s == pytest.approx(remaining - 0.5) and join.request.tf_max_s == pytest.approx(remaining + 0.5)
+    assert join.warm_start.tf == pytest.approx(remaining)
+    np.testing.assert_allclose(join.warm_start.q_arm[0], q_j, atol=1e-9)
+    with pytest.raises(FFPlannerError, match="minimum horizon"):
+        join_request(chaser, rig.request, executing, measured, executing.end_s - 0.9, plan.target.state, settings)
+    with pytest.raises(FFPlannerError, match="later than the join"):
+        join_request(chaser, rig.request, executing, measured, t_meas - 0.1, plan.target.state, settings)
+    with pytest.raises(FFPlannerError, match="band"):
+        TrackingSettings(tf_band_s=-1).checked()
 
 
 def test_without_errors_the_loop_captures_where_the_plan_says(rig) -> None:

@@ -44,8 +44,9 @@ from ff_planner.plan import Plan
 from ff_planner.request import CaptureRequest, TargetEstimate
 from ff_planner.service import PlanningService
 from ff_planner.sim.noise import EstimateErrors, Estimator, NoiseModel
-from ff_planner.sim.plant import JOIN_TOLERANCE_S, ControllerGains, JointTrackingController, Plant, Reference
+from ff_planner.sim.plant import ControllerGains, JointTrackingController, Plant
 from ff_planner.target import TargetMotion
+from ff_planner.tracking import JOIN_TOLERANCE_S, Executing, TrackingSettings, join_jump, join_request
 from ff_planner.verify import TOOL_AXIS
 
 __all__ = ["SimSettings", "Replan", "Contact", "SimResult", "simulate", "SCHEMA"]
@@ -209,43 +210,25 @@ def simulate(
         request = dataclasses.replace(request, tau_limit=(1.0 - settings.torque_headroom) * limits.tau_limit)
     nb = chaser.nv_base
 
-    def plan_from(t_request: float, reference: Reference | None) -> tuple[Plan | None, Replan]:
+    tracking = TrackingSettings(settings.tf_band_s, settings.min_horizon_s)
+
+    def plan_from(t_request: float, reference: Executing | None) -> tuple[Plan | None, Replan]:
         t_join = t_request + settings.latency_s
         est = latest_estimate(t_request)
         body = estimator.body(t_request)
         target_state = est.state_at_start(body, t_join - est.stamp_s)
         measured = ChaserState.checked(chaser, t_request, plant.q, plant.v, "plant state")
-        if reference is None:
-            arm = None  # held at rest
-            measured = ChaserState(t_request, measured.q, np.concatenate([measured.v[:nb], np.zeros(chaser.n_arm)]))
-            tf_min, tf_max, guess, warm = request.tf_min_s, request.tf_max_s, request.tf_guess_s, None
-        else:
-            ref = reference
-
-            def arm(tau: float) -> tuple[np.ndarray, np.ndarray]:
-                q_r, v_r, _ = ref.at(t_request + tau)
-                return q_r, v_r
-
-            remaining = ref.end_s - t_join
-            tf_min = max(0.5 * settings.min_horizon_s, remaining - settings.tf_band_s)
-            tf_max = remaining + settings.tf_band_s
-            guess = remaining
-            warm = ref.plan
-        start = propagate(chaser, measured, t_join - t_request, arm)
-        req = dataclasses.replace(
-            request,
-            target_body=body,
-            target_state=target_state,
-            state_at_tf=False,
-            q0=start.q,
-            v0=start.v,
-            tf_min_s=tf_min,
-            tf_max_s=tf_max,
-            tf_guess_s=guess,
-        )
+        base = dataclasses.replace(request, target_body=body)
         t0 = time.perf_counter()
         try:
-            warm_start = warm.tail(t_join - reference.start_s) if warm is not None and reference is not None else None
+            if reference is None:
+                # the first plan: the arm held at rest until it starts
+                held = ChaserState(t_request, measured.q, np.concatenate([measured.v[:nb], np.zeros(chaser.n_arm)]))
+                start = propagate(chaser, held, t_join - t_request)
+                req, warm_start = dataclasses.replace(base, target_state=target_state, state_at_tf=False, q0=start.q, v0=start.v), None
+            else:
+                join = join_request(chaser, base, reference, measured, t_join, target_state, tracking)
+                req, warm_start = join.request, join.warm_start
             plan = service.plan(req, name=f"{name} t={t_request:.2f}", warm_start=warm_start)
             status = str(plan.status)
         except FFPlannerError as exc:
@@ -255,9 +238,7 @@ def simulate(
         jump_q = jump_v = math.nan
         if ok and reference is not None:
             assert plan is not None
-            q_r, v_r, _ = reference.at(t_join)
-            jump_q = float(np.max(np.abs(plan.q_arm[0] - q_r)))
-            jump_v = float(np.max(np.abs(plan.v_arm[0] - v_r)))
+            jump_q, jump_v = join_jump(plan, reference, t_join)
         record = Replan(
             t_request_s=t_request,
             t_join_s=t_join,
@@ -283,7 +264,7 @@ def simulate(
     series: dict[str, list[float]] = {k: [] for k in ("t", "predicted_miss_m", "tracking_error_rad", "tool_to_grasp_m")}
     if plan is None:
         return SimResult(name, seed, settings, noise, gains.to_dict(), None, replans, series, [e for _, e in estimates], failure=record.status)
-    reference = Reference(plan, record.t_join_s)
+    reference = Executing(plan, record.t_join_s)
     pending: tuple[Plan, float] | None = None
     dt = 1.0 / settings.controller_rate_hz
     next_replan = 1.0 / settings.tracking_rate_hz if settings.tracking_rate_hz > 0 else math.inf
@@ -292,7 +273,7 @@ def simulate(
     while plant.t < reference.end_s - 1e-12:
         t = plant.t
         if pending is not None and t >= pending[1] - JOIN_TOLERANCE_S:
-            reference = Reference(pending[0], pending[1])
+            reference = Executing(pending[0], pending[1])
             pending = None
         if t >= next_replan - 1e-12:
             if reference.end_s - (t + settings.latency_s) >= settings.min_horizon_s and pending is None:

@@ -34,13 +34,8 @@ import pinocchio as pin
 
 from ff_planner.integrate import rk4_step
 from ff_planner.model.robot import Chaser
-from ff_planner.plan import Plan
 
-__all__ = ["Plant", "ControllerGains", "JointTrackingController", "Reference", "floating_arm_inertia"]
-
-
-JOIN_TOLERANCE_S = 1e-9
-"""A reference is followed from this long before its start (rounding of the switch step), s."""
+__all__ = ["Plant", "ControllerGains", "JointTrackingController", "floating_arm_inertia"]
 
 
 class Plant:
@@ -147,31 +142,6 @@ class ControllerGains:
             )
             + ", zero-order hold",
         }
-
-
-@dataclass(frozen=True)
-class Reference:
-    """A trajectory the controller follows: ``plan`` with its t = 0 at ``start_s``."""
-
-    plan: Plan
-    start_s: float
-
-    @property
-    def end_s(self) -> float:
-        return self.start_s + self.plan.tf
-
-    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q_ref, v_ref, tau_ff) at simulation time t (held at rest outside the plan)."""
-        p = self.plan
-        local = t - self.start_s
-        if local < -JOIN_TOLERANCE_S:
-            return p.q_arm[0], np.zeros(p.q_arm.shape[1]), np.zeros(p.q_arm.shape[1])
-        if local > p.tf:
-            return p.q_arm[-1], np.zeros(p.q_arm.shape[1]), np.zeros(p.q_arm.shape[1])
-        # from the join on (a controller switches a step at t_join +- rounding): the plan itself,
-        # so the switch keeps the reference's rate and torque, not the hold's zeros
-        q, v, _, tau = p.arm_at(np.array([min(max(local, 0.0), p.tf)]))
-        return q[0], v[0], tau[0]
 
 
 class JointTrackingController:
