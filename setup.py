@@ -30,6 +30,7 @@ setup(
         "console_scripts": [
             "ff-planner = ff_planner.cli:main",
             "ff-planner-node = ff_planner.ros.node:main",
+            "ff-planner-sim = ff_planner.sim.ros_node:main",
         ],
     },
 )

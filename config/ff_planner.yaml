@@ -28,7 +28,13 @@ ff_planner:
     warm_start: true             # an estimate's plan starts from the last solved one (step 2 only)
     max_estimate_age_s: 2.0
     max_spin_rate_deg_s: 30.0         # estimates spinning faster are refused as implausible
-    start_delay_s: 0.0                # manoeuvre start = estimate stamp + this (target propagated), s
+    start_delay_s: 0.0                # the manoeuvre starts no earlier than the estimate stamp + this (target propagated), s
+    latency_allowance_s: 3.0          # ... and at least this long after the plan is begun (node clock), s
+    learn_latency_allowance: true     # raised to 1.25 x the longest of the last 5 plan durations when longer
+    tracking_rate_hz: 0.0             # > 0: while a trajectory executes, re-plan at this rate joining it (measured chaser)
+    tracking:
+      tf_band_s: 0.5                  # a re-plan moves the contact time by at most this, s
+      min_horizon_s: 1.0              # no re-plan joins later than this before contact, s
     output_dir: ""                    # if set, each plan is also written there (plan.json, plan.png)
     sample_period_s: 0.01             # largest spacing of a plan's samples (plan file, momentum), s
     trajectory_point_period_s: 0.05   # spacing of the JointTrajectory's points, s

@@ -37,6 +37,7 @@ __all__ = [
     "momentum_of",
     "base_velocity_for",
     "propagate",
+    "rewind",
     "held_rates",
     "PROPAGATION_STEP_S",
 ]
@@ -141,3 +142,16 @@ def propagate(chaser: Chaser, state: ChaserState, duration_s: float, arm: ArmMot
     q_arm, v_arm = arm(duration_s)
     q[nqb:] = q_arm
     return ChaserState(state.stamp_s + duration_s, q, base_velocity_for(chaser, q, v_arm, h))
+
+
+def rewind(chaser: Chaser, state: ChaserState, duration_s: float) -> ChaserState:
+    """The chaser ``duration_s`` earlier, the arm at its rates held (stamp included): the
+    state that ``propagate`` takes to ``state`` in ``duration_s``.
+
+    Free-floating dynamics are reversible: the motion from (q, -v) over a time T is the motion
+    into (q, v) run backwards, so the earlier state is propagate((q, -v), T) with its velocity
+    negated again. (For a simulated GNC or a test that must publish a chaser arriving at a
+    given state; the planner itself never propagates backwards.)"""
+    reverse = ChaserState(-state.stamp_s, state.q, -state.v)
+    back = propagate(chaser, reverse, duration_s)
+    return ChaserState(-back.stamp_s, back.q, -back.v)

@@ -28,6 +28,9 @@ class PlanStatus(StrEnum):
     """A solution was found but failed a verification check (``ff_planner.verify``)."""
     REFUSED = "refused"
     """The input was refused before any work."""
+    LATE = "late"
+    """Solved and verified, but ready after its planned start: not published (a trajectory
+    never starts in the past)."""
     SUPERSEDED = "superseded"
     """A newer estimate replaced this one before it was planned."""
     ERROR = "error"

@@ -14,6 +14,9 @@ clock time t_j in the future (the request time plus a latency allowance):
   within [t_c - t_j - band, t_c - t_j + band] (``tf_band_s``), never below
   ``min_horizon_s / 2``, and no re-plan is made once t_c - t_j < ``min_horizon_s``.
 * **Warm start.** Step 2 starts from the executing plan's rest (``Plan.tail``).
+* **Schedule.** A re-plan may be begun while the newest trajectory sent has not started yet
+  (it joins the one before at its start): the arm follows the ``Schedule`` (each trajectory
+  from its start on), and the re-plan joins the newest one, at or after its start.
 
 Times are on one clock (the node's, or the simulator's), s; the plan's own times start at 0.
 The join's error (``join_jump``) is what a user checks: |q_new(0) - q_ref(t_j)| and
@@ -35,7 +38,7 @@ from ff_planner.plan import Plan
 from ff_planner.request import CaptureRequest
 from ff_planner.target import TargetState
 
-__all__ = ["Executing", "TrackingSettings", "Join", "join_request", "join_jump", "JOIN_TOLERANCE_S"]
+__all__ = ["Executing", "Schedule", "TrackingSettings", "Join", "join_request", "join_jump", "JOIN_TOLERANCE_S"]
 
 JOIN_TOLERANCE_S = 1e-9
 """Clock rounding allowed at a join (a controller switches at t_j give or take this), s."""
@@ -79,6 +82,59 @@ class Executing:
 
 
 @dataclass(frozen=True)
+class Schedule:
+    """The trajectories a controller has been sent, oldest first: each takes over from the one
+    before at its own start (as joint_trajectory_controller does with a trajectory stamped in
+    the future). A re-plan begun before the newest one starts must see the arm on the older
+    one until then: ``at`` is the newest trajectory whose start has come."""
+
+    entries: tuple[Executing, ...]
+
+    def __post_init__(self) -> None:
+        if not self.entries:
+            raise RequestError("a schedule holds at least one trajectory")
+
+    @property
+    def latest(self) -> Executing:
+        return self.entries[-1]
+
+    @property
+    def start_s(self) -> float:
+        return self.entries[0].start_s
+
+    @property
+    def end_s(self) -> float:
+        return self.latest.end_s
+
+    @property
+    def plan(self) -> Plan:
+        return self.latest.plan
+
+    def active(self, t: float) -> Executing:
+        """The trajectory the controller follows at clock time t."""
+        for e in reversed(self.entries):
+            if e.start_s <= t + JOIN_TOLERANCE_S:
+                return e
+        return self.entries[0]
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.active(t).at(t)
+
+    def arm_from(self, t0: float) -> ArmMotion:
+        def arm(tau: float) -> tuple[np.ndarray, np.ndarray]:
+            q, v, _ = self.at(t0 + tau)
+            return q, v
+
+        return arm
+
+    def then(self, nxt: Executing, now_s: float) -> Schedule:
+        """This schedule with ``nxt`` taking over at its start; trajectories that a later one
+        replaced before ``now_s`` are dropped (the controller has left them)."""
+        keep = [e for k, e in enumerate(self.entries) if k + 1 >= len(self.entries) or self.entries[k + 1].start_s > now_s]
+        return Schedule((*keep, nxt))
+
+
+@dataclass(frozen=True)
 class TrackingSettings:
     """The shrinking horizon (module text)."""
 
@@ -110,7 +166,7 @@ class Join:
 def join_request(
     chaser: Chaser,
     base: CaptureRequest,
-    executing: Executing,
+    executing: Executing | Schedule,
     measured: ChaserState,
     t_join_s: float,
     target_state: TargetState,
@@ -126,22 +182,23 @@ def join_request(
         RequestError: the join is too close to contact, after it, or before the measurement.
     """
     settings = settings.checked()
+    schedule = executing if isinstance(executing, Schedule) else Schedule((executing,))
     if not math.isfinite(t_join_s):
         raise RequestError(f"join time must be finite, got {t_join_s}")
-    remaining = executing.end_s - t_join_s
+    remaining = schedule.end_s - t_join_s
     if remaining < settings.min_horizon_s:
         raise RequestError(
             f"no re-plan: contact is {remaining:.3f} s after the join at {t_join_s:.3f} s, "
             f"less than the minimum horizon {settings.min_horizon_s} s"
         )
-    if t_join_s < executing.start_s:
-        raise RequestError(f"join at {t_join_s:.3f} s is before the executing trajectory starts ({executing.start_s:.3f} s)")
+    if t_join_s < schedule.latest.start_s:
+        raise RequestError(f"join at {t_join_s:.3f} s is before the newest trajectory starts ({schedule.latest.start_s:.3f} s)")
     lead = t_join_s - measured.stamp_s
     if lead < 0:
         raise RequestError(f"the measured chaser state ({measured.stamp_s:.3f} s) is later than the join ({t_join_s:.3f} s)")
     # the momentum is the measured A(q) v; the arm moves as the executing trajectory has it
     # (the controller's job), so at the join it is exactly q_ref(t_j), v_ref(t_j)
-    start = propagate(chaser, measured, lead, executing.arm_from(measured.stamp_s))
+    start = propagate(chaser, measured, lead, schedule.arm_from(measured.stamp_s))
     request = dataclasses.replace(
         base,
         target_state=target_state,
@@ -152,10 +209,11 @@ def join_request(
         tf_max_s=remaining + settings.tf_band_s,
         tf_guess_s=remaining,
     )
-    return Join(request, executing.plan.tail(t_join_s - executing.start_s), t_join_s, start)
+    latest = schedule.latest
+    return Join(request, latest.plan.tail(t_join_s - latest.start_s), t_join_s, start)
 
 
-def join_jump(plan: Plan, executing: Executing, t_join_s: float) -> tuple[float, float]:
+def join_jump(plan: Plan, executing: Executing | Schedule, t_join_s: float) -> tuple[float, float]:
     """(max |q_new(0) - q_ref(t_j)| [rad], max |v_new(0) - v_ref(t_j)| [rad/s]) over the joints."""
     q_r, v_r, _ = executing.at(t_join_s)
     return float(np.max(np.abs(plan.q_arm[0] - q_r))), float(np.max(np.abs(plan.v_arm[0] - v_r)))

@@ -9,8 +9,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ff_planner.chaser_state import ChaserState, base_velocity_for, held_rates, momentum_of, propagate
+from ff_planner.chaser_state import ChaserState, base_velocity_for, held_rates, momentum_of, propagate, rewind
 from ff_planner.errors import RequestError
+from ff_planner.latency import LatencyAllowance
 from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.paths import config_dir
 from ff_planner.sampling import sample_count, sample_solution, solution_torque
@@ -55,6 +56,44 @@ def test_propagation_keeps_the_momentum_and_moves_the_arm_as_told(chaser) -> Non
     # two halves land where one whole does (to the integrator's accuracy)
     halves = propagate(chaser, propagate(chaser, s, 0.365), 0.365)
     np.testing.assert_allclose(halves.q, later.q, atol=1e-8)
+
+
+def test_rewinding_is_propagation_run_backwards(chaser) -> None:
+    """``rewind`` (time reversal) is checked against ``propagate`` forward: the rewound state
+    propagated by the same time lands on the state it was rewound from; a state with a
+    moving base is not its own rewind (the check can fail)."""
+    s = _random_state(chaser, 5)
+    nb = chaser.nv_base
+    held = ChaserState(2.0, s.q, np.concatenate([s.v[:nb], np.zeros(chaser.n_arm)]))  # the arm at rest, base moving
+    earlier = rewind(chaser, held, 1.3)
+    assert earlier.stamp_s == pytest.approx(0.7)
+    assert np.abs(earlier.q - held.q).max() > 1e-3
+    again = propagate(chaser, earlier, 1.3)
+    np.testing.assert_allclose(again.q, held.q, atol=1e-8)
+    np.testing.assert_allclose(again.v, held.v, atol=1e-8)
+    rows = chaser.momentum_rows
+    np.testing.assert_allclose(earlier.momentum(chaser)[rows], held.momentum(chaser)[rows], atol=1e-9)
+
+
+def test_latency_allowance_is_a_floor_raised_by_recent_plan_durations() -> None:
+    a = LatencyAllowance(3.0, learn=True, margin=1.25, window=3)
+    assert a.allowance_s() == 3.0
+    for d in (1.0, 2.0, 4.0):
+        a.record(d)
+    assert a.allowance_s() == pytest.approx(5.0)  # 1.25 x 4
+    for d in (1.0, 1.0, 1.0):  # the 4 s plan leaves the window of 3
+        a.record(d)
+    assert a.allowance_s() == 3.0
+    a.record(float("nan"))
+    a.record(-2.0)  # a clock that jumped back
+    assert a.recent_s == (1.0, 1.0, 1.0)
+    a.record(8.0)
+    a.configure(3.0, learn=False)
+    assert a.allowance_s() == 3.0
+    with pytest.raises(RequestError, match="latency allowance"):
+        LatencyAllowance(float("inf"))
+    with pytest.raises(RequestError, match="margin"):
+        LatencyAllowance(1.0, margin=0.5)
 
 
 def test_a_locked_planar_arm_turns_the_base_at_a_constant_rate(planar_chaser) -> None:

@@ -1,13 +1,17 @@
 """The demo: a GNC-like client talks to ff-planner-node over ROS 2.
 
 Starts ``ff-planner-node`` in its own process (default parameters: the paper's generic
-spacecraft scenario, ``output_dir:=out``), publishes the chaser's measured state as a GNC
-stack and the arm's drivers would (``joint_states`` and ``chaser/odometry`` at 5 Hz: the arm
-at rest at the paper's angles, the base turning with its Eq. 12 pre-load from the moment the
-estimate is sent, the paper's t_0) and, once the node reports itself idle (its NLPs are
-ready), one target estimate on ``target/odometry``, waits for the trajectory, the momentum diagnostics and the
-plan result, and prints what came back. The node writes out/plan.json and
-out/plan.png.
+spacecraft scenario, ``output_dir:=out``, ``start_delay_s:=LEAD_S``). Once the node reports
+itself idle (its NLPs are ready), the GNC fixes the capture window's start t_0 = now +
+``LEAD_S`` and sends one target estimate on ``target/odometry``: the target as it is now, which
+reaches the paper's pose at t_0. It publishes the chaser's measured state as a GNC stack and
+the arm's drivers would (``joint_states`` and ``chaser/odometry`` at 5 Hz): the chaser that
+is at the paper's start at t_0 (arm at rest at the paper's angles, base at the origin with its
+Eq. 12 pre-load), rewound from there (``ff_planner.chaser_state.rewind``; before the estimate,
+that start state itself). The node plans from them, starting at t_0 (the estimate's stamp +
+``start_delay_s``, later than now + its latency allowance), so the trajectory is published
+before it starts. The demo waits for the trajectory, the momentum diagnostics and the plan
+result, and prints what came back. The node writes out/plan.json and out/plan.png.
 
 usage: .venv/bin/python tools/demo_gnc.py [--timeout S]
 """
@@ -34,12 +38,18 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from ff_planner.chaser_state import ChaserState, rewind
 from ff_planner.model import load_chaser
 from ff_planner.momentum import preload_base_velocity
+from ff_planner.ros.convert import chaser_state_messages, to_time
 from ff_planner.ros.node import LATCHED_QOS, RESULT_QOS
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanResult
 
 REPO = Path(__file__).resolve().parent.parent
+LEAD_S = 10.0
+"""The capture window starts this long after the estimate is sent, s (longer than a cold plan
+takes on a slow machine)."""
+SPIN_DEG_S = -5.0
 
 
 def main() -> int:
@@ -52,9 +62,8 @@ def main() -> int:
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     node_exe = Path(sys.prefix) / "bin" / "ff-planner-node"
     print(f"demo: starting {node_exe.name} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}) ...", flush=True)
-    proc = subprocess.Popen(
-        [str(node_exe), "--ros-args", "-p", f"output_dir:={args.output_dir}", "--log-level", "warn"], cwd=REPO, env=env
-    )
+    node_args = ["--ros-args", "-p", f"output_dir:={args.output_dir}", "-p", f"start_delay_s:={LEAD_S}", "--log-level", "warn"]
+    proc = subprocess.Popen([str(node_exe), *node_args], cwd=REPO, env=env)
     rclpy.init()
     gnc = Node("gnc_demo")
     got: dict[str, Any] = {}
@@ -83,11 +92,13 @@ def main() -> int:
     base_pub = gnc.create_publisher(Odometry, "/chaser/odometry", 10)
     chaser = load_chaser(REPO / "config" / "urdf" / "chaser_planar.urdf", "planar", "grasp_tool")
     q_arm = np.radians([-60.0, 45.0, 45.0, -30.0])
-    L_t = np.array([0.0, 0.0, 579.28 * math.radians(-5.0)])  # the target's I w, about its centre at rest
-    w_base = float(preload_base_velocity(chaser, chaser.configuration(q_arm), L_t)[2])
-    # the GNC pre-loads the base when it asks for the plan: the base's yaw starts from 0 at
-    # the first estimate (until then it is published at yaw 0), as the paper's t_0
+    L_t = np.array([0.0, 0.0, 579.28 * math.radians(SPIN_DEG_S)])  # the target's I w, about its centre at rest
+    q_start = chaser.configuration(q_arm)
+    v_start = preload_base_velocity(chaser, q_start, L_t)
     clock: dict[str, float] = {}
+    """t0: the capture window's start on the ROS clock (set when the estimate is sent)."""
+    rewound: list[ChaserState] = []
+    """The chaser at t0, t0 - 0.1 s, ... back to the send (computed once, at the send)."""
     idle = {"seen": False}
 
     def on_diag(msg: DiagnosticArray) -> None:
@@ -97,17 +108,20 @@ def main() -> int:
 
     gnc.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
 
+    def now_s() -> float:
+        return gnc.get_clock().now().nanoseconds * 1e-9
+
     def publish_chaser() -> None:
-        stamp = gnc.get_clock().now().to_msg()
-        js = JointState(name=chaser.arm_joint_names, position=q_arm.tolist(), velocity=[0.0] * len(q_arm))
-        js.header.stamp = stamp
+        now = now_s()
+        if not rewound:  # before the estimate: the start state itself, stamped now
+            state = ChaserState(now, q_start, v_start)
+        else:  # the latest rewound state at or before now (at most 0.1 s old)
+            k = min(len(rewound) - 1, max(0, math.ceil((clock["t0"] - now) / 0.1)))
+            state = rewound[k] if rewound[k].stamp_s <= now else rewound[-1]
+        js, b = chaser_state_messages(chaser, state, "inertial")
         joints_pub.publish(js)
-        yaw = w_base * (time.monotonic() - clock["t0"]) if "t0" in clock else 0.0
-        b = Odometry()
-        b.header.stamp, b.header.frame_id, b.child_frame_id = stamp, "inertial", "base_link"
-        b.pose.pose.orientation.z, b.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-        b.twist.twist.angular.z = w_base
         base_pub.publish(b)
+
     pub = gnc.create_publisher(Odometry, "/target/odometry", QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
     try:
         # wait for the node to subscribe, then send the estimate once a second until a plan starts
@@ -120,18 +134,30 @@ def main() -> int:
                 print(f"demo: the node exited with code {proc.returncode}", file=sys.stderr)
                 return 1
             ready = idle["seen"] and pub.get_subscription_count()
-            if ready and (sent_at is None or time.monotonic() - sent_at > 5.0) and "traj" not in got:
-                clock.setdefault("t0", time.monotonic())
+            if ready and sent_at is None:
+                now = now_s()
+                clock["t0"] = now + LEAD_S
+                state = ChaserState(clock["t0"], q_start, v_start)
+                rewound.append(state)
+                while state.stamp_s > now - 0.2:
+                    state = rewind(chaser, state, 0.1)
+                    rewound.append(state)
+                publish_chaser()
                 o = Odometry()
-                o.header.stamp = gnc.get_clock().now().to_msg()
+                o.header.stamp = to_time(now)
                 o.header.frame_id = "inertial"
                 o.child_frame_id = "target"
                 o.pose.pose.position.x, o.pose.pose.position.y = 0.3149, 5.2615
-                o.pose.pose.orientation.w = 1.0
-                o.twist.twist.angular.z = math.radians(-5.0)
+                yaw = -math.radians(SPIN_DEG_S) * (clock["t0"] - now)  # at the paper's pose (yaw 0) at t0
+                o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+                o.twist.twist.angular.z = math.radians(SPIN_DEG_S)
                 pub.publish(o)
                 sent_at = time.monotonic()
-                print("demo: GNC sent the target estimate (generic S/C, -5 deg/s flat spin) on /target/odometry", flush=True)
+                print(
+                    f"demo: GNC sent the target estimate (generic S/C, {SPIN_DEG_S} deg/s flat spin) on /target/odometry; "
+                    f"the capture window opens in {LEAD_S:.0f} s",
+                    flush=True,
+                )
         deadline = time.monotonic() + 5
         while time.monotonic() < deadline and not ("traj" in got and "momentum" in got):
             rclpy.spin_once(gnc, timeout_sec=0.1)

@@ -3,8 +3,9 @@
 usage: .venv/bin/python tools/make_test_bag.py [OUT]   (default test/data/gnc_sc_estimates)
 2 Hz for 10 s of nav_msgs/Odometry on /target/odometry, header.frame_id "inertial",
 child_frame_id "target", stamps from t = 1000 s (bag time = header stamp). The truth is the
-target of config/scenarios/paper_sc_target.yaml in its flat spin from the pose given there
-at t = 1000 s; the noise (seed 7) is Gaussian, 1 cm on the position, 0.2 deg on the
+target of config/scenarios/paper_sc_target.yaml in its flat spin, at the pose given there
+LEAD_S after the first estimate (a GNC estimating the target ahead of the capture window: the
+node's plan starts then, ``start_delay_s``); the noise (seed 7) is Gaussian, 1 cm on the position, 0.2 deg on the
 attitude and 0.05 deg/s on the body rates: a GNC filter's output, not raw measurements.
 """
 
@@ -26,6 +27,8 @@ T0_S = 1000
 RATE_HZ = 2.0
 DURATION_S = 10.0
 SEED = 7
+LEAD_S = 8.0
+"""The target is at the scenario's pose this long after the first estimate, s."""
 
 
 def main(out: Path) -> int:
@@ -46,7 +49,7 @@ def main(out: Path) -> int:
     msgs = []
     for k in range(int(DURATION_S * RATE_HZ)):
         t = k / RATE_HZ
-        st = motion.state_at(t)
+        st = motion.state_at(t - LEAD_S)
         R = pin.Quaternion(st.orientation[3], *st.orientation[:3]).toRotationMatrix()
         R_noisy = R @ pin.exp3(np.radians(0.2) * rng.normal(size=3))
         q = matrix_to_quat(R_noisy)

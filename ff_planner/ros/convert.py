@@ -12,6 +12,8 @@ import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Quaternion, Transform, Twist, Vector3
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -22,14 +24,16 @@ from ff_planner.request import CaptureRequest, TargetEstimate
 from ff_planner.ros.params import NodeConfig
 from ff_planner.ros.status import result_code
 from ff_planner.status import PlanStatus
-from ff_planner.target import TargetBody, matrix_to_quat
+from ff_planner.target import TargetBody, matrix_to_quat, quat_to_matrix
+from ff_planner.tracking import TrackingSettings
 from ff_planner.verify import VerifyTolerances
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
 __all__ = [
     "target_body",
     "capture_request",
-    "manoeuvre_start",
+    "start_time_s",
+    "tracking_settings",
     "joint_trajectory",
     "base_trajectory",
     "momentum_diagnostics",
@@ -38,6 +42,8 @@ __all__ = [
     "to_time",
     "to_seconds",
     "diagnostic_status",
+    "chaser_state_messages",
+    "target_odometry",
 ]
 
 
@@ -95,29 +101,24 @@ def verify_tolerances(cfg: NodeConfig) -> VerifyTolerances:
     )
 
 
-def start_time_s(estimate: TargetEstimate, cfg: NodeConfig, measured: ChaserState | None = None) -> float:
-    """The manoeuvre start on the node's clock, s: the estimate's stamp plus ``start_delay_s``,
-    or the measured chaser state's stamp if that is later (the chaser is never propagated
-    backwards in time; the target is propagated forward to the start instead)."""
-    start = estimate.stamp_s + float(cfg["start_delay_s"])
+def start_time_s(estimate: TargetEstimate, cfg: NodeConfig, earliest_s: float, measured: ChaserState | None = None) -> float:
+    """The manoeuvre start on the node's clock, s: the latest of the estimate's stamp plus
+    ``start_delay_s``, ``earliest_s`` (the clock when the plan is begun plus the latency
+    allowance, ``ff_planner.latency``) and the measured chaser state's stamp (the chaser is
+    never propagated backwards in time; the target is propagated forward to the start)."""
+    start = max(estimate.stamp_s + float(cfg["start_delay_s"]), float(earliest_s))
     return max(start, measured.stamp_s) if measured is not None else start
 
 
-def manoeuvre_start(estimate: TargetEstimate, cfg: NodeConfig, measured: ChaserState | None = None) -> Time:
-    """Stamp of the plan's t = 0 (``start_time_s``)."""
-    return to_time(start_time_s(estimate, cfg, measured))
-
-
 def capture_request(
-    cfg: NodeConfig, chaser: Chaser, body: TargetBody, estimate: TargetEstimate, measured: ChaserState | None = None
+    cfg: NodeConfig, chaser: Chaser, body: TargetBody, estimate: TargetEstimate, start_s: float, measured: ChaserState | None = None
 ) -> CaptureRequest:
-    """A live request at the manoeuvre start (``start_time_s``): the target propagated there
-    (torque-free), and the chaser either ``measured`` (propagated from its stamp to the
-    start with the arm at its measured rates and the base on momentum conservation,
-    ``ff_planner.chaser_state.propagate``; the plan conserves its momentum) or, if None, as
-    the parameters assume it (the arm at rest, Eq. 12 pre-load)."""
+    """A live request starting at clock time ``start_s`` (``start_time_s``): the target
+    propagated there (torque-free), and the chaser either ``measured`` (propagated from its
+    stamp to the start with the arm at its measured rates and the base on momentum
+    conservation, ``ff_planner.chaser_state.propagate``; the plan conserves its momentum) or,
+    if None, as the parameters assume it (the arm at rest, Eq. 12 pre-load)."""
     t_max = cfg["kinetic_energy_max_j"]
-    start_s = start_time_s(estimate, cfg, measured)
     if measured is not None:
         at_start = propagate(chaser, measured, start_s - measured.stamp_s)
         q0, v0 = at_start.q, at_start.v
@@ -137,6 +138,11 @@ def capture_request(
         mayer_omega_unit=cfg["mayer_omega_unit"],
         sample_period_s=cfg["sample_period_s"],
     )
+
+
+def tracking_settings(cfg: NodeConfig) -> TrackingSettings:
+    """The ``tracking.*`` parameters."""
+    return TrackingSettings(tf_band_s=cfg["tracking.tf_band_s"], min_horizon_s=cfg["tracking.min_horizon_s"])
 
 
 def joint_trajectory(plan: Plan, stamp: Time, frame_id: str, point_period_s: float = 0.05) -> JointTrajectory:
@@ -248,6 +254,47 @@ def markers(plan: Plan, stamp: Time, frame_id: str) -> MarkerArray:
         m.header.stamp = stamp
         m.header.frame_id = frame_id
     return MarkerArray(markers=[path, body, grasp])
+
+
+def chaser_state_messages(chaser: Chaser, state: ChaserState, frame_id: str, base_frame: str = "base_link") -> tuple[JointState, Odometry]:
+    """The chaser's ``joint_states`` and ``chaser/odometry`` for a state (what a simulated
+    plant, a GNC stack and the arm's drivers publish; the inverse of
+    ``validate.check_chaser_state``): the base pose in ``frame_id``, its twist in the base frame
+    (nav_msgs' convention, Pinocchio's LOCAL base velocity), the arm joints by name."""
+    stamp = to_time(state.stamp_s)
+    nqb, nb = chaser.nq_base, chaser.nv_base
+    joints = JointState(
+        name=list(chaser.arm_joint_names), position=state.q[nqb:].tolist(), velocity=state.v[nb:].tolist()
+    )
+    joints.header.stamp = stamp
+    odom = Odometry(child_frame_id=base_frame)
+    odom.header.stamp, odom.header.frame_id = stamp, frame_id
+    qb, vb = state.q[:nqb], state.v[:nb]
+    if chaser.planar:  # (x, y, cos, sin), (vx, vy, w) in the base frame
+        yaw = float(np.arctan2(qb[3], qb[2]))
+        position, quat = np.array([qb[0], qb[1], 0.0]), np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
+        linear, angular = np.array([vb[0], vb[1], 0.0]), np.array([0.0, 0.0, vb[2]])
+    else:  # (p, quaternion x y z w), (v, w) in the base frame
+        position, quat, linear, angular = qb[:3], qb[3:7], vb[:3], vb[3:6]
+    odom.pose.pose.position = Point(x=float(position[0]), y=float(position[1]), z=float(position[2]))
+    odom.pose.pose.orientation = Quaternion(x=float(quat[0]), y=float(quat[1]), z=float(quat[2]), w=float(quat[3]))
+    odom.twist.twist = Twist(linear=_vec(linear), angular=_vec(angular))
+    return joints, odom
+
+
+def target_odometry(estimate: TargetEstimate, frame_id: str, child_frame_id: str = "target") -> Odometry:
+    """A target estimate as ``target/odometry`` (what a GNC stack publishes; the inverse of
+    ``validate.check_odometry``): the centre-of-mass pose in ``frame_id``, the twist in the
+    target body frame (nav_msgs' convention)."""
+    odom = Odometry(child_frame_id=child_frame_id)
+    odom.header.stamp, odom.header.frame_id = to_time(estimate.stamp_s), frame_id
+    quat = np.asarray(estimate.orientation, dtype=float)
+    R = quat_to_matrix(quat)
+    p = estimate.com_position
+    odom.pose.pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+    odom.pose.pose.orientation = Quaternion(x=float(quat[0]), y=float(quat[1]), z=float(quat[2]), w=float(quat[3]))
+    odom.twist.twist = Twist(linear=_vec(R.T @ estimate.com_velocity), angular=_vec(R.T @ estimate.angular_velocity))
+    return odom
 
 
 def diagnostic_status(level: bytes, message: str, values: dict[str, str]) -> DiagnosticStatus:

@@ -17,6 +17,7 @@ on ``~/plan_result``), at most one per ``min_replan_period_s``.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import os
 import signal
 import sys
@@ -25,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
@@ -39,6 +41,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import FFPlannerError, RefusedInput
+from ff_planner.latency import LatencyAllowance
 from ff_planner.model import Chaser, load_chaser
 from ff_planner.paths import resolve_repo_path
 from ff_planner.plan import Plan
@@ -50,6 +53,7 @@ from ff_planner.ros.status import diagnostic_level
 from ff_planner.ros.validate import check_chaser_state, check_odometry, check_request
 from ff_planner.service import PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
+from ff_planner.tracking import Executing, Schedule, join_jump, join_request
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
 __all__ = ["FFPlannerNode", "main", "ESTIMATE_QOS", "RESULT_QOS", "LATCHED_QOS"]
@@ -59,6 +63,10 @@ ESTIMATE_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, hi
 REQUEST_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 RESULT_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 """Reliable, deep enough for a burst of requests."""
+JOIN_JUMP_RAD = 1e-6
+JOIN_JUMP_RAD_S = 1e-4
+"""A tracking re-plan whose first point is further than this from the executing trajectory at
+the join is not published (issue #10: continuous joins)."""
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """Transient local: late subscribers (RViz, Foxglove, a controller) get the last plan."""
 
@@ -128,6 +136,10 @@ class FFPlannerNode(Node):
         self._service_structure: tuple[Any, ...] | None = None
         self._warm_plan: Plan | None = None
         """The last solved plan of the current service structure: an estimate's warm start."""
+        self._executing: Schedule | None = None
+        """The trajectories published for the approach under way (node clock): what a tracking
+        re-plan joins."""
+        self._latency = LatencyAllowance(self._cfg["latency_allowance_s"], learn=self._cfg["learn_latency_allowance"])
         self.plans_done = 0
         self._worker = threading.Thread(target=self._run, name="ff_planner_worker", daemon=True)
         self._worker.start()
@@ -256,6 +268,9 @@ class FFPlannerNode(Node):
     def _take_job(self) -> _Job | None:
         if self._jobs:
             return self._jobs.popleft()
+        if self._latest_estimate is not None and self._holding(self.config(), self._now_s()):
+            self._latest_estimate = None  # contact is too near for another re-plan: the executing one goes on
+            return None
         if self._estimate_due():
             job, self._latest_estimate = self._latest_estimate, None
             self._last_estimate_plan = self._now_s()
@@ -264,10 +279,13 @@ class FFPlannerNode(Node):
 
     def _estimate_due(self) -> bool:
         """An estimate waits and its replan period has passed (on the node's clock: sim time
-        when replaying a bag)."""
+        when replaying a bag): ``1 / tracking_rate_hz`` while tracking, else
+        ``min_replan_period_s``."""
         if self._latest_estimate is None:
             return False
-        return self._now_s() - self._last_estimate_plan >= self.config()["min_replan_period_s"]
+        cfg, now = self.config(), self._now_s()
+        period = 1.0 / cfg["tracking_rate_hz"] if self._tracking(cfg, now) else cfg["min_replan_period_s"]
+        return now - self._last_estimate_plan >= period
 
     def _ensure_service(self, cfg: NodeConfig) -> PlanningService:
         """The planning service for ``cfg``: built once (NLPs included), reconfigured when a
@@ -285,6 +303,7 @@ class FFPlannerNode(Node):
         elif self._service_structure != cfg.structure():
             self._state = "building the NLPs"
             self._warm_plan = None
+            self._executing = None
             self.service.reconfigure(settings, grasp_frame=cfg["grasp_frame"])
         self._service_structure = cfg.structure()
         return self.service
@@ -305,13 +324,32 @@ class FFPlannerNode(Node):
         except RefusedInput as exc:
             self._answer(job, PlanStatus.REFUSED, str(exc))
             return
+        begun = self._now_s()
+        self._latency.configure(cfg["latency_allowance_s"], cfg["learn_latency_allowance"])
+        allowance = self._latency.allowance_s()
+        executing = self._executing if job.kind == "estimate" and self._tracking(cfg, begun) else None
+        warm: Plan | None
         try:
             body = convert.target_body(cfg, job.request)
-            request = convert.capture_request(cfg, service.chaser, body, estimate, measured)
-            warm = self._warm_plan if cfg["warm_start"] and job.kind == "estimate" else None
+            if executing is not None:
+                if measured is None:
+                    raise RefusedInput("tracking re-plans need chaser_state_source: measured (the base is not known otherwise)")
+                start_s = max(begun + allowance, executing.latest.start_s)
+                base = convert.capture_request(cfg, service.chaser, body, estimate, start_s)
+                join = join_request(service.chaser, base, executing, measured, start_s, base.target_state, convert.tracking_settings(cfg))
+                request, warm = join.request, join.warm_start
+            else:
+                start_s = convert.start_time_s(estimate, cfg, begun + allowance, measured)
+                request = convert.capture_request(cfg, service.chaser, body, estimate, start_s, measured)
+                warm = self._warm_plan if cfg["warm_start"] and job.kind == "estimate" else None
+            self.get_logger().info(
+                f"planning {job.request_id or 'an estimate'} stamped {estimate.stamp_s:.3f} s "
+                f"(spin {np.degrees(np.linalg.norm(estimate.angular_velocity)):.3f} deg/s): start at {start_s:.3f} s, "
+                f"{start_s - begun:.2f} s ahead" + (f", joining the trajectory ending at {executing.end_s:.3f} s" if executing else "")
+            )
             plan = service.plan(
                 request,
-                name=job.request_id or "estimate",
+                name=job.request_id or ("tracking" if executing is not None else "estimate"),
                 time_limit_s=cfg["solver_time_limit_s"],
                 warm_start=warm,
                 tolerances=convert.verify_tolerances(cfg),
@@ -319,10 +357,32 @@ class FFPlannerNode(Node):
         except FFPlannerError as exc:
             self._answer(job, PlanStatus.REFUSED, str(exc))
             return
-        stamp = convert.manoeuvre_start(estimate, cfg, measured)
+        ready = self._now_s()
+        self._latency.record(ready - begun)
+        values = {"start_in_s": f"{start_s - ready:.3f}", "latency_allowance_s": f"{allowance:.3f}", "tracking": str(executing is not None)}
+        if plan.solved and executing is not None:
+            jump_q, jump_v = join_jump(plan, executing, start_s)
+            values.update(join_jump_rad=f"{jump_q:.2e}", join_jump_rad_s=f"{jump_v:.2e}")
+            if jump_q > JOIN_JUMP_RAD or jump_v > JOIN_JUMP_RAD_S:
+                plan = dataclasses.replace(
+                    plan,
+                    status=PlanStatus.VERIFICATION_FAILED,
+                    status_text=f"the re-plan jumps at the join: {jump_q:.2e} rad, {jump_v:.2e} rad/s "
+                    f"(at most {JOIN_JUMP_RAD} rad, {JOIN_JUMP_RAD_S} rad/s)",
+                )
+        if plan.solved and ready > start_s:
+            plan = dataclasses.replace(
+                plan,
+                status=PlanStatus.LATE,
+                status_text=f"solved and verified {ready - begun:.2f} s after it was begun, {ready - start_s:.2f} s after its "
+                f"start: not published (latency allowance {allowance:.2f} s, now {self._latency.allowance_s():.2f} s)",
+            )
+        stamp = convert.to_time(start_s)
         frame = cfg["inertial_frame"]
         if plan.solved:
             self._warm_plan = plan
+            sent = Executing(plan, start_s)
+            self._executing = executing.then(sent, ready) if executing is not None else Schedule((sent,))
             self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame, cfg["trajectory_point_period_s"]))
             self._pub_base.publish(convert.base_trajectory(plan, stamp, frame))
             self._pub_momentum.publish(convert.momentum_diagnostics(plan, stamp, frame, job.request_id))
@@ -330,7 +390,19 @@ class FFPlannerNode(Node):
         self.plans_done += 1
         if cfg["output_dir"]:
             self._write_plan(plan, cfg)
-        self._answer(job, plan.status, plan.status_text, plan=plan)
+        self._answer(job, plan.status, plan.status_text, plan=plan, extra=values)
+
+    def _tracking(self, cfg: NodeConfig, now_s: float) -> bool:
+        """A published trajectory is executing (or about to) and tracking is on."""
+        return cfg["tracking_rate_hz"] > 0 and self._executing is not None and now_s < self._executing.end_s
+
+    def _holding(self, cfg: NodeConfig, now_s: float) -> bool:
+        """Tracking, but too near contact for another re-plan (``tracking.min_horizon_s``)."""
+        if not self._tracking(cfg, now_s):
+            return False
+        assert self._executing is not None
+        join = max(now_s + self._latency.allowance_s(), self._executing.latest.start_s)
+        return self._executing.end_s - join < cfg["tracking.min_horizon_s"]
 
     def _write_plan(self, plan: Plan, cfg: NodeConfig) -> None:
         out = resolve_repo_path(cfg["output_dir"])
@@ -338,7 +410,7 @@ class FFPlannerNode(Node):
         plot_plan(plan, out / "plan.png")
         self.get_logger().info(f"wrote {out / 'plan.json'} and {out / 'plan.png'}")
 
-    def _answer(self, job: _Job, status: PlanStatus, text: str, plan: Plan | None = None) -> None:
+    def _answer(self, job: _Job, status: PlanStatus, text: str, plan: Plan | None = None, extra: dict[str, str] | None = None) -> None:
         """One PlanResult (requests; estimates that were planned or superseded) and one
         diagnostic status per outcome."""
         stamp = self.get_clock().now().to_msg()
@@ -355,6 +427,7 @@ class FFPlannerNode(Node):
                 l_b_final_norm=f"{plan.summary.L_b_tf_norm:.4f}",
                 warm_started=str(plan.solve.warm_started),
             )
+        values.update(extra or {})
         self._last = {"status": str(status), "message": text}
         self._diagnose(diagnostic_level(status), f"{status}: {text}", values)
 

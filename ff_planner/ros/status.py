@@ -20,6 +20,7 @@ STATUS_TABLE: dict[PlanStatus, tuple[int, bytes]] = {
     PlanStatus.CANCELLED: (PlanResult.STATUS_CANCELLED, _WARN),
     PlanStatus.REFUSED: (PlanResult.STATUS_REFUSED, _WARN),
     PlanStatus.SUPERSEDED: (PlanResult.STATUS_SUPERSEDED, _OK),
+    PlanStatus.LATE: (PlanResult.STATUS_LATE, _WARN),
     PlanStatus.VERIFICATION_FAILED: (PlanResult.STATUS_VERIFICATION_FAILED, _ERROR),
     PlanStatus.ERROR: (PlanResult.STATUS_ERROR, _ERROR),
 }

@@ -19,12 +19,14 @@ import math
 import numpy as np
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import RefusedInput, RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.prechecks import PLANE_OFFSET_M, PLANE_SPEED_MPS, PLANE_TILT_DEG
 from ff_planner.request import TargetEstimate
+from ff_planner.sim.sampled import SampledTrajectory
 from ff_planner.target import inertia_problem, quat_to_matrix
 from ff_planner_msgs.msg import PlanRequest
 
@@ -213,3 +215,34 @@ def check_chaser_state(
         return ChaserState.checked(chaser, stamps["chaser/odometry"], q, v_full, "measured chaser")
     except RequestError as exc:
         raise RefusedInput(str(exc)) from exc
+
+
+def check_joint_trajectory(msg: JointTrajectory, joint_names: list[str], where: str = "joint_trajectory") -> SampledTrajectory:
+    """A received JointTrajectory as the plant's reference: every joint of ``joint_names`` by
+    name (reordered), positions and velocities at every point (effort optional), finite,
+    strictly increasing ``time_from_start`` from 0; raises RefusedInput with the reason."""
+    names = list(msg.joint_names)
+    missing = [j for j in joint_names if j not in names]
+    if missing:
+        raise RefusedInput(f"{where}: no {missing} (the arm's joints are {joint_names})")
+    order = [names.index(j) for j in joint_names]
+    n = len(msg.points)
+    if n < 2:
+        raise RefusedInput(f"{where}: {n} points (at least 2)")
+    t = np.empty(n)
+    q, v, tau = (np.zeros((n, len(joint_names))) for _ in range(3))
+    for k, p in enumerate(msg.points):
+        t[k] = p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+        if len(p.positions) != len(names) or len(p.velocities) != len(names):
+            raise RefusedInput(f"{where}: point {k} has {len(p.positions)} positions and {len(p.velocities)} velocities for {len(names)} joints")
+        if len(p.effort) not in (0, len(names)):
+            raise RefusedInput(f"{where}: point {k} has {len(p.effort)} efforts for {len(names)} joints")
+        q[k] = [p.positions[i] for i in order]
+        v[k] = [p.velocities[i] for i in order]
+        if len(p.effort):
+            tau[k] = [p.effort[i] for i in order]
+    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    try:
+        return SampledTrajectory(stamp, t, q, v, tau).checked()
+    except RequestError as exc:
+        raise RefusedInput(f"{where}: {exc}") from exc

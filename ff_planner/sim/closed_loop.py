@@ -158,7 +158,7 @@ class SimResult:
         }
 
 
-def _axis_error_deg(R_tool: np.ndarray, axis: np.ndarray) -> float:
+def axis_error_deg(R_tool: np.ndarray, axis: np.ndarray) -> float:
     a = axis / np.linalg.norm(axis)
     return math.degrees(math.acos(float(np.clip(R_tool[:, TOOL_AXIS] @ a, -1.0, 1.0))))
 
@@ -301,7 +301,7 @@ def simulate(
         time_s=plant.t,
         position_error_m=float(np.linalg.norm(tool.translation - g_pos)),
         velocity_error_mps=float(np.linalg.norm(twist.linear - g_vel)),
-        axis_error_deg=_axis_error_deg(tool.rotation, g_axis),
+        axis_error_deg=axis_error_deg(tool.rotation, g_axis),
     )
     say(
         f"  contact at t = {contact.time_s:.3f} s: {1000 * contact.position_error_m:.1f} mm, "

@@ -75,6 +75,11 @@ class Plant:
         self.q, self.v = x[:nq], x[nq:]
         self.t += dt
 
+    def base_placement(self) -> pin.SE3:
+        """The base's pose, world (the root joint's placement)."""
+        pin.forwardKinematics(self.model, self.data, self.q)
+        return self.data.oMi[1].copy()
+
     def tool(self) -> tuple[pin.SE3, pin.Motion]:
         """The grasp frame's pose and velocity (LOCAL_WORLD_ALIGNED), world."""
         fid = self.chaser.grasp_frame_id()

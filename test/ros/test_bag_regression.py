@@ -32,8 +32,13 @@ OUTPUTS = {
 }
 
 
-def run_replay(bag: Path, out: Path, rate: float = 2.0) -> dict[str, list]:
-    """Replay ``bag`` into a fresh node (use_sim_time), record its outputs into ``out``."""
+def run_replay(bag: Path, out: Path, rate: float = 0.5) -> dict[str, list]:
+    """Replay ``bag`` into a fresh node (use_sim_time), record its outputs into ``out``.
+
+    At rate 0.5 the bag's clock runs at half the wall clock's, so the first plan (a few
+    seconds of wall time) is ready well within the bag's 8 s lead (``tools/make_test_bag.py``):
+    it starts 8 s of bag time after its estimate (``start_delay_s``; the latency allowance of
+    1 s is shorter), deterministically, and is not late."""
     ctx = Context()
     rclpy.init(context=ctx)
     # one estimate-triggered plan per 60 s of bag time: the first estimate only
@@ -42,6 +47,9 @@ def run_replay(bag: Path, out: Path, rate: float = 2.0) -> dict[str, list]:
         Parameter("use_sim_time", value=True),
         Parameter("min_replan_period_s", value=60.0),
         Parameter("chaser_state_source", value="assumed"),
+        Parameter("start_delay_s", value=8.0),
+        Parameter("latency_allowance_s", value=1.0),
+        Parameter("learn_latency_allowance", value=False),
     ]
     node = FFPlannerNode(context=ctx, parameter_overrides=overrides)
     player = Node("bag_player", context=ctx)
@@ -96,9 +104,9 @@ def test_bag_replay_matches_expectations(replayed: dict[str, list]) -> None:
     assert first.final_time_s == pytest.approx(exp["t_f_s"], abs=exp["t_f_tol_s"])
     assert first.l_b_final_norm <= exp["l_b_final_norm_max"]
     assert first.final_position_error_m <= 0.002 and first.final_velocity_error_mps <= 0.002  # verification tolerances
-    # the planned manoeuvre starts at the estimate's (bag, sim) time
+    # the planned manoeuvre starts start_delay_s (8 s) after the estimate's (bag, sim) time
     traj = replayed["/ff_planner/joint_trajectory"][0]
-    assert traj.header.stamp.sec == exp["first_stamp_sec"]
+    assert traj.header.stamp.sec == exp["first_stamp_sec"] and traj.header.stamp.nanosec == 0
     final = np.degrees(traj.points[-1].positions)
     np.testing.assert_allclose(final, exp["final_joint_positions_deg"], atol=exp["joint_tol_deg"])
     mom = replayed["/ff_planner/momentum"][0]

@@ -81,3 +81,29 @@ def test_a_bad_state_is_refused_with_the_reason(planar_chaser, change, reason) -
 def _with(msg, path: str, value):
     _set(msg, path, value)
     return msg
+
+
+def test_a_state_published_as_messages_comes_back_through_the_door(planar_chaser, chaser) -> None:
+    """``convert.chaser_state_messages`` (what the simulator and the demo publish) is the
+    inverse of ``check_chaser_state``, planar and 3D; a changed message does not come back."""
+    from ff_planner.chaser_state import ChaserState
+    from ff_planner.ros.convert import chaser_state_messages
+
+    for ch, seed in ((planar_chaser, 1), (chaser, 2)):
+        rng = np.random.default_rng(seed)
+        q = ch.configuration(0.5 * (ch.q_arm_lower + ch.q_arm_upper) + 0.1)
+        if not ch.planar:
+            q[3:7] = np.array([0.1, -0.2, 0.3, 0.9]) / np.linalg.norm([0.1, -0.2, 0.3, 0.9])
+        else:
+            q[:4] = [0.4, -0.3, math.cos(0.7), math.sin(0.7)]
+        v = 0.02 * rng.normal(size=ch.model.nv)
+        if ch.planar:
+            v[:3] = [0.01, -0.02, 0.03]
+        state = ChaserState(NOW - 0.1, q, v)
+        js, o = chaser_state_messages(ch, state, "inertial")
+        back = _check(ch, js, o)
+        assert back.stamp_s == pytest.approx(state.stamp_s, abs=1e-9)
+        np.testing.assert_allclose(back.q, q, atol=1e-12)
+        np.testing.assert_allclose(back.v, v, atol=1e-12)
+        o.twist.twist.angular.z += 0.01
+        assert np.abs(_check(ch, js, o).v - v).max() == pytest.approx(0.01, abs=1e-12)

@@ -31,6 +31,8 @@ from ff_planner.ros.params import SPECS, defaults
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
 SC_COM = (0.3149, 5.2615)  # the paper's generic S/C target: nozzle at r_gf, pointing at the chaser
+LEAD_S = 20.0
+"""The shared node's start_delay_s: a plan starts this long after its estimate's stamp, s."""
 
 
 class Harness:
@@ -38,7 +40,14 @@ class Harness:
         self.ctx = Context()
         rclpy.init(context=self.ctx)
         # the shared node plans for the assumed chaser; the measured one is tested on its own
-        self.overrides = {"chaser_state_source": "assumed"}
+        # plans start LEAD_S after the estimate's stamp (longer than a plan takes, so none is
+        # late) and the estimates describe a target reaching the paper's pose then
+        self.overrides = {
+            "chaser_state_source": "assumed",
+            "start_delay_s": LEAD_S,
+            "latency_allowance_s": 1.0,
+            "learn_latency_allowance": False,
+        }
         self.node = FFPlannerNode(context=self.ctx, parameter_overrides=[Parameter(k, value=v) for k, v in self.overrides.items()])
         self.client = Node("gnc_test_client", context=self.ctx)
         self.results: list[PlanResult] = []
@@ -72,14 +81,17 @@ class Harness:
             time.sleep(0.02)
         return done()
 
-    def odometry(self, **kw: float) -> Odometry:
+    def odometry(self, spin_deg_s: float = -5.0, lead_s: float = LEAD_S) -> Odometry:
+        """The paper's S/C target as estimated now: spinning at ``spin_deg_s`` and at the
+        paper's pose (yaw 0) ``lead_s`` after the stamp."""
         o = Odometry()
-        o.header.frame_id = kw.pop("frame", "inertial") if "frame" in kw else "inertial"
+        o.header.frame_id = "inertial"
         o.child_frame_id = "target"
         o.header.stamp = self.node.get_clock().now().to_msg()
         o.pose.pose.position.x, o.pose.pose.position.y = SC_COM
-        o.pose.pose.orientation.w = 1.0
-        o.twist.twist.angular.z = math.radians(-5.0)
+        yaw = -math.radians(spin_deg_s) * lead_s
+        o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        o.twist.twist.angular.z = math.radians(spin_deg_s)
         return o
 
     def request(self, request_id: str, odom: Odometry | None = None) -> PlanRequest:
@@ -156,7 +168,7 @@ def test_estimate_gives_a_valid_trajectory(h: Harness) -> None:
 BAD = {
     "wrong_frame": (lambda o: setattr(o.header, "frame_id", "map"), "inertial frame"),
     "nan_position": (lambda o: setattr(o.pose.pose.position, "x", float("nan")), "non-finite"),
-    "zero_quaternion": (lambda o: setattr(o.pose.pose.orientation, "w", 0.0), "zero quaternion"),
+    "zero_quaternion": (lambda o: [setattr(o.pose.pose.orientation, c, 0.0) for c in "xyzw"], "zero quaternion"),
     "non_unit_quaternion": (lambda o: setattr(o.pose.pose.orientation, "w", 1.2), "not a unit quaternion"),
     "stale": (lambda o: setattr(o.header.stamp, "sec", o.header.stamp.sec - 60), "stale"),
     "spin_too_fast": (lambda o: setattr(o.twist.twist.angular, "z", math.radians(90.0)), "spin rate"),
@@ -211,7 +223,8 @@ def test_request_with_bad_fields_and_then_a_good_one(h: Harness) -> None:
 
 def test_slightly_off_quaternion_is_normalised(h: Harness) -> None:
     odom = h.odometry()
-    odom.pose.pose.orientation.w = 1.0004
+    o = odom.pose.pose.orientation
+    o.z, o.w = 1.0004 * o.z, 1.0004 * o.w
     h.requests.publish(h.request("normalised", odom))
     assert _result_for(h, "normalised").status == PlanResult.STATUS_SOLVED
 
@@ -388,11 +401,9 @@ def test_start_delay_propagates_the_target_and_stamps_the_trajectory(h: Harness)
         # undelayed tests see it, so the plan must be the same manoeuvre
         h.requests.publish(h.request("undelayed-reference"))
         reference = _result_for(h, "undelayed-reference")
-        (res,) = h.set_params(start_delay_s=1.5)
+        (res,) = h.set_params(start_delay_s=LEAD_S + 1.5)
         assert res.successful
-        odom = h.odometry()
-        yaw = math.radians(5.0 * 1.5)
-        odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        odom = h.odometry(lead_s=LEAD_S + 1.5)
         n = len(h.trajectories)
         h.requests.publish(h.request("delayed", odom))
         result = _result_for(h, "delayed")
@@ -401,9 +412,9 @@ def test_start_delay_propagates_the_target_and_stamps_the_trajectory(h: Harness)
         assert h.wait(lambda: len(h.trajectories) > n, 10)
         stamp = h.trajectories[-1].header.stamp
         sent = odom.header.stamp
-        assert (stamp.sec + 1e-9 * stamp.nanosec) - (sent.sec + 1e-9 * sent.nanosec) == pytest.approx(1.5, abs=1e-6)
+        assert (stamp.sec + 1e-9 * stamp.nanosec) - (sent.sec + 1e-9 * sent.nanosec) == pytest.approx(LEAD_S + 1.5, abs=1e-6)
     finally:
-        h.set_params(start_delay_s=0.0)
+        h.set_params(start_delay_s=LEAD_S)
 
 
 def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harness) -> None:
@@ -437,8 +448,7 @@ def test_an_estimate_is_planned_warm_from_the_last_solved_plan(h: Harness) -> No
     try:
         for spin_deg_s, warm in ((-5.0, None), (-5.1, "True")):
             n, k = len(h.trajectories), len(warm_flags())
-            odom = h.odometry()
-            odom.twist.twist.angular.z = math.radians(spin_deg_s)
+            odom = h.odometry(spin_deg_s)
             h.estimates.publish(odom)
             assert h.wait(lambda n=n: len(h.trajectories) > n, 120), "no trajectory for a good estimate"
             assert h.wait(lambda k=k: len(warm_flags()) > k, 10)
@@ -455,26 +465,25 @@ def test_an_estimate_is_planned_warm_from_the_last_solved_plan(h: Harness) -> No
         h.set_params(min_replan_period_s=5.0, warm_start=True)
 
 
-def _publish_chaser(h: Harness, *, age_s: float = 0.0, drop_joint: bool = False, w_base: float | None = None) -> np.ndarray:
-    """The chaser's measured state as its drivers and GNC publish it: the arm at rest at the
-    paper's angles, the base at the origin turning with the Eq. 12 pre-load. Returns q_arm."""
-    from builtin_interfaces.msg import Time
-
+def _publish_chaser(h: Harness, start_s: float, *, age_s: float = 0.0, drop_joint: bool = False) -> np.ndarray:
+    """The chaser's measured state as its drivers and GNC publish it, stamped now - ``age_s``:
+    the chaser that reaches the paper's start at clock time ``start_s`` (base at the origin,
+    turning with the Eq. 12 pre-load; the arm at rest at the paper's angles), rewound from
+    there (``chaser_state.rewind``). Returns q_arm."""
+    from ff_planner.chaser_state import ChaserState, propagate, rewind
     from ff_planner.momentum import preload_base_velocity
+    from ff_planner.ros.convert import chaser_state_messages
 
     chaser = h.node.chaser
     q_arm = np.radians([-60.0, 45.0, 45.0, -30.0])
-    if w_base is None:
-        w_base = float(preload_base_velocity(chaser, chaser.configuration(q_arm), np.array([0, 0, 579.28 * math.radians(-5.0)]))[2])
+    q = chaser.configuration(q_arm)
+    at_start = ChaserState(start_s, q, preload_base_velocity(chaser, q, np.array([0, 0, 579.28 * math.radians(-5.0)])))
     now = h.node.get_clock().now().nanoseconds * 1e-9 - age_s
-    stamp = Time(sec=int(now), nanosec=int((now % 1) * 1e9))
-    names = chaser.arm_joint_names[1:] if drop_joint else chaser.arm_joint_names
-    js = JointState(name=names, position=q_arm[-len(names):].tolist(), velocity=[0.0] * len(names))
-    js.header.stamp = stamp
-    b = Odometry()
-    b.header.stamp, b.header.frame_id, b.child_frame_id = stamp, "inertial", "base_link"
-    b.pose.pose.orientation.w = 1.0
-    b.twist.twist.angular.z = w_base
+    state = rewind(chaser, at_start, start_s - now)  # seconds of RK4 steps on a loaded machine: then forward to now
+    state = propagate(chaser, state, h.node.get_clock().now().nanoseconds * 1e-9 - age_s - now)
+    js, b = chaser_state_messages(chaser, state, "inertial")
+    if drop_joint:
+        js.name, js.position, js.velocity = js.name[1:], js.position[1:], js.velocity[1:]
     h.joint_states.publish(js)
     h.chaser_odometry.publish(b)
     return q_arm
@@ -488,35 +497,42 @@ def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_i
         none = _result_for(h, "measured-none")
         assert none.status == PlanResult.STATUS_REFUSED and "no measured chaser state" in none.status_text, none.status_text
         # stale, then a joint missing
-        _publish_chaser(h, age_s=5.0)
+        start = h.node.get_clock().now().nanoseconds * 1e-9 + LEAD_S
+        _publish_chaser(h, start, age_s=5.0)
         assert h.wait(lambda: h.node._chaser_odometry is not None, 5)
         h.requests.publish(h.request("measured-stale"))
         stale = _result_for(h, "measured-stale")
         assert stale.status == PlanResult.STATUS_REFUSED and "stale" in stale.status_text, stale.status_text
-        _publish_chaser(h, drop_joint=True)
+        _publish_chaser(h, start, drop_joint=True)
         time.sleep(0.3)
         h.requests.publish(h.request("measured-partial"))
         partial = _result_for(h, "measured-partial")
         assert partial.status == PlanResult.STATUS_REFUSED and "joint_1" in partial.status_text, partial.status_text
-        # fresh and complete: planned from it, the trajectory starts at the measured joints;
-        # the chaser state is newer than the estimate, so the manoeuvre starts at its stamp
-        # (the estimate is propagated forward to it, the chaser never backward)
-        before = len(h.trajectories)
+        # fresh and complete: planned from it. The manoeuvre starts LEAD_S after the estimate's
+        # stamp (start_delay_s); the chaser, measured 0.2 s after the estimate, is propagated
+        # there, where it is the paper's: the trajectory starts at the measured joints (held at
+        # rest) and the plan conserves the measured momentum
+        before, n_mom = len(h.trajectories), len(h.momenta)
         estimate = h.odometry()
+        start = estimate.header.stamp.sec + 1e-9 * estimate.header.stamp.nanosec + LEAD_S
         time.sleep(0.2)
-        q_arm = _publish_chaser(h)
+        q_arm = _publish_chaser(h, start)
         assert h.wait(lambda: h.node._joint_states is not None and list(h.node._joint_states.name) == h.node.chaser.arm_joint_names, 5)
-        chaser_stamp = h.node._chaser_odometry.header.stamp
         h.requests.publish(h.request("measured-good", estimate))
         good = _result_for(h, "measured-good")
         assert good.status == PlanResult.STATUS_SOLVED, good.status_text
-        assert h.wait(lambda: len(h.trajectories) > before, 10)
+        assert h.wait(lambda: len(h.trajectories) > before and len(h.momenta) > n_mom, 10)
         traj = h.trajectories[-1]
         np.testing.assert_allclose(traj.points[0].positions, q_arm, atol=1e-9)
+        np.testing.assert_allclose(traj.points[0].velocities, 0.0, atol=1e-9)
+
         def secs(stamp) -> float:
             return stamp.sec + 1e-9 * stamp.nanosec
 
-        assert secs(traj.header.stamp) == pytest.approx(secs(chaser_stamp), abs=1e-6)  # float seconds round the ns
-        assert secs(chaser_stamp) > secs(estimate.header.stamp) + 0.1
+        assert secs(traj.header.stamp) == pytest.approx(start, abs=1e-6)  # float seconds round the ns
+        # the measured momentum is the paper's pre-load: L = -L_t, so the base ends near rest
+        m = h.momenta[-1]
+        L = np.array([m.l_b[0].z + m.l_bm[0].z + m.l_p[0].z])
+        assert L[0] == pytest.approx(-579.28 * math.radians(-5.0), rel=1e-6)
     finally:
         assert all(r.successful for r in h.set_params(chaser_state_source="assumed"))

@@ -8,6 +8,7 @@ uint8 STATUS_VERIFICATION_FAILED=4  # a plan was found but failed re-simulation,
 uint8 STATUS_SUPERSEDED=5           # a newer estimate replaced this one before it was planned
 uint8 STATUS_ERROR=6                # an internal error; status_text says where
 uint8 STATUS_CANCELLED=7            # the plan was cancelled while it ran
+uint8 STATUS_LATE=8                 # solved and verified, but ready after its planned start: not published
 
 std_msgs/Header header              # stamp: time the result was produced; frame_id: inertial frame
 string request_id                   # the PlanRequest answered; "" for plans started by an estimate

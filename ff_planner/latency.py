@@ -1,0 +1,60 @@
+"""The latency allowance: how far ahead of "now" a plan is started (issue #10, item 2).
+
+A plan begun at clock time t_b starts (its t = 0) at t_b + allowance or later, with the chaser
+and the target propagated there, so that it is published before it starts. The allowance is
+a floor (a parameter) raised, when learning, to ``margin`` times the longest of the last
+``window`` plan durations (begun -> ready to publish: solve, verification, conversion):
+
+    allowance = max(floor, margin * max(d_1 .. d_window))
+
+A plan that is ready after its start is not published (``PlanStatus.LATE``); its duration
+enters the window, so the next plan is started further ahead. Durations are on the clock the
+plan's start is on (the node's: sim time when replaying), s.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+
+from ff_planner.errors import RequestError
+
+__all__ = ["LatencyAllowance"]
+
+
+class LatencyAllowance:
+    """The allowance of the module text; not thread-safe (the node's worker owns it)."""
+
+    def __init__(self, floor_s: float, *, learn: bool = True, margin: float = 1.25, window: int = 5) -> None:
+        if not (math.isfinite(floor_s) and floor_s >= 0):
+            raise RequestError(f"latency allowance must be finite and >= 0 s, got {floor_s}")
+        if not (math.isfinite(margin) and margin >= 1):
+            raise RequestError(f"latency margin must be >= 1, got {margin}")
+        if window < 1:
+            raise RequestError(f"latency window must hold at least one plan, got {window}")
+        self.floor_s = float(floor_s)
+        self.learn = learn
+        self.margin = float(margin)
+        self._recent: collections.deque[float] = collections.deque(maxlen=window)
+
+    def configure(self, floor_s: float, learn: bool) -> None:
+        """New parameters; the recorded durations are kept."""
+        if not (math.isfinite(floor_s) and floor_s >= 0):
+            raise RequestError(f"latency allowance must be finite and >= 0 s, got {floor_s}")
+        self.floor_s, self.learn = float(floor_s), learn
+
+    def record(self, duration_s: float) -> None:
+        """One plan's duration, begun -> ready, s (non-finite or negative ones are ignored: a
+        clock that jumped back, as a replayed bag's does when it loops)."""
+        if math.isfinite(duration_s) and duration_s >= 0:
+            self._recent.append(float(duration_s))
+
+    @property
+    def recent_s(self) -> tuple[float, ...]:
+        return tuple(self._recent)
+
+    def allowance_s(self) -> float:
+        """The allowance now, s."""
+        if not self.learn or not self._recent:
+            return self.floor_s
+        return max(self.floor_s, self.margin * max(self._recent))
