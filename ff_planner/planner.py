@@ -239,6 +239,12 @@ class Planner:
         upper = np.full(layout.nx, np.inf)
         lower[layout.arm_s], upper[layout.arm_s] = limits.q_lower + span, limits.q_upper - span
         lower[layout.arm_v], upper[layout.arm_v] = -keep * limits.v_limit, keep * limits.v_limit
+        # a start on or a hair past the backed-off bounds (a tracking re-plan joining a stretch
+        # where the executing plan runs at its rate limit: measured 0.99500011 of the limit
+        # against 0.995) must not make the NLP infeasible: the bounds widen to the start, which
+        # is itself within the true limits (verify checks them on every sample)
+        lower = np.minimum(lower, x0)
+        upper = np.maximum(upper, x0)
         return NLPBounds(
             x0=x0,
             x_lower=lower,

@@ -183,3 +183,24 @@ def test_the_initial_momentum_check_catches_a_plan_that_conserves_the_wrong_mome
     assert initial_momentum(momentum0=h).passed
     assert not initial_momentum(momentum0=h * 1.05).passed
     assert not initial_momentum().passed  # the Eq. 12 pre-load, which this chaser misses by 3 %
+
+
+def test_the_nlp_bounds_widen_to_a_start_past_the_backed_off_rate_limit(measured_case) -> None:
+    """A tracking re-plan can start where the executing plan runs at its rate limit, a hair
+    past the 0.5 % back-off (measured: 0.99500011 of the limit): the bounds widen to the start
+    (else IPOPT reports the NLP infeasible), and only there."""
+    from ff_planner.planner import LIMIT_BACKOFF
+
+    chaser, _, _, service, request = measured_case
+    planner = service.planner
+    layout = planner.problem.layout
+    limits = request.limits(chaser)
+    prep = planner.prepare(request)
+    x0 = prep.x0.copy()
+    normal = planner._bounds(request, x0)
+    assert normal.x_upper[layout.arm_v][0] == pytest.approx((1 - LIMIT_BACKOFF) * limits.v_limit[0])
+    x0[layout.arm_v.start] = 0.99500011 * limits.v_limit[0]
+    widened = planner._bounds(request, x0)
+    assert widened.x_upper[layout.arm_v][0] == x0[layout.arm_v.start]
+    np.testing.assert_array_equal(widened.x_upper[layout.arm_v][1:], normal.x_upper[layout.arm_v][1:])
+    assert np.all(widened.x_lower <= x0) and np.all(x0 <= widened.x_upper)

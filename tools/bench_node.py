@@ -53,6 +53,12 @@ def main() -> int:
     return 0
 
 
+LEAD_S = 10.0
+"""The node's start_delay_s: each plan starts 10 s after its estimate (longer than a plan
+takes), where the estimate's target is in the paper's pose. Latency is still measured from
+the estimate to the trajectory."""
+
+
 @dataclass
 class Launch:
     ready_s: float
@@ -65,7 +71,7 @@ def _launch(env: dict[str, str], runs: int) -> Launch:
     launch = time.monotonic()
     proc = subprocess.Popen(
         [str(Path(sys.prefix) / "bin" / "ff-planner-node"), "--ros-args", "-p", "min_replan_period_s:=0.0",
-         "-p", "chaser_state_source:=assumed", "--log-level", "warn"],
+         "-p", "chaser_state_source:=assumed", "-p", f"start_delay_s:={LEAD_S}", "--log-level", "warn"],
         env=env,
     )
     n = Node("bench_gnc")
@@ -91,7 +97,8 @@ def _launch(env: dict[str, str], runs: int) -> Launch:
             o.header.stamp = n.get_clock().now().to_msg()
             o.header.frame_id, o.child_frame_id = "inertial", "target"
             o.pose.pose.position.x, o.pose.pose.position.y = 0.3149, 5.2615
-            o.pose.pose.orientation.w = 1.0
+            yaw = math.radians(5.0) * LEAD_S  # the paper's pose (yaw 0) when the plan starts
+            o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
             o.twist.twist.angular.z = math.radians(-5.0)
             sent = time.monotonic()
             pub.publish(o)

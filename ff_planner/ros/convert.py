@@ -52,13 +52,15 @@ def to_seconds(t: Time) -> float:
 
 
 def to_time(seconds: float) -> Time:
-    sec = int(np.floor(seconds))
-    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
+    """A stamp from seconds, rounded to the nanosecond (a fraction that rounds up to a whole
+    second carries into ``sec``: 2.9999999999 s is 3 s, not 2 s)."""
+    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def _duration(seconds: float) -> Duration:
-    sec = int(np.floor(seconds))
-    return Duration(sec=sec, nanosec=min(999_999_999, int(round((seconds - sec) * 1e9))))
+    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 def _vec(v: np.ndarray) -> Vector3:

@@ -76,4 +76,17 @@ def test_publish_and_receive(msg_type, make) -> None:
 def test_status_constants_are_distinct() -> None:
     names = [n for n in dir(PlanResult) if n.startswith("STATUS_")]
     codes = {getattr(PlanResult, n) for n in names}
-    assert len(codes) == len(names) == 8
+    assert len(codes) == len(names) == 9
+
+
+def test_stamps_round_to_the_nanosecond_and_carry_into_the_second() -> None:
+    """1002.9999999999 s is 1003 s: a fraction rounding up to a whole second must carry (it
+    once wrapped to 1002 s, putting estimates of a simulated GNC one second in the past)."""
+    from ff_planner.ros.convert import _duration, to_seconds, to_time
+
+    for seconds in (1002.9999999999, 1003.0, 1003.0000000001, 0.15, 12.345678901):
+        t = to_time(seconds)
+        assert 0 <= t.nanosec < 1_000_000_000
+        assert to_seconds(t) == pytest.approx(seconds, abs=1e-9)
+    d = _duration(2.9999999999)
+    assert (d.sec, d.nanosec) == (3, 0)
