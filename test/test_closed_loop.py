@@ -21,7 +21,7 @@ from ff_planner.sim.noise import Estimator
 from ff_planner.sim.plant import ControllerGains, JointTrackingController, Plant
 from ff_planner.sim.study import ScenarioRig
 from ff_planner.target import quat_to_matrix
-from ff_planner.tracking import Executing, TrackingSettings, join_request
+from ff_planner.tracking import Executing, Schedule, TrackingSettings, join_request
 
 SC = config_dir() / "scenarios" / "paper_sc_target.yaml"
 
@@ -176,6 +176,26 @@ def test_a_join_starts_on_the_executing_arm_with_the_measured_momentum_and_refus
         join_request(chaser, rig.request, executing, measured, t_meas - 0.1, plan.target.state, settings)
     with pytest.raises(FFPlannerError, match="band"):
         TrackingSettings(tf_band_s=-1).checked()
+
+
+def test_a_schedule_follows_each_trajectory_from_its_start_and_forgets_the_ones_left(rig) -> None:
+    """Two trajectories sent, the second taking over at t = 12 s: before then the arm is on
+    the first (not held at the second's start), after it on the second; once the second has
+    started, adding a third drops the first."""
+    plan = rig.nominal
+    first = Executing(plan, 10.0)
+    second = Executing(plan.tail(2.0), 12.0)  # the same motion, re-timed: continuous at 12 s
+    schedule = Schedule((first,)).then(second, now_s=11.0)
+    assert schedule.entries == (first, second)
+    for t in (10.5, 11.9, 12.0, 13.0):
+        np.testing.assert_allclose(schedule.at(t)[0], first.at(t)[0], atol=1e-9)
+    assert schedule.active(11.9) is first and schedule.active(12.0) is second
+    assert schedule.end_s == pytest.approx(second.end_s) and schedule.latest is second
+    third = Executing(plan.tail(3.0), 13.0)
+    assert schedule.then(third, now_s=12.5).entries == (second, third)
+    assert schedule.then(third, now_s=11.5).entries == (first, second, third)
+    with pytest.raises(FFPlannerError, match="at least one"):
+        Schedule(())
 
 
 def test_without_errors_the_loop_captures_where_the_plan_says(rig) -> None:
