@@ -147,10 +147,12 @@ def tracking_settings(cfg: NodeConfig) -> TrackingSettings:
     return TrackingSettings(tf_band_s=cfg["tracking.tf_band_s"], min_horizon_s=cfg["tracking.min_horizon_s"])
 
 
-def joint_trajectory(plan: Plan, stamp: Time, frame_id: str, point_period_s: float = 0.05) -> JointTrajectory:
+def joint_trajectory(plan: Plan, stamp: Time, frame_id: str, point_period_s: float = 0.05, include_effort: bool = False) -> JointTrajectory:
     """The arm trajectory for joint_trajectory_controller: header.stamp = manoeuvre start,
     points every ``point_period_s`` at most (0 and t_f included), positions, velocities and
-    accelerations (the controller interpolates them with quintic splines) and torques."""
+    accelerations (the controller interpolates them with quintic splines), and the planned
+    torques in ``effort`` only with ``include_effort`` (a position or velocity controller
+    rejects a trajectory carrying effort)."""
     msg = JointTrajectory(joint_names=list(plan.joint_names))
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
@@ -162,7 +164,7 @@ def joint_trajectory(plan: Plan, stamp: Time, frame_id: str, point_period_s: flo
                 positions=q[k].tolist(),
                 velocities=v[k].tolist(),
                 accelerations=a[k].tolist(),
-                effort=tau[k].tolist(),
+                effort=tau[k].tolist() if include_effort else [],
                 time_from_start=_duration(float(t)),
             )
         )

@@ -383,7 +383,7 @@ class FFPlannerNode(Node):
             self._warm_plan = plan
             sent = Executing(plan, start_s)
             self._executing = executing.then(sent, ready) if executing is not None else Schedule((sent,))
-            self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame, cfg["trajectory_point_period_s"]))
+            self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame, cfg["trajectory_point_period_s"], cfg["trajectory_include_effort"]))
             self._pub_base.publish(convert.base_trajectory(plan, stamp, frame))
             self._pub_momentum.publish(convert.momentum_diagnostics(plan, stamp, frame, job.request_id))
             self._pub_markers.publish(convert.markers(plan, stamp, frame))

@@ -101,6 +101,12 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("tracking.min_horizon_s", "double", "tracking: no re-plan joins later than this before contact, s", 0.05, 600.0),
     ParamSpec("output_dir", "string", "if set, each plan is also written there as plan.json and plan.png"),
     ParamSpec("sample_period_s", "double", "largest spacing of a plan's samples (plan file, momentum diagnostics), s", 0.001, 0.1),
+    ParamSpec(
+        "trajectory_include_effort",
+        "bool",
+        "put the planned torques in the JointTrajectory's effort (for an effort command interface; a position or velocity "
+        "joint_trajectory_controller rejects trajectories with effort)",
+    ),
     ParamSpec("trajectory_point_period_s", "double", "spacing of the published JointTrajectory's points, s", 0.001, 1.0),
     ParamSpec("verification.grasp_position_m", "double", "largest re-simulated grasp position error at contact, m", 1e-12, 1.0),
     ParamSpec("verification.grasp_velocity_mps", "double", "largest re-simulated grasp velocity error at contact, m/s", 1e-12, 1.0),

@@ -139,6 +139,7 @@ class SimNode(Node):
         self.executing: _Received | None = None
         self.received: list[_Received] = []
         self.refused: list[str] = []
+        self._warned_effort = False
         self._lock = threading.Lock()
         self._pending: list[_Received] = []
         self.series: dict[str, list[float]] = {k: [] for k in ("t", "tool_to_grasp_m", "tracking_error_rad", "base_x_m", "base_y_m", "base_yaw_rad")}
@@ -176,6 +177,12 @@ class SimNode(Node):
             self.get_logger().warn(f"trajectory refused: {exc}")
             self.refused.append(str(exc))
             return
+        if not msg.points[0].effort and not self._warned_effort:
+            self._warned_effort = True
+            self.get_logger().warn(
+                "the trajectory has no effort: the controller runs on feedback alone "
+                "(run ff-planner-node with trajectory_include_effort:=true for the planned feed-forward torque)"
+            )
         shifted = SampledTrajectory(traj.start_s - T0_S, traj.t, traj.q, traj.v, traj.tau)
         with self._lock:
             self._pending.append(_Received(shifted, self.plant.t))

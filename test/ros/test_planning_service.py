@@ -156,8 +156,12 @@ def test_estimate_gives_a_valid_trajectory(h: Harness) -> None:
     assert t[0] == 0.0 and np.all(np.diff(t) > 0) and np.max(np.diff(t)) <= 0.05 + 1e-9
     assert t[-1] >= 1.0  # t_f >= tf_min_s
     for p in traj.points:
-        for field in (p.positions, p.velocities, p.accelerations, p.effort):
+        for field in (p.positions, p.velocities, p.accelerations):
             assert len(field) == 4 and np.all(np.isfinite(field))
+        assert len(p.effort) == 0  # trajectory_include_effort is false by default
+    # not in the past when published: the plan starts LEAD_S after its estimate
+    now = h.node.get_clock().now().nanoseconds * 1e-9
+    assert traj.header.stamp.sec + 1e-9 * traj.header.stamp.nanosec > now
     # the plan ends at contact moving with the target: non-zero final joint rates
     assert np.linalg.norm(traj.points[-1].velocities) > 1e-3
     assert h.wait(lambda: bool(h.momenta) and bool(h.markers), 10)
@@ -557,3 +561,17 @@ def test_a_plan_ready_after_its_start_is_late_and_not_published(h: Harness) -> N
     on_time = _result_for(h, "on-time")
     assert on_time.status == PlanResult.STATUS_SOLVED, on_time.status_text
     assert h.wait(lambda: len(h.trajectories) > n, 10)
+
+
+def test_the_planned_torques_go_into_effort_only_when_asked(h: Harness) -> None:
+    assert all(r.successful for r in h.set_params(trajectory_include_effort=True))
+    try:
+        n = len(h.trajectories)
+        h.requests.publish(h.request("with-effort"))
+        assert _result_for(h, "with-effort").status == PlanResult.STATUS_SOLVED
+        assert h.wait(lambda: len(h.trajectories) > n, 10)
+        points = h.trajectories[-1].points
+        assert all(len(p.effort) == 4 and np.all(np.isfinite(p.effort)) for p in points)
+        assert max(abs(e) for p in points for e in p.effort) > 0.1  # the planned torques, N m
+    finally:
+        assert all(r.successful for r in h.set_params(trajectory_include_effort=False))

@@ -35,6 +35,7 @@ def loop(tmp_path_factory: pytest.TempPathFactory) -> dict:
         "tracking_rate_hz": "2.0",
         "start_delay_s": f"{LEAD_S}",  # the sim's capture window opens LEAD_S after its first estimate
         "latency_allowance_s": "0.3",
+        "trajectory_include_effort": "true",  # the simulated arm is torque-driven: the planned torque is its feed-forward
     }
     node = subprocess.Popen(
         [str(BIN / "ff-planner-node"), "--ros-args", *[a for k, v in node_args.items() for a in ("-p", f"{k}:={v}")]],
