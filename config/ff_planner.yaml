@@ -28,6 +28,8 @@ ff_planner:
     warm_start: true             # an estimate's plan starts from the last solved one (step 2 only)
     max_estimate_age_s: 2.0
     max_spin_rate_deg_s: 30.0         # estimates spinning faster are refused as implausible
+    max_target_distance_m: 100.0      # ... so are targets farther from the inertial origin (m)
+    max_target_speed_mps: 5.0         # ... and targets moving faster (m/s)
     start_delay_s: 0.0                # the manoeuvre starts no earlier than the estimate stamp + this (target propagated), s
     latency_allowance_s: 3.0          # ... and at least this long after the plan is begun (node clock), s
     learn_latency_allowance: true     # raised to 1.25 x the longest of the last 5 plan durations when longer

@@ -180,6 +180,8 @@ class FFPlannerNode(Node):
             max_age_s=cfg["max_estimate_age_s"],
             max_spin_rate_deg_s=cfg["max_spin_rate_deg_s"],
             where=where,
+            max_distance_m=cfg["max_target_distance_m"],
+            max_speed_mps=cfg["max_target_speed_mps"],
         )
         for w in estimate.warnings:
             self.get_logger().warn(w)

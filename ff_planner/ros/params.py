@@ -71,6 +71,8 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("warm_start", "bool", "plan an estimate from the last solved plan (step 2 only; cold if that fails)"),
     ParamSpec("max_estimate_age_s", "double", "estimates older than this (node clock) are refused, s", 0.0, 3600.0),
     ParamSpec("max_spin_rate_deg_s", "double", "estimates spinning faster are refused as implausible, deg/s", 0.0, 360.0),
+    ParamSpec("max_target_distance_m", "double", "estimates of a target farther from the inertial origin are refused as implausible, m", 0.0, 1e6),
+    ParamSpec("max_target_speed_mps", "double", "estimates of a target moving faster are refused as implausible, m/s", 0.0, 1e4),
     ParamSpec(
         "start_delay_s",
         "double",

@@ -61,10 +61,20 @@ def _finite(name: str, values: list[float]) -> None:
 
 
 def check_odometry(
-    msg: Odometry, *, inertial_frame: str, now_s: float, max_age_s: float, max_spin_rate_deg_s: float, where: str = "target/odometry"
+    msg: Odometry,
+    *,
+    inertial_frame: str,
+    now_s: float,
+    max_age_s: float,
+    max_spin_rate_deg_s: float,
+    where: str = "target/odometry",
+    max_distance_m: float = math.inf,
+    max_speed_mps: float = math.inf,
 ) -> TargetEstimate:
     """Validate a target estimate and convert it to the core's ``TargetEstimate`` (world
-    frame); raises RefusedInput with the reason."""
+    frame); raises RefusedInput with the reason. Besides finiteness, the target must be
+    plausible: its centre of mass within ``max_distance_m`` of the inertial origin and its
+    speed at most ``max_speed_mps`` (norms by ``math.hypot``, which does not overflow)."""
     if msg.header.frame_id != inertial_frame:
         raise RefusedInput(f"{where}: header.frame_id is '{msg.header.frame_id}', expected the inertial frame '{inertial_frame}'")
     p = msg.pose.pose.position
@@ -84,6 +94,12 @@ def check_odometry(
         raise RefusedInput(f"{where}: pose.orientation is not a unit quaternion (norm {n:.6f})")
     if abs(n - 1.0) > 1e-9:
         warnings.append(f"{where}: pose.orientation norm {n:.6f} normalised")
+    distance = math.hypot(p.x, p.y, p.z)
+    if not distance <= max_distance_m:
+        raise RefusedInput(f"{where}: the target is {distance:.4g} m from the inertial origin, more than max_target_distance_m = {max_distance_m}")
+    speed = math.hypot(v.x, v.y, v.z)
+    if not speed <= max_speed_mps:
+        raise RefusedInput(f"{where}: the target moves at {speed:.4g} m/s, more than max_target_speed_mps = {max_speed_mps}")
     stamp, age = _stamp_and_age(msg, where, now_s, max_age_s, "estimate", "max_estimate_age_s")
     rate = math.degrees(math.hypot(w.x, w.y, w.z))  # hypot: no overflow for huge components
     if not rate <= max_spin_rate_deg_s:

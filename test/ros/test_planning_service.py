@@ -177,6 +177,9 @@ BAD = {
     "stale": (lambda o: setattr(o.header.stamp, "sec", o.header.stamp.sec - 60), "stale"),
     "spin_too_fast": (lambda o: setattr(o.twist.twist.angular, "z", math.radians(90.0)), "spin rate"),
     "inf_twist": (lambda o: setattr(o.twist.twist.linear, "y", float("inf")), "non-finite"),
+    "huge_position": (lambda o: setattr(o.pose.pose.position, "x", 1e308), "max_target_distance_m"),
+    "huge_speed": (lambda o: setattr(o.twist.twist.linear, "x", 1e308), "max_target_speed_mps"),
+    "huge_spin": (lambda o: setattr(o.twist.twist.angular, "x", 1e155), "spin rate"),
 }
 
 
