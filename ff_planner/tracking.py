@@ -71,15 +71,6 @@ class Executing:
         q, v, _, tau = p.arm_at(np.array([min(max(local, 0.0), p.tf)]))
         return q[0], v[0], tau[0]
 
-    def arm_from(self, t0: float) -> ArmMotion:
-        """The arm's motion from clock time ``t0`` on (for ``propagate``)."""
-
-        def arm(tau: float) -> tuple[np.ndarray, np.ndarray]:
-            q, v, _ = self.at(t0 + tau)
-            return q, v
-
-        return arm
-
 
 @dataclass(frozen=True)
 class Schedule:
@@ -121,6 +112,8 @@ class Schedule:
         return self.active(t).at(t)
 
     def arm_from(self, t0: float) -> ArmMotion:
+        """The arm's motion from clock time ``t0`` on, across the take-overs (for ``propagate``)."""
+
         def arm(tau: float) -> tuple[np.ndarray, np.ndarray]:
             q, v, _ = self.at(t0 + tau)
             return q, v
