@@ -30,6 +30,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
+from ff_planner.ros.convert import reports_idle
 from ff_planner.ros.node import LATCHED_QOS
 
 
@@ -79,9 +80,8 @@ def _launch(env: dict[str, str], runs: int) -> Launch:
     state = {"idle": False}
 
     def on_diag(msg: DiagnosticArray) -> None:
-        for s in msg.status:
-            if s.name == "ff_planner: planning" and any(kv.key == "state" and kv.value == "idle" for kv in s.values):
-                state["idle"] = True
+        if reports_idle(msg):
+            state["idle"] = True
 
     n.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", lambda _msg: trajs.append(time.monotonic()), LATCHED_QOS)
     n.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)

@@ -41,7 +41,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ff_planner.chaser_state import ChaserState, rewind
 from ff_planner.model import load_chaser
 from ff_planner.momentum import preload_base_velocity
-from ff_planner.ros.convert import chaser_state_messages, to_time
+from ff_planner.ros.convert import chaser_state_messages, reports_idle, to_time
 from ff_planner.ros.node import LATCHED_QOS, RESULT_QOS
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanResult
 
@@ -102,9 +102,8 @@ def main() -> int:
     idle = {"seen": False}
 
     def on_diag(msg: DiagnosticArray) -> None:
-        for st in msg.status:
-            if st.name == "ff_planner: planning" and any(kv.key == "state" and kv.value == "idle" for kv in st.values):
-                idle["seen"] = True
+        if reports_idle(msg):
+            idle["seen"] = True
 
     gnc.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
 

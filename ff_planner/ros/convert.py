@@ -10,7 +10,7 @@ import dataclasses
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Quaternion, Transform, Twist, Vector3
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
@@ -42,6 +42,8 @@ __all__ = [
     "to_time",
     "to_seconds",
     "diagnostic_status",
+    "reports_idle",
+    "STATUS_NAME",
     "chaser_state_messages",
     "target_odometry",
 ]
@@ -301,10 +303,20 @@ def target_odometry(estimate: TargetEstimate, frame_id: str, child_frame_id: str
     return odom
 
 
+STATUS_NAME = "ff_planner: planning"
+"""The name of the node's status on ``/diagnostics``."""
+
+
+def reports_idle(msg: DiagnosticArray) -> bool:
+    """True if ``msg`` holds the planner's status saying ``state: idle`` (its NLPs are ready
+    and nothing runs): what a client waits for before sending work."""
+    return any(st.name == STATUS_NAME and any(kv.key == "state" and kv.value == "idle" for kv in st.values) for st in msg.status)
+
+
 def diagnostic_status(level: bytes, message: str, values: dict[str, str]) -> DiagnosticStatus:
     return DiagnosticStatus(
         level=level,
-        name="ff_planner: planning",
+        name=STATUS_NAME,
         message=message,
         hardware_id="ff_planner",
         values=[KeyValue(key=k, value=v) for k, v in values.items()],

@@ -57,7 +57,7 @@ from ff_planner.model import load_chaser
 from ff_planner.momentum import preload_base_velocity
 from ff_planner.paths import resolve_repo_path
 from ff_planner.plan import json_safe
-from ff_planner.ros.convert import chaser_state_messages, target_odometry, to_time
+from ff_planner.ros.convert import chaser_state_messages, reports_idle, target_odometry, to_time
 from ff_planner.ros.node import LATCHED_QOS, RESULT_QOS
 from ff_planner.ros.validate import check_joint_trajectory
 from ff_planner.scenario import load_scenario, request_from_scenario
@@ -166,9 +166,8 @@ class SimNode(Node):
         self.get_logger().info(f"t = {self.plant.t:.3f} s: plan result {msg.status} ({msg.status_text})")
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for st in msg.status:
-            if st.name == "ff_planner: planning" and any(kv.key == "state" and kv.value == "idle" for kv in st.values):
-                self.planner_ready.set()
+        if reports_idle(msg):
+            self.planner_ready.set()
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         try:

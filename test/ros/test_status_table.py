@@ -31,3 +31,14 @@ def test_codes_name_the_outcome() -> None:
         by_code.setdefault(result_code(status), []).append(status)
     shared = {c: s for c, s in by_code.items() if len(s) > 1}
     assert shared == {PlanResult.STATUS_INFEASIBLE: [PlanStatus.INFEASIBLE, PlanStatus.NOT_CONVERGED]}
+
+
+def test_a_client_sees_the_planner_idle_only_in_its_own_status() -> None:
+    from diagnostic_msgs.msg import DiagnosticArray, KeyValue
+
+    from ff_planner.ros.convert import diagnostic_status, reports_idle
+
+    assert reports_idle(DiagnosticArray(status=[diagnostic_status(DiagnosticStatus.OK, "idle", {"state": "idle"})]))
+    assert not reports_idle(DiagnosticArray(status=[diagnostic_status(DiagnosticStatus.OK, "busy", {"state": "planning"})]))
+    other = DiagnosticStatus(name="another node", values=[KeyValue(key="state", value="idle")])
+    assert not reports_idle(DiagnosticArray(status=[other]))
