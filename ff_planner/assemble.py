@@ -199,10 +199,19 @@ def assemble_plan(
     )
 
 
-def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, text: str, diagnosis: list[str], name: str) -> Plan:
-    """A Plan for a request that was not solved (a pre-solve check failed): one sample, the
-    chaser's initial state (the request's, else the Eq. 12 pre-load) and the target, with
-    the reasons."""
+def unsolved_plan(
+    chaser: Chaser,
+    request: CaptureRequest,
+    status: PlanStatus,
+    text: str,
+    diagnosis: list[str],
+    name: str,
+    outcome: SolveOutcome | None = None,
+) -> Plan:
+    """A Plan for a request that was not solved (a pre-solve check failed, or the solve was
+    cancelled): one sample, the chaser's initial state (the request's, else the Eq. 12
+    pre-load) and the target, with the reasons; with ``outcome``, the statistics of the
+    steps that ran (its solution is neither sampled nor verified)."""
     motion = request.target_motion
     if request.state_at_tf:
         motion = motion.retimed(request.target_state.t)
@@ -233,7 +242,7 @@ def unsolved_plan(chaser: Chaser, request: CaptureRequest, status: PlanStatus, t
         target=motion,
         momentum=MomentumHistory(row(split.L_b), row(split.L_bm), row(split.L_p), L_t),
         final_errors=FinalErrors(nan, nan, nan),
-        solve=SolveStats("not run", 0, "not run", 0, nan, nan, 0.0, 0, 0, 0, "not run", "not run"),
+        solve=_solve_stats(outcome) if outcome is not None else SolveStats("not run", 0, "not run", 0, nan, nan, 0.0, 0, 0, 0, "not run", "not run"),
         delta_v=dv,
         verification=Verification(passed=False, failures=list(diagnosis)),
         summary=CaptureSummary(nan, nan, nan, False, np.zeros(chaser.n_arm), nan, nan),

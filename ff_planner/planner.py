@@ -32,6 +32,7 @@ from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.ocp.nlp import STOPPED, NLPBounds, NLPSolution, TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
+from ff_planner.progress import ProgressClock
 from ff_planner.request import CaptureRequest
 from ff_planner.settings import NLPKey, PlannerSettings
 from ff_planner.status import IPOPT_INFEASIBLE
@@ -315,6 +316,7 @@ class Planner:
         warm_start: Trajectory | None = None,
         should_stop: Callable[[], bool] | None = None,
         step2_nodes: int | None = None,
+        progress: ProgressClock | None = None,
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -328,9 +330,10 @@ class Planner:
             should_stop: asked at every iteration; true stops the solve (``cancelled``).
             step2_nodes: step 2 on this many nodes instead of the settings' (its NLP is built
                 once and kept): the service's refinement of a plan that does not re-simulate.
+            progress: told each step's start and each of its iterations (``ff_planner.progress``).
         """
         with self._lock:
-            return self._solve(request, tf_guess, time_limit_s, warm_start, should_stop, step2_nodes)
+            return self._solve(request, tf_guess, time_limit_s, warm_start, should_stop, step2_nodes, progress or ProgressClock(None))
 
     def _solve(
         self,
@@ -339,7 +342,8 @@ class Planner:
         time_limit_s: float | None,
         warm_start: Trajectory | None,
         should_stop: Callable[[], bool] | None,
-        step2_nodes: int | None = None,
+        step2_nodes: int | None,
+        progress: ProgressClock,
     ) -> SolveOutcome:
         settings = self.settings
         key2 = settings.step2_key if step2_nodes is None else settings.step2_key._replace(nodes=step2_nodes)
@@ -359,7 +363,8 @@ class Planner:
 
         def run(nlp: TranscribedNLP, key: NLPKey, X0: np.ndarray, U0: np.ndarray, tf0: float, label: str) -> StepResult:
             self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
-            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=stop)
+            progress.stage(label.split(" (t_f")[0])
+            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=stop, on_iteration=progress.iteration)
             self._say(f"  {sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
             return StepResult(key, sol, nlp.build_s)
 

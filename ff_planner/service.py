@@ -32,6 +32,7 @@ from ff_planner.ocp.nlp_cache import NLPCache
 from ff_planner.plan import Plan
 from ff_planner.planner import Planner, SolveOutcome, Trajectory
 from ff_planner.prechecks import check_plane, infeasibility, plane_projection
+from ff_planner.progress import ProgressClock, ProgressSink
 from ff_planner.request import CaptureRequest
 from ff_planner.sampling import Samples, sample_count, sample_solution, solution_torque
 from ff_planner.settings import METHODS, NLPKey, PlannerSettings
@@ -126,7 +127,7 @@ class PlanningService:
         self._lock = threading.Lock()
         """Held while planning or reconfiguring: one at a time."""
         self._run_lock = threading.Lock()
-        self._running: threading.Event | None = None
+        self._running: _StopToken | None = None
         self._closed = False
 
     @classmethod
@@ -211,6 +212,8 @@ class PlanningService:
         time_limit_s: float | None = None,
         warm_start: Plan | None = None,
         tolerances: VerifyTolerances | None = None,
+        should_stop: Callable[[], bool] | None = None,
+        progress: ProgressSink | None = None,
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -221,6 +224,10 @@ class PlanningService:
             warm_start: a previous plan of this chaser to start step 2 from (step 1 is
                 skipped; if step 2 fails from it, the cold pipeline runs).
             tolerances: verify with these instead of the service's.
+            should_stop: asked at every solver iteration and between the stages; once true,
+                the plan stops there (as ``cancel`` does): status ``cancelled``, the stopped
+                solve is neither sampled nor verified.
+            progress: told each stage and each solver iteration (``ff_planner.progress``).
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -245,9 +252,11 @@ class PlanningService:
                 target out of a planar chaser's plane, a warm start of another chaser).
             ServiceClosed: after ``close``.
         """
+        clock = ProgressClock(progress)
         with self._lock:
             if self._closed:
                 raise ServiceClosed("the planning service is closed")
+            clock.stage("prechecks")
             guess = self._trajectory_of(warm_start) if warm_start is not None else None
             check_plane(self.chaser, request)
             for note in plane_projection(self.chaser, request):
@@ -259,13 +268,13 @@ class PlanningService:
                 self._say(f"not solved: {text}")
                 return unsolved_plan(self.chaser, request, PlanStatus.INFEASIBLE, text, [str(f) for f in findings], name)
             self._build()
-            token = threading.Event()
+            token = _StopToken(should_stop)
             with self._run_lock:
                 self._running = token
                 if self._closed:  # closed while the NLPs were built
                     token.set()
             try:
-                return self._solve_and_verify(request, name, time_limit_s, guess, tolerances or self.tolerances, token)
+                return self._solve_and_verify(request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock)
             finally:
                 with self._run_lock:
                     self._running = None
@@ -277,7 +286,8 @@ class PlanningService:
         time_limit_s: float | None,
         guess: Trajectory | None,
         tolerances: VerifyTolerances,
-        token: threading.Event,
+        token: _StopToken,
+        clock: ProgressClock,
     ) -> Plan:
         planner = self._planner
         start = time.monotonic()
@@ -285,13 +295,19 @@ class PlanningService:
         earlier: list[Plan] = []
         while True:
             left = None if time_limit_s is None else max(0.0, time_limit_s - (time.monotonic() - start))
-            outcome = planner.solve(request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes)
+            outcome = planner.solve(request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes, progress=clock)
+            if token.is_set():
+                # cancelled: answer at once, without sampling or verifying what was stopped
+                return self._cancelled(request, name, outcome)
             if earlier and not outcome.success:
                 # a refinement round that ran out of time (or was cancelled, or failed): the
                 # answer is the last converged plan, with its verification
                 self._say(f"the refinement on {nodes} nodes did not converge ({outcome.final.solution.status}): keeping {earlier[-1].solve.nodes}")
                 return _with_earlier_rounds(earlier[-1], earlier[:-1])
+            clock.stage("verifying")
             samples, verification = self._sample_and_verify(request, outcome, tolerances)
+            if token.is_set():
+                return self._cancelled(request, name, outcome)
             plan = assemble_plan(planner.problem, outcome, samples, verification, name, requested_sample_period_s=request.sample_period_s)
             failed = {c.name for c in verification.checks if not c.passed}
             refine = outcome.success and failed & SOLUTION_CHECKS and nodes < MAX_REFINED_NODES
@@ -302,6 +318,13 @@ class PlanningService:
             nodes = min(MAX_REFINED_NODES, math.ceil(REFINE_FACTOR * nodes))
             self._say(f"the solution does not verify ({', '.join(sorted(failed))}): step 2 again on {nodes} nodes")
             guess = self._trajectory_of(plan)
+
+    def _cancelled(self, request: CaptureRequest, name: str, outcome: SolveOutcome) -> Plan:
+        step = outcome.final
+        where = f"the {step.method} ({step.objective_name}) step" if outcome.cancelled else "verification"
+        text = f"cancelled during {where}, {outcome.total_s:.2f} s into the solve"
+        self._say(text)
+        return unsolved_plan(self.chaser, request, PlanStatus.CANCELLED, text, [text], name, outcome)
 
     def _sample_and_verify(self, request: CaptureRequest, outcome: SolveOutcome, tolerances: VerifyTolerances) -> tuple[Samples, Verification]:
         """Sample ``outcome`` and verify it, halving the sample spacing (down to
@@ -361,6 +384,26 @@ class PlanningService:
         """Cancel the running plan and refuse every later one (shutdown)."""
         self._closed = True
         self.cancel()
+
+
+class _StopToken:
+    """The running plan's stop flag: set by ``cancel``/``close``, or the caller's
+    ``should_stop`` says so."""
+
+    def __init__(self, should_stop: Callable[[], bool] | None) -> None:
+        self._event = threading.Event()
+        self._should_stop = should_stop
+
+    def set(self) -> None:
+        self._event.set()
+
+    def is_set(self) -> bool:
+        if self._event.is_set():
+            return True
+        if self._should_stop is not None and self._should_stop():
+            self._event.set()
+            return True
+        return False
 
 
 def _with_earlier_rounds(plan: Plan, earlier: list[Plan]) -> Plan:

@@ -162,11 +162,37 @@ def test_cancel_stops_the_running_plan(service, request_) -> None:
     full = service.plan(request_)
     assert full.status is PlanStatus.SOLVED  # the next one runs as usual
     # stopped early: fewer iterations than the whole plan (no wall-clock bound: times are
-    # the bench's), and sampled once, not refined
-    assert plan.solve.iterations < full.solve.iterations
-    from ff_planner.sampling import sample_count
+    # the bench's), and answered at once: the stopped solution is neither sampled nor verified
+    assert 0 < plan.solve.iterations < full.solve.iterations
+    assert len(plan.t) == 1 and not plan.verification.passed
 
-    assert len(plan.t) == sample_count(plan.tf, request_.sample_period_s)
+
+def test_should_stop_cancels_and_progress_reports_each_stage(service, request_) -> None:
+    service.warm_up()
+    seen: list = []
+    plan = service.plan(request_, progress=seen.append)
+    assert plan.status is PlanStatus.SOLVED
+    stages = [p.stage for p in seen if p.iteration == 0]
+    assert stages == ["prechecks", "step 1", "step 2", "verifying"]
+    step2 = [p for p in seen if p.stage == "step 2" and p.iteration > 0]
+    # one report per IPOPT iteration, numbered from 1
+    assert [p.iteration for p in step2] == list(range(1, len(step2) + 1))
+    assert len(step2) == plan.solve.step2_iterations + 1  # IPOPT calls back at iteration 0 too
+    assert all(b.elapsed_s >= a.elapsed_s for a, b in zip(seen, seen[1:]))
+    # the caller's own stop flag: stops at the 5th step-2 iteration
+    count = {"n": 0}
+
+    def stop() -> bool:
+        return count["n"] >= 5
+
+    def tick(p) -> None:
+        if p.stage == "step 2" and p.iteration > 0:
+            count["n"] += 1
+
+    stopped = service.plan(request_, should_stop=stop, progress=tick)
+    assert stopped.status is PlanStatus.CANCELLED and "step" in stopped.status_text
+    assert stopped.solve.step2_iterations <= 5
+    assert service.plan(request_).status is PlanStatus.SOLVED  # the flag was this plan's only
 
 
 def test_reconfigure_rebuilds_only_what_is_structural(chaser, request_) -> None:

@@ -55,13 +55,14 @@ STOPPED = IPOPT_STOPPED
 
 class _StopCheck(ca.Callback):
     """IPOPT iteration callback that asks the solver to stop when ``should_stop()`` is true
-    (a time limit passed, or the plan was cancelled): checked at every iteration, set per
-    solve without rebuilding the NLP."""
+    (a time limit passed, or the plan was cancelled), and tells ``on_iteration`` each
+    iteration's objective: both set per solve without rebuilding the NLP."""
 
     def __init__(self, nx: int, ng: int, n_p: int) -> None:
         ca.Callback.__init__(self)
         self._sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "p": n_p, "lam_p": n_p, "f": 1}
         self.should_stop: Callable[[], bool] | None = None
+        self.on_iteration: Callable[[float], None] | None = None
         self.construct("stop_check", {})
 
     def get_n_in(self) -> int:
@@ -79,7 +80,13 @@ class _StopCheck(ca.Callback):
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)], 1)
 
-    def eval(self, arg: list) -> list:  # noqa: ARG002
+    def eval(self, arg: list) -> list:
+        if self.on_iteration is not None:
+            f = float(arg[ca.nlpsol_out().index("f")])
+            try:
+                self.on_iteration(f)
+            except Exception:  # noqa: BLE001 - an observer must not abort the solve
+                self.on_iteration = None
         return [1 if self.should_stop is not None and self.should_stop() else 0]
 
 
@@ -341,19 +348,24 @@ class TranscribedNLP:
         tf0: float,
         *,
         should_stop: Callable[[], bool] | None = None,
+        on_iteration: Callable[[float], None] | None = None,
     ) -> NLPSolution:
         """Solve from the guess (X0, U0, tf0); ``should_stop()``, asked at every iteration,
-        stops IPOPT with status ``STOPPED`` when true. Not re-entrant: one solve at a time."""
+        stops IPOPT with status ``STOPPED`` when true; ``on_iteration(f)`` is told each
+        iteration's objective (an observer that raises is dropped, the solve goes on). Not
+        re-entrant: one solve at a time."""
         lbw, ubw, lbg, ubg = self._bounds(bounds)
         w0 = self.decision_vector(X0, U0, tf0)
         w0 = np.clip(w0, lbw, ubw)
         params = np.concatenate([p_target, kappa, [margin]])
         self._stop_check.should_stop = should_stop
+        self._stop_check.on_iteration = on_iteration
         t0 = time.perf_counter()
         try:
             res = self.solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
         finally:
             self._stop_check.should_stop = None
+            self._stop_check.on_iteration = None
         solve_s = time.perf_counter() - t0
         stats = self.solver.stats()
         w = res["x"].full().ravel()

@@ -3,7 +3,7 @@
 <package format="3">
   <name>ff_planner_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the ff_planner free-floating capture planning service: plan requests, plan results and momentum diagnostics.</description>
+  <description>Messages of the ff_planner free-floating capture planning service: plan requests, plan results, momentum diagnostics and the PlanCapture action.</description>
   <maintainer email="maintainers@ff-planner.dev">ff_planner maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,6 +14,9 @@
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>
+  <depend>sensor_msgs</depend>
+  <depend>trajectory_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 
