@@ -178,7 +178,7 @@ def test_should_stop_cancels_and_progress_reports_each_stage(service, request_) 
     # one report per IPOPT iteration, numbered from 1
     assert [p.iteration for p in step2] == list(range(1, len(step2) + 1))
     assert len(step2) == plan.solve.step2_iterations + 1  # IPOPT calls back at iteration 0 too
-    assert all(b.elapsed_s >= a.elapsed_s for a, b in zip(seen, seen[1:]))
+    assert all(b.elapsed_s >= a.elapsed_s for a, b in zip(seen, seen[1:], strict=False))
     # the caller's own stop flag: stops at the 5th step-2 iteration
     count = {"n": 0}
 
