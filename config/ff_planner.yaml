@@ -40,6 +40,8 @@ ff_planner:
     output_dir: ""                    # if set, each plan is also written there (plan.json, plan.png)
     sample_period_s: 0.01             # largest spacing of a plan's samples (plan file, momentum), s
     trajectory_point_period_s: 0.05   # spacing of the JointTrajectory's points, s
+    execute: false                    # true: also send each published trajectory to execute_topic (a controller)
+    execute_topic: /arm_controller/joint_trajectory   # joint_trajectory_controller's topic (read-only)
     trajectory_include_effort: false  # the planned torques in effort (an effort command interface only)
     verification:                     # what a plan must meet at contact, re-simulated (else VERIFICATION_FAILED)
       grasp_position_m: 0.002

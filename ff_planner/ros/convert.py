@@ -27,6 +27,7 @@ from ff_planner.status import PlanStatus
 from ff_planner.target import TargetBody, matrix_to_quat, quat_to_matrix
 from ff_planner.tracking import TrackingSettings
 from ff_planner.verify import VerifyTolerances
+from ff_planner_msgs.action import PlanCapture
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
 __all__ = [
@@ -38,6 +39,7 @@ __all__ = [
     "base_trajectory",
     "momentum_diagnostics",
     "plan_result",
+    "capture_result",
     "markers",
     "to_time",
     "to_seconds",
@@ -69,8 +71,8 @@ def _vec(v: np.ndarray) -> Vector3:
     return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
-def target_body(cfg: NodeConfig, request: PlanRequest | None = None) -> TargetBody:
-    """The target's body: the ``target.*`` parameters, with a validated request's overrides."""
+def target_body(cfg: NodeConfig, request: PlanRequest | PlanCapture.Goal | None = None) -> TargetBody:
+    """The target's body: the ``target.*`` parameters, with a validated request's (or goal's) overrides."""
     mass = cfg["target.mass"]
     inertia = np.asarray(cfg["target.inertia"], dtype=float).reshape(3, 3)
     grasp = np.asarray(cfg["target.grasp_point"], dtype=float)
@@ -234,6 +236,26 @@ def plan_result(
     return msg
 
 
+def capture_result(
+    status: PlanStatus,
+    text: str,
+    plan: Plan | None,
+    messages: tuple[JointTrajectory, MultiDOFJointTrajectory, MomentumDiagnostics] | None,
+) -> PlanCapture.Result:
+    """A PlanCapture goal's result: the status and reason, the plan's figures when it ran,
+    and the published messages (trajectories, momentum) when it was solved."""
+    result = PlanCapture.Result(status=result_code(status), status_text=text)
+    if plan is not None:
+        result.solve_time_s = float(plan.solve.solve_s)
+        result.final_time_s = float(plan.tf)
+        result.final_position_error_m = float(plan.final_errors.position_m)
+        result.final_velocity_error_mps = float(plan.final_errors.velocity_mps)
+        result.l_b_final_norm = float(plan.summary.L_b_tf_norm)
+    if messages is not None:
+        result.joint_trajectory, result.base_trajectory, result.momentum = messages
+    return result
+
+
 def markers(plan: Plan, stamp: Time, frame_id: str) -> MarkerArray:
     """Planned grasp-frame path, the target body at t_f and the grasp point at t_f."""
     path = Marker(ns="ff_planner", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
@@ -269,9 +291,7 @@ def chaser_state_messages(chaser: Chaser, state: ChaserState, frame_id: str, bas
     (nav_msgs' convention, Pinocchio's LOCAL base velocity), the arm joints by name."""
     stamp = to_time(state.stamp_s)
     nqb, nb = chaser.nq_base, chaser.nv_base
-    joints = JointState(
-        name=list(chaser.arm_joint_names), position=state.q[nqb:].tolist(), velocity=state.v[nb:].tolist()
-    )
+    joints = JointState(name=list(chaser.arm_joint_names), position=state.q[nqb:].tolist(), velocity=state.v[nb:].tolist())
     joints.header.stamp = stamp
     odom = Odometry(child_frame_id=base_frame)
     odom.header.stamp, odom.header.frame_id = stamp, frame_id

@@ -8,10 +8,13 @@ parameter services and diagnostics keep answering during a solve. Nothing symbol
 per request: the chaser model and the NLPs are built once (at start-up, on the worker) and
 rebuilt only when a structural parameter changes.
 
-Queueing: explicit PlanRequests are answered in arrival order, each with exactly one
-PlanResult (refusals included); target estimates go to a one-slot mailbox where the newest
-replaces one not yet started (latest wins: the replaced one is answered ``STATUS_SUPERSEDED``
-on ``~/plan_result``), at most one per ``min_replan_period_s``.
+Queueing: action goals (``~/plan_capture``) come first, the newest winning: a new goal
+supersedes one waiting and stops one running at its next solver iteration (both end ABORTED
+with ``STATUS_SUPERSEDED``); a cancelled goal ends CANCELED within ``GOAL_CANCEL_GRACE_S``.
+Explicit PlanRequests are answered in arrival order, each with exactly one PlanResult
+(refusals included); target estimates go to a one-slot mailbox where the newest replaces one
+not yet started (latest wins: the replaced one is answered ``STATUS_SUPERSEDED`` on
+``~/plan_result``), at most one per ``min_replan_period_s``.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -32,9 +36,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError  # type: ignore[import-not-found]  # compiled, no stubs
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -46,14 +54,16 @@ from ff_planner.model import Chaser, load_chaser
 from ff_planner.paths import resolve_repo_path
 from ff_planner.plan import Plan
 from ff_planner.plots import plot_plan
+from ff_planner.progress import Progress
 from ff_planner.request import TargetEstimate
 from ff_planner.ros import convert
 from ff_planner.ros.params import SPECS, NodeConfig, defaults, descriptor, validate_changes
 from ff_planner.ros.status import diagnostic_level
-from ff_planner.ros.validate import check_chaser_state, check_odometry, check_request
+from ff_planner.ros.validate import check_chaser_state, check_odometry, check_request, goal_changes, goal_has_chaser
 from ff_planner.service import PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
+from ff_planner_msgs.action import PlanCapture
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
 __all__ = ["FFPlannerNode", "main", "ESTIMATE_QOS", "RESULT_QOS", "LATCHED_QOS"]
@@ -67,18 +77,52 @@ JOIN_JUMP_RAD = 1e-6
 JOIN_JUMP_RAD_S = 1e-4
 """A tracking re-plan whose first point is further than this from the executing trajectory at
 the join is not published (issue #10: continuous joins)."""
+GOAL_CANCEL_GRACE_S = 0.5
+"""A cancelled goal whose plan has not stopped this long after the cancel (an NLP build, a
+verification under way) ends CANCELED anyway; what the worker finishes later is dropped."""
+FEEDBACK_PERIOD_S = 0.05
+"""At most one action feedback per this period within a stage (each stage's start is sent)."""
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """Transient local: late subscribers (RViz, Foxglove, a controller) get the last plan."""
 
 
 @dataclass
-class _Job:
-    """One input waiting for the worker: a validated estimate, or a refusal to answer."""
+class _Answer:
+    """What a goal's execute callback returns to the client."""
 
-    kind: Literal["request", "estimate"]
+    status: PlanStatus
+    text: str
+    plan: Plan | None = None
+    messages: tuple[JointTrajectory, MultiDOFJointTrajectory, MomentumDiagnostics] | None = None
+
+
+@dataclass
+class _Job:
+    """One input waiting for the worker: a validated estimate, or a refusal to answer.
+    A goal's job also carries its own chaser start and parameter overrides, its goal handle
+    and the future its execute callback awaits."""
+
+    kind: Literal["request", "estimate", "goal"]
     estimate: TargetEstimate | None
-    request: PlanRequest | None = None
+    request: PlanRequest | Any | None = None
     refusal: str | None = None
+    chaser: ChaserState | None = None
+    cfg: NodeConfig | None = None
+    goal: ServerGoalHandle | None = None
+    future: Future | None = None
+    stop: threading.Event = dataclasses.field(default_factory=threading.Event)
+    superseded: bool = False
+    started: bool = False
+    last_feedback: tuple[str, float] = ("", -float("inf"))
+    _resolve_lock: threading.Lock = dataclasses.field(default_factory=threading.Lock)
+
+    def resolve(self, answer: _Answer) -> bool:
+        """Give a goal its answer; only the first answer counts (False for a later one)."""
+        with self._resolve_lock:
+            if self.future is None or self.future.done() or self.future.cancelled():
+                return False
+            self.future.set_result(answer)
+            return True
 
     @property
     def request_id(self) -> str:
@@ -115,6 +159,8 @@ class FFPlannerNode(Node):
         self._pub_result = self.create_publisher(PlanResult, "~/plan_result", RESULT_QOS)
         self._pub_markers = self.create_publisher(MarkerArray, "~/markers", LATCHED_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._pub_execute: Any = None
+        """Created the first time a plan is executed (``execute``), on ``execute_topic``."""
         self.create_subscription(Odometry, "target/odometry", self._on_estimate, ESTIMATE_QOS)
         self.create_subscription(PlanRequest, "~/plan_request", self._on_request, REQUEST_QOS)
         self._chaser_lock = threading.Lock()
@@ -126,6 +172,20 @@ class FFPlannerNode(Node):
         self.create_timer(1.0, self._heartbeat)
 
         self._jobs: collections.deque[_Job] = collections.deque()
+        self._goal: _Job | None = None
+        """The newest goal, not yet started."""
+        self._running_goal: _Job | None = None
+        self._goal_jobs: dict[bytes, _Job] = {}
+        """Every goal whose execute callback awaits its answer, by goal id."""
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._action = ActionServer(
+            self,
+            PlanCapture,
+            "~/plan_capture",
+            execute_callback=self._execute_goal,
+            goal_callback=self._on_goal,
+            cancel_callback=self._on_cancel,
+        )
         self._latest_estimate: _Job | None = None
         self._last_estimate_plan = -float("inf")
         self._wake = threading.Condition()
@@ -149,11 +209,15 @@ class FFPlannerNode(Node):
         with self._cfg_lock:
             return self._cfg
 
+    def _n_arm(self) -> int:
+        return self.chaser.n_arm if self.chaser else len(self.config()["arm_initial_positions_deg"])
+
+    def _frames(self) -> set[str]:
+        return {f.name for f in self.chaser.model.frames} if self.chaser else {self.config()["grasp_frame"]}
+
     def _validate_parameters(self, params: list) -> SetParametersResult:
         changes = {p.name: p.value for p in params}
-        n_arm = self.chaser.n_arm if self.chaser else len(self._cfg["arm_initial_positions_deg"])
-        frames = {f.name for f in self.chaser.model.frames} if self.chaser else {self._cfg["grasp_frame"]}
-        reason = validate_changes(self.config().values, changes, n_arm=n_arm, frames=frames)
+        reason = validate_changes(self.config().values, changes, n_arm=self._n_arm(), frames=self._frames())
         if reason:
             self.get_logger().warn(f"parameter change refused: {reason}")
         return SetParametersResult(successful=reason is None, reason=reason or "")
@@ -238,6 +302,138 @@ class FFPlannerNode(Node):
             self._jobs.append(job)
             self._wake.notify()
 
+    # -- action -------------------------------------------------------------------------------
+    def _on_goal(self, goal: PlanCapture.Goal) -> GoalResponse:  # noqa: ARG002 - every goal is answered, refusals too
+        return GoalResponse.REJECT if self._stop.is_set() else GoalResponse.ACCEPT
+
+    def _goal_job(self, handle: ServerGoalHandle) -> _Job:
+        """A goal, checked at the door like a PlanRequest: refused (with the reason) or with
+        its estimate, its chaser start (if it brings one) and its overrides applied to a
+        snapshot of the parameters (validated as a parameter change would be)."""
+        goal = handle.request
+        job = _Job("goal", None, request=goal, goal=handle)
+        try:
+            check_request(goal, "plan_capture")
+            cfg = self.config()
+            changes = goal_changes(goal)
+            if changes:
+                reason = validate_changes(cfg.values, changes, n_arm=self._n_arm(), frames=self._frames())
+                if reason:
+                    raise RefusedInput(f"plan_capture: {reason}")
+                cfg = NodeConfig({**cfg.values, **changes})
+            job.cfg = cfg
+            job.estimate = self._check(goal.target, "plan_capture.target")
+            if goal_has_chaser(goal):
+                if self.chaser is None:
+                    raise RefusedInput(self._model_error)
+                try:
+                    job.chaser = check_chaser_state(
+                        goal.chaser_joints,
+                        goal.chaser_base,
+                        self.chaser,
+                        inertial_frame=cfg["inertial_frame"],
+                        now_s=self._now_s(),
+                        max_age_s=cfg["max_chaser_state_age_s"],
+                        max_spin_rate_deg_s=cfg["max_spin_rate_deg_s"],
+                    )
+                except RefusedInput as exc:
+                    raise RefusedInput(f"plan_capture: chaser_joints / chaser_base: {exc}") from exc
+        except RefusedInput as exc:
+            job.refusal = str(exc)
+        return job
+
+    async def _execute_goal(self, handle: ServerGoalHandle) -> PlanCapture.Result:
+        """Queue the goal for the worker (the newest goal wins) and await its answer; the
+        executor keeps spinning meanwhile (the awaited future wakes it when answered)."""
+        try:
+            job = self._goal_job(handle)
+        except Exception as exc:  # noqa: BLE001 - a bug must not take the node down
+            job = _Job("goal", None, request=handle.request, goal=handle, refusal=f"internal error: {exc!r}")
+        future = Future(executor=self.executor)
+        future.add_done_callback(lambda _f: None)  # an answer from the worker thread wakes the executor
+        job.future = future
+        key = bytes(handle.goal_id.uuid)
+        if handle.is_cancel_requested:
+            job.resolve(_Answer(PlanStatus.CANCELLED, "cancelled before it was planned"))
+        else:
+            self._goal_jobs[key] = job
+            with self._wake:
+                waiting, self._goal = self._goal, job
+                running = self._running_goal
+                self._wake.notify()
+            if waiting is not None:
+                waiting.superseded = True
+                waiting.stop.set()
+                waiting.resolve(_Answer(PlanStatus.SUPERSEDED, "a newer goal replaced this one before it was planned"))
+            if running is not None:
+                running.superseded = True
+                running.stop.set()  # its solve stops at the next iteration; the worker answers it
+            self._feedback(job, Progress("queued", 0, float("nan"), 0.0))
+        answer: _Answer = await future
+        self._goal_jobs.pop(key, None)
+        return self._goal_result(handle, job, answer)
+
+    def _goal_result(self, handle: ServerGoalHandle, job: _Job, answer: _Answer) -> PlanCapture.Result:
+        result = convert.capture_result(answer.status, answer.text, answer.plan, answer.messages)
+        if answer.status is PlanStatus.SOLVED:
+            handle.succeed()
+        elif answer.status is PlanStatus.CANCELLED and handle.is_cancel_requested:
+            handle.canceled()
+        else:
+            handle.abort()
+        self.get_logger().info(f"goal {job.request_id or '(no id)'}: {answer.status}: {answer.text}")
+        return result
+
+    def _on_cancel(self, handle: ServerGoalHandle) -> CancelResponse:
+        """Accept every cancel: a waiting goal is dropped, a running one stops at its next
+        solver iteration; either way it ends CANCELED within ``GOAL_CANCEL_GRACE_S``."""
+        job = self._goal_jobs.get(bytes(handle.goal_id.uuid))
+        if job is None:  # its execute callback has not run yet: it sees the cancel itself
+            return CancelResponse.ACCEPT
+        job.stop.set()
+        with self._wake:
+            started = job.started
+            if self._goal is job:
+                self._goal = None
+        answer = _Answer(PlanStatus.CANCELLED, "cancelled " + ("while it was planned" if started else "before it was planned"))
+        # answered from a timer, after the server has moved the goal to CANCELING
+        self._one_shot(GOAL_CANCEL_GRACE_S if started else 0.01, lambda: job.resolve(answer))
+        return CancelResponse.ACCEPT
+
+    def _one_shot(self, delay_s: float, fn: Callable[[], object]) -> None:
+        """Run ``fn`` once on the executor after ``delay_s`` of wall time (steady clock: it
+        fires even when the node's clock is a paused /clock)."""
+        holder: dict[str, Any] = {}
+
+        def fire() -> None:
+            timer = holder.pop("timer", None)
+            if timer is None:
+                return
+            timer.cancel()
+            self.destroy_timer(timer)
+            fn()
+
+        holder["timer"] = self.create_timer(delay_s, fire, clock=self._steady)
+
+    def _feedback(self, job: _Job, progress: Progress) -> None:
+        """One PlanCapture feedback: each stage's start, then at most one per
+        ``FEEDBACK_PERIOD_S`` (called on the worker, inside IPOPT's iteration callback)."""
+        if job.goal is None:
+            return
+        now = time.monotonic()
+        stage, last = job.last_feedback
+        if progress.stage == stage and now - last < FEEDBACK_PERIOD_S:
+            return
+        job.last_feedback = (progress.stage, now)
+        job.goal.publish_feedback(
+            PlanCapture.Feedback(
+                stage=progress.stage,
+                iteration=int(progress.iteration),
+                elapsed_s=float(progress.elapsed_s),
+                objective=float(progress.objective),
+            )
+        )
+
     # -- worker -------------------------------------------------------------------------------
     def _run(self) -> None:
         try:
@@ -266,8 +462,16 @@ class FFPlannerNode(Node):
                 self._answer(job, PlanStatus.ERROR, f"internal error: {exc!r}")
             finally:
                 self._state = "idle"
+                with self._wake:
+                    self._running_goal = None
 
     def _take_job(self) -> _Job | None:
+        goal = self._goal
+        if goal is not None:
+            self._goal = None
+            goal.started = True
+            self._running_goal = goal
+            return goal
         if self._jobs:
             return self._jobs.popleft()
         if self._latest_estimate is not None and self._holding(self.config(), self._now_s()):
@@ -311,7 +515,10 @@ class FFPlannerNode(Node):
         return self.service
 
     def _handle(self, job: _Job) -> None:
-        cfg = self.config()
+        cfg = job.cfg or self.config()
+        if job.stop.is_set():
+            self._answer(job, PlanStatus.CANCELLED, "cancelled before it was planned")
+            return
         if job.refusal is not None or job.estimate is None:
             self._answer(job, PlanStatus.REFUSED, job.refusal or "no estimate")
             return
@@ -322,7 +529,10 @@ class FFPlannerNode(Node):
             return
         estimate = job.estimate
         try:
-            measured = self.measured_chaser(cfg) if cfg["chaser_state_source"] == "measured" else None
+            if job.chaser is not None:
+                measured: ChaserState | None = job.chaser
+            else:
+                measured = self.measured_chaser(cfg) if cfg["chaser_state_source"] == "measured" else None
         except RefusedInput as exc:
             self._answer(job, PlanStatus.REFUSED, str(exc))
             return
@@ -355,6 +565,8 @@ class FFPlannerNode(Node):
                 time_limit_s=cfg["solver_time_limit_s"],
                 warm_start=warm,
                 tolerances=convert.verify_tolerances(cfg),
+                should_stop=job.stop.is_set if job.kind == "goal" else None,
+                progress=(lambda progress: self._feedback(job, progress)) if job.kind == "goal" else None,
             )
         except FFPlannerError as exc:
             self._answer(job, PlanStatus.REFUSED, str(exc))
@@ -379,20 +591,43 @@ class FFPlannerNode(Node):
                 status_text=f"solved and verified {ready - begun:.2f} s after it was begun, {ready - start_s:.2f} s after its "
                 f"start: not published (latency allowance {allowance:.2f} s, now {self._latency.allowance_s():.2f} s)",
             )
+        if job.stop.is_set():
+            if plan.status is PlanStatus.CANCELLED or plan.solved:
+                why = "replaced by a newer goal" if job.superseded else "cancelled"
+                when = "after it was solved: not published" if plan.solved else f"while it was planned ({plan.status_text})"
+                plan = dataclasses.replace(
+                    plan, status=PlanStatus.SUPERSEDED if job.superseded else PlanStatus.CANCELLED, status_text=f"{why} {when}"
+                )
         stamp = convert.to_time(start_s)
         frame = cfg["inertial_frame"]
+        messages = None
         if plan.solved:
             self._warm_plan = plan
             sent = Executing(plan, start_s)
             self._executing = executing.then(sent, ready) if executing is not None else Schedule((sent,))
-            self._pub_traj.publish(convert.joint_trajectory(plan, stamp, frame, cfg["trajectory_point_period_s"], cfg["trajectory_include_effort"]))
-            self._pub_base.publish(convert.base_trajectory(plan, stamp, frame))
-            self._pub_momentum.publish(convert.momentum_diagnostics(plan, stamp, frame, job.request_id))
+            messages = (
+                convert.joint_trajectory(plan, stamp, frame, cfg["trajectory_point_period_s"], cfg["trajectory_include_effort"]),
+                convert.base_trajectory(plan, stamp, frame),
+                convert.momentum_diagnostics(plan, stamp, frame, job.request_id),
+            )
+            self._pub_traj.publish(messages[0])
+            self._pub_base.publish(messages[1])
+            self._pub_momentum.publish(messages[2])
             self._pub_markers.publish(convert.markers(plan, stamp, frame))
+            if cfg["execute"]:
+                self._send_to_controller(messages[0], cfg)
         self.plans_done += 1
         if cfg["output_dir"]:
             self._write_plan(plan, cfg)
-        self._answer(job, plan.status, plan.status_text, plan=plan, extra=values)
+        self._answer(job, plan.status, plan.status_text, plan=plan, extra=values, messages=messages)
+
+    def _send_to_controller(self, trajectory: JointTrajectory, cfg: NodeConfig) -> None:
+        """``execute``: the trajectory also goes to the controller's topic (reliable,
+        volatile: a controller must not start an old plan when it connects late)."""
+        if self._pub_execute is None:
+            self._pub_execute = self.create_publisher(JointTrajectory, cfg["execute_topic"], 10)
+            self.get_logger().info(f"execute: trajectories go to {self._pub_execute.topic_name}")
+        self._pub_execute.publish(trajectory)
 
     def _tracking(self, cfg: NodeConfig, now_s: float) -> bool:
         """A published trajectory is executing (or about to) and tracking is on."""
@@ -412,16 +647,24 @@ class FFPlannerNode(Node):
         plot_plan(plan, out / "plan.png")
         self.get_logger().info(f"wrote {out / 'plan.json'} and {out / 'plan.png'}")
 
-    def _answer(self, job: _Job, status: PlanStatus, text: str, plan: Plan | None = None, extra: dict[str, str] | None = None) -> None:
-        """One PlanResult (requests; estimates that were planned or superseded) and one
-        diagnostic status per outcome."""
+    def _answer(
+        self,
+        job: _Job,
+        status: PlanStatus,
+        text: str,
+        plan: Plan | None = None,
+        extra: dict[str, str] | None = None,
+        messages: tuple[JointTrajectory, MultiDOFJointTrajectory, MomentumDiagnostics] | None = None,
+    ) -> None:
+        """One answer per outcome: a goal's result (through its future), else a PlanResult
+        (requests; estimates that were planned or superseded); and one diagnostic status."""
         stamp = self.get_clock().now().to_msg()
-        result = convert.plan_result(
-            job.request_id, status, text, stamp, self.config()["inertial_frame"], plan=plan, estimate_age_s=job.age_s
-        )
-        if job.kind == "request" or plan is not None or status is PlanStatus.SUPERSEDED:
+        result = convert.plan_result(job.request_id, status, text, stamp, self.config()["inertial_frame"], plan=plan, estimate_age_s=job.age_s)
+        if job.kind == "goal":
+            job.resolve(_Answer(status, text, plan, messages))
+        elif job.kind == "request" or plan is not None or status is PlanStatus.SUPERSEDED:
             self._pub_result.publish(result)
-        values = {"status": str(status), "request_id": job.request_id, "estimate_age_s": f"{job.age_s:.3f}"}
+        values = {"status": str(status), "request_id": job.request_id, "input": job.kind, "estimate_age_s": f"{job.age_s:.3f}"}
         if plan is not None:
             values.update(
                 solve_time_s=f"{result.solve_time_s:.3f}",
@@ -459,6 +702,9 @@ class FFPlannerNode(Node):
         self._stop.set()
         if self.service is not None:
             self.service.close()
+        for job in list(self._goal_jobs.values()):
+            job.stop.set()
+            job.resolve(_Answer(PlanStatus.ERROR, "the node is shutting down"))
         with self._wake:
             self._wake.notify_all()
         self._worker.join(timeout=timeout_s)

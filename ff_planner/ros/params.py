@@ -109,6 +109,12 @@ SPECS: tuple[ParamSpec, ...] = (
         "put the planned torques in the JointTrajectory's effort (for an effort command interface; a position or velocity "
         "joint_trajectory_controller rejects trajectories with effort)",
     ),
+    ParamSpec(
+        "execute",
+        "bool",
+        "also send each published trajectory to the controller on execute_topic (false: ~/joint_trajectory only, nothing moves)",
+    ),
+    ParamSpec("execute_topic", "string", "the joint_trajectory_controller's trajectory topic, used when execute is true", read_only=True),
     ParamSpec("trajectory_point_period_s", "double", "spacing of the published JointTrajectory's points, s", 0.001, 1.0),
     ParamSpec("verification.grasp_position_m", "double", "largest re-simulated grasp position error at contact, m", 1e-12, 1.0),
     ParamSpec("verification.grasp_velocity_mps", "double", "largest re-simulated grasp velocity error at contact, m/s", 1e-12, 1.0),

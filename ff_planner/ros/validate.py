@@ -15,6 +15,7 @@ the pose here.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from nav_msgs.msg import Odometry
@@ -30,7 +31,15 @@ from ff_planner.sim.sampled import SampledTrajectory
 from ff_planner.target import inertia_problem, quat_to_matrix
 from ff_planner_msgs.msg import PlanRequest
 
-__all__ = ["check_odometry", "check_request", "check_chaser_state", "QUATERNION_NORMALISE_TOL", "CHASER_STAMP_SKEW_S"]
+__all__ = [
+    "check_odometry",
+    "check_request",
+    "goal_changes",
+    "goal_has_chaser",
+    "check_chaser_state",
+    "QUATERNION_NORMALISE_TOL",
+    "CHASER_STAMP_SKEW_S",
+]
 
 QUATERNION_NORMALISE_TOL = 1e-3
 """|norm - 1| up to this is normalised with a warning; beyond it the estimate is refused."""
@@ -119,23 +128,44 @@ def check_odometry(
     )
 
 
-def check_request(msg: PlanRequest) -> None:
-    """Validate the PlanRequest fields beyond the estimate; raises RefusedInput."""
+def check_request(msg: PlanRequest | Any, where: str = "plan_request") -> None:
+    """Validate the PlanRequest fields beyond the estimate (also a PlanCapture goal's, which
+    has the same fields); raises RefusedInput naming ``where``."""
     if not msg.request_id:
-        raise RefusedInput("plan_request: request_id is empty")
-    _finite("plan_request: target_mass", [msg.target_mass])
+        raise RefusedInput(f"{where}: request_id is empty")
+    _finite(f"{where}: target_mass", [msg.target_mass])
     if msg.target_mass < 0:
-        raise RefusedInput(f"plan_request: target_mass must be >= 0 (0: use the parameter), got {msg.target_mass}")
+        raise RefusedInput(f"{where}: target_mass must be >= 0 (0: use the parameter), got {msg.target_mass}")
     inertia = list(msg.target_inertia)
-    _finite("plan_request: target_inertia", inertia)
+    _finite(f"{where}: target_inertia", inertia)
     if any(inertia):
         problem = inertia_problem(np.asarray(inertia).reshape(3, 3))
         if problem:
-            raise RefusedInput(f"plan_request: target_inertia is not a physical inertia: {problem}")
+            raise RefusedInput(f"{where}: target_inertia is not a physical inertia: {problem}")
     g = msg.grasp_point
-    _finite("plan_request: grasp_point", [g.x, g.y, g.z])
+    _finite(f"{where}: grasp_point", [g.x, g.y, g.z])
 
 
+def goal_changes(goal: Any) -> dict[str, Any]:
+    """A PlanCapture goal's problem overrides as parameter changes (to be validated with
+    ``params.validate_changes``, like a run-time parameter change): t_f bounds given as
+    non-zero, the weights when ``override_weights``; raises RefusedInput on non-finite values."""
+    changes: dict[str, Any] = {}
+    for name in ("tf_min_s", "tf_max_s"):
+        value = float(getattr(goal, name))
+        _finite(f"plan_capture: {name}", [value])
+        if value != 0.0:
+            changes[name] = value
+    if goal.override_weights:
+        kappa = [float(k) for k in goal.kappa]
+        _finite("plan_capture: kappa", kappa)
+        changes.update(kappa1=kappa[0], kappa2=kappa[1], kappa3=kappa[2])
+    return changes
+
+
+def goal_has_chaser(goal: Any) -> bool:
+    """The goal carries its own chaser start state (joint names or a base frame given)."""
+    return bool(len(goal.chaser_joints.name)) or bool(goal.chaser_base.header.frame_id)
 
 
 def check_chaser_state(
@@ -196,8 +226,12 @@ def check_chaser_state(
         raise RefusedInput(f"chaser/odometry: header.frame_id is '{odom.header.frame_id}', expected the inertial frame '{inertial_frame}'")
     p, o = odom.pose.pose.position, odom.pose.pose.orientation
     v, w = odom.twist.twist.linear, odom.twist.twist.angular
-    for part, values in (("pose.position", [p.x, p.y, p.z]), ("pose.orientation", [o.x, o.y, o.z, o.w]),
-                         ("twist.linear", [v.x, v.y, v.z]), ("twist.angular", [w.x, w.y, w.z])):
+    for part, values in (
+        ("pose.position", [p.x, p.y, p.z]),
+        ("pose.orientation", [o.x, o.y, o.z, o.w]),
+        ("twist.linear", [v.x, v.y, v.z]),
+        ("twist.angular", [w.x, w.y, w.z]),
+    ):
         _finite(f"chaser/odometry: {part}", values)
     quat = np.array([o.x, o.y, o.z, o.w])
     norm = float(np.linalg.norm(quat))
