@@ -19,7 +19,7 @@ PY := $(VENV)/bin/python
 STAMPS := $(VENV)/.ff_planner
 BRIDGE := $(VENV)/bin/ff_planner_bridge
 MSG_SRC := $(shell find msg_defs/ff_planner_msgs -type f | sort)
-PKG_SRC := setup.py package.xml resource/ff_planner
+PKG_SRC := setup.py setup.cfg package.xml resource/ff_planner
 # IPOPT/MUMPS is faster and repeatable single-threaded on this class of machine.
 export OMP_NUM_THREADS ?= 1
 

@@ -13,7 +13,9 @@ that start state itself). The node plans from them, starting at t_0 (the estimat
 before it starts. The demo waits for the trajectory, the momentum diagnostics and the plan
 result, and prints what came back. The node writes out/plan.json and out/plan.png.
 
-usage: .venv/bin/python tools/demo_gnc.py [--timeout S]
+usage: .venv/bin/python tools/demo_gnc.py [--timeout S] [--output-dir DIR] [--node EXE]
+``--node`` runs another ff_planner node executable (test/ros/test_colcon.py: the one a
+``colcon build`` installed, ``install/ff_planner/lib/ff_planner/ff_planner_node``).
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ff_planner.chaser_state import ChaserState, rewind
 from ff_planner.model import load_chaser
 from ff_planner.momentum import preload_base_velocity
+from ff_planner.paths import config_dir
 from ff_planner.ros.convert import chaser_state_messages, reports_idle, to_time
 from ff_planner.ros.node import LATCHED_QOS, RESULT_QOS
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanResult
@@ -56,14 +59,15 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--timeout", type=float, default=180.0)
     ap.add_argument("--output-dir", default="out", help="where the node writes plan.json and plan.png")
+    ap.add_argument("--node", help="the node executable (default: ff-planner-node next to this Python)")
     args = ap.parse_args()
     env = dict(os.environ)
     env.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(100, 200)))
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-    node_exe = Path(sys.prefix) / "bin" / "ff-planner-node"
+    node_exe = Path(args.node) if args.node else Path(sys.prefix) / "bin" / "ff-planner-node"
     print(f"demo: starting {node_exe.name} (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}) ...", flush=True)
     node_args = ["--ros-args", "-p", f"output_dir:={args.output_dir}", "-p", f"start_delay_s:={LEAD_S}", "--log-level", "warn"]
-    proc = subprocess.Popen([str(node_exe), *node_args], cwd=REPO, env=env)
+    proc = subprocess.Popen([str(node_exe), *node_args], cwd=None if args.node else REPO, env=env)
     rclpy.init()
     gnc = Node("gnc_demo")
     got: dict[str, Any] = {}
@@ -90,7 +94,7 @@ def main() -> int:
     gnc.create_subscription(PlanResult, "/ff_planner/plan_result", on_result, RESULT_QOS)
     joints_pub = gnc.create_publisher(JointState, "/joint_states", 10)
     base_pub = gnc.create_publisher(Odometry, "/chaser/odometry", 10)
-    chaser = load_chaser(REPO / "config" / "urdf" / "chaser_planar.urdf", "planar", "grasp_tool")
+    chaser = load_chaser(config_dir() / "urdf" / "chaser_planar.urdf", "planar", "grasp_tool")
     q_arm = np.radians([-60.0, 45.0, 45.0, -30.0])
     L_t = np.array([0.0, 0.0, 579.28 * math.radians(SPIN_DEG_S)])  # the target's I w, about its centre at rest
     q_start = chaser.configuration(q_arm)

@@ -24,7 +24,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 from rosgraph_msgs.msg import Clock
 
-from ff_planner.paths import repo_root
+from ff_planner.paths import msg_dir
 
 __all__ = ["typestore", "write_estimates", "read_messages", "replay", "Recorder"]
 
@@ -38,10 +38,10 @@ def get_message(msgtype: str) -> type:
 
 
 def typestore() -> Typestore:
-    """ROS 2 Jazzy's types plus ff_planner_msgs (from msg_defs/)."""
+    """ROS 2 Jazzy's types plus ff_planner_msgs (from msg_defs/, or the installed share/)."""
     store = get_typestore(Stores.ROS2_JAZZY)
     types: dict[str, Any] = {}
-    for path in sorted((repo_root() / "msg_defs" / "ff_planner_msgs" / "msg").glob("*.msg")):
+    for path in sorted(msg_dir().glob("*.msg")):
         types.update(get_types_from_msg(path.read_text(), f"ff_planner_msgs/msg/{path.stem}"))
     store.register(types)
     return store
