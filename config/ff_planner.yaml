@@ -4,8 +4,9 @@
 # The node's built-in defaults are read from this file, so both always agree.
 ff_planner:
   ros__parameters:
-    robot_description_path: config/urdf/chaser_planar.urdf   # read-only; relative to the repo
-    root_joint: planar                                       # read-only: planar | free_flyer
+    autostart: true                                          # configure + activate at start-up (false: a lifecycle manager does)
+    robot_description_path: config/urdf/chaser_planar.urdf   # only while unconfigured; relative to the repo (or share/ff_planner)
+    root_joint: planar                                       # only while unconfigured: planar | free_flyer
     grasp_frame: grasp_tool
     inertial_frame: inertial          # estimates must be in this frame; the chaser base is at its origin at t_0
     chaser_state_source: measured     # measured: joint_states + chaser/odometry; assumed: the two lines below and Eq. 12
@@ -41,7 +42,7 @@ ff_planner:
     sample_period_s: 0.01             # largest spacing of a plan's samples (plan file, momentum), s
     trajectory_point_period_s: 0.05   # spacing of the JointTrajectory's points, s
     execute: false                    # true: also send each published trajectory to execute_topic (a controller)
-    execute_topic: /arm_controller/joint_trajectory   # joint_trajectory_controller's topic (read-only)
+    execute_topic: /arm_controller/joint_trajectory   # joint_trajectory_controller's topic (only while unconfigured)
     trajectory_include_effort: false  # the planned torques in effort (an effort command interface only)
     verification:                     # what a plan must meet at contact, re-simulated (else VERIFICATION_FAILED)
       grasp_position_m: 0.002

@@ -46,6 +46,7 @@ __all__ = [
     "diagnostic_status",
     "reports_idle",
     "STATUS_NAME",
+    "status_name",
     "chaser_state_messages",
     "target_odometry",
 ]
@@ -323,20 +324,27 @@ def target_odometry(estimate: TargetEstimate, frame_id: str, child_frame_id: str
     return odom
 
 
-STATUS_NAME = "ff_planner: planning"
-"""The name of the node's status on ``/diagnostics``."""
+def status_name(node_fqn: str) -> str:
+    """The name of a planner node's status on ``/diagnostics``: its fully qualified name
+    (without the leading slash) and the task, ``ff_planner: planning`` for the default node,
+    ``robot1/ff_planner: planning`` in namespace ``robot1``."""
+    return f"{node_fqn.lstrip('/')}: planning"
 
 
-def reports_idle(msg: DiagnosticArray) -> bool:
-    """True if ``msg`` holds the planner's status saying ``state: idle`` (its NLPs are ready
-    and nothing runs): what a client waits for before sending work."""
-    return any(st.name == STATUS_NAME and any(kv.key == "state" and kv.value == "idle" for kv in st.values) for st in msg.status)
+STATUS_NAME = status_name("/ff_planner")
+"""The status name of the node ``/ff_planner`` (no namespace, not renamed)."""
 
 
-def diagnostic_status(level: bytes, message: str, values: dict[str, str]) -> DiagnosticStatus:
+def reports_idle(msg: DiagnosticArray, name: str = STATUS_NAME) -> bool:
+    """True if ``msg`` holds the planner's status (``name``) saying ``state: idle`` (it is
+    active, its NLPs are ready and nothing runs): what a client waits for before sending work."""
+    return any(st.name == name and any(kv.key == "state" and kv.value == "idle" for kv in st.values) for st in msg.status)
+
+
+def diagnostic_status(level: bytes, message: str, values: dict[str, str], name: str = STATUS_NAME) -> DiagnosticStatus:
     return DiagnosticStatus(
         level=level,
-        name=STATUS_NAME,
+        name=name,
         message=message,
         hardware_id="ff_planner",
         values=[KeyValue(key=k, value=v) for k, v in values.items()],

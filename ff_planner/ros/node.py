@@ -39,8 +39,10 @@ from rclpy._rclpy_pybind11 import RCLError  # type: ignore[import-not-found]  # 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
@@ -57,8 +59,9 @@ from ff_planner.plots import plot_plan
 from ff_planner.progress import Progress
 from ff_planner.request import TargetEstimate
 from ff_planner.ros import convert
-from ff_planner.ros.params import SPECS, NodeConfig, defaults, descriptor, validate_changes
+from ff_planner.ros.params import SPECS, NodeConfig, ParamSpec, defaults, descriptor, validate_changes
 from ff_planner.ros.status import diagnostic_level
+from ff_planner.ros.throttle import RefusalThrottle
 from ff_planner.ros.validate import check_chaser_state, check_odometry, check_request, goal_changes, goal_has_chaser
 from ff_planner.service import PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
@@ -80,6 +83,9 @@ the join is not published (issue #10: continuous joins)."""
 GOAL_CANCEL_GRACE_S = 0.5
 """A cancelled goal whose plan has not stopped this long after the cancel (an NLP build, a
 verification under way) ends CANCELED anyway; what the worker finishes later is dropped."""
+REFUSAL_REPORT_PERIOD_S = 1.0
+"""At most one WARN (log and /diagnostics) per kind of refusal per this period; PlanResults
+still answer every request."""
 FEEDBACK_PERIOD_S = 0.05
 """At most one action feedback per this period within a stage (each stage's start is sent)."""
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -133,23 +139,33 @@ class _Job:
         return self.estimate.age_s if self.estimate is not None else 0.0
 
 
-class FFPlannerNode(Node):
-    """Node ``ff_planner``: target estimates and plan requests in, trajectories out."""
+class FFPlannerNode(LifecycleNode):
+    """Node ``ff_planner``, a managed (lifecycle) node: target estimates, plan requests and
+    action goals in, trajectories out.
+
+    - **configure** validates the parameters (start-up values too, as a change at run time
+      would be), loads the chaser and builds the NLPs; a bad value fails it with the reason
+      (the node stays unconfigured, the value can be changed and configure tried again);
+    - **activate** subscribes to the inputs and starts serving goals; **deactivate**
+      unsubscribes, stops a running plan, answers what was queued and publishes no more
+      trajectories; **cleanup** drops the chaser and the NLPs; **shutdown** stops the worker.
+    - ``autostart`` (default true): the node configures and activates itself at start-up, on
+      its worker thread (the executor keeps answering meanwhile), for users without a
+      lifecycle manager.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("ff_planner", **kwargs)
         initial = defaults()
+        self._startup_refusals: dict[str, str] = {}
+        """Start-up values rclpy itself refused (wrong type, out of range), by name: configure
+        fails on them until the parameter is set to a good value."""
         for spec in SPECS:
-            self.declare_parameter(spec.name, initial[spec.name], descriptor(spec))
+            self._declare(spec, initial[spec.name])
         self._cfg_lock = threading.Lock()
         self._cfg = NodeConfig({s.name: self.get_parameter(s.name).value for s in SPECS})
         self.chaser: Chaser | None = None
         self._model_error = ""
-        try:
-            self.chaser = load_chaser(self._cfg.urdf, self._cfg["root_joint"], self._cfg["grasp_frame"])
-        except FFPlannerError as exc:
-            self._model_error = f"model not loaded: {exc}"
-            self.get_logger().error(self._model_error)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -161,14 +177,17 @@ class FFPlannerNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._pub_execute: Any = None
         """Created the first time a plan is executed (``execute``), on ``execute_topic``."""
-        self.create_subscription(Odometry, "target/odometry", self._on_estimate, ESTIMATE_QOS)
-        self.create_subscription(PlanRequest, "~/plan_request", self._on_request, REQUEST_QOS)
+        self._status_name = convert.status_name(self.get_fully_qualified_name())
+        self._throttle = RefusalThrottle(REFUSAL_REPORT_PERIOD_S)
+        self._received: dict[str, float] = {}
+        """Input topic -> node time of the last message that passed the door (staleness)."""
+        self._inputs: list[Any] = []
+        """The subscriptions, while active."""
+        self._active = False
         self._chaser_lock = threading.Lock()
         self._joint_states: JointState | None = None
         self._chaser_odometry: Odometry | None = None
         """The latest chaser state messages, checked together when a plan starts."""
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, ESTIMATE_QOS)
-        self.create_subscription(Odometry, "chaser/odometry", self._on_chaser_odometry, ESTIMATE_QOS)
         self.create_timer(1.0, self._heartbeat)
 
         self._jobs: collections.deque[_Job] = collections.deque()
@@ -190,7 +209,7 @@ class FFPlannerNode(Node):
         self._last_estimate_plan = -float("inf")
         self._wake = threading.Condition()
         self._stop = threading.Event()
-        self._state = "starting"
+        self._state = "unconfigured"
         self._last = {"status": "none", "message": "no plan yet"}
         self.service: PlanningService | None = None
         self._service_structure: tuple[Any, ...] | None = None
@@ -204,20 +223,152 @@ class FFPlannerNode(Node):
         self._worker = threading.Thread(target=self._run, name="ff_planner_worker", daemon=True)
         self._worker.start()
 
+    def _declare(self, spec: ParamSpec, default: Any) -> None:
+        """Declare one parameter. A start-up value of the wrong type or out of range is not
+        taken (the default is, and configure fails naming it); an integer given for a double
+        (``tf_min_s: 1`` in a YAML file) is taken as that double."""
+        override = self._parameter_overrides.get(spec.name)
+        if override is not None and spec.kind == "double" and override.type_ == Parameter.Type.INTEGER:
+            self._parameter_overrides[spec.name] = Parameter(spec.name, value=float(override.value))
+        if override is not None and spec.kind == "double[]" and override.type_ == Parameter.Type.INTEGER_ARRAY:
+            self._parameter_overrides[spec.name] = Parameter(spec.name, value=[float(v) for v in override.value])
+        try:
+            self.declare_parameter(spec.name, default, descriptor(spec))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            self.declare_parameter(spec.name, default, descriptor(spec), ignore_override=True)
+            value = self._parameter_overrides[spec.name].value
+            self._startup_refusals[spec.name] = f"{spec.name}: the start-up value {value!r} is refused ({exc})"
+
+    # -- lifecycle ----------------------------------------------------------------------------
+    def lifecycle_state(self) -> str:
+        """The lifecycle state's label: unconfigured, inactive, active, finalized, or a
+        transition's (configuring ...)."""
+        return str(self._state_machine.current_state[1])
+
+    def _autostart(self) -> None:
+        try:
+            if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+                self.trigger_activate()
+        except Exception as exc:  # noqa: BLE001 - a lifecycle manager raced us: it is in charge
+            self.get_logger().warn(f"autostart: {exc}")
+
+    def _startup_problem(self, cfg: NodeConfig, chaser: Chaser | None) -> str | None:
+        if self._startup_refusals:
+            return "; ".join(self._startup_refusals.values())
+        n_arm = chaser.n_arm if chaser is not None else None
+        frames = {f.name for f in chaser.model.frames} if chaser is not None else None
+        return validate_changes(defaults(), cfg.values, n_arm=n_arm, frames=frames, frozen=False)
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
+        """Validate the parameters, load the chaser, build the NLPs."""
+        self._state = "configuring"
+        cfg = self.config()
+        reason = self._startup_problem(cfg, None)
+        chaser = None
+        if reason is None:
+            try:
+                chaser = load_chaser(cfg.urdf, cfg["root_joint"], cfg["grasp_frame"])
+            except FFPlannerError as exc:
+                reason = f"model not loaded: {exc}"
+        if reason is None:
+            reason = self._startup_problem(cfg, chaser)
+        if reason is None:
+            self.chaser = chaser
+            try:
+                self._ensure_service(cfg)
+            except Exception as exc:  # noqa: BLE001 - reported, the node stays unconfigured
+                reason = f"planner not built: {exc}"
+        if reason is not None:
+            self._model_error = f"configure failed: {reason}"
+            self.chaser, self.service, self._service_structure = None, None, None
+            self.get_logger().error(self._model_error)
+            self._state = "unconfigured"
+            self._heartbeat()
+            return TransitionCallbackReturn.FAILURE
+        self._model_error = ""
+        self._state = "inactive"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
+        """Subscribe to the inputs; goals are accepted and plans published from now on."""
+        self._inputs = [
+            self.create_subscription(Odometry, "target/odometry", self._on_estimate, ESTIMATE_QOS),
+            self.create_subscription(PlanRequest, "~/plan_request", self._on_request, REQUEST_QOS),
+            self.create_subscription(JointState, "joint_states", self._on_joint_states, ESTIMATE_QOS),
+            self.create_subscription(Odometry, "chaser/odometry", self._on_chaser_odometry, ESTIMATE_QOS),
+        ]
+        self._active = True
+        self._state = "idle"
+        if self.context.ok():
+            self._heartbeat()  # say it now rather than at the next 1 Hz beat: the node is ready
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
+        """Unsubscribe, stop a running plan (nothing more is published), answer what waits."""
+        self._active = False
+        for sub in self._inputs:
+            self.destroy_subscription(sub)
+        self._inputs = []
+        self._drain("the node was deactivated")
+        self._state = "inactive"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
+        """Drop the chaser and the NLPs (configure builds them again)."""
+        if self.service is not None:
+            self.service.close()
+        self.chaser, self.service, self._service_structure = None, None, None
+        self._warm_plan, self._executing = None, None
+        self._state = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
+        """Stop serving and stop the worker (it is not waited for here)."""
+        self._active = False
+        for sub in self._inputs:
+            self.destroy_subscription(sub)
+        self._inputs = []
+        self._drain("the node is shutting down")
+        self._stop.set()
+        if self.service is not None:
+            self.service.close()
+        with self._wake:
+            self._wake.notify_all()
+        self._state = "finalized"
+        return TransitionCallbackReturn.SUCCESS
+
+    def _drain(self, why: str) -> None:
+        """Answer every queued input and stop the running plan: inactive from here."""
+        with self._wake:
+            jobs, self._jobs = list(self._jobs), collections.deque()
+            waiting = [j for j in (self._goal, self._latest_estimate) if j is not None]
+            self._goal, self._latest_estimate = None, None
+            running = self._running_goal
+        for job in jobs + waiting:
+            if job.kind != "estimate":
+                self._answer(job, PlanStatus.REFUSED, why)
+        if running is not None:
+            running.stop.set()
+            running.resolve(_Answer(PlanStatus.REFUSED, why))
+        if self.service is not None:
+            self.service.cancel()
+
     # -- parameters ---------------------------------------------------------------------------
     def config(self) -> NodeConfig:
         with self._cfg_lock:
             return self._cfg
 
-    def _n_arm(self) -> int:
-        return self.chaser.n_arm if self.chaser else len(self.config()["arm_initial_positions_deg"])
+    def _n_arm(self) -> int | None:
+        """The chaser's arm joints (None before configure: not checked then)."""
+        return self.chaser.n_arm if self.chaser else None
 
-    def _frames(self) -> set[str]:
-        return {f.name for f in self.chaser.model.frames} if self.chaser else {self.config()["grasp_frame"]}
+    def _frames(self) -> set[str] | None:
+        return {f.name for f in self.chaser.model.frames} if self.chaser else None
 
     def _validate_parameters(self, params: list) -> SetParametersResult:
         changes = {p.name: p.value for p in params}
-        reason = validate_changes(self.config().values, changes, n_arm=self._n_arm(), frames=self._frames())
+        frozen = self.lifecycle_state() != "unconfigured"
+        reason = validate_changes(self.config().values, changes, n_arm=self._n_arm(), frames=self._frames(), frozen=frozen)
         if reason:
             self.get_logger().warn(f"parameter change refused: {reason}")
         return SetParametersResult(successful=reason is None, reason=reason or "")
@@ -228,6 +379,8 @@ class FFPlannerNode(Node):
             values = dict(self._cfg.values)
             values.update({p.name: p.value for p in params})
             self._cfg = NodeConfig(values)
+        for p in params:
+            self._startup_refusals.pop(p.name, None)
         with self._wake:
             self._wake.notify()
 
@@ -248,8 +401,19 @@ class FFPlannerNode(Node):
             max_speed_mps=cfg["max_target_speed_mps"],
         )
         for w in estimate.warnings:
-            self.get_logger().warn(w)
+            if self._throttle.admit(w) is not None:
+                self.get_logger().warn(w)
         return estimate
+
+    def _refused(self, what: str, reason: str) -> None:
+        """One refusal: a WARN in the log and on /diagnostics, at most one per kind per
+        ``REFUSAL_REPORT_PERIOD_S`` (saying how many of the kind were held back)."""
+        held = self._throttle.admit(reason)
+        if held is None:
+            return
+        more = f" ({held} more of this kind in the last {REFUSAL_REPORT_PERIOD_S:g} s)" if held else ""
+        self._diagnose(DiagnosticStatus.WARN, f"{what} refused: {reason}{more}", {"refused": reason, "suppressed": str(held)})
+        self.get_logger().warn(f"{what} refused: {reason}{more}")
 
     def _on_estimate(self, msg: Odometry) -> None:
         cfg = self.config()
@@ -258,9 +422,9 @@ class FFPlannerNode(Node):
         try:
             job = _Job("estimate", self._check(msg, "target/odometry"))
         except RefusedInput as exc:
-            self._diagnose(DiagnosticStatus.WARN, f"estimate refused: {exc}", {"refused": str(exc)})
-            self.get_logger().warn(f"estimate refused: {exc}")
+            self._refused("estimate", str(exc))
             return
+        self._received["target/odometry"] = self._now_s()
         with self._wake:
             replaced, self._latest_estimate = self._latest_estimate, job  # latest wins over one not yet started
             self._wake.notify()
@@ -270,10 +434,12 @@ class FFPlannerNode(Node):
     def _on_joint_states(self, msg: JointState) -> None:
         with self._chaser_lock:
             self._joint_states = msg
+        self._received["joint_states"] = self._now_s()
 
     def _on_chaser_odometry(self, msg: Odometry) -> None:
         with self._chaser_lock:
             self._chaser_odometry = msg
+        self._received["chaser/odometry"] = self._now_s()
 
     def measured_chaser(self, cfg: NodeConfig) -> ChaserState:
         """The measured chaser from the latest joint_states and chaser/odometry (checked
@@ -304,7 +470,9 @@ class FFPlannerNode(Node):
 
     # -- action -------------------------------------------------------------------------------
     def _on_goal(self, goal: PlanCapture.Goal) -> GoalResponse:  # noqa: ARG002 - every goal is answered, refusals too
-        return GoalResponse.REJECT if self._stop.is_set() else GoalResponse.ACCEPT
+        """Accept every goal while active (a bad one is answered with the reason); reject
+        while not (there is nobody to plan it)."""
+        return GoalResponse.ACCEPT if self._active and not self._stop.is_set() else GoalResponse.REJECT
 
     def _goal_job(self, handle: ServerGoalHandle) -> _Job:
         """A goal, checked at the door like a PlanRequest: refused (with the reason) or with
@@ -436,16 +604,8 @@ class FFPlannerNode(Node):
 
     # -- worker -------------------------------------------------------------------------------
     def _run(self) -> None:
-        try:
-            self._ensure_service(self.config())
-        except Exception as exc:  # noqa: BLE001 - reported, the node stays up and refuses
-            if self._stop.is_set():
-                return
-            self._model_error = f"planner not built: {exc}"
-            self.get_logger().error(self._model_error)
-        self._state = "idle"
-        if self.context.ok():
-            self._heartbeat()  # say it now rather than at the next 1 Hz beat: the node is ready
+        if self.config()["autostart"]:
+            self._autostart()
         while not self._stop.is_set():
             with self._wake:
                 job = self._take_job()
@@ -461,11 +621,13 @@ class FFPlannerNode(Node):
                 self.get_logger().error(f"planning failed: {exc!r}")
                 self._answer(job, PlanStatus.ERROR, f"internal error: {exc!r}")
             finally:
-                self._state = "idle"
+                self._state = "idle" if self._active else self.lifecycle_state()
                 with self._wake:
                     self._running_goal = None
 
     def _take_job(self) -> _Job | None:
+        if not self._active:
+            return None
         goal = self._goal
         if goal is not None:
             self._goal = None
@@ -601,6 +763,8 @@ class FFPlannerNode(Node):
         stamp = convert.to_time(start_s)
         frame = cfg["inertial_frame"]
         messages = None
+        if plan.solved and not self._active:
+            plan = dataclasses.replace(plan, status=PlanStatus.CANCELLED, status_text="solved after the node was deactivated: not published")
         if plan.solved:
             self._warm_plan = plan
             sent = Executing(plan, start_s)
@@ -674,25 +838,45 @@ class FFPlannerNode(Node):
             )
         values.update(extra or {})
         self._last = {"status": str(status), "message": text}
+        if status is PlanStatus.REFUSED and self._throttle.admit(text) is None:
+            return  # answered (PlanResult, goal result), but not reported again this second
         self._diagnose(diagnostic_level(status), f"{status}: {text}", values)
 
     # -- diagnostics --------------------------------------------------------------------------
     def _diagnose(self, level: bytes, message: str, values: dict[str, str]) -> None:
-        msg = DiagnosticArray(status=[convert.diagnostic_status(level, message, values)])
+        msg = DiagnosticArray(status=[convert.diagnostic_status(level, message, values, self._status_name)])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._pub_diag.publish(msg)
 
+    def _stale_inputs(self, cfg: NodeConfig, now_s: float) -> list[str]:
+        """Inputs that were received and then stopped: older than their ``max_*_age_s``."""
+        limits = {"target/odometry": cfg["max_estimate_age_s"]}
+        if cfg["chaser_state_source"] == "measured":
+            limits.update({"joint_states": cfg["max_chaser_state_age_s"], "chaser/odometry": cfg["max_chaser_state_age_s"]})
+        return [
+            f"{topic} {now_s - self._received[topic]:.1f} s ago"
+            for topic, limit in limits.items()
+            if topic in self._received and now_s - self._received[topic] > limit
+        ]
+
     def _heartbeat(self) -> None:
+        """The 1 Hz status: ERROR while configure has failed; WARN when the last plan did
+        not succeed (its status's level) or an input went stale; else OK."""
+        state = self._state
+        lifecycle = self.lifecycle_state()
         if self._model_error:
-            self._diagnose(DiagnosticStatus.ERROR, self._model_error, {"state": "error"})
+            self._diagnose(DiagnosticStatus.ERROR, self._model_error, {"state": "error", "lifecycle": lifecycle})
             return
         with self._wake:
-            queued = len(self._jobs) + (self._latest_estimate is not None)
-        self._diagnose(
-            DiagnosticStatus.OK,
-            f"{self._state}; last plan: {self._last['status']}",
-            {"state": self._state, "queued": str(queued), "plans": str(self.plans_done), "last_status": self._last["status"]},
-        )
+            queued = len(self._jobs) + (self._latest_estimate is not None) + (self._goal is not None)
+        cfg, now = self.config(), self._now_s()
+        stale = self._stale_inputs(cfg, now) if self._active else []
+        last_level = diagnostic_level(PlanStatus(self._last["status"])) if self._last["status"] != "none" else DiagnosticStatus.OK
+        level = max(last_level, DiagnosticStatus.WARN if stale else DiagnosticStatus.OK)
+        message = f"{state}; last plan: {self._last['status']}" + (f"; stale input: {', '.join(stale)}" if stale else "")
+        values = {"state": state, "lifecycle": lifecycle, "queued": str(queued), "plans": str(self.plans_done), "last_status": self._last["status"]}
+        values.update({f"{topic} age_s": f"{now - t:.2f}" for topic, t in self._received.items()})
+        self._diagnose(level, message, values)
 
     # -- shutdown -----------------------------------------------------------------------------
     def shutdown(self, timeout_s: float = 120.0) -> bool:

@@ -36,12 +36,14 @@ class ParamSpec:
     lo: float | None = None
     hi: float | None = None
     read_only: bool = False
+    """Changeable only while the node is unconfigured (lifecycle): what configure loads."""
     choices: tuple[str, ...] = ()
     length: int | None = None
 
 
 SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("robot_description_path", "string", "chaser URDF file (absolute, or relative to the repository)", read_only=True),
+    ParamSpec("autostart", "bool", "configure and activate at start-up (false: wait for a lifecycle manager)", read_only=True),
+    ParamSpec("robot_description_path", "string", "chaser URDF file (absolute, or relative to the repository / share/ff_planner)", read_only=True),
     ParamSpec("root_joint", "string", "root joint of the free-floating base", read_only=True, choices=("planar", "free_flyer")),
     ParamSpec("grasp_frame", "string", "chaser frame that grasps (changing it rebuilds the NLP)"),
     ParamSpec("inertial_frame", "string", "frame id of the inertial planning frame; the chaser base is at its origin at t_0"),
@@ -159,7 +161,9 @@ def defaults(path: Path | None = None) -> dict[str, Any]:
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    # read-only specs are enforced by the node (changeable while unconfigured), not by rclpy
+    suffix = " (changeable only while the node is unconfigured)" if spec.read_only else ""
+    d = ParameterDescriptor(description=spec.description + suffix)
     d.type = {
         "double": ParameterType.PARAMETER_DOUBLE,
         "int": ParameterType.PARAMETER_INTEGER,
@@ -178,19 +182,26 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
-def validate_changes(current: dict[str, Any], changes: dict[str, Any], *, n_arm: int, frames: set[str]) -> str | None:
+def validate_changes(
+    current: dict[str, Any], changes: dict[str, Any], *, n_arm: int | None, frames: set[str] | None, frozen: bool = True
+) -> str | None:
     """Reason the batch ``changes`` must be refused, or None if it is valid.
 
     Checks each value (type, finiteness, range, choices, length) and the batch as a whole
     against the current values (t_f bounds in order, a physical inertia, arm angle count).
+    ``frozen``: the read-only parameters are refused (the node is configured). ``n_arm`` and
+    ``frames`` None: the chaser is not loaded, its joints and frames are not checked.
+    Start-up values are checked as ``validate_changes(defaults(), values, frozen=False)``.
     """
     merged = {**current, **changes}
     for name, value in changes.items():
         spec = _BY_NAME.get(name)
         if spec is None:
             continue
-        if spec.read_only:
-            return f"{name} is read-only"
+        if spec.read_only and frozen and value != current.get(name):
+            return f"{name} can be changed only while the node is unconfigured (lifecycle cleanup first)"
+        if not _has_kind(spec, value):
+            return f"{name} must be a {spec.kind}, got {type(value).__name__} {value!r}"
         if spec.kind == "double":
             if not math.isfinite(value):
                 return f"{name} must be finite, got {value}"
@@ -210,9 +221,9 @@ def validate_changes(current: dict[str, Any], changes: dict[str, Any], *, n_arm:
             return f"{name} must not be empty"
     if merged["tf_min_s"] >= merged["tf_max_s"]:
         return f"tf_min_s ({merged['tf_min_s']}) must be < tf_max_s ({merged['tf_max_s']})"
-    if merged["grasp_frame"] not in frames:
+    if frames is not None and merged["grasp_frame"] not in frames:
         return f"grasp_frame '{merged['grasp_frame']}' is not a frame of the chaser URDF"
-    if len(merged["arm_initial_positions_deg"]) != n_arm:
+    if n_arm is not None and len(merged["arm_initial_positions_deg"]) != n_arm:
         return f"arm_initial_positions_deg must have {n_arm} angles, got {len(merged['arm_initial_positions_deg'])}"
     problem = inertia_problem(np.asarray(merged["target.inertia"], dtype=float).reshape(3, 3))
     if problem:
@@ -223,6 +234,19 @@ def validate_changes(current: dict[str, Any], changes: dict[str, Any], *, n_arm:
     if np.linalg.norm(merged["target.approach_axis"]) < 1e-9:
         return "target.approach_axis must be a non-zero vector"
     return None
+
+
+def _has_kind(spec: ParamSpec, value: Any) -> bool:
+    """``value`` is of the spec's kind (a parameter file can hold anything)."""
+    if spec.kind == "bool":
+        return isinstance(value, bool)
+    if spec.kind == "int":
+        return isinstance(value, int) and not isinstance(value, bool)
+    if spec.kind == "double":
+        return isinstance(value, float | int) and not isinstance(value, bool)
+    if spec.kind == "string":
+        return isinstance(value, str)
+    return isinstance(value, list | tuple) and all(isinstance(v, float | int) and not isinstance(v, bool) for v in value)
 
 
 @dataclass(frozen=True)

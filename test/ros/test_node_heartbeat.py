@@ -34,7 +34,8 @@ def test_heartbeat_reports_the_worker_state() -> None:
     status = _heartbeat()
     assert status.level == DiagnosticStatus.OK
     values = {kv.key: kv.value for kv in status.values}
-    assert values["state"] in ("starting", "building the NLPs", "idle")
+    assert values["state"] in ("unconfigured", "configuring", "building the NLPs", "inactive", "idle")
+    assert values["lifecycle"] in ("unconfigured", "configuring", "inactive", "activating", "active")
     assert values["queued"] == "0"
 
 

@@ -1,0 +1,232 @@
+"""ff_planner is a managed node: its transitions through the lifecycle services, start-up
+parameter validation (refused with the reason, re-configurable after a fix), parameters
+that change only while unconfigured, and /diagnostics: the status named after the node, its
+level, refusals throttled."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy_helpers import ros_context, spin_until
+
+from ff_planner.ros.convert import status_name
+from ff_planner.ros.node import RESULT_QOS, FFPlannerNode
+from ff_planner_msgs.msg import PlanRequest, PlanResult
+
+LEAD_S = 20.0
+
+
+@dataclass
+class Rig:
+    ctx: Context
+    executor: SingleThreadedExecutor
+    node: FFPlannerNode
+    probe: Node
+    diagnostics: list[DiagnosticArray]
+    results: list[PlanResult]
+
+    def spin(self, done, timeout_s: float = 60.0) -> bool:
+        return spin_until(self.executor, done, timeout_s)
+
+    def call(self, srv_type, name: str, request):
+        client = self.probe.create_client(srv_type, name)
+        assert self.spin(client.service_is_ready, 10), f"{name} not offered"
+        future = client.call_async(request)
+        assert self.spin(future.done, 120), f"{name} did not answer"
+        self.probe.destroy_client(client)
+        return future.result()
+
+    def transition(self, transition_id: int) -> bool:
+        return self.call(ChangeState, "/ff_planner/change_state", ChangeState.Request(transition=Transition(id=transition_id))).success
+
+    def state(self) -> str:
+        return self.call(GetState, "/ff_planner/get_state", GetState.Request()).current_state.label
+
+    def statuses(self) -> list[DiagnosticStatus]:
+        return [s for d in self.diagnostics for s in d.status]
+
+    def last_heartbeat(self) -> DiagnosticStatus:
+        beats = [s for s in self.statuses() if any(kv.key == "lifecycle" for kv in s.values)]
+        assert beats, "no heartbeat"
+        return beats[-1]
+
+    def set(self, **values: object) -> list:
+        return self.node.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+
+
+@pytest.fixture
+def rig(request: pytest.FixtureRequest) -> Iterator[Rig]:
+    overrides = {"autostart": False, "chaser_state_source": "assumed", "start_delay_s": LEAD_S, "learn_latency_allowance": False}
+    overrides.update(getattr(request, "param", {}))
+    with ros_context() as (ctx, executor):
+        node = FFPlannerNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        probe = Node("lifecycle_probe", context=ctx)
+        diagnostics: list[DiagnosticArray] = []
+        results: list[PlanResult] = []
+        probe.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 100)
+        probe.create_subscription(PlanResult, "/ff_planner/plan_result", results.append, RESULT_QOS)
+        executor.add_node(node)
+        executor.add_node(probe)
+        try:
+            yield Rig(ctx, executor, node, probe, diagnostics, results)
+        finally:
+            node.shutdown()
+            node.destroy_node()
+            probe.destroy_node()
+
+
+def _inputs(node: Node) -> set[str]:
+    """The topics this node itself subscribes to (not the graph's: other tests' nodes may share it)."""
+    return {sub.topic_name for sub in node.subscriptions}
+
+
+def _estimate(node: Node) -> Odometry:
+    o = Odometry()
+    o.header.frame_id, o.child_frame_id = "inertial", "target"
+    o.header.stamp = node.get_clock().now().to_msg()
+    o.pose.pose.position.x, o.pose.pose.position.y = 0.3149, 5.2615
+    yaw = math.radians(5.0) * LEAD_S
+    o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    o.twist.twist.angular.z = math.radians(-5.0)
+    return o
+
+
+def test_transitions_configure_activate_deactivate_cleanup_shutdown(rig: Rig) -> None:
+    node, probe = rig.node, rig.probe
+    # autostart false: nothing happens until asked
+    assert rig.spin(lambda: bool(rig.diagnostics), 10)
+    assert rig.state() == "unconfigured"
+    assert not _inputs(node) & {"/target/odometry", "/ff_planner/plan_request"} and node.service is None
+    assert rig.transition(Transition.TRANSITION_CONFIGURE)
+    assert rig.state() == "inactive" and node.service is not None and node.service.ready
+    assert "/ff_planner/plan_request" not in _inputs(node)  # configured, not yet serving
+    assert rig.transition(Transition.TRANSITION_ACTIVATE)
+    assert rig.state() == "active"
+    assert {"/target/odometry", "/ff_planner/plan_request", "/joint_states", "/chaser/odometry"} <= _inputs(node)
+    assert rig.spin(node.idle, 10)
+    requests = probe.create_publisher(PlanRequest, "/ff_planner/plan_request", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    assert rig.spin(lambda: requests.get_subscription_count() >= 1, 10)
+    requests.publish(PlanRequest(request_id="active", target=_estimate(probe)))
+    assert rig.spin(lambda: any(r.request_id == "active" for r in rig.results), 120)
+    assert next(r for r in rig.results if r.request_id == "active").status == PlanResult.STATUS_SOLVED
+    # deactivate: the inputs are gone, nothing is planned
+    assert rig.transition(Transition.TRANSITION_DEACTIVATE)
+    assert rig.state() == "inactive"
+    assert rig.spin(lambda: "/ff_planner/plan_request" not in _inputs(node), 10)
+    assert not _inputs(node) & {"/target/odometry", "/ff_planner/plan_request", "/joint_states", "/chaser/odometry"}
+    # cleanup drops the NLPs; configure builds them again
+    assert rig.transition(Transition.TRANSITION_CLEANUP)
+    assert rig.state() == "unconfigured" and node.service is None and node.chaser is None
+    assert rig.transition(Transition.TRANSITION_CONFIGURE)
+    assert rig.transition(Transition.TRANSITION_ACTIVATE)
+    assert rig.spin(lambda: requests.get_subscription_count() >= 1, 10)
+    requests.publish(PlanRequest(request_id="again", target=_estimate(probe)))
+    assert rig.spin(lambda: any(r.request_id == "again" for r in rig.results), 120)
+    assert next(r for r in rig.results if r.request_id == "again").status == PlanResult.STATUS_SOLVED
+    assert rig.transition(Transition.TRANSITION_ACTIVE_SHUTDOWN)
+    assert rig.state() == "finalized"
+    assert "/ff_planner/plan_request" not in _inputs(node)
+
+
+@pytest.mark.parametrize("rig", [{"tf_min_s": 50.0, "tf_max_s": 10.0}], indirect=True)
+def test_a_bad_start_up_value_fails_configure_with_the_reason_and_can_be_fixed(rig: Rig) -> None:
+    assert not rig.transition(Transition.TRANSITION_CONFIGURE)
+    assert rig.state() == "unconfigured"
+    beat = rig.last_heartbeat()
+    assert beat.level == DiagnosticStatus.ERROR
+    assert "tf_min_s (50.0) must be < tf_max_s (10.0)" in beat.message
+    # fixed at run time (allowed while unconfigured), then configure succeeds
+    assert all(r.successful for r in rig.set(tf_min_s=2.0))
+    assert rig.transition(Transition.TRANSITION_CONFIGURE)
+    assert rig.state() == "inactive"
+
+
+@pytest.mark.parametrize(
+    ("rig", "reason"),
+    [
+        ({"tf_min_s": "soon"}, "tf_min_s: the start-up value 'soon' is refused"),
+        ({"collocation_nodes": 100000}, "collocation_nodes: the start-up value 100000 is refused"),
+        ({"grasp_frame": "no_such_frame"}, "grasp frame 'no_such_frame' does not exist"),
+        ({"target.inertia": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0]}, "target.inertia"),
+        ({"robot_description_path": "/no/such.urdf"}, "model not loaded"),
+    ],
+    indirect=["rig"],
+)
+def test_start_up_values_are_checked_like_changes(rig: Rig, reason: str) -> None:
+    assert not rig.transition(Transition.TRANSITION_CONFIGURE)
+    assert reason in rig.last_heartbeat().message
+
+
+@pytest.mark.parametrize("rig", [{"tf_max_s": 30}], indirect=True)
+def test_an_integer_for_a_double_is_taken(rig: Rig) -> None:
+    assert rig.node.get_parameter("tf_max_s").value == 30.0
+    assert rig.transition(Transition.TRANSITION_CONFIGURE)
+
+
+@pytest.mark.parametrize("rig", [{"tf_min_s": "soon"}], indirect=True)
+def test_a_refused_start_up_value_is_forgotten_once_set(rig: Rig) -> None:
+    assert not rig.transition(Transition.TRANSITION_CONFIGURE)
+    assert all(r.successful for r in rig.set(tf_min_s=1.5))
+    assert rig.transition(Transition.TRANSITION_CONFIGURE)
+
+
+def test_load_time_parameters_change_only_while_unconfigured(rig: Rig) -> None:
+    urdf = rig.node.get_parameter("robot_description_path").value
+    assert all(r.successful for r in rig.set(robot_description_path=urdf))  # unconfigured: allowed
+    assert rig.transition(Transition.TRANSITION_CONFIGURE)
+    (refused,) = rig.set(robot_description_path="config/urdf/chaser_3d.urdf")
+    assert not refused.successful and "only while the node is unconfigured" in refused.reason
+    assert all(r.successful for r in rig.set(tf_max_s=40.0))  # others change as before
+    assert rig.transition(Transition.TRANSITION_CLEANUP)
+    assert all(r.successful for r in rig.set(robot_description_path=urdf))
+
+
+def test_the_status_is_named_after_the_node_and_refusals_are_throttled() -> None:
+    with ros_context() as (ctx, executor):
+        overrides = [Parameter("chaser_state_source", value="assumed"), Parameter("max_estimate_age_s", value=1.0)]
+        node = FFPlannerNode(context=ctx, namespace="robot1", parameter_overrides=overrides)
+        probe = Node("probe", context=ctx)
+        got: list[DiagnosticArray] = []
+        probe.create_subscription(DiagnosticArray, "/diagnostics", got.append, 200)
+        pub = probe.create_publisher(Odometry, "/robot1/target/odometry", QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        executor.add_node(node)
+        executor.add_node(probe)
+        try:
+            assert spin_until(executor, node.idle, 120)
+            assert spin_until(executor, lambda: pub.get_subscription_count() >= 1, 10)
+            name = status_name(node.get_fully_qualified_name())
+            assert name == "robot1/ff_planner: planning"
+            assert spin_until(executor, lambda: any(s.name == name for d in got for s in d.status), 5)
+            n0 = len(got)
+            bad = _estimate(probe)
+            bad.header.frame_id = "map"  # the same refusal, 40 times within about 0.4 s
+            for _ in range(40):
+                pub.publish(bad)
+                executor.spin_once(timeout_sec=0.01)
+            spin_until(executor, lambda: False, 0.3)
+            refusals = [s for d in got[n0:] for s in d.status if "refused" in s.message]
+            assert 1 <= len(refusals) <= 2, [s.message for s in refusals]  # one per second at most
+            assert all(s.name == name and s.level == DiagnosticStatus.WARN for s in refusals)
+            # a good estimate, then none: the heartbeat warns when the stream goes stale
+            pub.publish(_estimate(probe))
+            assert spin_until(
+                executor,
+                lambda: any("stale input: target/odometry" in s.message and s.level == DiagnosticStatus.WARN for d in got for s in d.status),
+                10,
+            )
+        finally:
+            node.shutdown()
+            node.destroy_node()
+            probe.destroy_node()
