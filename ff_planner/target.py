@@ -48,6 +48,10 @@ _CYLINDER_Z_TO_BODY_Y = pin.utils.rpyToMatrix(-math.pi / 2, 0.0, 0.0)
 """Rotation from a z-axis cylinder's frame (coal, RViz) to the target's body y-axis cylinder."""
 
 
+MAX_INERTIA_KG_M2 = 1e12
+"""Larger inertia components are refused as implausible (the ISS's are about 1e8 kg m^2)."""
+
+
 def inertia_problem(inertia: np.ndarray) -> str | None:
     """Why ``inertia`` (3x3, kg m^2) is not a rigid body's inertia, or None if it is one:
     symmetric, positive definite, principal moments obeying the triangle inequality."""
@@ -56,6 +60,8 @@ def inertia_problem(inertia: np.ndarray) -> str | None:
         return f"must be 3x3, got shape {list(I.shape)}"
     if not np.all(np.isfinite(I)):
         return "must be finite"
+    if np.abs(I).max() > MAX_INERTIA_KG_M2:
+        return f"has a component beyond {MAX_INERTIA_KG_M2:g} kg m^2 (largest {np.abs(I).max():.3g})"
     if not np.allclose(I, I.T, atol=1e-9 * max(1.0, float(np.abs(I).max()))):
         return "must be symmetric"
     eig = np.linalg.eigvalsh(I)

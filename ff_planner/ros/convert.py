@@ -7,6 +7,7 @@ parameters, and turns Plans back into messages.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
@@ -225,16 +226,26 @@ def plan_result(
     plan: Plan | None = None,
     estimate_age_s: float = 0.0,
 ) -> PlanResult:
-    msg = PlanResult(request_id=request_id, status=result_code(status), status_text=text, estimate_age_s=float(estimate_age_s))
+    msg = PlanResult(request_id=request_id, status=result_code(status), status_text=text, estimate_age_s=_finite_or_zero(estimate_age_s))
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     if plan is not None:
-        msg.solve_time_s = float(plan.solve.solve_s)
-        msg.final_time_s = float(plan.tf)
-        msg.final_position_error_m = float(plan.final_errors.position_m)
-        msg.final_velocity_error_mps = float(plan.final_errors.velocity_mps)
-        msg.l_b_final_norm = float(plan.summary.L_b_tf_norm)
+        _plan_figures(msg, plan)
     return msg
+
+
+def _finite_or_zero(x: float) -> float:
+    """What is published is finite: a figure not computed (an unsolved plan's errors) is 0."""
+    x = float(x)
+    return x if math.isfinite(x) else 0.0
+
+
+def _plan_figures(msg: PlanResult | PlanCapture.Result, plan: Plan) -> None:
+    msg.solve_time_s = _finite_or_zero(plan.solve.solve_s)
+    msg.final_time_s = _finite_or_zero(plan.tf)
+    msg.final_position_error_m = _finite_or_zero(plan.final_errors.position_m)
+    msg.final_velocity_error_mps = _finite_or_zero(plan.final_errors.velocity_mps)
+    msg.l_b_final_norm = _finite_or_zero(plan.summary.L_b_tf_norm)
 
 
 def capture_result(
@@ -247,11 +258,7 @@ def capture_result(
     and the published messages (trajectories, momentum) when it was solved."""
     result = PlanCapture.Result(status=result_code(status), status_text=text)
     if plan is not None:
-        result.solve_time_s = float(plan.solve.solve_s)
-        result.final_time_s = float(plan.tf)
-        result.final_position_error_m = float(plan.final_errors.position_m)
-        result.final_velocity_error_mps = float(plan.final_errors.velocity_mps)
-        result.l_b_final_norm = float(plan.summary.L_b_tf_norm)
+        _plan_figures(result, plan)
     if messages is not None:
         result.joint_trajectory, result.base_trajectory, result.momentum = messages
     return result

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import math
 import os
 import signal
 import sys
@@ -598,7 +599,7 @@ class FFPlannerNode(LifecycleNode):
                 stage=progress.stage,
                 iteration=int(progress.iteration),
                 elapsed_s=float(progress.elapsed_s),
-                objective=float(progress.objective),
+                objective=float(progress.objective) if math.isfinite(progress.objective) else 0.0,
             )
         )
 

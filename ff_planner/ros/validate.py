@@ -95,7 +95,7 @@ def check_odometry(
     _finite(f"{where}: twist.linear", [v.x, v.y, v.z])
     _finite(f"{where}: twist.angular", [w.x, w.y, w.z])
     q = np.array([o.x, o.y, o.z, o.w])
-    n = float(np.linalg.norm(q))
+    n = math.hypot(o.x, o.y, o.z, o.w)  # no overflow for huge components
     warnings: list[str] = []
     if n == 0.0:
         raise RefusedInput(f"{where}: pose.orientation is the zero quaternion")

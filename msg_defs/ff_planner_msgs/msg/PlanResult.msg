@@ -16,7 +16,7 @@ uint8 status                        # one of the STATUS_* constants above
 string status_text                  # human-readable reason, naming the failing field or check
 
 float64 solve_time_s                # wall time of both solver steps, s
-float64 final_time_s                # planned manoeuvre duration t_f, s (0 if no plan)
+float64 final_time_s                # planned manoeuvre duration t_f, s (0 if no plan; every figure is finite, 0 if not computed)
 float64 final_position_error_m      # |grasp frame - grasp point| at t_f in the re-simulated plan, m
 float64 final_velocity_error_mps    # |grasp frame velocity - grasp point velocity| at t_f, m/s
 float64 l_b_final_norm              # |L_b(t_f)|, N m s
