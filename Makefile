@@ -23,13 +23,14 @@ PKG_SRC := setup.py setup.cfg package.xml resource/ff_planner
 # IPOPT/MUMPS is faster and repeatable single-threaded on this class of machine.
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: help setup setup-steps test demo bench sim-study lock clean distclean
+.PHONY: help setup setup-steps test demo bench soak sim-study lock clean distclean
 
 help:
 	@echo "make demo    set up what is missing, then run the demo (writes under out/)"
 	@echo "make test    set up what is missing, then run the whole test suite"
 	@echo "make setup   only the set-up (.venv, bridge, ff_planner_msgs, editable install)"
 	@echo "make bench   time and verify the planner's methods (out/bench/), node latency"
+	@echo "make soak    two minutes of good estimates at 20 Hz among three times as many garbage ones (test_garbage_stream)"
 	@echo "make sim-study  closed-loop captures, 20 seeds x both paper cases, tracking vs open loop (out/sim_study/, ~25 min)"
 	@echo "make lock    re-resolve requirements.in into requirements.lock"
 	@echo "make clean   remove build/ and out/;  make distclean  also remove .venv"
@@ -87,6 +88,9 @@ demo: setup
 bench: setup
 	@$(VENV)/bin/ff-planner bench --repeat 5 --output out/bench
 	$(PY) tools/bench_node.py --runs 5 | tee out/bench/node_latency.txt
+
+soak: setup
+	@FF_PLANNER_STREAM_S=120 $(PY) -m pytest -q -s -p no:cacheprovider test/ros/test_garbage_stream.py
 
 sim-study: setup
 	@$(PY) tools/sim_study.py --seeds 20 --rate 2 --output out/sim_study

@@ -5,8 +5,8 @@ Subcommands:
   preview  load the default chaser, print the paper's initial state (Eq. 13) with the
            pre-loaded base momentum (Eq. 12) and its split (Eq. 4-5); plans nothing
   plan     plan a capture approach for a scenario, verify it, write the plan file (and a plot)
-  replay   publish a recorded bag (MCAP) with /clock into a running ROS 2 graph
-  record   record the planner node's outputs into an MCAP bag
+  replay   publish a recorded bag (MCAP or sqlite3) with /clock (100 Hz) into a running ROS 2 graph
+  record   record the planner node's inputs, outputs, /diagnostics and /clock into a rosbag2 (sqlite3, written as it goes)
 
 Exit codes of ``plan``: 0 a plan was found and written; 2 the input is invalid (one line on
 stderr naming the file and field); 3 no feasible plan (the plan file is still written, its
@@ -310,10 +310,10 @@ def build_parser() -> argparse.ArgumentParser:
     p_rep.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
     p_rep.add_argument("--no-clock", action="store_true", help="do not publish /clock")
     p_rep.set_defaults(func=_cmd_replay)
-    p_rec = sub.add_parser("record", help="record ff_planner's outputs into an MCAP bag")
+    p_rec = sub.add_parser("record", help="record ff_planner's inputs, outputs, /diagnostics and /clock into a rosbag2 (sqlite3, written as it goes)")
     p_rec.add_argument("output", help="bag folder to create")
     p_rec.add_argument("--duration", type=float, default=30.0, help="seconds to record")
-    p_rec.add_argument("--topic", action="append", help="topic to record (repeatable; default: all outputs)")
+    p_rec.add_argument("--topic", action="append", help="topic to record (repeatable; default: all of DEFAULT_RECORD_TOPICS)")
     p_rec.set_defaults(func=_cmd_record)
     p_bench = sub.add_parser("bench", help="time and verify the planner's methods side by side (what `make bench` runs)")
     p_bench.add_argument("--scenario", action="append", help="bundled scenario name (repeatable; default: both paper cases and the 3D one)")

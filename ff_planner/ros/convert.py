@@ -10,6 +10,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pinocchio as pin
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Quaternion, Transform, Twist, Vector3
@@ -42,6 +43,8 @@ __all__ = [
     "plan_result",
     "capture_result",
     "markers",
+    "failed_markers",
+    "status_text_marker",
     "to_time",
     "to_seconds",
     "diagnostic_status",
@@ -264,32 +267,94 @@ def capture_result(
     return result
 
 
-def markers(plan: Plan, stamp: Time, frame_id: str) -> MarkerArray:
-    """Planned grasp-frame path, the target body at t_f and the grasp point at t_f."""
-    path = Marker(ns="ff_planner", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
-    path.scale.x = 0.02
+MARKER_NS = "ff_planner"
+ARM_POSES = 5
+"""The arm is drawn at this many instants of the plan, t = 0 to t_f."""
+
+
+def _marker(mid: int, kind: int, stamp: Time, frame_id: str, ns: str = MARKER_NS) -> Marker:
+    """A marker RViz accepts: stamped, framed, identity orientation until set."""
+    m = Marker(ns=ns, id=mid, type=kind, action=Marker.ADD)
+    m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.pose.orientation = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+    m.scale = Vector3(x=1.0, y=1.0, z=1.0)
+    return m
+
+
+def _delete_all(stamp: Time, frame_id: str) -> Marker:
+    m = Marker(action=Marker.DELETEALL)
+    m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    return m
+
+
+def _arm_chain(chaser: Chaser, plan: Plan, times: np.ndarray) -> list[list[Point]]:
+    """The chaser's joint origins and grasp frame (inertial frame) at ``times``, from the
+    plan's base pose and arm angles (Pinocchio forward kinematics)."""
+    m, d = chaser.model, chaser.model.createData()
+    t = np.asarray(plan.t, dtype=float)
+    chains = []
+    for tk in times:
+        k = int(np.clip(np.searchsorted(t, tk), 0, len(t) - 1))
+        q = chaser.configuration(plan.q_arm[k], plan.base_position[k], plan.base_orientation[k])
+        pin.framesForwardKinematics(m, d, q)
+        pts = [d.oMi[j].translation for j in range(1, m.njoints)] + [d.oMf[chaser.grasp_frame_id()].translation]
+        chains.append([Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in pts])
+    return chains
+
+
+def markers(plan: Plan, stamp: Time, frame_id: str, chaser: Chaser | None = None) -> MarkerArray:
+    """What RViz / Foxglove draw of a solved plan: DELETEALL first (nothing of an older
+    plan stays), the planned grasp-frame path, the target body and the grasp point at t_f,
+    the arm (joint origins to the grasp frame) at ``ARM_POSES`` instants when ``chaser`` is
+    given, and a status text. Every orientation is a unit quaternion."""
+    path = _marker(0, Marker.LINE_STRIP, stamp, frame_id)
+    path.scale = Vector3(x=0.02, y=0.0, z=0.0)
     path.color.b, path.color.a = 1.0, 1.0
     path.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in plan.grasp_position]
     motion = plan.target
     placement = motion.shape_placement(plan.tf)  # marker cylinders are along z, as coal's
     q = matrix_to_quat(placement.rotation)
-    body = Marker(ns="ff_planner", id=1, action=Marker.ADD)
-    body.type = Marker.CYLINDER if motion.body.is_cylinder else Marker.CUBE
+    body = _marker(1, Marker.CYLINDER if motion.body.is_cylinder else Marker.CUBE, stamp, frame_id)
     c = placement.translation
     body.pose.position = Point(x=float(c[0]), y=float(c[1]), z=float(c[2]))
     body.scale = _vec(motion.body.shape_extents)
     body.pose.orientation = Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
     body.color.r, body.color.a = 1.0, 0.5
     g, _, _ = motion.grasp(plan.tf)
-    grasp = Marker(ns="ff_planner", id=2, type=Marker.SPHERE, action=Marker.ADD)
+    grasp = _marker(2, Marker.SPHERE, stamp, frame_id)
     grasp.pose.position = Point(x=float(g[0]), y=float(g[1]), z=float(g[2]))
-    grasp.pose.orientation.w = 1.0
     grasp.scale = Vector3(x=0.1, y=0.1, z=0.1)
     grasp.color.g, grasp.color.a = 1.0, 1.0
-    for m in (path, body, grasp):
-        m.header.stamp = stamp
-        m.header.frame_id = frame_id
-    return MarkerArray(markers=[path, body, grasp])
+    label = f"{plan.status}: t_f {plan.tf:.2f} s, |L_b(t_f)| {plan.summary.L_b_tf_norm:.3f} N m s"
+    text = status_text_marker(label, stamp, frame_id, (float(g[0]), float(g[1]), float(g[2]) + 0.5))
+    out = [_delete_all(stamp, frame_id), path, body, grasp, text]
+    if chaser is not None:
+        for k, chain in enumerate(_arm_chain(chaser, plan, np.linspace(0.0, plan.tf, ARM_POSES))):
+            arm = _marker(k, Marker.LINE_STRIP, stamp, frame_id, ns=f"{MARKER_NS}/arm")
+            arm.scale = Vector3(x=0.04, y=0.0, z=0.0)
+            arm.color.r = arm.color.g = arm.color.b = 0.8
+            arm.color.a = 0.25 + 0.75 * k / max(1, ARM_POSES - 1)  # fading in towards contact
+            arm.points = chain
+            out.append(arm)
+    return MarkerArray(markers=out)
+
+
+def status_text_marker(text: str, stamp: Time, frame_id: str, at: tuple[float, float, float] = (0.0, 0.0, 1.0)) -> Marker:
+    """A camera-facing text (the plan's status) at ``at`` in ``frame_id``."""
+    m = _marker(3, Marker.TEXT_VIEW_FACING, stamp, frame_id)
+    m.pose.position = Point(x=at[0], y=at[1], z=at[2])
+    m.scale = Vector3(x=0.0, y=0.0, z=0.2)  # text height, m
+    m.color.r = m.color.g = m.color.b = m.color.a = 1.0
+    m.text = text
+    return m
+
+
+def failed_markers(status: PlanStatus, text: str, stamp: Time, frame_id: str) -> MarkerArray:
+    """After a plan that did not succeed: DELETEALL (the last plan is no longer what will be
+    flown) and the status text at the frame's origin."""
+    return MarkerArray(markers=[_delete_all(stamp, frame_id), status_text_marker(f"{status}: {text}"[:200], stamp, frame_id)])
 
 
 def chaser_state_messages(chaser: Chaser, state: ChaserState, frame_id: str, base_frame: str = "base_link") -> tuple[JointState, Odometry]:

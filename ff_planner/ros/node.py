@@ -778,9 +778,11 @@ class FFPlannerNode(LifecycleNode):
             self._pub_traj.publish(messages[0])
             self._pub_base.publish(messages[1])
             self._pub_momentum.publish(messages[2])
-            self._pub_markers.publish(convert.markers(plan, stamp, frame))
+            self._pub_markers.publish(convert.markers(plan, stamp, frame, self.chaser))
             if cfg["execute"]:
                 self._send_to_controller(messages[0], cfg)
+        elif self._active:
+            self._pub_markers.publish(convert.failed_markers(plan.status, plan.status_text, self.get_clock().now().to_msg(), frame))
         self.plans_done += 1
         if cfg["output_dir"]:
             self._write_plan(plan, cfg)

@@ -8,6 +8,7 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -48,7 +49,8 @@ class Client:
         params = {"chaser_state_source": "assumed", "start_delay_s": LEAD_S, "latency_allowance_s": 1.0, "learn_latency_allowance": False}
         args = [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
         exe = Path(sys.prefix) / "bin" / "ff-planner-node"
-        self.proc = subprocess.Popen([str(exe), "--ros-args", *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.log = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: a full pipe would stall the node
+        self.proc = subprocess.Popen([str(exe), "--ros-args", *args], stdout=self.log, stderr=subprocess.STDOUT, text=True)
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=int(domain))
         self.node = Node("action_test_client", context=self.ctx)
@@ -119,7 +121,8 @@ def c() -> Iterator[Client]:
         yield client
     finally:
         client.close()
-        out = client.proc.stdout.read() if client.proc.stdout else ""
+        client.log.seek(0)
+        out = client.log.read()
         assert "Traceback" not in out, out
 
 

@@ -54,7 +54,7 @@ def run_replay(bag: Path, out: Path, rate: float = 0.5) -> dict[str, list]:
     node = FFPlannerNode(context=ctx, parameter_overrides=overrides)
     player = Node("bag_player", context=ctx)
     recorder_node = Node("bag_recorder", context=ctx)
-    recorder = Recorder(recorder_node, OUTPUTS)
+    recorder = Recorder(recorder_node, OUTPUTS, out)
     ex = MultiThreadedExecutor(num_threads=2, context=ctx)
     for n in (node, player, recorder_node):
         ex.add_node(n)
@@ -77,7 +77,7 @@ def run_replay(bag: Path, out: Path, rate: float = 0.5) -> dict[str, list]:
         node.shutdown()
         ex.shutdown()
         ctx.try_shutdown()
-    recorder.close(out)
+    recorder.close()
     store = typestore()
     decoded: dict[str, list] = {t: [] for t in OUTPUTS}
     for topic, msgtype, _, raw in read_messages(out):

@@ -166,7 +166,26 @@ def test_estimate_gives_a_valid_trajectory(h: Harness) -> None:
     assert np.linalg.norm(traj.points[-1].velocities) > 1e-3
     assert h.wait(lambda: bool(h.momenta) and bool(h.markers), 10)
     assert h.momenta[-1].eq6_satisfied and h.momenta[-1].l_b_final_ratio <= 0.05
-    assert len(h.markers[-1].markers) == 3
+    _check_markers(h.markers[-1])
+
+
+def _check_markers(array: MarkerArray) -> None:
+    """What RViz needs: DELETEALL first, then markers with unit quaternions, finite points, a
+    frame; the arm drawn at 5 instants (base, 4 joints, grasp frame: 6 points each)."""
+    from visualization_msgs.msg import Marker
+
+    first, *rest = array.markers
+    assert first.action == Marker.DELETEALL
+    for m in rest:
+        o = m.pose.orientation
+        assert m.header.frame_id == "inertial" and m.action == Marker.ADD
+        assert abs(math.sqrt(o.x**2 + o.y**2 + o.z**2 + o.w**2) - 1.0) < 1e-9, (m.ns, m.id)
+        assert all(math.isfinite(c) for p in m.points for c in (p.x, p.y, p.z))
+    arms = [m for m in rest if m.ns == "ff_planner/arm"]
+    assert len(arms) == 5 and all(len(m.points) == 6 for m in arms)
+    assert len({(m.ns, m.id) for m in rest}) == len(rest)  # unique ids: none replaces another
+    (text,) = [m for m in rest if m.type == Marker.TEXT_VIEW_FACING]
+    assert text.text.startswith("solved")
 
 
 BAD = {
@@ -431,7 +450,7 @@ def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harn
     (res,) = h.set_params(**{"verification.grasp_position_m": 1e-12})
     assert res.successful, res.reason
     try:
-        n = len(h.trajectories)
+        n, n_markers = len(h.trajectories), len(h.markers)
         h.requests.publish(h.request("too-strict"))
         # a plan that does not verify is refined twice (45, then 60 nodes: two NLP builds,
         # stored in the NLP cache, about 2 min on a loaded 2-core machine) before the answer
@@ -439,6 +458,13 @@ def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harn
         assert result.status == PlanResult.STATUS_VERIFICATION_FAILED, result.status_text
         assert "grasp position" in result.status_text
         assert len(h.trajectories) == n
+        # the last plan's markers are cleared: DELETEALL and the status text
+        from visualization_msgs.msg import Marker
+
+        assert h.wait(lambda: len(h.markers) > n_markers, 10)
+        clear, text = h.markers[-1].markers
+        assert clear.action == Marker.DELETEALL and text.type == Marker.TEXT_VIEW_FACING
+        assert text.text.startswith("verification_failed") and "grasp position" in text.text
     finally:
         (res,) = h.set_params(**{"verification.grasp_position_m": 0.002})
         assert res.successful
