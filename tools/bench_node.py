@@ -105,13 +105,7 @@ def _launch(env: dict[str, str], runs: int) -> Launch:
         latencies = []
         for _ in range(runs + 1):
             seen = len(trajs)
-            o = Odometry()
-            o.header.stamp = n.get_clock().now().to_msg()
-            o.header.frame_id, o.child_frame_id = "inertial", "target"
-            o.pose.pose.position.x, o.pose.pose.position.y = 0.3149, 5.2615
-            yaw = math.radians(5.0) * LEAD_S  # the paper's pose (yaw 0) when the plan starts
-            o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-            o.twist.twist.angular.z = math.radians(-5.0)
+            o = _estimate(n)
             sent = time.monotonic()
             pub.publish(o)
             while len(trajs) == seen:

@@ -275,6 +275,10 @@ class Recorder:
             self.qos[topic] = qos
             self._subscriptions.append(self.node.create_subscription(get_message(msgtype), topic, self._callback(topic), qos, raw=True))
 
+    def matched(self) -> bool:
+        """Every topic is subscribed and its subscription has met a publisher."""
+        return len(self._subscriptions) == len(self.topics) and all(sub.get_publisher_count() > 0 for sub in self._subscriptions)
+
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         def record(raw: bytes) -> None:
             if not self._closed:

@@ -45,12 +45,18 @@ class Client:
 
     def __init__(self) -> None:
         domain = str(170 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10)
-        os.environ["ROS_DOMAIN_ID"] = domain
-        params = {"chaser_state_source": "assumed", "start_delay_s": LEAD_S, "latency_allowance_s": 1.0, "learn_latency_allowance": False}
+        params = {
+            "chaser_state_source": "assumed",
+            "start_delay_s": LEAD_S,
+            "latency_allowance_s": 1.0,
+            "learn_latency_allowance": False,
+            "max_chaser_state_age_s": 5.0,  # a goal's chaser start is rewound 20 s (Python RK4) before it is sent
+        }
         args = [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
         exe = Path(sys.prefix) / "bin" / "ff-planner-node"
         self.log = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: a full pipe would stall the node
-        self.proc = subprocess.Popen([str(exe), "--ros-args", *args], stdout=self.log, stderr=subprocess.STDOUT, text=True)
+        env = dict(os.environ, ROS_DOMAIN_ID=domain)
+        self.proc = subprocess.Popen([str(exe), "--ros-args", *args], stdout=self.log, stderr=subprocess.STDOUT, text=True, env=env)
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=int(domain))
         self.node = Node("action_test_client", context=self.ctx)

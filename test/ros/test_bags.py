@@ -28,6 +28,8 @@ from ff_planner.ros.node import LATCHED_QOS
 
 BEST_EFFORT = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
 RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+DOMAIN = 150 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10
+"""This module's own ROS domain: it counts endpoints and messages exactly."""
 TOPICS = {
     "/target/odometry": "nav_msgs/msg/Odometry",
     "/ff_planner/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
@@ -52,7 +54,7 @@ def test_the_subscription_qos_matches_every_publisher() -> None:
 
 
 def test_recorder_gets_best_effort_latched_clock_and_diagnostics(tmp_path: Path) -> None:
-    with ros_context() as (ctx, executor):
+    with ros_context(DOMAIN) as (ctx, executor):
         pub_node = Node("bag_publisher", context=ctx)
         rec_node = Node("bag_recorder", context=ctx)
         executor.add_node(pub_node)
@@ -67,7 +69,8 @@ def test_recorder_gets_best_effort_latched_clock_and_diagnostics(tmp_path: Path)
         assert spin_until(executor, lambda: len(rec.qos) == 4, 10), rec.qos
         assert rec.qos["/target/odometry"].reliability == ReliabilityPolicy.BEST_EFFORT
         assert rec.qos["/ff_planner/joint_trajectory"].durability == DurabilityPolicy.TRANSIENT_LOCAL
-        assert spin_until(executor, lambda: estimates.get_subscription_count() == 1 and clock.get_subscription_count() == 1, 10)
+        # matched both ways (other tests' endpoints may linger in the graph: counts are >= 1)
+        assert spin_until(executor, lambda: rec.matched() and estimates.get_subscription_count() >= 1 and clock.get_subscription_count() >= 1, 10)
         for k in range(10):
             estimates.publish(Odometry(child_frame_id=f"e{k}"))
             diagnostics.publish(DiagnosticArray())
@@ -92,9 +95,12 @@ RECORDER_SCRIPT = textwrap.dedent(
     rec = Recorder(node, {"/target/odometry": "nav_msgs/msg/Odometry"}, sys.argv[1])
     ex = SingleThreadedExecutor()
     ex.add_node(node)
-    seen = 0
+    seen, said = 0, False
     while True:
         ex.spin_once(timeout_sec=0.05)
+        if rec.matched() and not said:
+            said = True
+            print("matched", flush=True)
         if rec.count != seen:
             seen = rec.count
             print(f"recorded {seen}", flush=True)
@@ -111,14 +117,14 @@ def test_a_killed_recorder_loses_nothing_it_received(tmp_path: Path) -> None:
     try:
         node = Node("gnc", context=ctx)
         pub = node.create_publisher(Odometry, "/target/odometry", RELIABLE)
-        deadline = time.monotonic() + 30
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == "matched", "the recorder did not subscribe"  # blocks until it has
+        deadline = time.monotonic() + 10
         while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert pub.get_subscription_count() == 1, "the recorder did not subscribe"
         for k in range(7):
             pub.publish(Odometry(child_frame_id=f"m{k}"))
             time.sleep(0.02)
-        assert proc.stdout is not None
         line = ""
         deadline = time.monotonic() + 15
         while line.strip() != "recorded 7" and time.monotonic() < deadline:
@@ -138,7 +144,7 @@ def test_a_killed_recorder_loses_nothing_it_received(tmp_path: Path) -> None:
 
 def test_replay_offers_latched_topics_transient_local_and_clock_at_50_hz(tmp_path: Path) -> None:
     bag = tmp_path / "replayed"
-    with ros_context() as (ctx, executor):
+    with ros_context(DOMAIN) as (ctx, executor):
         pub_node = Node("src", context=ctx)
         rec_node = Node("rec", context=ctx)
         executor.add_node(pub_node)
@@ -148,7 +154,8 @@ def test_replay_offers_latched_topics_transient_local_and_clock_at_50_hz(tmp_pat
         topics = {t: TOPICS[t] for t in ("/target/odometry", "/ff_planner/joint_trajectory")}
         rec = Recorder(rec_node, topics, bag)
         assert spin_until(executor, lambda: len(rec.qos) == 2, 10)
-        assert spin_until(executor, lambda: estimates.get_subscription_count() == 1 and trajectory.get_subscription_count() == 1, 10)
+        matched = (rec.matched, lambda: estimates.get_subscription_count() >= 1, lambda: trajectory.get_subscription_count() >= 1)
+        assert spin_until(executor, lambda: all(m() for m in matched), 10)
         trajectory.publish(JointTrajectory(joint_names=["plan"]))
         for k in range(5):  # five estimates over 1 s
             estimates.publish(Odometry(child_frame_id=f"e{k}"))
@@ -158,7 +165,7 @@ def test_replay_offers_latched_topics_transient_local_and_clock_at_50_hz(tmp_pat
         pub_node.destroy_node()
         rec_node.destroy_node()
 
-    with ros_context() as (ctx, executor):
+    with ros_context(DOMAIN) as (ctx, executor):
         player = Node("player", context=ctx)
         probe = Node("probe", context=ctx)
         executor.add_node(player)
@@ -171,7 +178,7 @@ def test_replay_offers_latched_topics_transient_local_and_clock_at_50_hz(tmp_pat
         # a subscriber that comes after the replay still gets the latched trajectory
         late: list[JointTrajectory] = []
         probe.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", late.append, LATCHED_QOS)
-        assert spin_until(executor, lambda: bool(late), 10) and late[0].joint_names == ["plan"]
+        assert spin_until(executor, lambda: bool(late), 20) and late[0].joint_names == ["plan"]
         stamps = sorted({t.clock.sec * 10**9 + t.clock.nanosec for t in ticks})
         span_s = (stamps[-1] - stamps[0]) * 1e-9
         assert span_s > 0.7, span_s

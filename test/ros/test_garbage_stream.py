@@ -26,6 +26,7 @@ from rclpy.context import Context
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy_helpers import paper_sc_odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -56,14 +57,7 @@ def _rss_mb(pid: int) -> float:
 
 
 def _good(node: Node) -> Odometry:
-    o = Odometry()
-    o.header.frame_id, o.child_frame_id = "inertial", "target"
-    o.header.stamp = node.get_clock().now().to_msg()
-    o.pose.pose.position.x, o.pose.pose.position.y = 0.3149, 5.2615
-    yaw = math.radians(5.0) * LEAD_S
-    o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-    o.twist.twist.angular.z = math.radians(-5.0)
-    return o
+    return paper_sc_odometry(node.get_clock().now().to_msg(), LEAD_S)
 
 
 def _garbage(node: Node, k: int) -> Odometry:

@@ -5,7 +5,6 @@ level, refusals throttled."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -19,7 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy_helpers import ros_context, spin_until
+from rclpy_helpers import paper_sc_odometry, ros_context, spin_until
 
 from ff_planner.ros.convert import status_name
 from ff_planner.ros.node import RESULT_QOS, FFPlannerNode
@@ -93,14 +92,7 @@ def _inputs(node: Node) -> set[str]:
 
 
 def _estimate(node: Node) -> Odometry:
-    o = Odometry()
-    o.header.frame_id, o.child_frame_id = "inertial", "target"
-    o.header.stamp = node.get_clock().now().to_msg()
-    o.pose.pose.position.x, o.pose.pose.position.y = 0.3149, 5.2615
-    yaw = math.radians(5.0) * LEAD_S
-    o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-    o.twist.twist.angular.z = math.radians(-5.0)
-    return o
+    return paper_sc_odometry(node.get_clock().now().to_msg(), LEAD_S)
 
 
 def test_transitions_configure_activate_deactivate_cleanup_shutdown(rig: Rig) -> None:

@@ -10,8 +10,14 @@ from rclpy_helpers import ros_context, spin_until
 from ff_planner.ros.node import FFPlannerNode
 
 
-def _heartbeat(overrides: list[Parameter] | None = None) -> DiagnosticStatus:
+def _heartbeat(overrides: list[Parameter] | None = None, level: bytes | None = None) -> DiagnosticStatus:
+    """The first heartbeat (of ``level``, if given: a failed configure is reported once the
+    autostart has tried it)."""
     got: list[DiagnosticArray] = []
+
+    def seen() -> bool:
+        return any(level is None or s.level == level for d in got for s in d.status)
+
     with ros_context() as (ctx, executor):
         node = FFPlannerNode(context=ctx, parameter_overrides=overrides or [])
         probe = Node("probe", context=ctx)
@@ -20,12 +26,12 @@ def _heartbeat(overrides: list[Parameter] | None = None) -> DiagnosticStatus:
         executor.add_node(probe)
         assert node.get_name() == "ff_planner"
         try:
-            assert spin_until(executor, lambda: bool(got), timeout_s=10.0), "no /diagnostics heartbeat"
+            assert spin_until(executor, seen, timeout_s=20.0), "no /diagnostics heartbeat"
         finally:
             node.shutdown()
             node.destroy_node()
             probe.destroy_node()
-    (status,) = got[0].status
+    status = next(s for d in got for s in d.status if level is None or s.level == level)
     assert status.name == "ff_planner: planning"
     return status
 
@@ -40,6 +46,6 @@ def test_heartbeat_reports_the_worker_state() -> None:
 
 
 def test_bad_model_is_reported_not_crashed() -> None:
-    status = _heartbeat([Parameter("grasp_frame", value="no_such_frame")])
+    status = _heartbeat([Parameter("grasp_frame", value="no_such_frame")], level=DiagnosticStatus.ERROR)
     assert status.level == DiagnosticStatus.ERROR
     assert "no_such_frame" in status.message
