@@ -306,11 +306,7 @@ class FFPlannerNode(LifecycleNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
         """Unsubscribe, stop a running plan (nothing more is published), answer what waits."""
-        self._active = False
-        for sub in self._inputs:
-            self.destroy_subscription(sub)
-        self._inputs = []
-        self._drain("the node was deactivated")
+        self._stop_serving("the node was deactivated")
         self._state = "inactive"
         return TransitionCallbackReturn.SUCCESS
 
@@ -325,11 +321,7 @@ class FFPlannerNode(LifecycleNode):
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
         """Stop serving and stop the worker (it is not waited for here)."""
-        self._active = False
-        for sub in self._inputs:
-            self.destroy_subscription(sub)
-        self._inputs = []
-        self._drain("the node is shutting down")
+        self._stop_serving("the node is shutting down")
         self._stop.set()
         if self.service is not None:
             self.service.close()
@@ -338,8 +330,16 @@ class FFPlannerNode(LifecycleNode):
         self._state = "finalized"
         return TransitionCallbackReturn.SUCCESS
 
+    def _stop_serving(self, why: str) -> None:
+        """Inactive from here: unsubscribe, answer what waits, stop the running plan."""
+        self._active = False
+        for sub in self._inputs:
+            self.destroy_subscription(sub)
+        self._inputs = []
+        self._drain(why)
+
     def _drain(self, why: str) -> None:
-        """Answer every queued input and stop the running plan: inactive from here."""
+        """Answer every queued input (``why``) and stop the running plan."""
         with self._wake:
             jobs, self._jobs = list(self._jobs), collections.deque()
             waiting = [j for j in (self._goal, self._latest_estimate) if j is not None]
