@@ -246,7 +246,10 @@ def _has_kind(spec: ParamSpec, value: Any) -> bool:
         return isinstance(value, float | int) and not isinstance(value, bool)
     if spec.kind == "string":
         return isinstance(value, str)
-    return isinstance(value, list | tuple) and all(isinstance(v, float | int) and not isinstance(v, bool) for v in value)
+    # a list from a params file, an array.array('d') from the set_parameters service
+    if isinstance(value, str | bytes | dict) or not hasattr(value, "__iter__"):
+        return False
+    return all(isinstance(v, float | int) and not isinstance(v, bool) for v in value)
 
 
 @dataclass(frozen=True)

@@ -222,3 +222,18 @@ def test_the_status_is_named_after_the_node_and_refusals_are_throttled() -> None
             node.shutdown()
             node.destroy_node()
             probe.destroy_node()
+
+
+def test_a_double_array_from_the_parameter_service_is_accepted(rig: Rig) -> None:
+    """The set_parameters service hands a double array over as an array.array('d')."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+
+    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[0.0, -1.5, 0.0])
+    param = Parameter.from_parameter_msg(ParameterMsg(name="target.grasp_point", value=value))
+    assert type(param.value).__name__ == "array"
+    result = rig.node._validate_parameters([param])
+    assert result.successful, result.reason
+    text = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="x")
+    bad = Parameter.from_parameter_msg(ParameterMsg(name="target.grasp_point", value=text))
+    assert not rig.node._validate_parameters([bad]).successful
