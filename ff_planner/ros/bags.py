@@ -100,10 +100,14 @@ def replay(
     """Publish the bag's messages from ``node`` at their recorded pace; returns the count.
 
     ``/clock`` (with ``clock``) is published at bag time, with each message and at
-    ``clock_rate_hz`` of wall time in between. ``spin``, if given, is called while waiting
-    (e.g. to spin an executor in a test).
+    ``clock_rate_hz`` of wall time in between; a ``/clock`` recorded in the bag is then not
+    replayed. ``spin``, if given, is called while waiting (e.g. to spin an executor in a test).
     """
     messages = read_messages(path)
+    if clock:
+        # the replay's own /clock is bag time; a recorded /clock (another session's sim time)
+        # would contradict it
+        messages = [m for m in messages if m[0] != "/clock"]
     if not messages:
         return 0
     latched = set(TRANSIENT_LOCAL_TOPICS)
@@ -209,8 +213,11 @@ class Recorder:
         self.count = 0
         self.qos: dict[str, QoSProfile] = {}
         """The QoS each topic was subscribed with."""
+        self.errors: list[str] = []
+        """What could not be recorded (a topic whose type the bag's typestore lacks, ...)."""
         self._queue: queue.Queue[tuple[Any, ...] | None] = queue.Queue()
         self._subscribed: set[str] = set()
+        self._types = set(typestore().fielddefs)
         self._subscriptions: list[Any] = []
         self._closed = False
         opened = threading.Event()
@@ -245,18 +252,22 @@ class Recorder:
                 if kind == "connect":
                     msgtype, qos = payload
                     connections[topic] = writer.add_connection(topic, msgtype, typestore=store, offered_qos_profiles=[_bag_qos(qos)])
-                else:
+                elif topic in connections:
                     stamp, raw = payload
                     writer.write(connections[topic], stamp, raw)
                     self.count += 1
                 if db is not None:
                     db.commit()
+            except Exception as exc:  # noqa: BLE001 - one bad item (an unknown type, a full disk) is reported, the rest recorded
+                self.errors.append(f"{topic}: {exc}")
             finally:
                 done.set()
         writer.close()
 
     def _hand(self, kind: str, topic: str, payload: tuple[Any, ...]) -> None:
         """Give the writer one item and wait until it is committed."""
+        if not self._thread.is_alive():
+            return
         done = threading.Event()
         self._queue.put((kind, topic, payload, done))
         done.wait(timeout=10)
@@ -270,14 +281,18 @@ class Recorder:
             if not publishers:
                 continue
             qos = adapted_qos(publishers)
-            self._hand("connect", topic, (msgtype, qos))
             self._subscribed.add(topic)
+            if msgtype not in self._types:
+                self.errors.append(f"{topic}: the type {msgtype} is not in the bag's typestore: not recorded")
+                continue
+            self._hand("connect", topic, (msgtype, qos))
             self.qos[topic] = qos
             self._subscriptions.append(self.node.create_subscription(get_message(msgtype), topic, self._callback(topic), qos, raw=True))
 
     def matched(self) -> bool:
-        """Every topic is subscribed and its subscription has met a publisher."""
-        return len(self._subscriptions) == len(self.topics) and all(sub.get_publisher_count() > 0 for sub in self._subscriptions)
+        """Every recordable topic is subscribed and its subscription has met a publisher."""
+        recordable = [t for t in self.topics if t not in self._subscribed or t in self.qos]
+        return len(self._subscriptions) == len(recordable) and all(sub.get_publisher_count() > 0 for sub in self._subscriptions)
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         def record(raw: bytes) -> None:

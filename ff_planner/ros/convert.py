@@ -96,7 +96,7 @@ def target_body(cfg: NodeConfig, request: PlanRequest | PlanCapture.Goal | None 
         shape=cfg["target.shape"],
         size=tuple(float(s) for s in cfg["target.size"]),
         grasp_point_body=grasp,
-        approach_axis_body=axis / np.linalg.norm(axis),
+        approach_axis_body=axis / math.hypot(*axis),  # hypot: a huge (validated, finite) axis does not overflow
         feature_radius=float(cfg["target.feature_radius"]),
     )
 

@@ -29,6 +29,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -42,10 +43,12 @@ from rclpy.action.server import ServerGoalHandle
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.expand_topic_name import expand_topic_name
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
+from rclpy.validate_full_topic_name import validate_full_topic_name
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -54,7 +57,7 @@ from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import FFPlannerError, RefusedInput
 from ff_planner.latency import LatencyAllowance
 from ff_planner.model import Chaser, load_chaser
-from ff_planner.paths import resolve_repo_path
+from ff_planner.paths import source_tree
 from ff_planner.plan import Plan
 from ff_planner.plots import plot_plan
 from ff_planner.progress import Progress
@@ -253,9 +256,20 @@ class FFPlannerNode(LifecycleNode):
         except Exception as exc:  # noqa: BLE001 - a lifecycle manager raced us: it is in charge
             self.get_logger().warn(f"autostart: {exc}")
 
+    def _topic_problem(self, name: str, value: str) -> str | None:
+        """Why ``value`` is not a valid topic name for parameter ``name``, or None."""
+        try:
+            validate_full_topic_name(expand_topic_name(value, self.get_name(), self.get_namespace()))
+        except Exception as exc:  # noqa: BLE001 - rclpy raises ValueError or its own kinds
+            return f"{name} '{value}' is not a valid topic name: {exc}"
+        return None
+
     def _startup_problem(self, cfg: NodeConfig, chaser: Chaser | None) -> str | None:
         if self._startup_refusals:
             return "; ".join(self._startup_refusals.values())
+        topic = self._topic_problem("execute_topic", cfg["execute_topic"])
+        if topic:
+            return topic
         n_arm = chaser.n_arm if chaser is not None else None
         frames = {f.name for f in chaser.model.frames} if chaser is not None else None
         return validate_changes(defaults(), cfg.values, n_arm=n_arm, frames=frames, frozen=False)
@@ -269,7 +283,7 @@ class FFPlannerNode(LifecycleNode):
         if reason is None:
             try:
                 chaser = load_chaser(cfg.urdf, cfg["root_joint"], cfg["grasp_frame"])
-            except FFPlannerError as exc:
+            except Exception as exc:  # noqa: BLE001 - any failure to load is a reason, not a crash (a non-UTF-8 file, ...)
                 reason = f"model not loaded: {exc}"
         if reason is None:
             reason = self._startup_problem(cfg, chaser)
@@ -288,6 +302,16 @@ class FFPlannerNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self._model_error = ""
         self._state = "inactive"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """A transition callback raised (rclpy swallows it): say so, drop what was loaded,
+        and go back to unconfigured."""
+        self._model_error = f"the {state.label} transition failed with an internal error (see the log)"
+        self.get_logger().error(self._model_error)
+        self._active = False
+        self.chaser, self.service, self._service_structure = None, None, None
+        self._state = "unconfigured"
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
@@ -311,9 +335,13 @@ class FFPlannerNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
-        """Drop the chaser and the NLPs (configure builds them again)."""
+        """Drop the chaser, the NLPs and the controller publisher (configure builds them again,
+        from the parameters as they are then)."""
         if self.service is not None:
             self.service.close()
+        if self._pub_execute is not None:
+            self.destroy_publisher(self._pub_execute)
+            self._pub_execute = None
         self.chaser, self.service, self._service_structure = None, None, None
         self._warm_plan, self._executing = None, None
         self._state = "unconfigured"
@@ -370,6 +398,8 @@ class FFPlannerNode(LifecycleNode):
         changes = {p.name: p.value for p in params}
         frozen = self.lifecycle_state() != "unconfigured"
         reason = validate_changes(self.config().values, changes, n_arm=self._n_arm(), frames=self._frames(), frozen=frozen)
+        if reason is None and isinstance(changes.get("execute_topic"), str):
+            reason = self._topic_problem("execute_topic", changes["execute_topic"])
         if reason:
             self.get_logger().warn(f"parameter change refused: {reason}")
         return SetParametersResult(successful=reason is None, reason=reason or "")
@@ -608,22 +638,29 @@ class FFPlannerNode(LifecycleNode):
         if self.config()["autostart"]:
             self._autostart()
         while not self._stop.is_set():
-            with self._wake:
-                job = self._take_job()
-                if job is None:
-                    self._wake.wait(timeout=0.2)
-                    continue
-            self._state = "planning"
+            job: _Job | None = None
             try:
+                with self._wake:
+                    job = self._take_job()
+                    if job is None:
+                        self._wake.wait(timeout=0.2)
+                        continue
+                    self._state = "planning"
                 self._handle(job)
-            except Exception as exc:  # noqa: BLE001 - a bug must not take the node down
+            except Exception as exc:  # noqa: BLE001 - a bug must not take the node (or its goals) down
                 if self._stop.is_set() or not self.context.ok():
                     break  # shutting down: the publishers are gone, nobody is waiting
                 self.get_logger().error(f"planning failed: {exc!r}")
-                self._answer(job, PlanStatus.ERROR, f"internal error: {exc!r}")
+                if job is not None:
+                    try:
+                        self._answer(job, PlanStatus.ERROR, f"internal error: {exc!r}")
+                    except Exception as again:  # noqa: BLE001
+                        self.get_logger().error(f"answering failed too: {again!r}")
+                        job.resolve(_Answer(PlanStatus.ERROR, f"internal error: {exc!r}"))
             finally:
-                self._state = "idle" if self._active else self.lifecycle_state()
                 with self._wake:
+                    if self._state == "planning":  # a transition meanwhile has set its own state
+                        self._state = "idle" if self._active else self.lifecycle_state()
                     self._running_goal = None
 
     def _take_job(self) -> _Job | None:
@@ -675,6 +712,8 @@ class FFPlannerNode(LifecycleNode):
             self._executing = None
             self.service.reconfigure(settings, grasp_frame=cfg["grasp_frame"])
         self._service_structure = cfg.structure()
+        if self.service is None:
+            raise FFPlannerError("the node was cleaned up while the planner was built")
         return self.service
 
     def _handle(self, job: _Job) -> None:
@@ -780,12 +819,18 @@ class FFPlannerNode(LifecycleNode):
             self._pub_momentum.publish(messages[2])
             self._pub_markers.publish(convert.markers(plan, stamp, frame, self.chaser))
             if cfg["execute"]:
-                self._send_to_controller(messages[0], cfg)
+                try:
+                    self._send_to_controller(messages[0], cfg)
+                except Exception as exc:  # noqa: BLE001 - published, verified: the answer stays the plan's
+                    self.get_logger().error(f"execute: the trajectory could not be sent to {cfg['execute_topic']}: {exc}")
         elif self._active:
             self._pub_markers.publish(convert.failed_markers(plan.status, plan.status_text, self.get_clock().now().to_msg(), frame))
         self.plans_done += 1
         if cfg["output_dir"]:
-            self._write_plan(plan, cfg)
+            try:
+                self._write_plan(plan, cfg)
+            except Exception as exc:  # noqa: BLE001 - the plan stands; its files could not be written
+                self.get_logger().error(f"output_dir: the plan could not be written: {exc}")
         self._answer(job, plan.status, plan.status_text, plan=plan, extra=values, messages=messages)
 
     def _send_to_controller(self, trajectory: JointTrajectory, cfg: NodeConfig) -> None:
@@ -809,7 +854,11 @@ class FFPlannerNode(LifecycleNode):
         return self._executing.end_s - join < cfg["tracking.min_horizon_s"]
 
     def _write_plan(self, plan: Plan, cfg: NodeConfig) -> None:
-        out = resolve_repo_path(cfg["output_dir"])
+        # relative: to the source tree when running from one (``make demo``: out/), else to the
+        # working directory (an installed share/ is no place to write)
+        out = Path(cfg["output_dir"])
+        if not out.is_absolute():
+            out = (source_tree() or Path.cwd()) / out
         plan.save(out / "plan.json")
         plot_plan(plan, out / "plan.png")
         self.get_logger().info(f"wrote {out / 'plan.json'} and {out / 'plan.png'}")
@@ -840,7 +889,8 @@ class FFPlannerNode(LifecycleNode):
                 warm_started=str(plan.solve.warm_started),
             )
         values.update(extra or {})
-        self._last = {"status": str(status), "message": text}
+        if status is not PlanStatus.SUPERSEDED:  # a replaced input says nothing about the planner
+            self._last = {"status": str(status), "message": text}
         if status is PlanStatus.REFUSED and self._throttle.admit(text) is None:
             return  # answered (PlanResult, goal result), but not reported again this second
         self._diagnose(diagnostic_level(status), f"{status}: {text}", values)

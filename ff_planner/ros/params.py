@@ -103,7 +103,11 @@ SPECS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("tracking.tf_band_s", "double", "tracking: a re-plan may move the contact time by at most this much, s", 0.0, 60.0),
     ParamSpec("tracking.min_horizon_s", "double", "tracking: no re-plan joins later than this before contact, s", 0.05, 600.0),
-    ParamSpec("output_dir", "string", "if set, each plan is also written there as plan.json and plan.png"),
+    ParamSpec(
+        "output_dir",
+        "string",
+        "if set, each plan is also written there as plan.json and plan.png (relative: to the source tree, or the working directory when installed)",
+    ),
     ParamSpec("sample_period_s", "double", "largest spacing of a plan's samples (plan file, momentum diagnostics), s", 0.001, 0.1),
     ParamSpec(
         "trajectory_include_effort",
@@ -231,8 +235,9 @@ def validate_changes(
     size = merged["target.size"]
     if len(size) != (3 if merged["target.shape"] == "box" else 2) or min(size) <= 0:
         return f"target.size must be {'3 edges' if merged['target.shape'] == 'box' else '[radius, length]'} > 0, got {size}"
-    if np.linalg.norm(merged["target.approach_axis"]) < 1e-9:
-        return "target.approach_axis must be a non-zero vector"
+    axis_norm = math.hypot(*(float(a) for a in merged["target.approach_axis"]))  # hypot: no overflow
+    if not 1e-9 <= axis_norm < math.inf:
+        return f"target.approach_axis must be a finite non-zero vector, got {list(merged['target.approach_axis'])}"
     return None
 
 

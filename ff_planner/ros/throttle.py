@@ -9,6 +9,7 @@ masked ("stamp is 3.2 s old" and "stamp is 4.1 s old" are one kind).
 from __future__ import annotations
 
 import re
+import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
@@ -34,8 +35,14 @@ class RefusalThrottle:
         self._clock = clock
         self._kinds: OrderedDict[str, tuple[float, int]] = OrderedDict()
         """kind -> (time of its last report, suppressed since)."""
+        self._lock = threading.Lock()
+        """The executor's callbacks and the worker both report."""
 
     def admit(self, text: str) -> int | None:
+        with self._lock:
+            return self._admit(text)
+
+    def _admit(self, text: str) -> int | None:
         kind, now = refusal_kind(text), self._clock()
         last = self._kinds.get(kind)
         if last is not None and now - last[0] < self.period_s:

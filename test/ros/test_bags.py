@@ -151,16 +151,20 @@ def test_replay_offers_latched_topics_transient_local_and_clock_at_50_hz(tmp_pat
         executor.add_node(rec_node)
         estimates = pub_node.create_publisher(Odometry, "/target/odometry", RELIABLE)
         trajectory = pub_node.create_publisher(JointTrajectory, "/ff_planner/joint_trajectory", LATCHED_QOS)
-        topics = {t: TOPICS[t] for t in ("/target/odometry", "/ff_planner/joint_trajectory")}
+        recorded_clock = pub_node.create_publisher(Clock, "/clock", 10)
+        topics = {t: TOPICS[t] for t in ("/target/odometry", "/ff_planner/joint_trajectory", "/clock")}
         rec = Recorder(rec_node, topics, bag)
-        assert spin_until(executor, lambda: len(rec.qos) == 2, 10)
+        assert spin_until(executor, lambda: len(rec.qos) == 3, 10)
         matched = (rec.matched, lambda: estimates.get_subscription_count() >= 1, lambda: trajectory.get_subscription_count() >= 1)
         assert spin_until(executor, lambda: all(m() for m in matched), 10)
         trajectory.publish(JointTrajectory(joint_names=["plan"]))
+        old = Clock()
+        old.clock.sec = 5  # another session's sim time, recorded: replay must not send it
+        recorded_clock.publish(old)
         for k in range(5):  # five estimates over 1 s
             estimates.publish(Odometry(child_frame_id=f"e{k}"))
             spin_until(executor, lambda: False, 0.25)
-        assert spin_until(executor, lambda: rec.count == 6, 10)
+        assert spin_until(executor, lambda: rec.count == 7, 10)
         rec.close()
         pub_node.destroy_node()
         rec_node.destroy_node()
@@ -173,16 +177,41 @@ def test_replay_offers_latched_topics_transient_local_and_clock_at_50_hz(tmp_pat
         ticks: list[Clock] = []
         probe.create_subscription(Clock, "/clock", ticks.append, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         n = replay(player, bag, rate=1.0, spin=lambda: executor.spin_once(timeout_sec=0.001))
-        assert n == 6
+        assert n == 6  # the recorded /clock is not replayed
         spin_until(executor, lambda: False, 0.2)
         # a subscriber that comes after the replay still gets the latched trajectory
         late: list[JointTrajectory] = []
         probe.create_subscription(JointTrajectory, "/ff_planner/joint_trajectory", late.append, LATCHED_QOS)
         assert spin_until(executor, lambda: bool(late), 20) and late[0].joint_names == ["plan"]
-        stamps = sorted({t.clock.sec * 10**9 + t.clock.nanosec for t in ticks})
+        received = [t.clock.sec * 10**9 + t.clock.nanosec for t in ticks]
+        assert all(b >= a for a, b in zip(received, received[1:], strict=False)), "/clock went back"
+        assert 5 * 10**9 not in received
+        stamps = sorted(set(received))
         span_s = (stamps[-1] - stamps[0]) * 1e-9
         assert span_s > 0.7, span_s
         # distinct bag times per bag second (rate 1): at least 50 Hz
         assert (len(stamps) - 1) / span_s >= 50.0, (len(stamps), span_s)
         player.destroy_node()
         probe.destroy_node()
+
+
+def test_a_topic_of_a_type_the_bag_cannot_hold_is_reported_and_the_rest_recorded(tmp_path: Path) -> None:
+    from nav_msgs.msg import Goals  # known to rclpy, not to rosbags' Jazzy typestore
+
+    with ros_context(DOMAIN) as (ctx, executor):
+        pub_node = Node("src2", context=ctx)
+        rec_node = Node("rec2", context=ctx)
+        executor.add_node(pub_node)
+        executor.add_node(rec_node)
+        goals = pub_node.create_publisher(Goals, "/goals", RELIABLE)
+        estimates = pub_node.create_publisher(Odometry, "/target/odometry", RELIABLE)
+        rec = Recorder(rec_node, {"/goals": "nav_msgs/msg/Goals", "/target/odometry": "nav_msgs/msg/Odometry"}, tmp_path / "bag")
+        assert spin_until(executor, lambda: rec.matched() and estimates.get_subscription_count() >= 1, 10)
+        assert any("/goals" in e and "typestore" in e for e in rec.errors), rec.errors
+        goals.publish(Goals())
+        estimates.publish(Odometry())
+        assert spin_until(executor, lambda: rec.count == 1, 10)
+        rec.close()
+        pub_node.destroy_node()
+        rec_node.destroy_node()
+    assert [t for t, *_ in read_messages(tmp_path / "bag")] == ["/target/odometry"]

@@ -194,6 +194,16 @@ def test_a_parameter_change_is_refused_with_a_reason_or_valid(name: str, value: 
             assert math.isfinite(value)
 
 
+def test_a_huge_approach_axis_is_a_direction_not_a_zero_vector() -> None:
+    from ff_planner.ros.convert import target_body
+    from ff_planner.ros.params import NodeConfig
+
+    for axis in ([1e200, 0.0, 0.0], [1e160, 1e160, 0.0]):
+        assert validate_changes(defaults(), {"target.approach_axis": axis}, n_arm=4, frames={"grasp_tool"}) is None
+        body = target_body(NodeConfig({**defaults(), "target.approach_axis": axis}))
+        np.testing.assert_allclose(np.linalg.norm(body.approach_axis_body), 1.0, atol=1e-12)
+
+
 # -- the doors of a live node ---------------------------------------------------------------
 
 

@@ -153,6 +153,9 @@ def test_a_bad_start_up_value_fails_configure_with_the_reason_and_can_be_fixed(r
         ({"grasp_frame": "no_such_frame"}, "grasp frame 'no_such_frame' does not exist"),
         ({"target.inertia": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0]}, "target.inertia"),
         ({"robot_description_path": "/no/such.urdf"}, "model not loaded"),
+        ({"robot_description_path": "/bin/ls"}, "model not loaded"),  # not even text: still a reason
+        ({"execute_topic": "bad topic!"}, "is not a valid topic name"),
+        ({"target.approach_axis": [1e-12, 0.0, 0.0]}, "finite non-zero vector"),
     ],
     indirect=["rig"],
 )
