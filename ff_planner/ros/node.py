@@ -96,6 +96,10 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durabi
 """Transient local: late subscribers (RViz, Foxglove, a controller) get the last plan."""
 
 
+_WORKER_STATES = ("planning", "building the NLPs")
+"""The states the worker sets while it handles a job (the lifecycle callbacks set the others)."""
+
+
 @dataclass
 class _Answer:
     """What a goal's execute callback returns to the client."""
@@ -659,7 +663,7 @@ class FFPlannerNode(LifecycleNode):
                         job.resolve(_Answer(PlanStatus.ERROR, f"internal error: {exc!r}"))
             finally:
                 with self._wake:
-                    if self._state == "planning":  # a transition meanwhile has set its own state
+                    if self._state in _WORKER_STATES:  # a transition meanwhile has set its own state
                         self._state = "idle" if self._active else self.lifecycle_state()
                     self._running_goal = None
 

@@ -44,7 +44,7 @@ class Client:
     """ff-planner-node in a subprocess (its own ROS domain) and an ActionClient here."""
 
     def __init__(self) -> None:
-        domain = str(170 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10)
+        domain = str(70 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10)
         params = {
             "chaser_state_source": "assumed",
             "start_delay_s": LEAD_S,

@@ -4,6 +4,7 @@ rosbags and compare against stored expectations, with tolerances (not bytes)."""
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from pathlib import Path
@@ -40,7 +41,9 @@ def run_replay(bag: Path, out: Path, rate: float = 0.5) -> dict[str, list]:
     it starts 8 s of bag time after its estimate (``start_delay_s``; the latency allowance of
     1 s is shorter), deterministically, and is not late."""
     ctx = Context()
-    rclpy.init(context=ctx)
+    # its own domain: a latched trajectory of another test's node, still in the graph, must
+    # not reach the (transient-local) recorder
+    rclpy.init(context=ctx, domain_id=40 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10)
     # one estimate-triggered plan per 60 s of bag time: the first estimate only
     # the bag holds target estimates only: the node plans for the assumed chaser
     overrides = [

@@ -28,7 +28,7 @@ from ff_planner.ros.node import LATCHED_QOS
 
 BEST_EFFORT = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
 RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
-DOMAIN = 150 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10
+DOMAIN = 50 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10
 """This module's own ROS domain: it counts endpoints and messages exactly."""
 TOPICS = {
     "/target/odometry": "nav_msgs/msg/Odometry",
@@ -110,7 +110,7 @@ RECORDER_SCRIPT = textwrap.dedent(
 
 def test_a_killed_recorder_loses_nothing_it_received(tmp_path: Path) -> None:
     bag = tmp_path / "killed"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(190 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(90 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10))
     proc = subprocess.Popen([sys.executable, "-c", RECORDER_SCRIPT, str(bag)], stdout=subprocess.PIPE, text=True, env=env)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))  # the recorder's domain

@@ -75,7 +75,7 @@ def test_colcon_builds_and_the_installed_node_plans_the_demo_estimate(tmp_path: 
 
     # the demo's GNC client against the installed node
     demo = [sys.executable, str(REPO / "tools" / "demo_gnc.py"), "--node", str(exe), "--output-dir", str(tmp_path / "out")]
-    env = dict(_env(), ROS_DOMAIN_ID=str(160 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10))
+    env = dict(_env(), ROS_DOMAIN_ID=str(60 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10))
     run = subprocess.run(
         ["bash", "-c", f"{source} && exec {shlex.join(demo)}"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=400
     )

@@ -93,7 +93,7 @@ def _garbage(node: Node, k: int) -> Odometry:
 
 def test_good_estimates_among_garbage_keep_the_node_up_planning_and_finite() -> None:
     duration = float(os.environ.get("FF_PLANNER_STREAM_S", "20"))
-    domain = 180 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10
+    domain = 80 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     params = {"chaser_state_source": "assumed", "start_delay_s": LEAD_S, "learn_latency_allowance": False, "min_replan_period_s": 0.0}
     args = [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
