@@ -299,7 +299,7 @@ class FFPlannerNode(LifecycleNode):
                 reason = f"planner not built: {exc}"
         if reason is not None:
             self._model_error = f"configure failed: {reason}"
-            self.chaser, self.service, self._service_structure = None, None, None
+            self._unload()
             self.get_logger().error(self._model_error)
             self._state = "unconfigured"
             self._heartbeat()
@@ -314,7 +314,7 @@ class FFPlannerNode(LifecycleNode):
         self._model_error = f"the {state.label} transition failed with an internal error (see the log)"
         self.get_logger().error(self._model_error)
         self._active = False
-        self.chaser, self.service, self._service_structure = None, None, None
+        self._unload()
         self._state = "unconfigured"
         return TransitionCallbackReturn.SUCCESS
 
@@ -341,6 +341,13 @@ class FFPlannerNode(LifecycleNode):
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
         """Drop the chaser, the NLPs and the controller publisher (configure builds them again,
         from the parameters as they are then)."""
+        self._unload()
+        self._state = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def _unload(self) -> None:
+        """Drop what configure loaded: the planning service (closed), the chaser, the
+        controller publisher, the plans that referred to them."""
         if self.service is not None:
             self.service.close()
         if self._pub_execute is not None:
@@ -348,8 +355,6 @@ class FFPlannerNode(LifecycleNode):
             self._pub_execute = None
         self.chaser, self.service, self._service_structure = None, None, None
         self._warm_plan, self._executing = None, None
-        self._state = "unconfigured"
-        return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
         """Stop serving and stop the worker (it is not waited for here)."""
@@ -479,10 +484,15 @@ class FFPlannerNode(LifecycleNode):
     def measured_chaser(self, cfg: NodeConfig) -> ChaserState:
         """The measured chaser from the latest joint_states and chaser/odometry (checked
         now); raises RefusedInput with the reason."""
-        if self.chaser is None:
-            raise RefusedInput(self._model_error)
         with self._chaser_lock:
             joints, odom = self._joint_states, self._chaser_odometry
+        return self._chaser_state(joints, odom, cfg)
+
+    def _chaser_state(self, joints: JointState | None, odom: Odometry | None, cfg: NodeConfig) -> ChaserState:
+        """``joints`` and ``odom`` checked now as the chaser's state (``check_chaser_state``);
+        raises RefusedInput with the reason."""
+        if self.chaser is None:
+            raise RefusedInput(self._model_error)
         return check_chaser_state(
             joints,
             odom,
@@ -527,18 +537,8 @@ class FFPlannerNode(LifecycleNode):
             job.cfg = cfg
             job.estimate = self._check(goal.target, "plan_capture.target")
             if goal_has_chaser(goal):
-                if self.chaser is None:
-                    raise RefusedInput(self._model_error)
                 try:
-                    job.chaser = check_chaser_state(
-                        goal.chaser_joints,
-                        goal.chaser_base,
-                        self.chaser,
-                        inertial_frame=cfg["inertial_frame"],
-                        now_s=self._now_s(),
-                        max_age_s=cfg["max_chaser_state_age_s"],
-                        max_spin_rate_deg_s=cfg["max_spin_rate_deg_s"],
-                    )
+                    job.chaser = self._chaser_state(goal.chaser_joints, goal.chaser_base, cfg)
                 except RefusedInput as exc:
                     raise RefusedInput(f"plan_capture: chaser_joints / chaser_base: {exc}") from exc
         except RefusedInput as exc:
