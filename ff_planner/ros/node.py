@@ -560,6 +560,8 @@ class FFPlannerNode(LifecycleNode):
             job.resolve(_Answer(PlanStatus.CANCELLED, "cancelled before it was planned"))
         else:
             self._goal_jobs[key] = job
+            # said before the worker can see the job: "queued" is always the first feedback
+            self._feedback(job, Progress("queued", 0, float("nan"), 0.0))
             with self._wake:
                 waiting, self._goal = self._goal, job
                 running = self._running_goal
@@ -571,7 +573,6 @@ class FFPlannerNode(LifecycleNode):
             if running is not None:
                 running.superseded = True
                 running.stop.set()  # its solve stops at the next iteration; the worker answers it
-            self._feedback(job, Progress("queued", 0, float("nan"), 0.0))
         answer: _Answer = await future
         self._goal_jobs.pop(key, None)
         return self._goal_result(handle, job, answer)
