@@ -288,7 +288,6 @@ class Planner:
         bounds. Raises RequestError if the OCP cannot take the request."""
         layout = self.problem.layout
         motion = request.target_motion
-        self.problem.check_target_motion(motion)
         if request.tf_guess_s is not None and not (math.isfinite(request.tf_guess_s) and request.tf_guess_s > 0):
             raise RequestError(f"tf_guess_s must be a finite number > 0 (s), got {request.tf_guess_s}")
         if request.q0.shape != (self.chaser.model.nq,):
@@ -301,7 +300,7 @@ class Planner:
         x0 = np.concatenate([layout.s_of_q(request.q0), v0[self.chaser.nv_base :]])
         split = momentum_split(self.chaser, request.q0, v0)
         h0 = np.concatenate([split.P, split.L])[layout.momentum_rows]
-        p_target = TargetParameters.of(motion, ref_at_tf=request.state_at_tf, h0=h0).pack()
+        p_target = TargetParameters.of(motion, ref_at_tf=request.state_at_tf, h0=h0, window_s=request.tf_max_s).pack()
         kappa = np.asarray(request.kappa, dtype=float)
         if request.mayer_omega_unit == "deg/s":
             kappa[0] *= 180.0 / np.pi

@@ -89,18 +89,27 @@ class Finding:
 def _plane_deviations(chaser: Chaser, request: CaptureRequest) -> list[tuple[str, str, float, float]]:
     """(field, what, deviation, tolerance) of each out-of-plane quantity of the request."""
     st, body = request.target_state, request.target_body
-    w = np.asarray(st.angular_velocity, dtype=float)
-    rate = float(np.linalg.norm(w))
-    tilt = math.degrees(math.atan2(float(np.linalg.norm(w[:2])), abs(w[2]))) if rate > 0 else 0.0
-    v_z = abs(float(np.asarray(st.com_velocity, dtype=float)[2]))
     motion = TargetMotion(body, st)
+    if motion.is_steady_rotation:
+        spins = np.asarray(st.angular_velocity, dtype=float)[None, :]
+    else:  # a tumbling target: its angular velocity over every time the plan can reach
+        span = np.linspace(-request.tf_max_s, 0.0, 61)
+        if not request.state_at_tf:
+            span = span + request.tf_max_s
+        spins = motion.rotations_and_rates(st.t + span)[1]
+    tilt = max(
+        (math.degrees(math.atan2(float(np.linalg.norm(w[:2])), abs(float(w[2])))) for w in spins if np.linalg.norm(w) > 0),
+        default=0.0,
+    )
+    v_z = abs(float(np.asarray(st.com_velocity, dtype=float)[2]))
     g, _, axis = motion.grasp(st.t)
     m, d = chaser.model, chaser.model.createData()
     pin.framesForwardKinematics(m, d, request.q0)
     plane_z = float(d.oMf[chaser.grasp_frame_id()].translation[2])
     axis_tilt = math.degrees(math.asin(min(1.0, abs(float(axis[2])) / float(np.linalg.norm(axis)))))
+    tumbling = "" if motion.is_steady_rotation else " (at its farthest: the body tumbles, its spin is not about a principal axis)"
     return [
-        ("target.angular_velocity", f"spin axis tilted {tilt:.3g} deg out of the x-y plane's normal", tilt, PLANE_TILT_DEG),
+        ("target.angular_velocity", f"spin axis tilted {tilt:.3g} deg out of the x-y plane's normal{tumbling}", tilt, PLANE_TILT_DEG),
         ("target.com_velocity", f"centre of mass moves at {v_z:.3g} m/s along z", v_z, PLANE_SPEED_MPS),
         (
             "target.grasp_point_body",

@@ -261,7 +261,6 @@ class PlanningService:
             check_plane(self.chaser, request)
             for note in plane_projection(self.chaser, request):
                 self._say(note)
-            self._planner.problem.check_target_motion(request.target_motion)
             findings = infeasibility(self.chaser, request)
             if findings:
                 text = "; ".join(str(f) for f in findings)

@@ -162,6 +162,12 @@ class TargetBody:
         return g, a, max(0.0, float(-g @ a))
 
     @property
+    def reach_radius(self) -> float:
+        """Distance from the centre of mass to the body's farthest point that matters to the
+        plan (the grasp point or a corner of the shape's bounding box), m."""
+        return max(float(np.linalg.norm(self.grasp_point_body)), float(np.linalg.norm(self.semi_axes)))
+
+    @property
     def has_feature(self) -> bool:
         """Whether the feature is modelled (a radius and a length above 1 mm)."""
         return self.feature_radius > 1e-3 and self.feature_segment()[2] > 1e-3
@@ -229,6 +235,10 @@ class TargetMotion:
         v = np.asarray(self.state.com_velocity, dtype=float)
         return float(0.5 * self._wb0 @ self.body.inertia @ self._wb0 + 0.5 * self.body.mass * v @ v)
 
+    def kinetic_energy_rotational(self) -> float:
+        """1/2 w_b . I w_b, J (constant)."""
+        return float(0.5 * self._wb0 @ self.body.inertia @ self._wb0)
+
     @property
     def is_steady_rotation(self) -> bool:
         """True if w is along a principal axis (or zero): then w is constant in time."""
@@ -257,6 +267,29 @@ class TargetMotion:
         for _ in range(steps):
             R, wb = self._step(R, wb, h)
         return R, R @ wb
+
+    def rotations_and_rates(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R, w) at each of ``times`` (s), as ``rotation_and_rate`` gives them, in one march
+        forward and one backward from ``state.t`` (each step at most ``max_step_s``) rather
+        than one integration per time. Shapes (n, 3, 3) and (n, 3)."""
+        times = np.asarray(times, dtype=float).ravel()
+        Rs = np.empty((len(times), 3, 3))
+        ws = np.empty((len(times), 3))
+        if self.is_steady_rotation:
+            for k, t in enumerate(times):
+                Rs[k], ws[k] = self.rotation_and_rate(float(t))
+            return Rs, ws
+        for sign in (1.0, -1.0):
+            order = [k for k in np.argsort(sign * times, kind="stable") if sign * (times[k] - self.state.t) >= 0]
+            R, wb, t = self._R0.copy(), self._wb0.copy(), self.state.t
+            for k in order:
+                dt = float(times[k]) - t
+                steps = max(1, math.ceil(abs(dt) / self.max_step_s)) if dt != 0 else 0
+                for _ in range(steps):
+                    R, wb = self._step(R, wb, dt / steps)
+                t = float(times[k])
+                Rs[k], ws[k] = R, R @ wb
+        return Rs, ws
 
     def _lie_rates(self, _t: float, y: np.ndarray) -> np.ndarray:
         """d/dt (u, w_b) of the module text."""

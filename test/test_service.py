@@ -137,12 +137,13 @@ def test_warm_start_from_another_chaser_is_refused(service, request_, cold_plan)
         service.plan(request_, warm_start=other)
 
 
-def test_a_tumbling_target_is_refused_by_the_ocp(service, request_) -> None:
+def test_a_tumbling_target_is_refused_by_a_planar_chaser(service, request_) -> None:
     # spinning about z, which is not a principal axis of this inertia: the spin axis nutates
+    # out of the plane (a free flyer plans it: test/ocp/test_target_model.py)
     inertia = np.array([[400.0, 0.0, 80.0], [0.0, 500.0, 0.0], [80.0, 0.0, 600.0]])
     body = dc.replace(request_.target_body, inertia=inertia)
     state = dc.replace(request_.target_state, angular_velocity=np.radians([0.0, 0.0, -5.0]))
-    with pytest.raises(RequestError, match="steady rotation"):
+    with pytest.raises(RequestError, match="target.angular_velocity: spin axis tilted .* the body tumbles"):
         service.plan(dc.replace(request_, target_body=body, target_state=state))
 
 

@@ -24,8 +24,10 @@ v = (v_b(q, dphi; h0), dphi) with the base twist from momentum conservation:
                  P, L = const at the nodes made IPOPT stall (near-dependent constraints)
 
 Parameters (what changes between requests, so the NLP is built once): the chaser's momentum
-h0 (Eq. 12: P = 0, L = -L_t), the target's reference
-pose and spin (steady rotation R(t) = exp([a]x w (t - t_ref)) R_ref, t_ref = 0 or t_f),
+h0 (Eq. 12: P = 0, L = -L_t), the target's reference position and velocity and its
+torque-free attitude motion R(t), w(t) from t_ref = 0 or t_f (closed form for a steady spin
+and an axisymmetric body's nutation, a Chebyshev fit of the propagated motion for a triaxial
+body: ``ff_planner.ocp.target_model``),
 grasp feature, shape, L_t, the weights k, the collision margin. All in SI, world frame.
 """
 
@@ -36,11 +38,11 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.ocp.collision import SMOOTH_MIN_SHARPNESS, ChaserCollisionModel, chaser_collision_model, smooth_min, superellipsoid_log
 from ff_planner.ocp.state import StateLayout
-from ff_planner.target import TargetMotion, quat_to_matrix
+from ff_planner.ocp.target_model import MotionParameters, motion_symbolic
+from ff_planner.target import TargetMotion
 
 __all__ = ["CaptureProblem", "TargetParameters", "OMEGA_EPS", "EQ6_EPS"]
 
@@ -64,10 +66,9 @@ class TargetParameters:
 
     com_ref: np.ndarray
     com_velocity: np.ndarray
-    R_ref: np.ndarray
-    spin_axis: np.ndarray
-    spin_rate: float
     ref_at_tf: bool
+    motion: MotionParameters
+    """The attitude and rate of the target (``ff_planner.ocp.target_model``), dt = t - t_ref."""
     grasp_point_body: np.ndarray
     approach_axis_body: np.ndarray
     is_cylinder: bool
@@ -80,21 +81,24 @@ class TargetParameters:
     feature_length: float = 0.0
     """Length of its axis from the grasp point into the body, m (``TargetBody.feature_segment``)."""
 
-    SIZE_FIXED = 3 + 3 + 9 + 3 + 1 + 1 + 3 + 3 + 3 + 3 + 1 + 3 + 3 + 2
+    SIZE_FIXED = 3 + 3 + 1 + 3 + 3 + 3 + 3 + 1 + 3 + 3 + 2 + MotionParameters.SIZE
+    MOTION_START = 28
+    """Index of the motion block in the packed vector."""
 
     @classmethod
-    def of(cls, motion: TargetMotion, *, ref_at_tf: bool, h0: np.ndarray) -> TargetParameters:
+    def of(cls, motion: TargetMotion, *, ref_at_tf: bool, h0: np.ndarray, window_s: float) -> TargetParameters:
         """The parameters of ``motion`` (its reference state at t = 0, or at t_f if
-        ``ref_at_tf``) for a chaser whose conserved momentum is ``h0``."""
+        ``ref_at_tf``) for a chaser whose conserved momentum is ``h0``, for plans that end by
+        ``window_s`` (s, the largest t_f): the target's attitude is modelled over
+        dt in [0, window_s], or [-window_s, 0] from a state at t_f. Raises RequestError if
+        the motion cannot be modelled there (``MotionParameters.of``)."""
         body, st = motion.body, motion.state
-        axis, rate = motion.spin_axis_and_rate
+        window = (-float(window_s), 0.0) if ref_at_tf else (0.0, float(window_s))
         return cls(
             com_ref=np.asarray(st.com_position, dtype=float),
             com_velocity=np.asarray(st.com_velocity, dtype=float),
-            R_ref=quat_to_matrix(st.orientation),
-            spin_axis=axis,
-            spin_rate=rate,
             ref_at_tf=ref_at_tf,
+            motion=MotionParameters.of(motion, window),
             grasp_point_body=np.asarray(body.grasp_point_body, dtype=float),
             approach_axis_body=np.asarray(body.approach_axis_body, dtype=float),
             is_cylinder=body.is_cylinder,
@@ -112,9 +116,7 @@ class TargetParameters:
             [
                 self.com_ref,
                 self.com_velocity,
-                np.asarray(self.R_ref).reshape(-1, order="F"),
-                self.spin_axis,
-                [self.spin_rate, 1.0 if self.ref_at_tf else 0.0],
+                [1.0 if self.ref_at_tf else 0.0],
                 self.grasp_point_body,
                 a,
                 e1,
@@ -123,6 +125,7 @@ class TargetParameters:
                 self.semi_axes,
                 self.L_t,
                 [self.feature_radius, self.feature_length],
+                self.motion.pack(),
                 self.h0,
             ]
         )
@@ -208,23 +211,25 @@ class CaptureProblem:
             "bolza_terminal", [x, p, kappa], [kappa[0] * ca.sqrt(ca.dot(w_b, w_b) + OMEGA_EPS**2)]
         )
 
-        # target: steady rotation about spin_axis at spin_rate from R_ref at t_ref
-        com_ref, com_vel = p[0:3], p[3:6]
-        R_ref = ca.reshape(p[6:15], 3, 3)
-        axis, rate, ref_at_tf = p[15:18], p[18], p[19]
-        r_body, a_body, e1_body, e2_body = p[20:23], p[23:26], p[26:29], p[29:32]
-        is_cyl, semi, L_t = p[32], p[33:36], p[36:39]
-        feature_r, feature_l = p[39], p[40]
+        # target: torque-free motion (ff_planner.ocp.target_model) from its reference at t_ref
+        com_ref, com_vel, ref_at_tf = p[0:3], p[3:6], p[6]
+        r_body, a_body, e1_body, e2_body = p[7:10], p[10:13], p[13:16], p[16:19]
+        is_cyl, semi, L_t = p[19], p[20:23], p[23:26]
+        feature_r, feature_l = p[26], p[27]
+        m0 = TargetParameters.MOTION_START
         dt = t - ref_at_tf * tf
-        K = _skew(axis)
-        R_t = (ca.SX.eye(3) + ca.sin(rate * dt) * K + (1 - ca.cos(rate * dt)) * (K @ K)) @ R_ref
+        R_t, w_t = motion_symbolic(p[m0 : m0 + MotionParameters.SIZE], dt)
         c_t = com_ref + com_vel * dt
-        w_t = rate * axis
 
         # grasp at t_f (evaluate with t = tf)
         g_pos = c_t + R_t @ r_body
         g_vel = com_vel + ca.cross(w_t, R_t @ r_body)
         a_w, e1_w, e2_w = R_t @ a_body, R_t @ e1_body, R_t @ e2_body
+        self.target_grasp = ca.Function(
+            "target_grasp", [t, tf, p], [g_pos, g_vel, a_w, w_t], ["t", "tf", "p"], ["position", "velocity", "approach_axis", "angular_velocity"]
+        )
+        """The grasp feature at time t as the NLP models it: position [m], velocity [m/s],
+        approach axis and the target's angular velocity [rad/s], world."""
         p_tool, R_tool = sym.frame_placement(ch.grasp_frame)(q)
         v_tool, w_tool = sym.frame_velocity(ch.grasp_frame)(q, v)
         y_tool = R_tool[:, 1]  # the tool approaches along its +y axis (see the URDFs)
@@ -302,12 +307,3 @@ class CaptureProblem:
         )
         """One row, the smooth minimum of ``clearance`` (``ff_planner.ocp.collision.smooth_min``):
         >= 0 implies every clearance row >= 0."""
-
-    # -- numeric helpers ----------------------------------------------------------------------
-    def check_target_motion(self, motion: TargetMotion) -> None:
-        """Raise RequestError if the OCP cannot model ``motion``."""
-        if not motion.is_steady_rotation:
-            raise RequestError(
-                "the OCP models the target as a steady rotation (spin about a principal axis); "
-                "general tumbling is propagated and verified but not yet planned for"
-            )

@@ -358,7 +358,7 @@ def test_nlp_keeps_every_body_but_the_gripper_off_the_grasp_feature(planner, bas
         com = centre + offset + np.array([0.0, 1.6, 0.0])
         st = dc.replace(base_input.target_state, t=0.0, com_position=com, orientation=np.array([0.0, 0.0, 0.0, 1.0]))
         motion = TargetMotion(b, st)
-        p = TargetParameters.of(motion, ref_at_tf=False, h0=np.zeros(layout.n_momentum)).pack()
+        p = TargetParameters.of(motion, ref_at_tf=False, h0=np.zeros(layout.n_momentum), window_s=5.0).pack()
         return float(problem.clearance(x, 0.0, 5.0, p, 0.05).full().ravel()[k])
 
     assert row(np.zeros(3), 0.05) == pytest.approx(-1.0, abs=1e-4)  # the smooth clamp rounds the end by 1 mm
@@ -366,7 +366,7 @@ def test_nlp_keeps_every_body_but_the_gripper_off_the_grasp_feature(planner, bas
     assert row(np.zeros(3), 0.0) == pytest.approx(1.0)
 
 
-def test_gauss_newton_hessian_leaves_out_exactly_the_clearance_rows(planner) -> None:
+def test_gauss_newton_hessian_leaves_out_exactly_the_clearance_rows(planner, base_input) -> None:
     from ff_planner.ocp.nlp import TranscribedNLP
 
     tr = get_transcription("trapezoidal", 6)
@@ -376,7 +376,10 @@ def test_gauss_newton_hessian_leaves_out_exactly_the_clearance_rows(planner) -> 
     hess_gn = gn.solver.get_function("nlp_hess_l")
     rng = np.random.default_rng(3)
     w = rng.normal(size=hess_exact.size1_in(0)) * 0.3
-    p = rng.normal(size=hess_exact.size1_in(1))
+    # the parameters of a real target (random ones make a shape with negative semi-axes, or a
+    # Chebyshev window of zero length, where the rows are NaN), the weights and the margin
+    p = np.concatenate([planner.prepare(base_input).p_target, [1.0, 1.0, 1.0], [0.05]])
+    assert p.size == hess_exact.size1_in(1)
     clear = exact._slices["clearance"]
     only_clear = np.zeros(exact.ng)
     only_clear[clear] = rng.uniform(0.5, 1.0, clear.stop - clear.start)
