@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -283,6 +284,50 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if result.contact is not None else 3
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from ff_planner.sim import SimSettings, load_noise
+    from ff_planner.sim.sweep import ProgressBar, run_sweep, summarize_sweep, write_sweep
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(f"[ff-planner] {text}", file=sys.stderr, flush=True)
+
+    if args.cases < 1:
+        raise UsageError(f"--cases must be >= 1, got {args.cases}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    settings = SimSettings(tracking_rate_hz=args.tracking_rate_hz, latency_s=args.latency).checked()
+    noise = load_noise(args.noise)
+    backend = f"ray ({args.ray})" if args.ray else "local processes"
+    workers = args.workers or min(args.cases, os.cpu_count() or 1)
+    say(f"{args.cases} cases of {args.scenario}, seed {args.seed}, noise {noise.name}, on {workers} {backend} (each worker plans the truth first)")
+    bar = ProgressBar(args.cases) if not args.quiet else None
+    outcomes = run_sweep(
+        args.scenario,
+        args.cases,
+        noise,
+        seed=args.seed,
+        settings=settings,
+        workers=workers,
+        ray_address=args.ray,
+        on_case=(lambda o: bar.update(o.captured)) if bar is not None else None,
+    )
+    summary = summarize_sweep(outcomes, scenario=str(args.scenario), noise=noise, seed=args.seed, settings=settings)
+    for path in write_sweep(summary, outcomes, args.output, backend=backend):
+        say(f"wrote {path}")
+    g, v = summary["grasp_error_m"], summary["grasp_velocity_error_mps"]
+    line = f"{summary['captured']} of {summary['cases']} captured ({100 * summary['success_rate']:.1f} %)"
+    if g["median"] is not None:
+        line += (
+            f"; contact error median / 95 % / max {1000 * g['median']:.2f} / {1000 * g['p95']:.2f} / {1000 * g['max']:.2f} mm, "
+            f"{1000 * v['median']:.2f} / {1000 * v['p95']:.2f} / {1000 * v['max']:.2f} mm/s"
+        )
+    print(line)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ff-planner", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -337,6 +382,24 @@ def build_parser() -> argparse.ArgumentParser:
     p_sim.add_argument("--plot", help="also draw the errors over time, with and without tracking, into this PNG")
     p_sim.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p_sim.set_defaults(func=_cmd_simulate)
+    p_sw = sub.add_parser("sweep", help="a robustness study: many closed-loop captures, each on drawn estimate errors, on local cores or Ray")
+    p_sw.add_argument("--scenario", required=True, help="scenario YAML (see config/scenarios/)")
+    p_sw.add_argument("--cases", type=int, required=True, help="number of cases")
+    p_sw.add_argument("--noise", default="default", help="noise model whose magnitudes are the cases' 1-sigma errors: default, none, or a YAML file")
+    p_sw.add_argument("--workers", type=int, help="local processes or Ray actors (default: the cores, at most the cases)")
+    p_sw.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run on the Ray cluster at ADDRESS (e.g. ray://head:10001, auto), or 'local' for a Ray instance on this machine",
+    )
+    p_sw.add_argument("--seed", type=int, default=0, help="seed of the drawn errors (the same seed gives the same summary on any backend)")
+    p_sw.add_argument(
+        "--tracking-rate-hz", type=float, default=0.0, help="re-planning rate, Hz (default 0: open loop, the plan made on the first estimate)"
+    )
+    p_sw.add_argument("--latency", type=float, default=0.3, help="a plan starts this long after its request, s")
+    p_sw.add_argument("--output", required=True, help="folder for summary.json, timings.json, errors.png and success.png")
+    p_sw.add_argument("--quiet", action="store_true", help="no progress bar or lines on stderr")
+    p_sw.set_defaults(func=_cmd_sweep)
     return parser
 
 
