@@ -35,6 +35,8 @@ from ff_planner.integrate import rk4_step
 __all__ = [
     "TargetBody",
     "TargetShape",
+    "GraspMatch",
+    "GRASP_MATCHES",
     "TargetState",
     "TargetMotion",
     "quat_to_matrix",
@@ -43,6 +45,11 @@ __all__ = [
 ]
 
 TargetShape = Literal["box", "cylinder"]
+GraspMatch = Literal["axis", "full"]
+"""How the grasp frame must meet the feature at contact: ``axis`` (an axisymmetric feature,
+e.g. a nozzle: the approach axis and the angular rate across it; roll free) or ``full``
+(the whole orientation and angular velocity: SE(3), for a feature that is not axisymmetric)."""
+GRASP_MATCHES: tuple[str, ...] = ("axis", "full")
 
 _CYLINDER_Z_TO_BODY_Y = pin.utils.rpyToMatrix(-math.pi / 2, 0.0, 0.0)
 """Rotation from a z-axis cylinder's frame (coal, RViz) to the target's body y-axis cylinder."""
@@ -70,6 +77,11 @@ def inertia_problem(inertia: np.ndarray) -> str | None:
     if eig[0] + eig[1] < eig[2] * (1 - 1e-9):
         return f"principal moments {eig.round(6).tolist()} violate the triangle inequality"
     return None
+
+
+def _any_perpendicular(a: np.ndarray) -> np.ndarray:
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    return np.cross(helper, a)
 
 
 def quat_to_matrix(q_xyzw: np.ndarray) -> np.ndarray:
@@ -106,6 +118,10 @@ class TargetBody:
             from the grasp point along the approach axis into the body (``feature_segment``),
             which every chaser body but the one holding the grasp frame must keep clear of;
             0 leaves the feature out.
+        grasp_match: ``GraspMatch``.
+        grasp_x_axis_body: for ``full``: the unit vector, body frame, perpendicular to the
+            approach axis, along which the grasp frame's +x must lie at contact (the tool
+            approaches along its +y); unused for ``axis``.
     """
 
     mass: float
@@ -115,6 +131,35 @@ class TargetBody:
     grasp_point_body: np.ndarray
     approach_axis_body: np.ndarray
     feature_radius: float = DEFAULT_FEATURE_RADIUS_M
+    grasp_match: GraspMatch = "axis"
+    grasp_x_axis_body: np.ndarray | None = None
+
+    def grasp_frame_problem(self) -> str | None:
+        """Why ``grasp_match`` and ``grasp_x_axis_body`` do not make a grasp frame, or None."""
+        if self.grasp_match not in GRASP_MATCHES:
+            return f"grasp_match must be one of {list(GRASP_MATCHES)}, got {self.grasp_match!r}"
+        if self.grasp_match == "axis":
+            return None
+        if self.grasp_x_axis_body is None:
+            return "grasp_match 'full' needs grasp_x_axis_body (the tool's +x at contact, body frame)"
+        x = np.asarray(self.grasp_x_axis_body, dtype=float)
+        a = np.asarray(self.approach_axis_body, dtype=float)
+        if x.shape != (3,) or not np.all(np.isfinite(x)) or np.linalg.norm(x) < 1e-9:
+            return "grasp_x_axis_body must be a finite non-zero 3-vector"
+        tilt = float(abs(float(x @ a)) / (np.linalg.norm(x) * np.linalg.norm(a)))
+        if tilt > math.sin(math.radians(0.5)):
+            return f"grasp_x_axis_body must be perpendicular to approach_axis_body (it is {math.degrees(math.asin(min(1.0, tilt))):.2f} deg off)"
+        return None
+
+    def grasp_rotation_body(self) -> np.ndarray:
+        """The grasp frame's orientation at contact in the body frame (columns x, y = approach
+        axis, z = x cross y), for ``full``; x is made exactly perpendicular to y."""
+        a = np.asarray(self.approach_axis_body, dtype=float)
+        a = a / np.linalg.norm(a)
+        x = np.asarray(self.grasp_x_axis_body if self.grasp_x_axis_body is not None else _any_perpendicular(a), dtype=float)
+        x = x - (x @ a) * a
+        x = x / np.linalg.norm(x)
+        return np.column_stack([x, a, np.cross(x, a)])
 
     # -- the shape, for collisions and drawing ------------------------------------------------
     @property
@@ -212,11 +257,20 @@ class TargetMotion:
     max_step_s: float = 0.01
     _R0: np.ndarray = field(init=False, repr=False)
     _wb0: np.ndarray = field(init=False, repr=False)
+    _checkpoints: dict[int, tuple[np.ndarray, np.ndarray]] = field(init=False, repr=False, compare=False)
+    _recent: dict[float, tuple[np.ndarray, np.ndarray]] = field(init=False, repr=False, compare=False)
+
+    CHECKPOINT_S = 0.25
+    """General tumbling: the state is kept every this many seconds from ``state.t`` as it is
+    first reached, so that a query integrates at most this far (prechecks and verification
+    ask for hundreds of instants over a minute)."""
 
     def __post_init__(self) -> None:
         R0 = quat_to_matrix(self.state.orientation)
         object.__setattr__(self, "_R0", R0)
         object.__setattr__(self, "_wb0", R0.T @ np.asarray(self.state.angular_velocity, dtype=float))
+        object.__setattr__(self, "_checkpoints", {0: (R0, self._wb0)})
+        object.__setattr__(self, "_recent", {})
 
     # -- invariants ---------------------------------------------------------------------------
     @property
@@ -261,12 +315,47 @@ class TargetMotion:
         if self.is_steady_rotation:
             w = self._R0 @ self._wb0
             return pin.exp3(w * dt) @ self._R0, w
+        hit = self._recent.get(dt)  # the shape, the feature and the grasp at one instant
+        if hit is not None:
+            return hit[0].copy(), hit[1].copy()
+        k = int(dt / self._checkpoint_s)  # towards zero: the checkpoint between state.t and t
+        R, wb = self._checkpoint(k)
+        R, wb = self._advance(R, wb, dt - k * self._checkpoint_s)
+        if len(self._recent) >= 64:
+            self._recent.clear()
+        self._recent[dt] = (R, R @ wb)
+        return R.copy(), R @ wb
+
+    @property
+    def _checkpoint_s(self) -> float:
+        """CHECKPOINT_S rounded to a whole number of max_step_s steps (so that a checkpoint is
+        reached in steps of exactly max_step_s, and the scheme's order shows in them)."""
+        return self.max_step_s * max(1, round(self.CHECKPOINT_S / self.max_step_s))
+
+    def _advance(self, R: np.ndarray, wb: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, w_b) integrated over dt (either sign) in equal steps of at most max_step_s."""
+        if dt == 0:
+            return R, wb
         steps = max(1, math.ceil(abs(dt) / self.max_step_s))
-        h = dt / steps
-        R, wb = self._R0.copy(), self._wb0.copy()
         for _ in range(steps):
-            R, wb = self._step(R, wb, h)
-        return R, R @ wb
+            R, wb = self._step(R, wb, dt / steps)
+        return R, wb
+
+    def _checkpoint(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The state at state.t + k ``_checkpoint_s``, integrated from the nearest one kept."""
+        cache = self._checkpoints
+        if k in cache:
+            return cache[k]
+        sign = 1 if k > 0 else -1
+        j = k
+        while j not in cache:
+            j -= sign
+        R, wb = cache[j]
+        while j != k:
+            R, wb = self._advance(R, wb, sign * self._checkpoint_s)
+            j += sign
+            cache[j] = (R, wb)
+        return R, wb
 
     def rotations_and_rates(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(R, w) at each of ``times`` (s), as ``rotation_and_rate`` gives them, in one march
