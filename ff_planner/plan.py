@@ -264,6 +264,8 @@ def _target_to_dict(target: TargetMotion, tf: float) -> dict[str, Any]:
         "grasp_point_body": _arr(body.grasp_point_body),
         "approach_axis_body": _arr(body.approach_axis_body),
         "feature_radius_m": body.feature_radius,
+        "grasp_match": body.grasp_match,
+        "grasp_x_axis_body": None if body.grasp_x_axis_body is None else _arr(body.grasp_x_axis_body),
         "grasp_position_tf": _arr(g_pos),
         "grasp_velocity_tf": _arr(g_vel),
         "grasp_axis_tf": _arr(g_axis),
@@ -279,6 +281,8 @@ def _target_from_dict(tg: dict[str, Any]) -> TargetMotion:
         grasp_point_body=np.asarray(tg["grasp_point_body"], dtype=float),
         approach_axis_body=np.asarray(tg["approach_axis_body"], dtype=float),
         feature_radius=float(tg.get("feature_radius_m", 0.0)),
+        grasp_match=tg.get("grasp_match", "axis"),
+        grasp_x_axis_body=None if tg.get("grasp_x_axis_body") is None else np.asarray(tg["grasp_x_axis_body"], dtype=float),
     )
     state = TargetState(
         t=0.0,

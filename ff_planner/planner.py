@@ -255,6 +255,7 @@ class Planner:
             tf_max=request.tf_max_s,
             kinetic_energy_max=np.inf if request.kinetic_energy_max_j is None else request.kinetic_energy_max_j,
             eq6=request.eq6,
+            full_grasp=request.target_body.grasp_match == "full" and self.problem.has_full_grasp,
         )
 
     def coasting_guess(self, x0: np.ndarray, p: np.ndarray, tau_nodes: np.ndarray, tf: float) -> np.ndarray:
@@ -288,6 +289,9 @@ class Planner:
         bounds. Raises RequestError if the OCP cannot take the request."""
         layout = self.problem.layout
         motion = request.target_motion
+        frame_problem = request.target_body.grasp_frame_problem()
+        if frame_problem is not None:
+            raise RequestError(f"target: {frame_problem}")
         if request.tf_guess_s is not None and not (math.isfinite(request.tf_guess_s) and request.tf_guess_s > 0):
             raise RequestError(f"tf_guess_s must be a finite number > 0 (s), got {request.tf_guess_s}")
         if request.q0.shape != (self.chaser.model.nq,):

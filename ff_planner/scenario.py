@@ -26,7 +26,7 @@ from ff_planner.model.robot import Chaser, RootJoint
 from ff_planner.paths import resolve_repo_path
 from ff_planner.prechecks import plane_problems
 from ff_planner.request import CaptureRequest, MayerUnit
-from ff_planner.target import DEFAULT_FEATURE_RADIUS_M, TargetBody, TargetShape, TargetState, inertia_problem
+from ff_planner.target import DEFAULT_FEATURE_RADIUS_M, GRASP_MATCHES, GraspMatch, TargetBody, TargetShape, TargetState, inertia_problem
 
 __all__ = [
     "ScenarioError",
@@ -202,7 +202,12 @@ def _target(r: _Reader) -> TargetSpec:
         grasp_point_body=r.array("grasp_point_body", (3,)),
         approach_axis_body=axis / np.linalg.norm(axis),
         feature_radius=r.number("feature_radius_m", DEFAULT_FEATURE_RADIUS_M, minimum=0.0),
+        grasp_match=cast(GraspMatch, r.string("grasp_match", "axis", choices=GRASP_MATCHES)),
+        grasp_x_axis_body=r.array("grasp_x_axis_body", (3,)) if r.raw("grasp_x_axis_body", None) is not None else None,
     )
+    problem = body.grasp_frame_problem()
+    if problem is not None:
+        raise r.fail("grasp_x_axis_body", problem)
     state = TargetState(
         t=0.0,
         com_position=r.array("com_position", (3,)),

@@ -332,7 +332,8 @@ def verify_plan(
     d = m.createData()
     fid = chaser.grasp_frame_id()
     g_pos, g_vel, g_axis = target.grasp(tf)
-    _, w_target = target.rotation_and_rate(tf)
+    R_target, w_target = target.rotation_and_rate(tf)
+    full = target.body.grasp_match == "full" and not chaser.planar
 
     def tool_at(q: np.ndarray, v: np.ndarray) -> tuple[pin.SE3, pin.Motion]:
         pin.forwardKinematics(m, d, q, v)
@@ -350,7 +351,15 @@ def verify_plan(
     out._add("grasp position", out.final_position_error_m, tol.grasp_position_m, "m")
     out._add("grasp velocity", out.final_velocity_error_mps, tol.grasp_velocity_mps, "m/s")
     out._add("approach axis", math.degrees(math.acos(cos_axis)), tol.approach_axis_deg, "deg")
-    out._add("angular rate", math.degrees(float(np.linalg.norm(dw_perp))), tol.angular_rate_deg_s, "deg/s")
+    if full:
+        # SE(3): the tool's +x against the feature's, both taken across the approach axis
+        x_feature = R_target @ target.body.grasp_rotation_body()[:, 0]
+        x_tool = tool.rotation[:, 0] - (tool.rotation[:, 0] @ axis) * axis
+        roll = math.degrees(math.atan2(float(np.linalg.norm(np.cross(x_tool, x_feature))), float(x_tool @ x_feature)))
+        out._add("tool roll", roll, tol.approach_axis_deg, "deg", detail="grasp_match full")
+        out._add("angular rate", math.degrees(float(np.linalg.norm(dw))), tol.angular_rate_deg_s, "deg/s", detail="all three components")
+    else:
+        out._add("angular rate", math.degrees(float(np.linalg.norm(dw_perp))), tol.angular_rate_deg_s, "deg/s")
     replay: tuple[np.ndarray, np.ndarray] | None = None
     if tau_of_t is not None:
         ts_f, Qf, Vf = resimulate(chaser, q0, v0, file_torque, tf, max_step_s=tol.max_step_s, min_steps=steps)

@@ -102,6 +102,8 @@ class NLPBounds:
     tf_max: float
     kinetic_energy_max: float  # J, inf to disable
     eq6: bool
+    full_grasp: bool = False
+    """Impose the full (SE(3)) grasp rows (``TargetBody.grasp_match`` ``full``, 3D only)."""
 
 
 @dataclass(frozen=True)
@@ -184,6 +186,8 @@ class TranscribedNLP:
             ("defects", ca.vec(defects)),
             ("grasp", problem.grasp_equality(xf, tf, p_target)),
             ("alignment", problem.grasp_alignment(xf, tf, p_target)),
+            ("grasp_full", problem.grasp_full(xf, tf, p_target)),
+            ("full_alignment", problem.grasp_full_alignment(xf, tf, p_target)),
             ("eq6", problem.eq6(xf, p_target)),
             ("kinetic_energy", problem.kinetic_energy(xf, p_target)),
             ("clearance", ca.vec(clear)),
@@ -321,6 +325,11 @@ class TranscribedNLP:
         ubg = np.zeros(self.ng)
         s = self._slices
         ubg[s["alignment"]] = np.inf
+        if b.full_grasp:
+            ubg[s["full_alignment"]] = np.inf
+        else:  # free rows: IPOPT gives them no multiplier
+            lbg[s["grasp_full"]], ubg[s["grasp_full"]] = -np.inf, np.inf
+            lbg[s["full_alignment"]], ubg[s["full_alignment"]] = -np.inf, np.inf
         if b.eq6:
             lbg[s["eq6"]] = -np.inf
             ubg[s["eq6"]] = [0.0, -EQ6_EPS]
@@ -401,6 +410,10 @@ class TranscribedNLP:
             return f"grasp at t_f: {problem.grasp_equality_names[r]}"
         if block == "alignment":
             return "grasp at t_f: approach axis direction"
+        if block == "grasp_full":
+            return f"grasp at t_f: {problem.grasp_full_names[r]}"
+        if block == "full_alignment":
+            return "grasp at t_f: tool roll direction"
         if block == "eq6":
             return ("Eq. 6 at t_f: |L_bm| <= |L_t|", "Eq. 6 at t_f: L_bm . L_t < 0")[r]
         if block == "kinetic_energy":

@@ -80,9 +80,12 @@ class TargetParameters:
     """Radius of the grasp feature's cylinder, m (0: not modelled)."""
     feature_length: float = 0.0
     """Length of its axis from the grasp point into the body, m (``TargetBody.feature_segment``)."""
+    grasp_rotation_body: np.ndarray = field(default_factory=lambda: np.eye(3))
+    """The grasp frame at contact in the body frame (``TargetBody.grasp_rotation_body``): its
+    x and z columns enter the full (SE(3)) grasp's rows, which the bounds turn on or off."""
 
-    SIZE_FIXED = 3 + 3 + 1 + 3 + 3 + 3 + 3 + 1 + 3 + 3 + 2 + MotionParameters.SIZE
-    MOTION_START = 28
+    SIZE_FIXED = 3 + 3 + 1 + 3 + 3 + 3 + 3 + 1 + 3 + 3 + 2 + 6 + MotionParameters.SIZE
+    MOTION_START = 34
     """Index of the motion block in the packed vector."""
 
     @classmethod
@@ -107,6 +110,7 @@ class TargetParameters:
             h0=np.asarray(h0, dtype=float),
             feature_radius=body.feature_radius if body.has_feature else 0.0,
             feature_length=body.feature_segment()[2] if body.has_feature else 0.0,
+            grasp_rotation_body=body.grasp_rotation_body(),
         )
 
     def pack(self) -> np.ndarray:
@@ -125,6 +129,8 @@ class TargetParameters:
                 self.semi_axes,
                 self.L_t,
                 [self.feature_radius, self.feature_length],
+                self.grasp_rotation_body[:, 0],
+                self.grasp_rotation_body[:, 2],
                 self.motion.pack(),
                 self.h0,
             ]
@@ -216,6 +222,7 @@ class CaptureProblem:
         r_body, a_body, e1_body, e2_body = p[7:10], p[10:13], p[13:16], p[16:19]
         is_cyl, semi, L_t = p[19], p[20:23], p[23:26]
         feature_r, feature_l = p[26], p[27]
+        x_grasp_body, z_grasp_body = p[28:31], p[31:34]
         m0 = TargetParameters.MOTION_START
         dt = t - ref_at_tf * tf
         R_t, w_t = motion_symbolic(p[m0 : m0 + MotionParameters.SIZE], dt)
@@ -255,6 +262,16 @@ class CaptureProblem:
         eq_tf, align_tf = ca.substitute(at_tf["ex"], [t], [tf])
         self.grasp_equality = ca.Function("grasp_equality", [x, tf, p], [eq_tf])
         self.grasp_alignment = ca.Function("grasp_alignment", [x, tf, p], [align_tf])
+        # the full (SE(3)) grasp, 3D only: the tool's roll about the approach axis (its +x
+        # in the feature's x-y plane, on the +x side) and the angular rate along the axis;
+        # a request turns these rows on or off by their bounds (NLPBounds.full_grasp)
+        x_tool = R_tool[:, 0]
+        full = [ca.dot(x_tool, R_t @ z_grasp_body), ca.dot(w_tool - w_t, a_w)]
+        full_tf, full_align_tf = ca.substitute([ca.vertcat(*full), ca.dot(x_tool, R_t @ x_grasp_body)], [t], [tf])
+        self.has_full_grasp = not layout.planar
+        self.grasp_full = ca.Function("grasp_full", [x, tf, p], [full_tf if self.has_full_grasp else ca.SX(0, 1)])
+        self.grasp_full_alignment = ca.Function("grasp_full_alignment", [x, tf, p], [full_align_tf if self.has_full_grasp else ca.SX(0, 1)])
+        self.grasp_full_names = ["tool roll about the approach axis", "angular rate along the approach axis"]
 
         # Eq. 6 on the arm's momentum at t_f, and the kinetic energy
         L_bm = Ag[3:6, nb:] @ v[nb:]
