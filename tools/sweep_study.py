@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import sys
 import time
@@ -75,6 +76,8 @@ def main() -> int:
     ap.add_argument("--docs", help="docs folder to copy the figures and the summary into")
     args = ap.parse_args()
     noise = load_noise(args.noise)
+    # the scenario as the summary names it: relative to the working directory when under it
+    shown = os.path.relpath(args.scenario) if not os.path.relpath(args.scenario).startswith("..") else args.scenario
     settings = SimSettings(tracking_rate_hz=args.tracking_rate_hz).checked()
     out = Path(args.output)
     texts: dict[str, str] = {}
@@ -89,7 +92,7 @@ def main() -> int:
             on_case=bar.update_with,
         )
         walls[backend] = time.perf_counter() - t0
-        summary = summarize_sweep(outcomes, scenario=args.scenario, noise=noise, seed=args.seed, settings=settings)
+        summary = summarize_sweep(outcomes, scenario=shown, noise=noise, seed=args.seed, settings=settings)
         folder = out / ("local" if address is None else "ray")
         write_sweep(summary, outcomes, folder, backend=backend)
         texts[backend] = (folder / "summary.json").read_text()

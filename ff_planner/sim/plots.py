@@ -79,7 +79,7 @@ def plot_sweep(summary: dict, folder: str | Path) -> list[Path]:
     contact = [r for r in rows if r["grasp_error_m"] is not None]
     bar = summary["capture_bar"]
     title = (
-        f"{summary['scenario']}: {summary['cases']} cases, seed {summary['seed']}, noise {summary['noise']['name']}, "
+        f"{Path(summary['scenario']).stem}: {summary['cases']} cases, seed {summary['seed']}, noise {summary['noise']['name']}, "
         f"success {100 * summary['success_rate']:.1f} %"
     )
 
