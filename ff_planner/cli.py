@@ -7,6 +7,10 @@ Subcommands:
   plan     plan a capture approach for a scenario, verify it, write the plan file (and a plot)
   replay   publish a recorded bag (MCAP or sqlite3) with /clock (100 Hz) into a running ROS 2 graph
   record   record the planner node's inputs, outputs, /diagnostics and /clock into a rosbag2 (sqlite3, written as it goes)
+  bench    time and verify the planner's methods side by side
+  simulate one capture in closed loop (noisy estimates, re-planning, tracking controller, plant)
+  sweep    a robustness study: many closed-loop captures on drawn estimate errors, on local
+           processes or a Ray cluster (summary.json, errors.png, success.png)
 
 Exit codes of ``plan``: 0 a plan was found and written; 2 the input is invalid (one line on
 stderr naming the file and field); 3 no feasible plan (the plan file is still written, its
