@@ -325,6 +325,15 @@ def test_3d_chaser_with_a_free_flyer_root_plans_and_verifies() -> None:
     assert plan.summary.eq6_satisfied
     assert np.shape(plan.q_arm)[1] == 6 and np.shape(plan.base_orientation)[1] == 4
     np.testing.assert_allclose(np.linalg.norm(plan.base_orientation, axis=1), 1.0, atol=1e-9)
+    # issue #12: the spin axis 30 deg out of the plane, met in SE(3), on the same NLPs (the
+    # full grasp's rows are freed by their bounds for the axis grasp above)
+    tilted = load_scenario(SCENARIOS / "sc_tilted_spin_3d.yaml")
+    plan = service.plan(request_from_scenario(tilted, chaser))
+    _assert_verified(plan)
+    assert plan.summary.eq6_satisfied
+    roll, rate = plan.verification.check("tool roll"), plan.verification.check("angular rate")
+    assert roll.passed and roll.value < 0.5 and "all three" in rate.detail
+    assert abs(plan.target.grasp(plan.tf)[1][2]) > 0.05  # the feature moves along z at contact
 
 
 def test_nlp_keeps_every_body_but_the_gripper_off_the_grasp_feature(planner, base_input) -> None:
