@@ -287,7 +287,7 @@ class TargetMotion:
     def kinetic_energy(self) -> float:
         """Rotational plus translational kinetic energy, J (constant)."""
         v = np.asarray(self.state.com_velocity, dtype=float)
-        return float(0.5 * self._wb0 @ self.body.inertia @ self._wb0 + 0.5 * self.body.mass * v @ v)
+        return self.kinetic_energy_rotational() + float(0.5 * self.body.mass * v @ v)
 
     def kinetic_energy_rotational(self) -> float:
         """1/2 w_b . I w_b, J (constant)."""
@@ -359,8 +359,8 @@ class TargetMotion:
 
     def rotations_and_rates(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(R, w) at each of ``times`` (s), as ``rotation_and_rate`` gives them, in one march
-        forward and one backward from ``state.t`` (each step at most ``max_step_s``) rather
-        than one integration per time. Shapes (n, 3, 3) and (n, 3)."""
+        forward and one backward from ``state.t`` (``_advance`` between consecutive times)
+        rather than one query per time. Shapes (n, 3, 3) and (n, 3)."""
         times = np.asarray(times, dtype=float).ravel()
         Rs = np.empty((len(times), 3, 3))
         ws = np.empty((len(times), 3))
@@ -370,12 +370,9 @@ class TargetMotion:
             return Rs, ws
         for sign in (1.0, -1.0):
             order = [k for k in np.argsort(sign * times, kind="stable") if sign * (times[k] - self.state.t) >= 0]
-            R, wb, t = self._R0.copy(), self._wb0.copy(), self.state.t
+            R, wb, t = self._R0, self._wb0, self.state.t
             for k in order:
-                dt = float(times[k]) - t
-                steps = max(1, math.ceil(abs(dt) / self.max_step_s)) if dt != 0 else 0
-                for _ in range(steps):
-                    R, wb = self._step(R, wb, dt / steps)
+                R, wb = self._advance(R, wb, float(times[k]) - t)
                 t = float(times[k])
                 Rs[k], ws[k] = R, R @ wb
         return Rs, ws
