@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from ff_planner.errors import FFPlannerError
+from ff_planner.plan import json_safe
 from ff_planner.sim.closed_loop import SimSettings
 from ff_planner.sim.noise import NoiseModel
 from ff_planner.sim.study import CONTACT_POSITION_OK_M, CONTACT_VELOCITY_OK_MPS
@@ -338,16 +339,6 @@ def summarize_sweep(
     }
 
 
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_json_safe(v) for v in x]
-    return x
-
-
 def write_sweep(summary: dict[str, Any], outcomes: Sequence[CaseOutcome], folder: str | Path, *, backend: str) -> list[Path]:
     """Write ``summary.json``, ``timings.json`` (wall times, the backend) and the figures
     (``errors.png``, ``success.png``) into ``folder``."""
@@ -356,7 +347,7 @@ def write_sweep(summary: dict[str, Any], outcomes: Sequence[CaseOutcome], folder
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     js = out / "summary.json"
-    js.write_text(json.dumps(_json_safe(summary), indent=1) + "\n")
+    js.write_text(json.dumps(json_safe(summary), indent=1) + "\n")
     walls = [o.wall_s for o in outcomes]
     timings = out / "timings.json"
     timings.write_text(
