@@ -523,7 +523,11 @@ def _publish_chaser(h: Harness, start_s: float, *, age_s: float = 0.0, drop_join
 
 
 def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_incomplete(h: Harness) -> None:
-    assert all(r.successful for r in h.set_params(chaser_state_source="measured"))
+    # the estimate's own age is not under test here (the chaser state's is): the good request's
+    # estimate is made before the chaser is rewound and published, which takes seconds of RK4 on
+    # a loaded machine, so its age limit is widened (well inside LEAD_S) for this test only
+    age_limit = h.node.get_parameter("max_estimate_age_s").value
+    assert all(r.successful for r in h.set_params(chaser_state_source="measured", max_estimate_age_s=15.0))
     try:
         # nothing received yet
         h.requests.publish(h.request("measured-none"))
@@ -568,7 +572,7 @@ def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_i
         L = np.array([m.l_b[0].z + m.l_bm[0].z + m.l_p[0].z])
         assert L[0] == pytest.approx(-579.28 * math.radians(-5.0), rel=1e-6)
     finally:
-        assert all(r.successful for r in h.set_params(chaser_state_source="assumed"))
+        assert all(r.successful for r in h.set_params(chaser_state_source="assumed", max_estimate_age_s=age_limit))
 
 
 def test_a_plan_ready_after_its_start_is_late_and_not_published(h: Harness) -> None:
