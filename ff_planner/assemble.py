@@ -158,7 +158,7 @@ def assemble_plan(
     Lt2 = float(L_t @ L_t)
     eq6 = bool(L_bm_tf @ L_bm_tf <= Lt2 * (1 + 1e-9) and L_bm_tf @ L_t < 0)
 
-    q0 = problem.configuration(outcome.x0).full().ravel()
+    q0 = problem.configuration(outcome.x0, outcome.p_target).full().ravel()
     dv = _delta_v(chaser, target, q0, samples.q_final, tf)
     start = chaser_start(chaser, q0, outcome.v0, L_t, outcome.request.v0 is not None)
 

@@ -301,10 +301,13 @@ class Planner:
             v0 = preload_base_velocity(self.chaser, request.q0, L_t)
         else:
             v0 = ChaserState.checked(self.chaser, 0.0, request.q0, request.v0, "the request's chaser state").v
-        x0 = np.concatenate([layout.s_of_q(request.q0), v0[self.chaser.nv_base :]])
+        base_reference = layout.reference_of(request.q0)
+        x0 = np.concatenate([layout.s_of_q(request.q0, base_reference), v0[self.chaser.nv_base :]])
         split = momentum_split(self.chaser, request.q0, v0)
         h0 = np.concatenate([split.P, split.L])[layout.momentum_rows]
-        p_target = TargetParameters.of(motion, ref_at_tf=request.state_at_tf, h0=h0, window_s=request.tf_max_s).pack()
+        p_target = TargetParameters.of(
+            motion, ref_at_tf=request.state_at_tf, h0=h0, window_s=request.tf_max_s, base_reference=base_reference
+        ).pack()
         kappa = np.asarray(request.kappa, dtype=float)
         if request.mayer_omega_unit == "deg/s":
             kappa[0] *= 180.0 / np.pi

@@ -95,7 +95,7 @@ def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: i
     # one call per function over all samples (CasADi maps a function over stacked columns)
     n = len(t)
     P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
-    Q_all = np.asarray(problem.configuration(Xs).full()).reshape(m.nq, n)
+    Q_all = np.asarray(problem.configuration(Xs, P).full()).reshape(m.nq, n)
     V_all = np.asarray(problem.velocity(Xs, P).full()).reshape(m.nv, n)
     A_all = np.asarray(problem.dynamics(Xs, Us, P).full())[layout.ns :, :]
     for k in range(n):

@@ -257,7 +257,7 @@ class PlanningService:
             if self._closed:
                 raise ServiceClosed("the planning service is closed")
             clock.stage("prechecks")
-            guess = self._trajectory_of(warm_start) if warm_start is not None else None
+            guess = self._trajectory_of(warm_start, request) if warm_start is not None else None
             check_plane(self.chaser, request)
             for note in plane_projection(self.chaser, request):
                 self._say(note)
@@ -316,7 +316,7 @@ class PlanningService:
             earlier.append(plan)
             nodes = min(MAX_REFINED_NODES, math.ceil(REFINE_FACTOR * nodes))
             self._say(f"the solution does not verify ({', '.join(sorted(failed))}): step 2 again on {nodes} nodes")
-            guess = self._trajectory_of(plan)
+            guess = self._trajectory_of(plan, request)
 
     def _cancelled(self, request: CaptureRequest, name: str, outcome: SolveOutcome) -> Plan:
         step = outcome.final
@@ -329,7 +329,7 @@ class PlanningService:
         """Sample ``outcome`` and verify it, halving the sample spacing (down to
         ``MIN_SAMPLE_PERIOD_S``) while a file-replay check of a converged solution fails."""
         planner = self._planner
-        q0 = np.asarray(planner.problem.configuration(outcome.x0).full()).ravel()
+        q0 = np.asarray(planner.problem.configuration(outcome.x0, outcome.p_target).full()).ravel()
         tf = outcome.final.solution.tf
         period = request.sample_period_s
         while True:
@@ -362,14 +362,18 @@ class PlanningService:
             replay = ", ".join(sorted(failed & FILE_REPLAY_CHECKS))
             self._say(f"the plan file does not replay at this spacing ({replay}): sampling every {1000 * period:.3g} ms")
 
-    def _trajectory_of(self, plan: Plan) -> Trajectory:
+    def _trajectory_of(self, plan: Plan, request: CaptureRequest) -> Trajectory:
+        """``plan`` as a solver start for ``request``: its samples in the OCP's state, the free
+        flyer's base measured from the request's start pose (``StateLayout.x_of_samples``)."""
         chaser = self.chaser
         if plan.root_joint != chaser.root_joint or list(plan.joint_names) != chaser.arm_joint_names:
             raise RequestError(
                 f"warm_start: the plan is for a {plan.root_joint} chaser with joints {list(plan.joint_names)}, "
                 f"this service plans for a {chaser.root_joint} chaser with {chaser.arm_joint_names}"
             )
-        X = self._planner.problem.layout.x_of_samples(plan.base_position, plan.base_orientation, plan.q_arm, plan.v_arm)
+        layout = self._planner.problem.layout
+        ref = layout.reference_of(request.q0)
+        X = layout.x_of_samples(plan.base_position, plan.base_orientation, plan.q_arm, plan.v_arm, ref)
         return Trajectory(np.asarray(plan.t, dtype=float), X, np.asarray(plan.tau, dtype=float).T)
 
     def cancel(self) -> None:

@@ -35,7 +35,7 @@ def solved(pipeline):
     service, request, outcome = pipeline
     planner = service.planner
     samples = sample_solution(planner.problem, outcome, sample_count(outcome.final.solution.tf, 0.01))
-    q0 = planner.problem.configuration(outcome.x0).full().ravel()
+    q0 = planner.problem.configuration(outcome.x0, outcome.p_target).full().ravel()
     return service.chaser, request, outcome, samples, q0
 
 

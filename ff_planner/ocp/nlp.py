@@ -257,7 +257,7 @@ class TranscribedNLP:
                     self.source = "built+stored"
         self.build_s = time.perf_counter() - t0
         arm = problem.chaser.arm_joint_names
-        base = ["base x", "base y", "base yaw"] if layout.planar else ["base x", "base y", "base z", "base qx", "base qy", "base qz", "base qw"]
+        base = ["base x", "base y", "base yaw"] if layout.planar else [f"base xi_{c}" for c in ("x", "y", "z", "rx", "ry", "rz")]
         self._joint_names = arm
         self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
 

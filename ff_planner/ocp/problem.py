@@ -76,6 +76,9 @@ class TargetParameters:
     L_t: np.ndarray
     h0: np.ndarray
     """The chaser's conserved momentum (P, L) on the rows the root moves in, see StateLayout."""
+    base_reference: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The chaser's reference base pose that the free flyer's state is a tangent increment
+    from (``StateLayout.reference_of``: position, quaternion x y z w); empty for a planar root."""
     feature_radius: float = 0.0
     """Radius of the grasp feature's cylinder, m (0: not modelled)."""
     feature_length: float = 0.0
@@ -89,9 +92,12 @@ class TargetParameters:
     """Index of the motion block in the packed vector."""
 
     @classmethod
-    def of(cls, motion: TargetMotion, *, ref_at_tf: bool, h0: np.ndarray, window_s: float) -> TargetParameters:
+    def of(
+        cls, motion: TargetMotion, *, ref_at_tf: bool, h0: np.ndarray, window_s: float, base_reference: np.ndarray | None = None
+    ) -> TargetParameters:
         """The parameters of ``motion`` (its reference state at t = 0, or at t_f if
-        ``ref_at_tf``) for a chaser whose conserved momentum is ``h0``, for plans that end by
+        ``ref_at_tf``) for a chaser whose conserved momentum is ``h0`` (and whose free-flyer
+        state is measured from ``base_reference``, see ``StateLayout``), for plans that end by
         ``window_s`` (s, the largest t_f): the target's attitude is modelled over
         dt in [0, window_s], or [-window_s, 0] from a state at t_f. Raises RequestError if
         the motion cannot be modelled there (``MotionParameters.of``)."""
@@ -108,6 +114,7 @@ class TargetParameters:
             semi_axes=body.semi_axes,
             L_t=motion.angular_momentum(),
             h0=np.asarray(h0, dtype=float),
+            base_reference=np.zeros(0) if base_reference is None else np.asarray(base_reference, dtype=float),
             feature_radius=body.feature_radius if body.has_feature else 0.0,
             feature_length=body.feature_segment()[2] if body.has_feature else 0.0,
             grasp_rotation_body=body.grasp_rotation_body(),
@@ -133,6 +140,7 @@ class TargetParameters:
                 self.grasp_rotation_body[:, 2],
                 self.motion.pack(),
                 self.h0,
+                self.base_reference,
             ]
         )
 
@@ -175,7 +183,7 @@ class CaptureProblem:
 
     def __post_init__(self) -> None:
         self.layout = StateLayout(self.chaser)
-        self.n_target = TargetParameters.SIZE_FIXED + self.layout.n_momentum
+        self.n_target = TargetParameters.SIZE_FIXED + self.layout.n_momentum + self.layout.n_reference
         self.collision = chaser_collision_model(self.chaser)
         self._build()
 
@@ -189,9 +197,11 @@ class CaptureProblem:
         tf = ca.SX.sym("tf")
         p = ca.SX.sym("p", self.n_target)
         s, dphi = x[: layout.ns], x[layout.ns :]
-        q = layout.q_of(s)
+        n_fixed, n_h = TargetParameters.SIZE_FIXED, layout.n_momentum
+        h0 = p[n_fixed : n_fixed + n_h]  # after the fixed block, see TargetParameters.pack
+        ref = p[n_fixed + n_h :]  # the free flyer's reference base pose (StateLayout)
+        q = layout.q_of(s, ref)
         nb = ch.nv_base
-        h0 = p[TargetParameters.SIZE_FIXED :]  # after the fixed block, see TargetParameters.pack
         Ag, _hg, com = sym.ccrba(q, ca.SX.zeros(layout.nv))
         # momentum about the inertial origin: (P, L) = T(com) A_g v with L = L_g + com x P
         T = ca.SX.eye(6)
@@ -199,12 +209,12 @@ class CaptureProblem:
         A = (T @ Ag)[layout.momentum_rows, :]
         v_b = ca.solve(A[:, :nb], h0 - A[:, nb:] @ dphi)
         v = ca.vertcat(v_b, dphi)
-        self.configuration = ca.Function("configuration", [x], [q], ["x"], ["q"])
+        self.configuration = ca.Function("configuration", [x, p], [q], ["x", "p"], ["q"])
         self.velocity = ca.Function("velocity", [x, p], [v], ["x", "p"], ["v"])
         tau = ca.vertcat(ca.SX.zeros(nb), u)
         a = sym.aba(q, v, tau)
         self.dynamics = ca.Function(
-            "dynamics", [x, u, p], [ca.vertcat(layout.sdot(s, v), a[nb:])], ["x", "u", "p"], ["xdot"]
+            "dynamics", [x, u, p], [ca.vertcat(layout.sdot(s, v, ref), a[nb:])], ["x", "u", "p"], ["xdot"]
         )
 
         self.torque_cost = ca.Function("torque_cost", [u], [ca.dot(u, u)])

@@ -1,6 +1,6 @@
 """The optimisation state of the free-floating chaser and its map to Pinocchio's q.
 
-State x = (s, dphi): s are "minimal" position coordinates, dphi the arm joint rates. The base
+State x = (s, dphi): s are minimal position coordinates, dphi the arm joint rates. The base
 twist is not a state: with no external force the chaser's momentum h = (P, L) about the
 inertial origin is constant, so the base twist follows from it algebraically,
   A_b(q) v_b + A_m(q) dphi = h0   (the rows of the centroidal map that the root moves in),
@@ -9,9 +9,17 @@ non-holonomic constraint, Eq. 4-5). v = (v_b, dphi) is Pinocchio's generalized v
 (base twist in the base's LOCAL frame, then the arm joint rates).
   * planar root: s = (x, y, theta, phi), q = (x, y, cos theta, sin theta, phi);
     ds/dt = (R(theta) v_lin, w_z, dphi) -- theta is unwrapped, so no angle jumps;
-  * free-flyer root: s = (p, quat_xyzw, phi), q = (p, quat / |quat|, phi);
-    dp/dt = R v_lin, dquat/dt = 1/2 quat (x) (w, 0), dphi/dt = dphi. The quaternion is
-    normalised before every use, so its norm is free (it stays near 1 on the solution).
+  * free-flyer root: the base pose lives on SE(3) and s holds its tangent increment from a
+    reference pose M_ref (a parameter of the NLP: the base pose at t = 0), s = (xi, phi) with
+    xi in R^6 and
+        M_base(s) = M_ref (+) xi = M_ref exp6(xi)      (the bridge's ``integrate``),
+    so the NLP's variables form a vector space with no norm to keep and no gauge direction
+    (a quaternion state has four numbers for three rotations). Its kinematics,
+        dxi/dt = d/de [M_ref (-) (M_base(s) (+) e)] at e = 0, applied to v_b
+    (the bridge's ``difference`` after ``integrate``; CasADi differentiates it: the inverse of
+    exp6's right Jacobian), hold while the base turns less than 2 pi from M_ref; the
+    principal logarithm that maps a sampled pose back (``x_of_samples``) is continuous while
+    it turns less than pi.
 Control u = tau: the arm joint torques (the base is unactuated: free floating).
 """
 
@@ -21,21 +29,11 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from ff_planner.model.robot import Chaser
 
 __all__ = ["StateLayout"]
-
-
-def _quat_rotation(quat: ca.SX) -> ca.SX:
-    """Rotation matrix of quaternion (x, y, z, w), normalised first."""
-    q = quat / ca.norm_2(quat)
-    x, y, z, w = q[0], q[1], q[2], q[3]
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-        ca.horzcat(2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-        ca.horzcat(2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
-    )
 
 
 @dataclass(frozen=True)
@@ -51,7 +49,7 @@ class StateLayout:
     @property
     def ns(self) -> int:
         """Number of position coordinates s."""
-        return (3 if self.planar else 7) + self.chaser.n_arm
+        return self.n_base_s + self.chaser.n_arm
 
     @property
     def nv(self) -> int:
@@ -77,7 +75,14 @@ class StateLayout:
 
     @property
     def n_base_s(self) -> int:
-        return 3 if self.planar else 7
+        """Base coordinates in s: (x, y, theta), or the SE(3) tangent increment xi."""
+        return 3 if self.planar else 6
+
+    @property
+    def n_reference(self) -> int:
+        """Size of the reference base pose the NLP takes as a parameter: the free flyer's
+        (position, quaternion x y z w), 7; none for the planar root."""
+        return 0 if self.planar else 7
 
     @property
     def arm_s(self) -> slice:
@@ -90,48 +95,65 @@ class StateLayout:
         return slice(self.ns, self.nx)
 
     # -- maps ---------------------------------------------------------------------------------
-    def q_of(self, s: ca.SX) -> ca.SX:
-        """Pinocchio configuration q of position coordinates s (symbolic or numeric)."""
+    def reference_of(self, q: np.ndarray) -> np.ndarray:
+        """The reference base pose of the NLP for a start configuration q (numeric): q's base
+        pose, the quaternion normalised (empty for the planar root)."""
+        q = np.asarray(q, dtype=float)
+        if self.planar:
+            return np.zeros(0)
+        quat = q[3:7] / np.linalg.norm(q[3:7])
+        return np.concatenate([q[:3], quat])
+
+    def _base_configuration(self, ref: ca.SX, xi: ca.SX) -> ca.SX:
+        """M_ref (+) xi as the free flyer's 7 configuration numbers (the bridge's integrate)."""
+        n_arm = self.chaser.n_arm
+        q = self.chaser.symbolic.integrate(ca.vertcat(ref, ca.SX.zeros(n_arm)), ca.vertcat(xi, ca.SX.zeros(n_arm)))
+        return q[0:7]
+
+    def q_of(self, s: ca.SX, ref: ca.SX) -> ca.SX:
+        """Pinocchio configuration q of position coordinates s (symbolic) about the reference
+        base pose ``ref`` (``n_reference`` numbers; unused by the planar root)."""
         if self.planar:
             return ca.vertcat(s[0], s[1], ca.cos(s[2]), ca.sin(s[2]), s[3:])
-        quat = s[3:7] / ca.norm_2(s[3:7])
-        return ca.vertcat(s[0:3], quat, s[7:])
+        return ca.vertcat(self._base_configuration(ref, s[0:6]), s[6:])
 
-    def sdot(self, s: ca.SX, v: ca.SX) -> ca.SX:
-        """ds/dt for velocity v (base twist in the LOCAL frame)."""
+    def sdot(self, s: ca.SX, v: ca.SX, ref: ca.SX) -> ca.SX:
+        """ds/dt for velocity v (base twist in the LOCAL frame), symbolic."""
         if self.planar:
             c, si = ca.cos(s[2]), ca.sin(s[2])
             return ca.vertcat(c * v[0] - si * v[1], si * v[0] + c * v[1], v[2], v[3:])
-        R = _quat_rotation(s[3:7])
-        x, y, z, w = s[3], s[4], s[5], s[6]
-        wx, wy, wz = v[3], v[4], v[5]
-        dquat = 0.5 * ca.vertcat(
-            w * wx + y * wz - z * wy,
-            w * wy + z * wx - x * wz,
-            w * wz + x * wy - y * wx,
-            -x * wx - y * wy - z * wz,
-        )
-        return ca.vertcat(R @ v[0:3], dquat, v[6:])
+        n_arm = self.chaser.n_arm
+        e = ca.SX.sym("e", 6)
+        q_base = self._base_configuration(ref, s[0:6])
+        moved = self.chaser.symbolic.integrate(ca.vertcat(q_base, ca.SX.zeros(n_arm)), ca.vertcat(e, ca.SX.zeros(n_arm)))
+        xi_of_e = self.chaser.symbolic.difference(ca.vertcat(ref, ca.SX.zeros(n_arm)), moved)[0:6]
+        J = ca.substitute(ca.jacobian(xi_of_e, e), e, ca.SX.zeros(6))
+        return ca.vertcat(J @ v[0:6], v[6:])
 
-    def s_of_q(self, q: np.ndarray) -> np.ndarray:
-        """Position coordinates s of a numeric Pinocchio configuration q."""
+    def s_of_q(self, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """Position coordinates s of a numeric Pinocchio configuration q about the reference
+        base pose ``ref`` (``reference_of``)."""
         q = np.asarray(q, dtype=float)
         if self.planar:
             return np.concatenate([q[:2], [np.arctan2(q[3], q[2])], q[4:]])
-        return q.copy()
+        model = self.chaser.model
+        q_ref = np.concatenate([np.asarray(ref, dtype=float), q[7:]])
+        q = np.concatenate([q[:3], q[3:7] / np.linalg.norm(q[3:7]), q[7:]])
+        return np.concatenate([pin.difference(model, q_ref, q)[0:6], q[7:]])
 
-    def x_of_samples(self, base_position: np.ndarray, base_orientation: np.ndarray, q_arm: np.ndarray, v_arm: np.ndarray) -> np.ndarray:
+    def x_of_samples(
+        self, base_position: np.ndarray, base_orientation: np.ndarray, q_arm: np.ndarray, v_arm: np.ndarray, ref: np.ndarray
+    ) -> np.ndarray:
         """OCP states x = (s, dphi) (nx x n) of sampled base poses (world; quaternions
-        (x, y, z, w)) and arm positions and rates (rows = samples): the inverse of sampling.
-        The planar yaw is unwrapped; free-flyer quaternions are kept on one hemisphere."""
+        (x, y, z, w)) and arm positions and rates (rows = samples) about the reference base
+        pose ``ref``: the inverse of sampling. The planar yaw is unwrapped; free-flyer poses
+        map to their tangent increment from ``ref`` (principal logarithm)."""
         n = len(q_arm)
         if self.planar:
             yaw = np.unwrap(2.0 * np.arctan2(base_orientation[:, 2], base_orientation[:, 3]))
             base = np.column_stack([base_position[:, 0], base_position[:, 1], yaw])
         else:
-            quat = np.array(base_orientation, dtype=float)
-            for k in range(1, n):
-                if quat[k] @ quat[k - 1] < 0:
-                    quat[k] = -quat[k]
-            base = np.column_stack([base_position, quat])
+            base = np.array(
+                [self.s_of_q(np.concatenate([base_position[k], base_orientation[k], q_arm[k]]), ref)[0:6] for k in range(n)]
+            ).reshape(n, 6)
         return np.column_stack([base, q_arm, v_arm]).T

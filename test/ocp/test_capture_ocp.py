@@ -359,7 +359,8 @@ def test_nlp_keeps_every_body_but_the_gripper_off_the_grasp_feature(planner, bas
     pin.forwardKinematics(m, d, base_input.q0)
     centre = d.oMi[cm.spheres[i].joint].act(cm.spheres[i].center)
     layout = problem.layout
-    x = np.concatenate([layout.s_of_q(base_input.q0), np.zeros(layout.nu)])
+    ref = layout.reference_of(base_input.q0)
+    x = np.concatenate([layout.s_of_q(base_input.q0, ref), np.zeros(layout.nu)])
     body = base_input.target_body  # grasp point (0, -1.6, 0), axis +y body: the feature runs +y from it
 
     def row(offset: np.ndarray, radius: float) -> float:
@@ -367,7 +368,7 @@ def test_nlp_keeps_every_body_but_the_gripper_off_the_grasp_feature(planner, bas
         com = centre + offset + np.array([0.0, 1.6, 0.0])
         st = dc.replace(base_input.target_state, t=0.0, com_position=com, orientation=np.array([0.0, 0.0, 0.0, 1.0]))
         motion = TargetMotion(b, st)
-        p = TargetParameters.of(motion, ref_at_tf=False, h0=np.zeros(layout.n_momentum), window_s=5.0).pack()
+        p = TargetParameters.of(motion, ref_at_tf=False, h0=np.zeros(layout.n_momentum), window_s=5.0, base_reference=ref).pack()
         return float(problem.clearance(x, 0.0, 5.0, p, 0.05).full().ravel()[k])
 
     assert row(np.zeros(3), 0.05) == pytest.approx(-1.0, abs=1e-4)  # the smooth clamp rounds the end by 1 mm

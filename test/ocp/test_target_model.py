@@ -91,7 +91,9 @@ def _nlp_grasp(
 ) -> tuple[np.ndarray, np.ndarray, MotionParameters]:
     from ff_planner.ocp.problem import TargetParameters
 
-    params = TargetParameters.of(motion, ref_at_tf=ref_at_tf, h0=np.zeros(problem.layout.n_momentum), window_s=window_s)
+    layout = problem.layout
+    base_reference = layout.reference_of(problem.chaser.configuration(np.zeros(problem.chaser.n_arm)))
+    params = TargetParameters.of(motion, ref_at_tf=ref_at_tf, h0=np.zeros(layout.n_momentum), window_s=window_s, base_reference=base_reference)
     p = params.pack()
     pos, vel = [], []
     for dt in dts:
