@@ -11,7 +11,7 @@ manifold)::
     x+ = retract(x, h/6 (k1 + 2 k2 + 2 k3 + k4))
 
 Users: the target's attitude (``ff_planner.target``, in Lie-algebra coordinates, so the
-rotation stays on SO(3)), the chaser's coasting guess (``ff_planner.planner``) and the
+rotation stays on SO(3)), the chaser's first guesses (``ff_planner.ocp.first_guess``) and the
 open-loop re-simulation (``ff_planner.verify``, on Pinocchio's configuration manifold).
 """
 

@@ -1,7 +1,8 @@
 """The two-step solver pipeline of Jankovic & Kirchner, section 4.
 
 Step 1: min int tau^T tau on a coarse trapezoidal grid with relaxed tolerances, from a
-coasting guess (the chaser drifting with zero torque and its pre-loaded momentum) over a first t_f
+reaching guess (the arm moving smoothly to a configuration at the grasp feature at t_f, the
+base following from the conserved momentum: ``ff_planner.ocp.first_guess``) over a first t_f
 guess, the geometric mean of the t_f bounds (``default_tf_guess``).
 Step 2: the Bolza objective of Eq. 9 on the requested transcription (by default one
 Chebyshev-Lobatto segment of N nodes), warm-started from step 1 interpolated onto its nodes.
@@ -26,9 +27,9 @@ import numpy as np
 
 from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import RequestError
-from ff_planner.integrate import rk4_step
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split, preload_base_velocity
+from ff_planner.ocp.first_guess import coasting_states, reaching_states
 from ff_planner.ocp.nlp import STOPPED, NLPBounds, NLPSolution, TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
@@ -41,8 +42,6 @@ from ff_planner.transcription import get_transcription
 
 __all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_guess"]
 
-COASTING_STEP_S = 0.1
-"""RK4 step of the coasting guess, s."""
 LIMIT_BACKOFF = 0.005
 """The NLP imposes joint position, rate and torque limits this fraction inside the true ones."""
 MULTI_START_TF_S = (5.0, 10.0, 40.0)
@@ -259,27 +258,20 @@ class Planner:
         )
 
     def coasting_guess(self, x0: np.ndarray, p: np.ndarray, tau_nodes: np.ndarray, tf: float) -> np.ndarray:
-        """States at tau_nodes * tf of the chaser coasting with zero torque (RK4, step
-        ``COASTING_STEP_S`` at most)."""
-        dyn = self.problem.dynamics
-        u0 = np.zeros(self.problem.layout.nu)
+        """States at tau_nodes * tf of the chaser coasting with zero torque, the arm at rest
+        (``ff_planner.ocp.first_guess.coasting_states``)."""
+        return coasting_states(self.problem, x0, p, tau_nodes * tf)
 
-        def f(_t: float, x: np.ndarray) -> np.ndarray:
-            return np.asarray(dyn(x, u0, p).full()).ravel()
+    def reaching_guess(self, x0: np.ndarray, p: np.ndarray, tau_nodes: np.ndarray, tf: float) -> np.ndarray:
+        """States at tau_nodes * tf of the chaser whose arm moves smoothly to the grasp
+        feature at tf (``ff_planner.ocp.first_guess.reaching_states``): step 1's start.
 
-        times = tau_nodes * tf
-        X = np.zeros((len(x0), len(times)))
-        x = x0.copy()
-        t = 0.0
-        X[:, 0] = x
-        for k in range(1, len(times)):
-            steps = max(1, int(np.ceil((times[k] - t) / COASTING_STEP_S)))
-            h = (times[k] - t) / steps
-            for _ in range(steps):
-                x = rk4_step(f, t, x, h)
-            t = times[k]
-            X[:, k] = x
-        return X
+        Measured against the coasting guess (20 step-1 nodes, default t_f guess 7.7 s):
+        vega_nutating_3d 60 step-1 iterations instead of 267; the Vega body of that scenario
+        spinning flat (a file made for the measurement) solved from 7.7 s where coasting was
+        infeasible from 7.7, 5 and 10 s; the paper cases reach the same optima (t_f 7.199 s
+        and 5.026 s)."""
+        return reaching_states(self.problem, x0, p, tau_nodes * tf)
 
     # -- the pipeline -------------------------------------------------------------------------
     def prepare(self, request: CaptureRequest) -> PreparedRequest:
@@ -390,7 +382,7 @@ class Planner:
                 first = default_tf_guess(request.tf_min_s, request.tf_max_s)
             guesses = list(dict.fromkeys(float(np.clip(g, request.tf_min_s, request.tf_max_s)) for g in (first, *MULTI_START_TF_S)))
             for n, tf0 in enumerate(guesses, start=1):
-                X1 = self.coasting_guess(x0, p_target, nlp1.transcription.tau, tf0)
+                X1 = self.reaching_guess(x0, p_target, nlp1.transcription.tau, tf0)
                 step1 = run(nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, f"step 1 (t_f guess {tf0:g} s)")
                 step1 = dataclasses.replace(step1, starts=n, tf_guesses=tuple(guesses[:n]))
                 if step1.solution.success or step1.solution.status not in IPOPT_INFEASIBLE or stop():

@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses as dc
 import json
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -131,6 +130,23 @@ def test_warm_start_from_a_previous_plan(service, request_, cold_plan) -> None:
     assert warm.tf == pytest.approx(cold_plan.tf, rel=0.05)  # a re-plan stays near the plan it starts from
 
 
+def test_max_refined_nodes_at_the_settings_nodes_answers_a_failed_verification_unrefined(service, request_, cold_plan) -> None:
+    """A solution that does not verify (a grasp tolerance of 1e-12 m, its error is ~1e-8 m) is
+    refined on 1.5 x the nodes by default; with max_refined_nodes at the settings' nodes it is
+    answered as it is. Warm-started from the cold plan, so only step 2 runs."""
+    from ff_planner.verify import VerifyTolerances
+
+    strict = dc.replace(service.tolerances, grasp_position_m=1e-12)
+    assert isinstance(strict, VerifyTolerances)
+    nodes = service.settings.nodes
+    plan = service.plan(request_, warm_start=cold_plan, tolerances=strict, max_refined_nodes=nodes)
+    assert plan.status is PlanStatus.VERIFICATION_FAILED and "grasp position" in plan.status_text
+    assert plan.solve.nodes == nodes and plan.solve.refinements == ()
+    # one round above the settings' nodes is taken when allowed (the knob is what stopped it)
+    once = service.plan(request_, warm_start=cold_plan, tolerances=strict, max_refined_nodes=nodes + 1)
+    assert once.solve.refinements == (nodes,) and once.solve.nodes == nodes + 1
+
+
 def test_warm_start_from_another_chaser_is_refused(service, request_, cold_plan) -> None:
     other = dc.replace(cold_plan, joint_names=["a", "b", "c", "d"])
     with pytest.raises(RequestError, match="warm_start"):
@@ -151,9 +167,15 @@ def test_cancel_stops_the_running_plan(service, request_) -> None:
     service.warm_up()
     service.cancel()  # nothing runs: no effect on the next plan
     out: dict[str, Plan] = {}
-    worker = threading.Thread(target=lambda: out.setdefault("plan", service.plan(request_)))
+    iterating = threading.Event()
+
+    def progress(p) -> None:  # cancelled once step 1 iterates (not after a fixed sleep)
+        if p.stage == "step 1" and p.iteration >= 1:
+            iterating.set()
+
+    worker = threading.Thread(target=lambda: out.setdefault("plan", service.plan(request_, progress=progress)))
     worker.start()
-    time.sleep(0.3)
+    assert iterating.wait(60)
     service.cancel()
     worker.join(timeout=30)
     assert not worker.is_alive()

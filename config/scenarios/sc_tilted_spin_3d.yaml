@@ -31,7 +31,11 @@ target:
 problem:
   tf_min_s: 1.0
   tf_max_s: 60.0
-  nodes: 30
+  nodes: 20                               # Chebyshev-Lobatto nodes of step 2 (the paper, planar: 30). A single
+                                          # segment's KKT system is dense, its factorisation ~N^3: on the 3D
+                                          # chaser 20 nodes take 0.12 s per step-2 iteration against 0.29 s for
+                                          # 30, and the plans verify (2 mm / 2 mm/s re-simulated); a plan that
+                                          # does not is refined (1.5 x the nodes) by the service
   step1_nodes: 20
   kappa: [1.0, 0.02, 0.001]
   kinetic_energy_max_j: null

@@ -1,7 +1,7 @@
 """Issue #12's 3D scenarios (a Vega-like rocket body nutating, a target spinning about an axis
 out of the arm's plane met in SE(3)): the files, the grasp frame of a full (SE(3)) grasp and
-its refusals, and the nutating body's closed form. Planning them is not yet tested here: see
-the issue's notes (the nutating Vega did not verify in the session that added it)."""
+its refusals, and the nutating body's closed form. Both are planned and verified in
+test/ocp/test_capture_ocp.py (the 3D test, on the NLPs it builds once)."""
 
 from __future__ import annotations
 
