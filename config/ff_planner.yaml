@@ -24,6 +24,7 @@ ff_planner:
     collision_margin_m: 0.05
     kinetic_energy_max_j: 0.0         # bound on T(t_f); 0 disables it
     solver_time_limit_s: 60.0
+    max_refined_nodes: 60             # a plan that does not verify is re-solved on 1.5 x the nodes up to this; <= collocation_nodes: never
     plan_on_estimate: true
     min_replan_period_s: 5.0
     warm_start: true             # an estimate's plan starts from the last solved one (step 2 only)
@@ -54,6 +55,8 @@ ff_planner:
       inertia: [579.28, 0.0, 0.0, 0.0, 579.28, 0.0, 0.0, 0.0, 579.28]   # kg m^2, body frame, row-major
       grasp_point: [0.0, -1.6, 0.0]   # m, body frame
       approach_axis: [0.0, 1.0, 0.0]  # body frame: the tool moves along it into the target
+      grasp_match: axis               # axis: roll about the approach axis free; full: SE(3), tool +x on grasp_x_axis (3D chaser)
+      grasp_x_axis: [1.0, 0.0, 0.0]   # body frame, for grasp_match full: perpendicular to approach_axis
       feature_radius: 0.05            # the grasp feature (nozzle): a cylinder from the grasp point into the body, m
       shape: box                      # box | cylinder (axis along body y)
       size: [2.0, 2.0, 2.0]           # box edges, or [radius, length], m

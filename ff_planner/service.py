@@ -214,6 +214,7 @@ class PlanningService:
         tolerances: VerifyTolerances | None = None,
         should_stop: Callable[[], bool] | None = None,
         progress: ProgressSink | None = None,
+        max_refined_nodes: int = MAX_REFINED_NODES,
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -228,6 +229,8 @@ class PlanningService:
                 the plan stops there (as ``cancel`` does): status ``cancelled``, the stopped
                 solve is neither sampled nor verified.
             progress: told each stage and each solver iteration (``ff_planner.progress``).
+            max_refined_nodes: the refinement below goes up to this many nodes (at most the
+                settings' nodes: a solution that does not verify is answered as it is).
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -240,7 +243,7 @@ class PlanningService:
         Where the solution itself fails verification (it does not re-simulate within the
         tolerances, or its polynomial overshoots a limit between nodes: ``SOLUTION_CHECKS``),
         step 2 is solved again from it on ``REFINE_FACTOR`` times the nodes, up to
-        ``MAX_REFINED_NODES`` (each refined NLP is built once, then kept), within the same
+        ``max_refined_nodes`` (each refined NLP is built once, then kept), within the same
         time limit; the plan says how many nodes it took (``solve.nodes``).
 
         Before solving, ``ff_planner.prechecks`` refuses an ill-posed request (raises) and
@@ -273,7 +276,9 @@ class PlanningService:
                 if self._closed:  # closed while the NLPs were built
                     token.set()
             try:
-                return self._solve_and_verify(request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock)
+                return self._solve_and_verify(
+                    request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes
+                )
             finally:
                 with self._run_lock:
                     self._running = None
@@ -287,6 +292,7 @@ class PlanningService:
         tolerances: VerifyTolerances,
         token: _StopToken,
         clock: ProgressClock,
+        max_refined_nodes: int = MAX_REFINED_NODES,
     ) -> Plan:
         planner = self._planner
         start = time.monotonic()
@@ -309,12 +315,12 @@ class PlanningService:
                 return self._cancelled(request, name, outcome)
             plan = assemble_plan(planner.problem, outcome, samples, verification, name, requested_sample_period_s=request.sample_period_s)
             failed = {c.name for c in verification.checks if not c.passed}
-            refine = outcome.success and failed & SOLUTION_CHECKS and nodes < MAX_REFINED_NODES
+            refine = outcome.success and failed & SOLUTION_CHECKS and nodes < max_refined_nodes
             out_of_time = time_limit_s is not None and time.monotonic() - start >= time_limit_s
             if not refine or token.is_set() or out_of_time:
                 return _with_earlier_rounds(plan, earlier)
             earlier.append(plan)
-            nodes = min(MAX_REFINED_NODES, math.ceil(REFINE_FACTOR * nodes))
+            nodes = min(max_refined_nodes, math.ceil(REFINE_FACTOR * nodes))
             self._say(f"the solution does not verify ({', '.join(sorted(failed))}): step 2 again on {nodes} nodes")
             guess = self._trajectory_of(plan, request)
 

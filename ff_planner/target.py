@@ -144,8 +144,9 @@ class TargetBody:
             return "grasp_match 'full' needs grasp_x_axis_body (the tool's +x at contact, body frame)"
         x = np.asarray(self.grasp_x_axis_body, dtype=float)
         a = np.asarray(self.approach_axis_body, dtype=float)
-        if x.shape != (3,) or not np.all(np.isfinite(x)) or np.linalg.norm(x) < 1e-9:
+        if x.shape != (3,) or not np.all(np.isfinite(x)) or np.max(np.abs(x)) < 1e-9:
             return "grasp_x_axis_body must be a finite non-zero 3-vector"
+        x, a = x / np.max(np.abs(x)), a / np.max(np.abs(a))  # scaled: a huge vector's norm overflows
         tilt = float(abs(float(x @ a)) / (np.linalg.norm(x) * np.linalg.norm(a)))
         if tilt > math.sin(math.radians(0.5)):
             return f"grasp_x_axis_body must be perpendicular to approach_axis_body (it is {math.degrees(math.asin(min(1.0, tilt))):.2f} deg off)"
@@ -157,6 +158,7 @@ class TargetBody:
         a = np.asarray(self.approach_axis_body, dtype=float)
         a = a / np.linalg.norm(a)
         x = np.asarray(self.grasp_x_axis_body if self.grasp_x_axis_body is not None else _any_perpendicular(a), dtype=float)
+        x = x / np.max(np.abs(x))  # scaled first: the norm of a huge (finite) vector overflows
         x = x - (x @ a) * a
         x = x / np.linalg.norm(x)
         return np.column_stack([x, a, np.cross(x, a)])

@@ -98,6 +98,8 @@ def target_body(cfg: NodeConfig, request: PlanRequest | PlanCapture.Goal | None 
         grasp_point_body=grasp,
         approach_axis_body=axis / math.hypot(*axis),  # hypot: a huge (validated, finite) axis does not overflow
         feature_radius=float(cfg["target.feature_radius"]),
+        grasp_match=cfg["target.grasp_match"],
+        grasp_x_axis_body=np.asarray(cfg["target.grasp_x_axis"], dtype=float) if cfg["target.grasp_match"] == "full" else None,
     )
 
 

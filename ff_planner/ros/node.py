@@ -770,6 +770,7 @@ class FFPlannerNode(LifecycleNode):
                 request,
                 name=job.request_id or ("tracking" if executing is not None else "estimate"),
                 time_limit_s=cfg["solver_time_limit_s"],
+                max_refined_nodes=cfg["max_refined_nodes"],
                 warm_start=warm,
                 tolerances=convert.verify_tolerances(cfg),
                 should_stop=job.stop.is_set if job.kind == "goal" else None,

@@ -68,6 +68,13 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("collision_margin_m", "double", "clearance kept between bodies in the NLP, m", 0.0, 1.0),
     ParamSpec("kinetic_energy_max_j", "double", "bound on the chaser's kinetic energy at t_f, J (0: none)", 0.0, 1e9),
     ParamSpec("solver_time_limit_s", "double", "wall-time limit of both solver steps, s (then TIMEOUT)", 0.1, 3600.0),
+    ParamSpec(
+        "max_refined_nodes",
+        "int",
+        "a solution that does not verify is solved again on 1.5 x the nodes up to this many (at most collocation_nodes: no refinement)",
+        4,
+        200,
+    ),
     ParamSpec("plan_on_estimate", "bool", "plan on target/odometry estimates (else only on requests)"),
     ParamSpec("min_replan_period_s", "double", "at most one estimate-triggered plan per this period, s", 0.0, 3600.0),
     ParamSpec("warm_start", "bool", "plan an estimate from the last solved plan (step 2 only; cold if that fails)"),
@@ -130,6 +137,18 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("target.inertia", "double[]", "target inertia about its centre of mass, body frame, row-major, kg m^2", length=9),
     ParamSpec("target.grasp_point", "double[]", "grasp point, target body frame, m", length=3),
     ParamSpec("target.approach_axis", "double[]", "approach direction into the target, body frame", length=3),
+    ParamSpec(
+        "target.grasp_match",
+        "string",
+        "axis: the tool meets the approach axis (roll free); full: also its +x on target.grasp_x_axis (SE(3), 3D chaser only)",
+        choices=("axis", "full"),
+    ),
+    ParamSpec(
+        "target.grasp_x_axis",
+        "double[]",
+        "for grasp_match full: the tool's +x at contact, body frame, perpendicular to the approach axis",
+        length=3,
+    ),
     ParamSpec("target.feature_radius", "double", "grasp feature (nozzle) radius: a cylinder from the grasp point inward, m (0: none)", 0.0, 10.0),
     ParamSpec("target.shape", "string", "target body shape for collisions", choices=("box", "cylinder")),
     ParamSpec("target.size", "double[]", "box edges [x, y, z] or cylinder [radius, length] (axis body y), m"),
@@ -238,6 +257,15 @@ def validate_changes(
     axis_norm = math.hypot(*(float(a) for a in merged["target.approach_axis"]))  # hypot: no overflow
     if not 1e-9 <= axis_norm < math.inf:
         return f"target.approach_axis must be a finite non-zero vector, got {list(merged['target.approach_axis'])}"
+    if merged["target.grasp_match"] == "full":
+        x = np.asarray(merged["target.grasp_x_axis"], dtype=float)
+        a = np.asarray(merged["target.approach_axis"], dtype=float) / axis_norm
+        norm = math.hypot(*(float(c) for c in x)) if np.all(np.isfinite(x)) else math.inf  # hypot: no overflow
+        if not 1e-9 <= norm < math.inf:
+            return f"target.grasp_x_axis must be a finite non-zero vector, got {list(merged['target.grasp_x_axis'])}"
+        off = math.degrees(math.asin(min(1.0, abs(float(x @ a)) / norm)))
+        if off > 0.5:
+            return f"target.grasp_x_axis must be perpendicular to target.approach_axis (it is {off:.2f} deg off)"
     return None
 
 

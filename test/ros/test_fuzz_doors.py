@@ -10,6 +10,7 @@ and the next good input plans.
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
 import time
 from collections.abc import Iterator
@@ -202,6 +203,32 @@ def test_a_huge_approach_axis_is_a_direction_not_a_zero_vector() -> None:
         assert validate_changes(defaults(), {"target.approach_axis": axis}, n_arm=4, frames={"grasp_tool"}) is None
         body = target_body(NodeConfig({**defaults(), "target.approach_axis": axis}))
         np.testing.assert_allclose(np.linalg.norm(body.approach_axis_body), 1.0, atol=1e-12)
+
+
+def test_a_full_grasp_needs_an_x_axis_perpendicular_to_the_approach_axis() -> None:
+    from ff_planner.ros.convert import target_body
+    from ff_planner.ros.params import NodeConfig
+
+    base = {**defaults(), "target.grasp_match": "full"}
+    bad = (
+        ([0.0, 1.0, 0.1], "perpendicular"),
+        ([0.0, 0.0, 0.0], "non-zero"),
+        ([1.0, 0.2, 0.0], "perpendicular"),
+        ([1e200, 1e200, 0.0], "perpendicular"),  # 45 deg off; its norm would overflow
+    )
+    for x, needle in bad:
+        reason = validate_changes(base, {"target.grasp_x_axis": x}, n_arm=4, frames={"grasp_tool"})
+        assert reason is not None and needle in reason and "target.grasp_x_axis" in reason, reason
+    # the default approach axis is body +y: body +z and a huge x are perpendicular to it
+    for x in ([0.0, 0.0, 1.0], [1e200, 0.0, 0.0]):
+        assert validate_changes(base, {"target.grasp_x_axis": x}, n_arm=4, frames={"grasp_tool"}) is None
+        body = target_body(NodeConfig({**base, "target.grasp_x_axis": x}))
+        assert body.grasp_match == "full" and body.grasp_frame_problem() is None
+        assert dc.replace(body, grasp_x_axis_body=np.array([1e200, 1e200, 0.0])).grasp_frame_problem() is not None
+        np.testing.assert_allclose(body.grasp_rotation_body()[:, 0], np.asarray(x) / max(x), atol=1e-12)
+    # axis-only ignores the x axis, even one along the approach axis
+    assert validate_changes(defaults(), {"target.grasp_x_axis": [0.0, 1.0, 0.0]}, n_arm=4, frames={"grasp_tool"}) is None
+    assert target_body(NodeConfig(defaults())).grasp_x_axis_body is None
 
 
 # -- the doors of a live node ---------------------------------------------------------------

@@ -446,14 +446,15 @@ def test_start_delay_propagates_the_target_and_stamps_the_trajectory(h: Harness)
 def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harness) -> None:
     """The re-simulated grasp error of the paper case is about 1e-8 m: demanding 1e-12 m makes
     the same plan fail verification, answered STATUS_VERIFICATION_FAILED naming the check,
-    and no trajectory goes out for it."""
-    (res,) = h.set_params(**{"verification.grasp_position_m": 1e-12})
-    assert res.successful, res.reason
+    and no trajectory goes out for it. max_refined_nodes at the collocation nodes answers it
+    without the refinement rounds (45 and 60 nodes: two NLP builds, about 2 min here; the
+    core's refinement is tested in test/test_service.py)."""
+    nodes = h.node.get_parameter("collocation_nodes").value
+    (res, res2) = h.set_params(**{"verification.grasp_position_m": 1e-12, "max_refined_nodes": nodes})
+    assert res.successful and res2.successful, (res.reason, res2.reason)
     try:
         n, n_markers = len(h.trajectories), len(h.markers)
         h.requests.publish(h.request("too-strict"))
-        # a plan that does not verify is refined twice (45, then 60 nodes: two NLP builds,
-        # stored in the NLP cache, about 2 min on a loaded 2-core machine) before the answer
         result = _result_for(h, "too-strict", timeout_s=600)
         assert result.status == PlanResult.STATUS_VERIFICATION_FAILED, result.status_text
         assert "grasp position" in result.status_text
@@ -466,8 +467,8 @@ def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harn
         assert clear.action == Marker.DELETEALL and text.type == Marker.TEXT_VIEW_FACING
         assert text.text.startswith("verification_failed") and "grasp position" in text.text
     finally:
-        (res,) = h.set_params(**{"verification.grasp_position_m": 0.002})
-        assert res.successful
+        (res, res2) = h.set_params(**{"verification.grasp_position_m": 0.002, "max_refined_nodes": 60})
+        assert res.successful and res2.successful
     (res,) = h.set_params(**{"verification.grasp_position_m": 0.0})
     assert not res.successful and "verification.grasp_position_m" in res.reason
 
