@@ -89,6 +89,7 @@ demo: setup
 bench: setup
 	@$(VENV)/bin/ff-planner bench --repeat 5 --output out/bench
 	$(PY) tools/bench_node.py --runs 5 | tee out/bench/node_latency.txt
+	$(PY) tools/bench_3d.py --repeat 5 --output out/bench
 
 soak: setup
 	@FF_PLANNER_STREAM_S=120 $(PY) -m pytest -q -s -p no:cacheprovider test/ros/test_garbage_stream.py

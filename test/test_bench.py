@@ -11,10 +11,12 @@ from ff_planner.bench import MethodSpec, markdown_table, run_bench, write
 
 
 def test_bench_rows_carry_the_verified_plans_numbers(tmp_path) -> None:
-    spec = MethodSpec("chebyshev_lobatto, 12", "chebyshev_lobatto", 12)
+    # 30 nodes: the scenario's own, which verifies without refinement (its NLPs are the other
+    # tests' too); the refinement column is checked on a row that says it was refined, below
+    spec = MethodSpec("chebyshev_lobatto, 30", "chebyshev_lobatto", 30)
     result = run_bench(["paper_vega_rb"], [spec], repeat=2, slsqp=False, say=lambda _t: None)
     (row,) = result["rows"]
-    assert row["scenario"] == "paper_vega_rb" and row["method"] == "chebyshev_lobatto" and row["nodes"] == 12
+    assert row["scenario"] == "paper_vega_rb" and row["method"] == "chebyshev_lobatto" and row["nodes"] == 30
     assert row["repeats"] == 2 and row["iterations"] > 0
     assert row["total_min_s"] <= row["total_s"] <= row["total_max_s"]
     assert row["step1_s"] > 0 and row["step2_s"] > 0 and row["build_s"] > 0
@@ -30,10 +32,12 @@ def test_bench_rows_carry_the_verified_plans_numbers(tmp_path) -> None:
     js, md = write(result, tmp_path)
     assert json.loads(js.read_text())["schema"] == "ff_planner.bench/1"
     text = md.read_text()
-    # the nodes column says where the service's refinement ended (12 nodes do not verify here)
-    assert 12 <= row["final_nodes"] <= 60
-    nodes = "12" if row["final_nodes"] == 12 else f"12 → {row['final_nodes']}"
-    assert text == markdown_table(result) and f"| paper_vega_rb | chebyshev_lobatto, 12 | {nodes} |" in text
+    # the nodes column says where the service's refinement ended: "30" when it verified on
+    # the requested nodes, "30 → 45" when it was refined
+    assert row["final_nodes"] == 30, "the scenario's own 30 nodes verify"
+    assert text == markdown_table(result) and "| paper_vega_rb | chebyshev_lobatto, 30 | 30 |" in text
+    refined = dict(result, rows=[dict(row, final_nodes=45)])
+    assert "| paper_vega_rb | chebyshev_lobatto, 30 | 30 → 45 |" in markdown_table(refined)
 
 
 def test_method_spec_parses_options_and_refuses_bad_ones() -> None:

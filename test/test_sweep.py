@@ -67,16 +67,17 @@ def test_the_progress_bar_counts_and_writes_a_line_per_tenth_off_a_terminal(caps
 
 
 @pytest.fixture(scope="module")
-def local_one() -> list[CaseOutcome]:
-    return run_sweep(SC, CASES, NOISE_MODELS["default"], seed=SEED, workers=1)
+def local_two() -> list[CaseOutcome]:
+    """The sweep on two local processes (each builds its rig and plans the truth once)."""
+    return run_sweep(SC, CASES, NOISE_MODELS["default"], seed=SEED, workers=2)
 
 
 def _summary(outcomes: list[CaseOutcome]) -> dict:
     return summarize_sweep(outcomes, scenario="paper_sc_target", noise=NOISE_MODELS["default"], seed=SEED, settings=SimSettings(tracking_rate_hz=0.0))
 
 
-def test_a_small_sweep_captures_and_its_numbers_are_the_cases(local_one) -> None:
-    s = _summary(local_one)
+def test_a_small_sweep_captures_and_its_numbers_are_the_cases(local_two) -> None:
+    s = _summary(local_two)
     assert s["cases"] == CASES and [r["index"] for r in s["table"]] == list(range(CASES))
     # every case has a contact (the plan on its estimate solved), and a capture is exactly a
     # contact within the bar
@@ -90,11 +91,12 @@ def test_a_small_sweep_captures_and_its_numbers_are_the_cases(local_one) -> None
     assert len({round(r["estimate_position_m"], 9) for r in s["table"]}) == CASES
 
 
-def test_two_processes_and_a_local_ray_instance_give_the_same_summary(local_one) -> None:
-    reference = json.dumps(_summary(local_one), sort_keys=True)
-    two = run_sweep(SC, CASES, NOISE_MODELS["default"], seed=SEED, workers=2)
-    assert json.dumps(_summary(two), sort_keys=True) == reference
-    ray = run_sweep(SC, CASES, NOISE_MODELS["default"], seed=SEED, workers=2, ray_address="local")
+def test_a_local_ray_instance_with_one_actor_gives_the_summary_of_two_local_processes(local_two) -> None:
+    """Neither the backend nor the number of workers changes a summary: each case draws from
+    (seed, index) alone. (One Ray actor here against two processes keeps make test short; the
+    200-case study compares two and two: ``make sweep-study``.)"""
+    reference = json.dumps(_summary(local_two), sort_keys=True)
+    ray = run_sweep(SC, CASES, NOISE_MODELS["default"], seed=SEED, workers=1, ray_address="local")
     assert json.dumps(_summary(ray), sort_keys=True) == reference
 
 
