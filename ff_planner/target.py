@@ -261,6 +261,7 @@ class TargetMotion:
     _wb0: np.ndarray = field(init=False, repr=False)
     _checkpoints: dict[int, tuple[np.ndarray, np.ndarray]] = field(init=False, repr=False, compare=False)
     _recent: dict[float, tuple[np.ndarray, np.ndarray]] = field(init=False, repr=False, compare=False)
+    _inertia_inv: np.ndarray = field(init=False, repr=False, compare=False)
 
     CHECKPOINT_S = 0.25
     """General tumbling: the state is kept every this many seconds from ``state.t`` as it is
@@ -273,6 +274,7 @@ class TargetMotion:
         object.__setattr__(self, "_wb0", R0.T @ np.asarray(self.state.angular_velocity, dtype=float))
         object.__setattr__(self, "_checkpoints", {0: (R0, self._wb0)})
         object.__setattr__(self, "_recent", {})
+        object.__setattr__(self, "_inertia_inv", np.linalg.inv(np.asarray(self.body.inertia, dtype=float)))
 
     # -- invariants ---------------------------------------------------------------------------
     @property
@@ -382,9 +384,11 @@ class TargetMotion:
     def _lie_rates(self, _t: float, y: np.ndarray) -> np.ndarray:
         """d/dt (u, w_b) of the module text."""
         u, wb = y[:3], y[3:]
-        inertia = self.body.inertia
         du = pin.Jlog3(pin.exp3(u)) @ wb
-        dwb = np.linalg.solve(inertia, -np.cross(wb, inertia @ wb))
+        # Euler's equations, I dw_b/dt = -w_b x I w_b; the cross product of two 3-vectors as
+        # pin.skew's matrix (np.cross and np.linalg.solve per step took most of a tumbling
+        # target's propagation: 4.3 of 5.3 s profiled over a prechecks and verification)
+        dwb = self._inertia_inv @ (pin.skew(self.body.inertia @ wb) @ wb)
         return np.concatenate([du, dwb])
 
     def _step(self, R: np.ndarray, wb: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
