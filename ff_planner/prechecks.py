@@ -295,8 +295,7 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
     times = _sweep_times(request, motion)
     start = times[0]
     _, rate = motion.spin_axis_and_rate
-    for t in times:
-        scene.place(motion, t)
+    for t in scene.place_along(motion, times):
         pin.computeDistances(m, d, geom, gdata, q0)
         worst = min(range(len(geom.collisionPairs)), key=lambda k: gdata.distanceResults[k].min_distance)
         depth = gdata.distanceResults[worst].min_distance

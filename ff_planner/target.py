@@ -421,11 +421,30 @@ class TargetMotion:
     def shape_placement(self, t: float) -> pin.SE3:
         """Placement (world) of the body's collision shape at t (see ``TargetBody.shape_rotation``)."""
         R, _ = self.rotation_and_rate(t)
-        return pin.SE3(R @ self.body.shape_rotation, self.com_position(t))
+        return self._shape_placement(R, t)
 
     def feature_placement(self, t: float) -> pin.SE3:
         """Placement (world) of the grasp feature's cylinder at t (``TargetBody.feature_geometry``)."""
         R, _ = self.rotation_and_rate(t)
+        return self._feature_placement(R, t)
+
+    def placements(self, times: np.ndarray) -> list[tuple[pin.SE3, pin.SE3 | None]]:
+        """(shape, feature) placements at each of ``times``, as ``shape_placement`` and
+        ``feature_placement`` give them (feature None without one), from one march
+        (``rotations_and_rates``): a tumbling target's collision checks ask for hundreds of
+        instants."""
+        Rs, _ = self.rotations_and_rates(np.asarray(times, dtype=float))
+        in_body = self.body.feature_geometry()[1] if self.body.has_feature else None
+        out: list[tuple[pin.SE3, pin.SE3 | None]] = []
+        for R, t in zip(Rs, times, strict=True):
+            body = pin.SE3(R, self.com_position(float(t)))
+            out.append((self._shape_placement(R, float(t)), None if in_body is None else body * in_body))
+        return out
+
+    def _shape_placement(self, R: np.ndarray, t: float) -> pin.SE3:
+        return pin.SE3(R @ self.body.shape_rotation, self.com_position(t))
+
+    def _feature_placement(self, R: np.ndarray, t: float) -> pin.SE3:
         return pin.SE3(R, self.com_position(t)) * self.body.feature_geometry()[1]
 
     # -- the grasp feature --------------------------------------------------------------------

@@ -425,8 +425,7 @@ def verify_plan(
     n_check = max(tol.collision_samples, math.ceil(ts[-1] / tol.collision_period_s) + 1)
     idx = np.unique(np.linspace(0, len(ts) - 1, n_check).round().astype(int))
     best = math.inf
-    for k in idx:
-        scene.place(target, ts[k])
+    for k, _t in zip(idx, scene.place_along(target, ts[idx]), strict=True):
         pin.computeDistances(m, d, geom, gdata, Q[k])
         for pair, res in zip(geom.collisionPairs, gdata.distanceResults, strict=True):
             if res.min_distance < best:

@@ -12,7 +12,7 @@ object but those of the body that holds the grasp frame (it is there to touch th
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +42,15 @@ class TargetCollision:
         self.model.geometryObjects[self.target_id].placement = motion.shape_placement(t)
         if self.feature_id is not None:
             self.model.geometryObjects[self.feature_id].placement = motion.feature_placement(t)
+
+    def place_along(self, motion: TargetMotion, times: Sequence[float] | np.ndarray) -> Iterator[float]:
+        """For each of ``times`` in turn: put the target's objects where ``motion`` has them
+        then, and yield that time (the placements from one march of the motion)."""
+        for t, (shape, feature) in zip(times, motion.placements(np.asarray(times, dtype=float)), strict=True):
+            self.model.geometryObjects[self.target_id].placement = shape
+            if self.feature_id is not None and feature is not None:
+                self.model.geometryObjects[self.feature_id].placement = feature
+            yield float(t)
 
     def is_target(self, i: int) -> bool:
         return i in (self.target_id, self.feature_id)
