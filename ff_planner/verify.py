@@ -260,10 +260,23 @@ def resimulate(
     steps = max(min_steps, math.ceil(tf / max_step_s))
     h = tf / steps
     tau = np.zeros(m.nv)
+    # RK4 asks for the torque at t, twice at t + h/2 and at t + h, which is the next step's t:
+    # each distinct time is evaluated once (the interpolants cost as much as the ABA)
+    # (every stage time is a whole number of half steps: that number is the key)
+    recent: dict[int, np.ndarray] = {}
+
+    def torque(t: float) -> np.ndarray:
+        key = round(2.0 * t / h)
+        hit = recent.get(key)
+        if hit is None:
+            if len(recent) >= 4:
+                recent.clear()
+            hit = recent[key] = np.asarray(tau_of_t(t), dtype=float)
+        return hit
 
     def rates(t: float, x: Configuration) -> np.ndarray:
         q, v = x
-        tau[nb:] = tau_of_t(t)
+        tau[nb:] = torque(t)
         return np.concatenate([v, pin.aba(m, d, q, v, tau)])
 
     def retract(x: Configuration, dx: np.ndarray) -> Configuration:
