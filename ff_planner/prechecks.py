@@ -268,7 +268,8 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
 
     # grasp speed and angular rate against what the rate limits allow
     v_max, w_max = tool_speed_bounds(chaser, request.limits(chaser).v_limit, float(np.linalg.norm(motion.angular_momentum())))
-    speed = min(float(np.linalg.norm(motion.grasp(t)[1])) for t in _contact_times(request))
+    contact_times = _contact_times(request)
+    speed = min(float(np.linalg.norm(motion.grasp(t)[1])) for t in contact_times)
     when = "at contact" if request.state_at_tf else "at every admissible contact time"
     if speed > v_max:
         out.append(
@@ -278,12 +279,14 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
                 f"the grasp frame moves at most {v_max:.3f} m/s",
             )
         )
-    _, rate = motion.spin_axis_and_rate
+    # |w| of a tumbling (triaxial) body changes along its motion: the slowest at any admissible
+    # contact time (as the speed above), for a steady or axisymmetric one |w(t_0)|
+    rate = min(float(np.linalg.norm(w)) for w in motion.rotations_and_rates(contact_times)[1])
     if rate > w_max:
         out.append(
             Finding(
                 "grasp rate",
-                f"the target spins at {math.degrees(rate):.1f} deg/s; with joint rates within their limits "
+                f"the target spins at {math.degrees(rate):.1f} deg/s {when}; with joint rates within their limits "
                 f"the grasp frame turns at most {math.degrees(w_max):.1f} deg/s",
             )
         )
