@@ -42,6 +42,7 @@ __all__ = [
     "quat_to_matrix",
     "matrix_to_quat",
     "inertia_problem",
+    "perpendicular_pair",
 ]
 
 TargetShape = Literal["box", "cylinder"]
@@ -79,9 +80,17 @@ def inertia_problem(inertia: np.ndarray) -> str | None:
     return None
 
 
-def _any_perpendicular(a: np.ndarray) -> np.ndarray:
-    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
-    return np.cross(helper, a)
+def perpendicular_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors perpendicular to the unit vector a and to each other; e2 = z when a
+    is in the x-y plane (the planar NLP's rows use e1, in the plane)."""
+    z = np.array([0.0, 0.0, 1.0])
+    if abs(a @ z) < 1e-9:
+        e1 = np.cross(z, a)
+        return e1 / np.linalg.norm(e1), z
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(a, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(a, e1)
 
 
 def quat_to_matrix(q_xyzw: np.ndarray) -> np.ndarray:
@@ -157,7 +166,7 @@ class TargetBody:
         axis, z = x cross y), for ``full``; x is made exactly perpendicular to y."""
         a = np.asarray(self.approach_axis_body, dtype=float)
         a = a / np.linalg.norm(a)
-        x = np.asarray(self.grasp_x_axis_body if self.grasp_x_axis_body is not None else _any_perpendicular(a), dtype=float)
+        x = np.asarray(self.grasp_x_axis_body if self.grasp_x_axis_body is not None else perpendicular_pair(a)[0], dtype=float)
         x = x / np.max(np.abs(x))  # scaled first: the norm of a huge (finite) vector overflows
         x = x - (x @ a) * a
         x = x / np.linalg.norm(x)

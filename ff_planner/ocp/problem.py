@@ -42,7 +42,7 @@ from ff_planner.model.robot import Chaser
 from ff_planner.ocp.collision import SMOOTH_MIN_SHARPNESS, ChaserCollisionModel, chaser_collision_model, smooth_min, superellipsoid_log
 from ff_planner.ocp.state import StateLayout
 from ff_planner.ocp.target_model import MotionParameters, motion_symbolic
-from ff_planner.target import TargetMotion
+from ff_planner.target import TargetMotion, perpendicular_pair
 
 __all__ = ["CaptureProblem", "TargetParameters", "OMEGA_EPS", "EQ6_EPS"]
 
@@ -122,7 +122,7 @@ class TargetParameters:
 
     def pack(self) -> np.ndarray:
         a = self.approach_axis_body / np.linalg.norm(self.approach_axis_body)
-        e1, e2 = _perpendicular_pair(a)
+        e1, e2 = perpendicular_pair(a)
         return np.concatenate(
             [
                 self.com_ref,
@@ -158,18 +158,6 @@ def _smooth_clamp(x: ca.SX, upper: ca.SX) -> ca.SX:
     lower = 0.5 * (x + ca.sqrt(x * x + e2))
     d = upper - lower
     return upper - 0.5 * (d + ca.sqrt(d * d + e2))
-
-
-def _perpendicular_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors perpendicular to a and to each other; e2 = z when a is in the x-y plane."""
-    z = np.array([0.0, 0.0, 1.0])
-    if abs(a @ z) < 1e-9:
-        e1 = np.cross(z, a)
-        return e1 / np.linalg.norm(e1), z
-    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(a, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(a, e1)
 
 
 @dataclass
