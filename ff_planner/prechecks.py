@@ -15,8 +15,12 @@ Surely infeasible:
     added up: a triangle-inequality bound, whatever the configuration). A grasp point farther
     than R_max from c at every admissible contact time cannot be reached;
   * collision at t_0 and the swept volume: the arm at rest at t_0 against the target's body
-    along its rotation over the planning window (one revolution at most), with coal: a
-    negative distance means the arm starts inside the volume the tumbling target sweeps;
+    along its rotation over the planning window (one revolution at most), with coal. An
+    overlap of depth delta at t - t_0 later is refused only if delta > v_max (t - t_0)
+    (v_max below bounds the speed of every point of the chaser): the arm could not leave in
+    time. For a state given at contact, only if that holds for every admissible t_f (t_0 =
+    -t_f). An arm that merely starts where the target will pass is left to the NLP, whose
+    clearance rows make it move;
   * grasp speed and rate: with joint rates |dphi_i| <= r_i (revolute arm), the grasp frame
     can neither move nor turn as fast as some grasp features do. Let Sigma = sum_i r_i, c the
     chaser's centre of mass (fixed: P = 0), L_c its conserved angular momentum about c
@@ -291,35 +295,51 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
             )
         )
 
-    # collision at t_0, and the volume the target sweeps while the arm is at rest there
+    # collision at t_0, and the volume the target sweeps while the arm is at rest there: an
+    # overlap of depth delta at time t after the start t_0 dooms the plan only if no point of
+    # the chaser can move delta by then (every point moves at most v_max, see the module text)
     scene = chaser.geometry.with_target(motion.body)
     geom = scene.model
     gdata = pin.GeometryData(geom)  # placements are re-read from ``geom`` at every update
     times = _sweep_times(request, motion)
-    start = times[0]
-    _, rate = motion.spin_axis_and_rate
+    depths: list[tuple[float, float, str, bool]] = []  # (t, depth, pair, involves the target)
     for t in scene.place_along(motion, times):
         pin.computeDistances(m, d, geom, gdata, q0)
         worst = min(range(len(geom.collisionPairs)), key=lambda k: gdata.distanceResults[k].min_distance)
-        depth = gdata.distanceResults[worst].min_distance
-        if depth < 0:
-            pair = geom.collisionPairs[worst]
-            names = f"{geom.geometryObjects[pair.first].name} / {geom.geometryObjects[pair.second].name}"
-            if not (scene.is_target(pair.first) or scene.is_target(pair.second)):
-                reason = f"the chaser at t_0 is in collision with itself: {names}, {100 * -depth:.1f} cm deep"
-            elif t == start and not request.state_at_tf:
-                reason = f"the chaser at t_0 is in collision: {names}, {100 * -depth:.1f} cm deep"
-            elif request.state_at_tf:
-                reason = (
-                    f"the arm at t_0 lies inside the volume the tumbling target sweeps before contact: {names} "
-                    f"overlap by {100 * -depth:.1f} cm with the target as it is {-t:.1f} s before contact"
-                )
-            else:
-                turned = math.degrees(rate * (t - start))
-                reason = (
-                    f"the arm at t_0 lies inside the volume the tumbling target sweeps: {names} overlap by "
-                    f"{100 * -depth:.1f} cm once the target has turned {turned:.0f} deg ({t - start:.1f} s later)"
-                )
-            out.append(Finding("swept volume", reason))
-            break
+        pair = geom.collisionPairs[worst]
+        names = f"{geom.geometryObjects[pair.first].name} / {geom.geometryObjects[pair.second].name}"
+        target_pair = scene.is_target(pair.first) or scene.is_target(pair.second)
+        depths.append((float(t), -float(gdata.distanceResults[worst].min_distance), names, target_pair))
+        if not target_pair and depths[-1][1] > 0:
+            out.append(Finding("swept volume", f"the chaser at t_0 is in collision with itself: {names}, {100 * depths[-1][1]:.1f} cm deep"))
+            return out
+    # the admissible starts: t_0 = 0, or t_0 = -t_f for every t_f when the state is at contact
+    starts = [t for t, *_ in depths if -request.tf_max_s - 1e-9 <= t <= -request.tf_min_s + 1e-9] if request.state_at_tf else [0.0]
+
+    # v_max bounds the grasp frame's speed, at most R_max from the centre of mass; a point of
+    # a link's surface can lie a little farther: twice the bound, to stay sure
+    v_point = 2.0 * v_max
+
+    def doom(t0: float) -> tuple[float, float, str] | None:
+        for t, depth, names, _ in depths:
+            if t >= t0 - 1e-9 and depth > v_point * (t - t0):
+                return t, depth, names
+        return None
+
+    dooms = [doom(t0) for t0 in starts]
+    if starts and all(x is not None for x in dooms):
+        t, depth, names = dooms[0]  # type: ignore[misc]
+        if not request.state_at_tf and t == 0.0:
+            reason = f"the chaser at t_0 is in collision: {names}, {100 * depth:.1f} cm deep"
+        elif request.state_at_tf:
+            reason = (
+                f"the arm at t_0 is in collision with the target for every admissible t_f: {names} overlap by "
+                f"{100 * depth:.1f} cm with the target as it is {-t:.1f} s before contact"
+            )
+        else:
+            reason = (
+                f"the arm at t_0 lies inside the volume the tumbling target sweeps: {names} overlap by {100 * depth:.1f} cm "
+                f"{t:.2f} s later, farther than any point of the chaser can move by then ({v_point:.2f} m/s at most)"
+            )
+        out.append(Finding("swept volume", reason))
     return out

@@ -82,8 +82,23 @@ def test_an_arm_inside_the_swept_volume_is_infeasible_at_once(tmp_path: Path) ->
     plan = json.loads((tmp_path / "p.json").read_text())
     assert plan["status"] == "infeasible" and plan["solve"]["iterations"] == 0
     (reason,) = plan["diagnosis"]
-    assert reason.startswith("swept volume:") and "inside the volume the tumbling target sweeps" in reason
+    # the arm at rest is inside the box whatever its turn: in collision at every start
+    assert reason.startswith("swept volume:") and "in collision with the target for every admissible t_f" in reason
     assert "swept volume" in proc.stdout
+
+
+def test_an_arm_the_target_sweeps_through_later_is_left_to_the_nlp(chaser, sc) -> None:
+    """0.5 m closer, the box's corners sweep through the arm at rest (2.7 cm deep) long after
+    some starts: the arm can move away first, so this is no proof of infeasibility (it was
+    refused as one before; measured: it plans, t_f 4.59 s, 0.26 m clear)."""
+    request = request_from_scenario(sc, chaser)
+    closer = dc.replace(request, target_state=dc.replace(request.target_state, com_position=np.array([0.3149, 4.7, 0.0])))
+    assert request.state_at_tf and infeasibility(chaser, closer) == []
+    from ff_planner.service import PlannerSettings, PlanningService
+
+    plan = PlanningService(chaser, PlannerSettings()).plan(closer)
+    assert plan.status == "solved", plan.status_text
+    assert plan.verification.min_clearance_m > 0.05
 
 
 def test_a_colliding_start_is_named(chaser, sc) -> None:
