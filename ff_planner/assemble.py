@@ -40,7 +40,7 @@ def solver_status(outcome: SolveOutcome) -> tuple[PlanStatus, str]:
                     return PlanStatus.CANCELLED, f"cancelled during the {step.method} ({step.objective_name}) step"
                 return PlanStatus.TIMEOUT, f"solver time limit reached in the {step.method} ({step.objective_name}) step"
             status = PlanStatus.INFEASIBLE if sol.status in IPOPT_INFEASIBLE else PlanStatus.NOT_CONVERGED
-            starts = f" from {step.starts} t_f guesses ({', '.join(f'{g:g}' for g in step.tf_guesses)} s)" if step.starts > 1 else ""
+            starts = f" from {step.starts} starts (t_f guesses {', '.join(f'{g:g}' for g in step.tf_guesses)} s)" if step.starts > 1 else ""
             return status, f"{step.method} ({step.objective_name}) step: IPOPT {sol.status} after {sol.iterations} iterations{starts}"
     if outcome.step2 is None:
         return PlanStatus.NOT_CONVERGED, "step 2 did not run"

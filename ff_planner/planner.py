@@ -1,9 +1,13 @@
 """The two-step solver pipeline of Jankovic & Kirchner, section 4.
 
-Step 1: min int tau^T tau on a coarse trapezoidal grid with relaxed tolerances, from a
-reaching guess (the arm moving smoothly to a configuration at the grasp feature at t_f, the
-base following from the conserved momentum: ``ff_planner.ocp.first_guess``) over a first t_f
-guess, the geometric mean of the t_f bounds (``default_tf_guess``).
+Step 1: min int tau^T tau on a coarse trapezoidal grid with relaxed tolerances, over a first
+t_f guess, the geometric mean of the t_f bounds (``default_tf_guess``), from a state guess
+(``ff_planner.ocp.first_guess``): for a free-flyer chaser the reaching guess (the arm moving
+smoothly to a configuration at the grasp feature at t_f, the base following from the
+conserved momentum), for the planar chaser the coasting one (measured: the reaching guess
+made step 1 infeasible for some phases of the paper's S/C target in the ROS tests, where
+coasting solves). If IPOPT reports step 1 infeasible, the other state guess is tried at the
+same t_f, then the chaser's own at the other t_f guesses.
 Step 2: the Bolza objective of Eq. 9 on the requested transcription (by default one
 Chebyshev-Lobatto segment of N nodes), warm-started from step 1 interpolated onto its nodes.
 A warm start (a previous solution's states and torques over time) replaces step 1; if step 2
@@ -381,10 +385,14 @@ class Planner:
             if first is None:
                 first = default_tf_guess(request.tf_min_s, request.tf_max_s)
             guesses = list(dict.fromkeys(float(np.clip(g, request.tf_min_s, request.tf_max_s)) for g in (first, *MULTI_START_TF_S)))
-            for n, tf0 in enumerate(guesses, start=1):
-                X1 = self.reaching_guess(x0, p_target, nlp1.transcription.tau, tf0)
-                step1 = run(nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, f"step 1 (t_f guess {tf0:g} s)")
-                step1 = dataclasses.replace(step1, starts=n, tf_guesses=tuple(guesses[:n]))
+            # the first t_f from both state guesses (the chaser's own first), then the others
+            kinds = ("coasting", "reaching") if layout.planar else ("reaching", "coasting")
+            starts = [(guesses[0], kinds[0]), (guesses[0], kinds[1])] + [(g, kinds[0]) for g in guesses[1:]]
+            for n, (tf0, kind) in enumerate(starts, start=1):
+                guess = self.coasting_guess if kind == "coasting" else self.reaching_guess
+                X1 = guess(x0, p_target, nlp1.transcription.tau, tf0)
+                step1 = run(nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, f"step 1 (t_f guess {tf0:g} s, {kind})")
+                step1 = dataclasses.replace(step1, starts=n, tf_guesses=tuple(g for g, _ in starts[:n]))
                 if step1.solution.success or step1.solution.status not in IPOPT_INFEASIBLE or stop():
                     break
             assert step1 is not None
