@@ -174,19 +174,12 @@ def test_active_collision_constraint(service, planner, base_input) -> None:
     # from the first t_f guess of 20 s: from the default (7.7 s) the optimum is a 7.25 s
     # approach that keeps clear of the target by more than the margin
     request = dc.replace(base_input, collision_margin_m=margin, tf_guess_s=20.0, target_body=dc.replace(base_input.target_body, feature_radius=0.0))
-    # From the reaching first guess (issue #12) the 11.75 s approach's plan file, replayed with
-    # linearly interpolated torques, overshoots joint_4's rate limit by 19.7 % near contact
-    # even at the finest sample spacing (measured); the solution itself re-simulates within
-    # the tolerances below. Only the file-replay checks may fail here: the collision
-    # constraint is what is under test.
-    from ff_planner.service import FILE_REPLAY_CHECKS
-
+    # (The planar chaser's step 1 starts from coasting. From the reaching guess, tried for it in
+    # issue #12, the same 11.75 s approach's plan file overshot joint_4's rate limit by 19.7 %
+    # under linear torques, measured: the check below caught it.)
     tolerances = dc.replace(VerifyTolerances.gross(), limit_relative=0.02)  # re-simulated rate: 1.44 % over
     plan = service.plan(request, tolerances=tolerances)
-    assert plan.solve.step2_status == "Solve_Succeeded", plan.status_text
-    failed = {c.name for c in plan.verification.checks if not c.passed}
-    assert failed <= FILE_REPLAY_CHECKS, failed
-    assert plan.final_errors.position_m <= 0.03 and plan.final_errors.velocity_mps <= 0.01
+    _assert_verified(plan, pos_tol=0.03, vel_tol=0.01, limit_tol=0.02)
     outcome = planner.solve(request, step2_nodes=plan.solve.nodes)  # to read the NLP's own clearances
     sol = outcome.final.solution
     assert sol.tf == pytest.approx(plan.tf, rel=1e-3)
