@@ -61,6 +61,17 @@ class Rig:
         assert beats, "no heartbeat"
         return beats[-1]
 
+    def heartbeat_saying(self, text: str, timeout_s: float = 10.0) -> DiagnosticStatus:
+        """The first lifecycle heartbeat whose message contains ``text`` (spinning until one
+        arrives): the periodic heartbeat can come after the one a transition published, so
+        the last one received need not be it (a CI run saw 'unconfigured; last plan: none')."""
+
+        def saying() -> list[DiagnosticStatus]:
+            return [s for s in self.statuses() if any(kv.key == "lifecycle" for kv in s.values) and text in s.message]
+
+        assert self.spin(lambda: bool(saying()), timeout_s), f"no heartbeat says {text!r}; the last: {self.last_heartbeat().message!r}"
+        return saying()[0]
+
     def set(self, **values: object) -> list:
         return self.node.set_parameters([Parameter(k, value=v) for k, v in values.items()])
 
@@ -136,9 +147,8 @@ def test_transitions_configure_activate_deactivate_cleanup_shutdown(rig: Rig) ->
 def test_a_bad_start_up_value_fails_configure_with_the_reason_and_can_be_fixed(rig: Rig) -> None:
     assert not rig.transition(Transition.TRANSITION_CONFIGURE)
     assert rig.state() == "unconfigured"
-    beat = rig.last_heartbeat()
+    beat = rig.heartbeat_saying("tf_min_s (50.0) must be < tf_max_s (10.0)")
     assert beat.level == DiagnosticStatus.ERROR
-    assert "tf_min_s (50.0) must be < tf_max_s (10.0)" in beat.message
     # fixed at run time (allowed while unconfigured), then configure succeeds
     assert all(r.successful for r in rig.set(tf_min_s=2.0))
     assert rig.transition(Transition.TRANSITION_CONFIGURE)
@@ -161,7 +171,7 @@ def test_a_bad_start_up_value_fails_configure_with_the_reason_and_can_be_fixed(r
 )
 def test_start_up_values_are_checked_like_changes(rig: Rig, reason: str) -> None:
     assert not rig.transition(Transition.TRANSITION_CONFIGURE)
-    assert reason in rig.last_heartbeat().message
+    assert reason in rig.heartbeat_saying(reason).message
 
 
 @pytest.mark.parametrize("rig", [{"tf_max_s": 30}], indirect=True)
