@@ -262,19 +262,20 @@ class Planner:
         )
 
     def coasting_guess(self, x0: np.ndarray, p: np.ndarray, tau_nodes: np.ndarray, tf: float) -> np.ndarray:
-        """States at tau_nodes * tf of the chaser coasting with zero torque, the arm at rest
+        """States at tau_nodes * tf of the chaser coasting with zero torque
         (``ff_planner.ocp.first_guess.coasting_states``)."""
         return coasting_states(self.problem, x0, p, tau_nodes * tf)
 
     def reaching_guess(self, x0: np.ndarray, p: np.ndarray, tau_nodes: np.ndarray, tf: float) -> np.ndarray:
         """States at tau_nodes * tf of the chaser whose arm moves smoothly to the grasp
-        feature at tf (``ff_planner.ocp.first_guess.reaching_states``): step 1's start.
+        feature at tf (``ff_planner.ocp.first_guess.reaching_states``): step 1's start for a
+        free-flyer chaser, the planar chaser's fallback.
 
         Measured against the coasting guess (20 step-1 nodes, default t_f guess 7.7 s):
-        vega_nutating_3d 60 step-1 iterations instead of 267; the Vega body of that scenario
+        vega_nutating_3d 29 step-1 iterations instead of 267; the Vega body of that scenario
         spinning flat (a file made for the measurement) solved from 7.7 s where coasting was
-        infeasible from 7.7, 5 and 10 s; the paper cases reach the same optima (t_f 7.199 s
-        and 5.026 s)."""
+        infeasible from 7.7, 5 and 10 s. For the planar chaser it made step 1 infeasible for
+        some phases of the paper's S/C target where coasting solves."""
         return reaching_states(self.problem, x0, p, tau_nodes * tf)
 
     # -- the pipeline -------------------------------------------------------------------------

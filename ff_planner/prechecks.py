@@ -302,26 +302,27 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
     geom = scene.model
     gdata = pin.GeometryData(geom)  # placements are re-read from ``geom`` at every update
     times = _sweep_times(request, motion)
-    depths: list[tuple[float, float, str, bool]] = []  # (t, depth, pair, involves the target)
+    depths: list[tuple[float, float, str]] = []  # (t, overlap depth of the worst pair, its names)
     for t in scene.place_along(motion, times):
         pin.computeDistances(m, d, geom, gdata, q0)
         worst = min(range(len(geom.collisionPairs)), key=lambda k: gdata.distanceResults[k].min_distance)
         pair = geom.collisionPairs[worst]
         names = f"{geom.geometryObjects[pair.first].name} / {geom.geometryObjects[pair.second].name}"
         target_pair = scene.is_target(pair.first) or scene.is_target(pair.second)
-        depths.append((float(t), -float(gdata.distanceResults[worst].min_distance), names, target_pair))
-        if not target_pair and depths[-1][1] > 0:
-            out.append(Finding("swept volume", f"the chaser at t_0 is in collision with itself: {names}, {100 * depths[-1][1]:.1f} cm deep"))
+        depth = -float(gdata.distanceResults[worst].min_distance)
+        if not target_pair and depth > 0:
+            out.append(Finding("swept volume", f"the chaser at t_0 is in collision with itself: {names}, {100 * depth:.1f} cm deep"))
             return out
+        depths.append((float(t), depth, names))
     # the admissible starts: t_0 = 0, or t_0 = -t_f for every t_f when the state is at contact
-    starts = [t for t, *_ in depths if -request.tf_max_s - 1e-9 <= t <= -request.tf_min_s + 1e-9] if request.state_at_tf else [0.0]
+    starts = [t for t, _, _ in depths if -request.tf_max_s - 1e-9 <= t <= -request.tf_min_s + 1e-9] if request.state_at_tf else [0.0]
 
     # v_max bounds the grasp frame's speed, at most R_max from the centre of mass; a point of
     # a link's surface can lie a little farther: twice the bound, to stay sure
     v_point = 2.0 * v_max
 
     def doom(t0: float) -> tuple[float, float, str] | None:
-        for t, depth, names, _ in depths:
+        for t, depth, names in depths:
             if t >= t0 - 1e-9 and depth > v_point * (t - t0):
                 return t, depth, names
         return None

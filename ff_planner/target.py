@@ -435,7 +435,7 @@ class TargetMotion:
     def feature_placement(self, t: float) -> pin.SE3:
         """Placement (world) of the grasp feature's cylinder at t (``TargetBody.feature_geometry``)."""
         R, _ = self.rotation_and_rate(t)
-        return self._feature_placement(R, t)
+        return self._feature_placement(R, t, self.body.feature_geometry()[1])
 
     def placements(self, times: np.ndarray) -> list[tuple[pin.SE3, pin.SE3 | None]]:
         """(shape, feature) placements at each of ``times``, as ``shape_placement`` and
@@ -446,15 +446,17 @@ class TargetMotion:
         in_body = self.body.feature_geometry()[1] if self.body.has_feature else None
         out: list[tuple[pin.SE3, pin.SE3 | None]] = []
         for R, t in zip(Rs, times, strict=True):
-            body = pin.SE3(R, self.com_position(float(t)))
-            out.append((self._shape_placement(R, float(t)), None if in_body is None else body * in_body))
+            feature = None if in_body is None else self._feature_placement(R, float(t), in_body)
+            out.append((self._shape_placement(R, float(t)), feature))
         return out
 
     def _shape_placement(self, R: np.ndarray, t: float) -> pin.SE3:
         return pin.SE3(R @ self.body.shape_rotation, self.com_position(t))
 
-    def _feature_placement(self, R: np.ndarray, t: float) -> pin.SE3:
-        return pin.SE3(R, self.com_position(t)) * self.body.feature_geometry()[1]
+    def _feature_placement(self, R: np.ndarray, t: float, in_body: pin.SE3) -> pin.SE3:
+        """The feature's placement at t for body rotation R, from its placement in the body
+        frame (``TargetBody.feature_geometry``, built once by ``placements``)."""
+        return pin.SE3(R, self.com_position(t)) * in_body
 
     # -- the grasp feature --------------------------------------------------------------------
     def grasp(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -101,18 +101,32 @@ def _steppers(problem: CaptureProblem) -> tuple[ca.Function, ca.Function]:
     return base, whole
 
 
+_MARCHES: dict[tuple[int, str, int], tuple[CaptureProblem, ca.Function]] = {}
+
+
+def _marcher(problem: CaptureProblem, which: str, n: int) -> ca.Function:
+    """The ``which`` ("base" or "whole") RK4 step mapped over n steps (``mapaccum``), built
+    once per (problem, n): a request only calls it."""
+    held = _MARCHES.get((id(problem), which, n))
+    if held is not None and held[0] is problem:
+        return held[1]
+    base, whole = _steppers(problem)
+    march = (base if which == "base" else whole).mapaccum(f"guess_{which}_march", n)
+    _MARCHES[(id(problem), which, n)] = (problem, march)
+    return march
+
+
 def _march(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.ndarray, arm: ArmPath) -> np.ndarray:
     """States at ``times`` (from 0) of the base driven by the arm path ``arm``: RK4 on the
     base rows of the dynamics (the first column is x0, which the NLP fixes)."""
     nb = problem.layout.n_base_s
-    base, _ = _steppers(problem)
     starts, lengths, ends = _step_grid(times)
     n = len(starts)
 
     def arm_at(ts: np.ndarray) -> np.ndarray:
         return np.array([np.concatenate(arm(float(t))) for t in ts]).T
 
-    march = base.mapaccum("guess_base_march", n)
+    march = _marcher(problem, "base", n)
     P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
     Y = np.asarray(
         march(x0[:nb], arm_at(starts), arm_at(starts + lengths / 2), arm_at(starts + lengths), lengths.reshape(1, -1), P).full()
@@ -127,11 +141,10 @@ def _march(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.nda
 def coasting_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.ndarray) -> np.ndarray:
     """States (nx x len(times)) of the chaser coasting from x0 with zero torque (the whole
     state integrated: an arm moving at t = 0 moves on)."""
-    _, whole = _steppers(problem)
     starts, lengths, ends = _step_grid(times)
     n = len(starts)
     P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
-    Y = np.asarray(whole.mapaccum("guess_whole_march", n)(x0, lengths.reshape(1, -1), P).full())
+    Y = np.asarray(_marcher(problem, "whole", n)(x0, lengths.reshape(1, -1), P).full())
     X = np.zeros((len(x0), len(times)))
     X[:, 0] = x0
     X[:, 1:] = Y[:, ends]
