@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -42,6 +43,8 @@ PAPER_Q_ARM0_DEG = (-60.0, 45.0, 45.0, -30.0)
 # The paper's generic S/C target: Izz 579.28 kg m^2 in a flat spin of -5 deg/s about z.
 PAPER_SC_TARGET_IZZ = 579.28
 PAPER_TARGET_RATE_DEG_S = -5.0
+MAX_CLI_WINDOW_S = 3600.0
+"""Largest ``plan --window-s``, s (the search itself stops after one target revolution)."""
 
 
 def _add_model_args(p: argparse.ArgumentParser) -> None:
@@ -172,6 +175,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError(f"--nodes must be >= 4, got {args.nodes}")
     if args.sample_period is not None and not (0 < args.sample_period <= 1.0):
         raise UsageError(f"--sample-period must be in (0, 1] s, got {args.sample_period}")
+    if not (math.isfinite(args.window_s) and 0 <= args.window_s <= MAX_CLI_WINDOW_S):
+        raise UsageError(f"--window-s must be in [0, {MAX_CLI_WINDOW_S:g}] s, got {args.window_s}")
     say(f"scenario {scenario.name}: {scenario.description}")
     chaser = load_chaser(scenario.chaser.urdf, scenario.chaser.root_joint, scenario.chaser.grasp_frame)
     settings = PlannerSettings(
@@ -184,7 +189,14 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     request = request_from_scenario(scenario, chaser)
     if args.sample_period is not None:
         request = dataclasses.replace(request, sample_period_s=args.sample_period)
-    plan = service.plan(request, name=scenario.name)
+    if args.window_s > 0:
+        from ff_planner.window import window_horizon_s
+
+        horizon = window_horizon_s(request, args.window_s)
+        say(f"capture window: the earliest start within {horizon:.1f} s of the scenario's state time (--window-s {args.window_s:g})")
+        plan = service.plan_window(request, horizon_s=horizon, name=scenario.name)
+    else:
+        plan = service.plan(request, name=scenario.name)
     plan.save(args.output)
     say(f"wrote {args.output}")
     if args.plot:
@@ -198,6 +210,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         for reason in plan.diagnosis:
             print(f"diagnosis     : {reason}")
         return 3
+    if plan.window is not None:
+        print(f"start         : {plan.start_offset_s:.2f} s after the scenario's state time (capture window)")
     print(f"t_f           : {plan.tf:.2f} s")
     print(f"|L_b(t_f)|    : {e.L_b_tf_norm:.3f} N m s = {100 * e.L_b_tf_ratio:.2f} % of |L_t|; Eq. 6 {'holds' if e.eq6_satisfied else 'fails'}")
     print(f"peak torques  : {np.round(e.peak_torque_nm, 2).tolist()} N m")
@@ -350,6 +364,13 @@ def build_parser() -> argparse.ArgumentParser:
     p_plan.add_argument("--nodes", type=int, help="step-2 nodes (default: the scenario's)")
     p_plan.add_argument(
         "--sample-period", type=float, help="largest spacing of the plan file's samples, s (default: the scenario's, 0.01)"
+    )
+    p_plan.add_argument(
+        "--window-s",
+        type=float,
+        default=0.0,
+        help="search the earliest capture start within this many seconds of the scenario's state time (at most one target "
+        "revolution; needs target.state_time: t0); 0: plan the given start only (default)",
     )
     p_plan.add_argument("--verbose", action="store_true", help="show IPOPT's iteration log")
     p_plan.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

@@ -349,6 +349,13 @@ class Plan:
     """The request's ``sample_period_s``, s (NaN, written null, in files written before it
     was recorded). The samples are at most this far apart, closer where the file needed
     denser samples to replay (``PlanningService.plan``): see ``sample_period_s``."""
+    start_offset_s: float = 0.0
+    """Where the manoeuvre's start (t = 0 of the plan) falls, s after the request's state
+    time: 0 unless a capture window was searched (``PlanningService.plan_window``). The
+    plan's target and chaser states are at the start."""
+    window: dict[str, Any] | None = None
+    """The window search that found (or did not find) this plan: earliest start, horizon,
+    the screened bands and the attempts (``ff_planner.window``); None when none ran."""
 
     @property
     def solved(self) -> bool:
@@ -425,6 +432,7 @@ class Plan:
             "joint_names": list(self.joint_names),
             "sample_period_s": self.sample_period_s,
             "requested_sample_period_s": self.requested_sample_period_s,
+            "start_offset_s": self.start_offset_s,
         }
         out.update({k: _arr(getattr(self, k)) for k in _SERIES})
         out.update(
@@ -440,6 +448,8 @@ class Plan:
             out["chaser_start"] = self.chaser_start.to_dict()
         if self.diagnosis:
             out["diagnosis"] = list(self.diagnosis)
+        if self.window is not None:
+            out["window"] = self.window
         return out
 
     @classmethod
@@ -468,6 +478,8 @@ class Plan:
                 chaser_start=ChaserStart.from_dict(data["chaser_start"]) if "chaser_start" in data else None,
                 # ``sample_period_s`` is the spacing of ``t``; older files lack both
                 requested_sample_period_s=_num(data.get("requested_sample_period_s")),
+                start_offset_s=float(data.get("start_offset_s", 0.0)),
+                window=dict(data["window"]) if isinstance(data.get("window"), dict) else None,
             )
         except KeyError as exc:
             raise FFPlannerError(f"{source}: missing key {exc.args[0]!r}") from exc

@@ -320,6 +320,7 @@ class Planner:
         should_stop: Callable[[], bool] | None = None,
         step2_nodes: int | None = None,
         progress: ProgressClock | None = None,
+        max_starts: int | None = None,
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -334,9 +335,16 @@ class Planner:
             step2_nodes: step 2 on this many nodes instead of the settings' (its NLP is built
                 once and kept): the service's refinement of a plan that does not re-simulate.
             progress: told each step's start and each of its iterations (``ff_planner.progress``).
+            max_starts: at most this many step-1 starts when IPOPT reports infeasibility
+                (default: all of the module text's; a window search, which tries other
+                starts of the manoeuvre instead, bounds it).
         """
+        if max_starts is not None and max_starts < 1:
+            raise RequestError(f"max_starts must be >= 1, got {max_starts}")
         with self._lock:
-            return self._solve(request, tf_guess, time_limit_s, warm_start, should_stop, step2_nodes, progress or ProgressClock(None))
+            return self._solve(
+                request, tf_guess, time_limit_s, warm_start, should_stop, step2_nodes, progress or ProgressClock(None), max_starts
+            )
 
     def _solve(
         self,
@@ -347,6 +355,7 @@ class Planner:
         should_stop: Callable[[], bool] | None,
         step2_nodes: int | None,
         progress: ProgressClock,
+        max_starts: int | None = None,
     ) -> SolveOutcome:
         settings = self.settings
         key2 = settings.step2_key if step2_nodes is None else settings.step2_key._replace(nodes=step2_nodes)
@@ -389,6 +398,7 @@ class Planner:
             # the first t_f from both state guesses (the chaser's own first), then the others
             kinds = ("coasting", "reaching") if layout.planar else ("reaching", "coasting")
             starts = [(guesses[0], kinds[0]), (guesses[0], kinds[1])] + [(g, kinds[0]) for g in guesses[1:]]
+            starts = starts[:max_starts]
             for n, (tf0, kind) in enumerate(starts, start=1):
                 guess = self.coasting_guess if kind == "coasting" else self.reaching_guess
                 X1 = guess(x0, p_target, nlp1.transcription.tau, tf0)

@@ -30,7 +30,7 @@ from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
 from ff_planner.ocp.nlp_cache import NLPCache
 from ff_planner.plan import Plan
-from ff_planner.planner import Planner, SolveOutcome, Trajectory
+from ff_planner.planner import Planner, SolveOutcome, Trajectory, default_tf_guess
 from ff_planner.prechecks import check_plane, infeasibility, plane_projection
 from ff_planner.progress import ProgressClock, ProgressSink
 from ff_planner.request import CaptureRequest
@@ -38,6 +38,7 @@ from ff_planner.sampling import Samples, sample_count, sample_solution, solution
 from ff_planner.settings import METHODS, NLPKey, PlannerSettings
 from ff_planner.status import PlanStatus
 from ff_planner.verify import Verification, VerifyTolerances, verify_plan
+from ff_planner.window import MAX_WINDOW_S, RETRY_STEP_S, ChaserCoast, request_at, screen_starts
 
 __all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "MIN_SAMPLE_PERIOD_S"]
 
@@ -73,6 +74,14 @@ dynamics (re-simulation) or overshoots a limit between its nodes."""
 REFINE_FACTOR = 1.5
 MAX_REFINED_NODES = 60
 """Step 2 is re-solved on up to this many nodes when the solution checks fail."""
+MAX_WINDOW_ATTEMPTS = 6
+"""A window search solves at most this many starts (``plan_window``)."""
+WINDOW_STEP1_STARTS = 2
+"""Step 1's starts per attempted start of a window search: the chaser's own state guess and
+the other one, at the start's t_f guess (a later start is the search's next try)."""
+FINISH_MARGIN_S = 0.8
+"""A live plan's solve is stopped this long before its start: sampling, verification and
+sending take about this (``plan_window``), s."""
 
 
 @dataclass(frozen=True)
@@ -215,6 +224,7 @@ class PlanningService:
         should_stop: Callable[[], bool] | None = None,
         progress: ProgressSink | None = None,
         max_refined_nodes: int = MAX_REFINED_NODES,
+        max_starts: int | None = None,
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -231,6 +241,7 @@ class PlanningService:
             progress: told each stage and each solver iteration (``ff_planner.progress``).
             max_refined_nodes: the refinement below goes up to this many nodes (at most the
                 settings' nodes: a solution that does not verify is answered as it is).
+            max_starts: bounds step 1's multi-start (``Planner.solve``).
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -277,11 +288,141 @@ class PlanningService:
                     token.set()
             try:
                 return self._solve_and_verify(
-                    request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes
+                    request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes, max_starts
                 )
             finally:
                 with self._run_lock:
                     self._running = None
+
+    def plan_window(
+        self,
+        request: CaptureRequest,
+        *,
+        earliest_start_s: float = 0.0,
+        horizon_s: float = MAX_WINDOW_S,
+        name: str = "request",
+        clock: Callable[[], float] | None = None,
+        lead_s: float = 0.0,
+        finish_s: float = FINISH_MARGIN_S,
+        time_limit_s: float | None = None,
+        max_attempts: int = MAX_WINDOW_ATTEMPTS,
+        warm_start: Plan | None = None,
+        tolerances: VerifyTolerances | None = None,
+        should_stop: Callable[[], bool] | None = None,
+        progress: ProgressSink | None = None,
+        max_refined_nodes: int = MAX_REFINED_NODES,
+    ) -> Plan:
+        """Plan the capture with the earliest start in a window (``ff_planner.window``).
+
+        Starts s in [max(earliest_start_s, clock() + lead_s), that + horizon_s] (s after the
+        request's state time; the request's target state must be at t_0) are screened, then
+        the promising ones are solved in start order until one verifies. The plan's
+        ``start_offset_s`` says where its start fell; its target and chaser states are at
+        that start (``Plan.window`` records the search).
+
+        Args:
+            clock: the current time on the request's time base (s after its state time), for
+                a live request; None: offline, every start is admissible. With a clock, an
+                attempt at s is begun only if clock() + lead_s <= s, and stopped as soon as
+                clock() > s - finish_s (it could no longer be sampled, verified and sent
+                before its start): the search then goes on with a later start.
+            lead_s: how long a plan is expected to take (the node's latency allowance), s.
+            finish_s: time kept for sampling, verification and sending after the solve, s.
+            time_limit_s: wall-time limit of the whole search's solves (then ``timeout``).
+            max_attempts: at most this many starts are solved.
+            warm_start: a previous plan of this capture, to start the first attempt's step 2.
+
+        Returns a solved plan, or (no start verified) the last attempt's plan (``late`` if
+        every attempt ran out of time before its start, else ``infeasible``) whose text and
+        diagnosis name the reason per band of screened starts and per attempt.
+        """
+        if not (math.isfinite(horizon_s) and horizon_s >= 0):
+            raise RequestError(f"window: horizon_s must be finite and >= 0 s, got {horizon_s}")
+        if max_attempts < 1:
+            raise RequestError(f"window: max_attempts must be >= 1, got {max_attempts}")
+        now = (lambda: 0.0) if clock is None else clock
+        begun = time.monotonic()
+        first = max(float(earliest_start_s), now() + lead_s if clock is not None else 0.0, 0.0)
+        max_lead = request.tf_guess_s if request.tf_guess_s is not None else default_tf_guess(request.tf_min_s, request.tf_max_s)
+        screen = screen_starts(self.chaser, request, first, horizon_s, max_lead_s=max_lead)
+        coast = ChaserCoast(self.chaser, request)
+        record: dict[str, object] = {
+            "earliest_start_s": first,
+            "horizon_s": float(horizon_s),
+            "screened_starts": len(screen.starts),
+            "start_step_s": screen.starts[1].offset_s - screen.starts[0].offset_s if len(screen.starts) > 1 else 0.0,
+            "screen": screen.describe(),
+            "screen_s": time.monotonic() - begun,
+            "attempts": [],
+        }
+        attempts: list[dict[str, object]] = record["attempts"]  # type: ignore[assignment]
+        self._say(f"window: starts {first:.1f}-{first + horizon_s:.1f} s screened in {record['screen_s']:.2f} s: {screen.describe()}")
+        last_plan: Plan | None = None
+        warm = warm_start
+        next_allowed = -math.inf
+        all_late = True
+        for cand in screen.promising:
+            if len(attempts) >= max_attempts or (should_stop is not None and should_stop()):
+                break
+            s = cand.offset_s
+            if s < next_allowed or (clock is not None and now() + lead_s > s):
+                continue
+            left = None if time_limit_s is None else time_limit_s - (time.monotonic() - begun)
+            if left is not None and left <= 0:
+                break
+            at_start = request_at(request, s, coast.at(s), coast.assumed)
+            at_start = dataclasses.replace(at_start, tf_guess_s=cand.tf_guess_s(request.tf_min_s, request.tf_max_s))
+            late = threading.Event()
+
+            def stop(s: float = s, late: threading.Event = late) -> bool:
+                if should_stop is not None and should_stop():
+                    return True
+                if clock is not None and now() > s - finish_s:
+                    late.set()
+                    return True
+                return False
+
+            self._say(f"window: trying the start at {s:.2f} s (t_f guess {at_start.tf_guess_s:.2f} s)")
+            plan = self.plan(
+                at_start,
+                name=name,
+                time_limit_s=left,
+                warm_start=warm,
+                tolerances=tolerances,
+                should_stop=stop,
+                progress=progress,
+                max_refined_nodes=max_refined_nodes,
+                max_starts=WINDOW_STEP1_STARTS,
+            )
+            if clock is not None and plan.solved and now() > s - finish_s / 2:
+                late.set()  # solved, but too near its start to be sent in time
+            status = PlanStatus.LATE if late.is_set() else plan.status
+            text = f"could no longer be ready before its start ({plan.status_text})" if late.is_set() else plan.status_text
+            attempts.append({"start_offset_s": s, "status": str(status), "text": text, "tf_guess_s": at_start.tf_guess_s})
+            plan = dataclasses.replace(plan, start_offset_s=s, window=record)
+            if plan.solved and not late.is_set():
+                self._say(f"window: the start at {s:.2f} s verified (t_f {plan.tf:.2f} s)")
+                return plan
+            if plan.status is PlanStatus.CANCELLED and not late.is_set():
+                return plan  # the caller's stop or cancel: answer at once
+            all_late = all_late and late.is_set()
+            last_plan = plan
+            # a converged step 2 that did not verify is a good start for the next start
+            warm = plan if plan.status is PlanStatus.VERIFICATION_FAILED else None
+            next_allowed = s + RETRY_STEP_S
+        tried = "; ".join(f"start {a['start_offset_s']:.2f} s: {a['status']}" for a in attempts)
+        text = f"no verified capture for starts {first:.1f}-{first + horizon_s:.1f} s: {screen.describe()}" + (
+            f"; solved starts: {tried}" if tried else ""
+        )
+        status = PlanStatus.LATE if attempts and all_late else PlanStatus.INFEASIBLE
+        self._say(f"window: {text}")
+        diagnosis = [f"screen: {screen.describe()}"] + [f"start {a['start_offset_s']:.2f} s: {a['status']}: {a['text']}" for a in attempts]
+        if last_plan is not None:
+            diagnosis += last_plan.diagnosis
+            return dataclasses.replace(last_plan, status=status, status_text=text, diagnosis=diagnosis)
+        at_first = request_at(request, first, coast.at(first), coast.assumed)
+        plan = unsolved_plan(self.chaser, at_first, status, text, diagnosis, name)
+        return dataclasses.replace(plan, start_offset_s=first, window=record)
 
     def _solve_and_verify(
         self,
@@ -293,6 +434,7 @@ class PlanningService:
         token: _StopToken,
         clock: ProgressClock,
         max_refined_nodes: int = MAX_REFINED_NODES,
+        max_starts: int | None = None,
     ) -> Plan:
         planner = self._planner
         start = time.monotonic()
@@ -300,7 +442,9 @@ class PlanningService:
         earlier: list[Plan] = []
         while True:
             left = None if time_limit_s is None else max(0.0, time_limit_s - (time.monotonic() - start))
-            outcome = planner.solve(request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes, progress=clock)
+            outcome = planner.solve(
+                request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes, progress=clock, max_starts=max_starts
+            )
             if token.is_set():
                 # cancelled: answer at once, without sampling or verifying what was stopped
                 return self._cancelled(request, name, outcome)

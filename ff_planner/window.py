@@ -1,0 +1,309 @@
+"""Capture windows: the earliest start at which a capture can be planned (issue #22).
+
+A tumbling target's grasp point is within the chaser's reach during a small part of each
+revolution. A request describes the target and the chaser at its state time (t = 0 of the
+request); a *start offset* s >= 0 is a candidate manoeuvre start s seconds later:
+
+* the target moved on torque-free (``TargetMotion.retimed``);
+* the chaser moved on as momentum conservation moves it with its arm held
+  (``ff_planner.chaser_state.propagate``): the measured chaser (``request.v0`` given) from its
+  state at t = 0; the assumed chaser (``v0`` None: arm at rest, base pre-loaded with -L_t at
+  t = 0, Eq. 12) coasting rigidly with that pre-load.
+
+``screen_starts`` checks every candidate on a grid with bounds that cost microseconds per
+start, computed once on a grid of contact times (``CONTACT_STEP_S``) over the whole window:
+
+* reach: the grasp point g(t) at a contact time t in [s + tf_min, s + tf_max] within
+  R_max (``ff_planner.prechecks.reach_bound``) of the chaser's centre of mass
+  c(t) = c(0) + t P / M (P: the chaser's linear momentum, M its mass);
+* grasp speed and rate: |dg/dt| and |w_t| at that contact time within what the joint rate
+  limits allow (``ff_planner.prechecks.tool_speed_bounds``);
+* the aim: in the first run of contact times that pass, the one at which the grasp point is
+  nearest the chaser's centre of mass (deepest inside the bound); the lead l(s) = aim - s.
+  A start whose lead exceeds ``max_lead_s`` would spend most of its manoeuvre waiting for
+  the grasp point, which a later start reaches with a shorter one: such starts are "early"
+  and left to the later ones (a documented choice: the search finds the earliest start
+  whose manoeuvre is not mostly a wait).
+
+The starts that pass are solved in start order (``PlanningService.plan_window``), each
+after the full prechecks of its own request (collision at the start and the swept volume,
+``ff_planner.prechecks.infeasibility``), from a t_f guess that reaches the first contact in
+reach at its aim (``StartScreen.tf_guess_s``), with a bounded multi-start, warm-started from the step 2
+of the attempt before when it converged; an attempt that fails moves the next one on by at
+least ``RETRY_STEP_S``. Where no start passes, the answer names the reason per band of
+starts (``WindowScreen.bands``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ff_planner.chaser_state import ChaserState, momentum_of, propagate
+from ff_planner.errors import RequestError
+from ff_planner.model.robot import Chaser
+from ff_planner.momentum import preload_base_velocity
+from ff_planner.prechecks import reach_bound, tool_speed_bounds
+from ff_planner.request import CaptureRequest
+
+__all__ = [
+    "StartScreen",
+    "WindowScreen",
+    "ChaserCoast",
+    "screen_starts",
+    "request_at",
+    "start_grid_step",
+    "revolution_s",
+    "window_horizon_s",
+    "CONTACT_STEP_S",
+    "MAX_START_STEP_S",
+    "START_STEP_DEG",
+    "RETRY_STEP_S",
+    "MAX_WINDOW_S",
+]
+
+CONTACT_STEP_S = 0.05
+"""Spacing of the contact times at which the screening bounds are evaluated, s."""
+MAX_START_STEP_S = 0.5
+"""Largest spacing of the screened starts, s."""
+START_STEP_DEG = 2.0
+"""The target turns at most this much between two screened starts, deg."""
+RETRY_STEP_S = 1.0
+"""After a failed attempt, the next attempted start is at least this much later, s."""
+MAX_WINDOW_S = 120.0
+"""The longest window the node searches by default (one revolution of a 3 deg/s spin), s."""
+
+ReasonName = str
+"""One of: "ok", "out of reach", "grasp speed", "grasp rate", "early"."""
+
+
+@dataclass(frozen=True)
+class StartScreen:
+    """One screened start.
+
+    Attributes:
+        offset_s: the start, s after the request's state time.
+        reason: "ok" (worth solving), or why not: "out of reach" (no admissible contact time
+            has the grasp point within R_max), "grasp speed" / "grasp rate" (in reach only
+            where the grasp feature moves or turns faster than the grasp frame can),
+            "early" (the first contact in reach is more than ``max_lead_s`` after the start).
+        lead_s: time from the start to the aim: the admissible contact time, in the first
+            run of them within the start's t_f bounds, at which the grasp point is nearest
+            the chaser's centre of mass (deepest inside the reach bound), s (inf if none).
+        first_contact_s: time from the start to the first admissible contact time, s.
+        distance_m: the grasp point's distance from the centre of mass at the aim, m.
+    """
+
+    offset_s: float
+    reason: ReasonName
+    lead_s: float
+    first_contact_s: float
+    distance_m: float
+
+    @property
+    def promising(self) -> bool:
+        return self.reason == "ok"
+
+    def tf_guess_s(self, tf_min_s: float, tf_max_s: float) -> float:
+        """A first t_f for this start: contact at the aim (``lead_s``), clipped to the
+        bounds, s. (For the paper's S/C case the aim is 7.7-8.0 s after the paper's start,
+        where the nozzle also points at the chaser within 5 deg; its optimum has t_f 7.2 s.)"""
+        if not math.isfinite(self.lead_s):
+            return float(tf_min_s)
+        return float(np.clip(self.lead_s, tf_min_s, tf_max_s))
+
+
+@dataclass(frozen=True)
+class WindowScreen:
+    """The screened starts of one window search, in start order."""
+
+    starts: tuple[StartScreen, ...]
+    reach_m: float
+    """R_max, m."""
+    grasp_speed_bound_mps: float
+    grasp_rate_bound_rad_s: float
+
+    @property
+    def promising(self) -> list[StartScreen]:
+        return [s for s in self.starts if s.promising]
+
+    def bands(self) -> list[tuple[str, float, float]]:
+        """(reason, first start, last start) of each run of starts with the same reason, s."""
+        out: list[tuple[str, float, float]] = []
+        for s in self.starts:
+            if out and out[-1][0] == s.reason:
+                out[-1] = (s.reason, out[-1][1], s.offset_s)
+            else:
+                out.append((s.reason, s.offset_s, s.offset_s))
+        return out
+
+    def describe(self) -> str:
+        """The bands in words, e.g. "out of reach for starts 8-64 s; grasp rate 64-70 s"."""
+        words = {
+            "ok": "worth solving",
+            "out of reach": "out of reach",
+            "grasp speed": "the grasp point too fast for the joint rate limits",
+            "grasp rate": "the target turning too fast for the joint rate limits",
+            "early": "the grasp point in reach only later in the manoeuvre (a later start reaches it)",
+        }
+        parts = []
+        for reason, a, b in self.bands():
+            span = f"{a:.1f} s" if a == b else f"{a:.1f}-{b:.1f} s"
+            parts.append(f"{words.get(reason, reason)} for starts {span}")
+        return "; ".join(parts)
+
+
+def revolution_s(request: CaptureRequest) -> float:
+    """One revolution of the target at its angular rate at the request's state time, s (inf
+    for a target at rest)."""
+    rate = float(np.linalg.norm(np.asarray(request.target_state.angular_velocity, dtype=float)))
+    return 2.0 * math.pi / rate if rate > 0 else math.inf
+
+
+def window_horizon_s(request: CaptureRequest, window_s: float) -> float:
+    """The search horizon for a requested window: ``window_s``, and no longer than one
+    target revolution (the geometry repeats), s."""
+    return float(min(window_s, revolution_s(request)))
+
+
+def start_grid_step(request: CaptureRequest) -> float:
+    """The spacing of the screened starts: the target turns at most ``START_STEP_DEG``
+    between two, and at most ``MAX_START_STEP_S``, s."""
+    rate = float(np.linalg.norm(np.asarray(request.target_state.angular_velocity, dtype=float)))
+    if rate <= 0:
+        return MAX_START_STEP_S
+    return float(min(MAX_START_STEP_S, math.radians(START_STEP_DEG) / rate))
+
+
+class ChaserCoast:
+    """The chaser's state at start offsets s >= 0, marched forward from the request's state
+    at t = 0 (queries in increasing order propagate only the difference; an earlier query
+    propagates from t = 0 again)."""
+
+    def __init__(self, chaser: Chaser, request: CaptureRequest) -> None:
+        self.chaser = chaser
+        self.assumed = request.v0 is None
+        if self.assumed:
+            v0 = preload_base_velocity(chaser, request.q0, request.target_motion.angular_momentum())
+        else:
+            v0 = np.asarray(request.v0, dtype=float)
+        self._origin = ChaserState.checked(chaser, 0.0, request.q0, v0, "the request's chaser state")
+        self._last = self._origin
+
+    def at(self, offset_s: float) -> ChaserState:
+        """The chaser ``offset_s`` after the request's state time (stamp = offset_s)."""
+        if not (math.isfinite(offset_s) and offset_s >= 0):
+            raise RequestError(f"a start offset must be finite and >= 0 s, got {offset_s}")
+        base = self._last if self._last.stamp_s <= offset_s else self._origin
+        state = propagate(self.chaser, base, offset_s - base.stamp_s)
+        self._last = state
+        return state
+
+    def momentum(self) -> np.ndarray:
+        """h = (P, L), conserved over the wait."""
+        return momentum_of(self.chaser, self._origin.q, self._origin.v)
+
+
+def request_at(request: CaptureRequest, offset_s: float, chaser_state: ChaserState, assumed: bool) -> CaptureRequest:
+    """``request`` moved to start ``offset_s`` later: the target's state there (relabelled
+    t = 0) and the chaser's (``chaser_state``; for the assumed chaser only its configuration,
+    the planner derives the same pre-load from it: the arm is at rest and L_t is constant)."""
+    import dataclasses
+
+    if request.state_at_tf:
+        raise RequestError("a capture window needs the target's state at the start (state_time: t0), not at contact")
+    state = request.target_motion.retimed(offset_s).state if offset_s != 0.0 else request.target_state
+    return dataclasses.replace(
+        request,
+        target_state=state,
+        q0=chaser_state.q,
+        v0=None if assumed else chaser_state.v,
+    )
+
+
+def screen_starts(
+    chaser: Chaser,
+    request: CaptureRequest,
+    first_s: float,
+    horizon_s: float,
+    *,
+    max_lead_s: float,
+    step_s: float | None = None,
+) -> WindowScreen:
+    """Screen the starts first_s, first_s + step, ..., first_s + horizon_s (offsets after the
+    request's state time) with the bounds of the module text.
+
+    Args:
+        first_s: the earliest start, s (>= 0).
+        horizon_s: how far the starts go beyond it, s (>= 0).
+        max_lead_s: a start whose first admissible contact is later than this after it is
+            "early", s.
+        step_s: spacing of the starts (default ``start_grid_step``), s.
+    """
+    if request.state_at_tf:
+        raise RequestError("a capture window needs the target's state at the start (state_time: t0), not at contact")
+    if not (math.isfinite(first_s) and first_s >= 0 and math.isfinite(horizon_s) and horizon_s >= 0):
+        raise RequestError(f"window: the first start and the horizon must be finite and >= 0 s, got {first_s} and {horizon_s}")
+    step = start_grid_step(request) if step_s is None else float(step_s)
+    n_starts = max(1, int(math.floor(horizon_s / step + 1e-9)) + 1)
+    offsets = first_s + step * np.arange(n_starts)
+
+    motion = request.target_motion
+    tf_min, tf_max = float(request.tf_min_s), float(request.tf_max_s)
+    n_contact = int(math.ceil((offsets[-1] + tf_max - (first_s + tf_min)) / CONTACT_STEP_S)) + 1
+    contact = first_s + tf_min + CONTACT_STEP_S * np.arange(n_contact)
+    Rs, ws = motion.rotations_and_rates(contact)
+    c0 = np.asarray(motion.state.com_position, dtype=float)
+    vc = np.asarray(motion.state.com_velocity, dtype=float)
+    r = np.einsum("kij,j->ki", Rs, np.asarray(motion.body.grasp_point_body, dtype=float))
+    grasp = c0 + np.outer(contact - motion.state.t, vc) + r
+    grasp_v = vc + np.cross(ws, r)
+
+    coast = ChaserCoast(chaser, request)
+    h = coast.momentum()
+    m, d = chaser.model, chaser.model.createData()
+    import pinocchio as pin
+
+    pin.centerOfMass(m, d, request.q0)
+    com0 = np.array(d.com[0])
+    mass = float(sum(inertia.mass for inertia in m.inertias))
+    com = com0 + np.outer(contact, h[:3] / mass)
+
+    r_max = reach_bound(chaser)
+    L_c = h[3:] - np.cross(com0, h[:3])  # the chaser's angular momentum about its own centre of mass
+    v_max, w_max = tool_speed_bounds(chaser, request.limits(chaser).v_limit, float(np.linalg.norm(L_c)))
+    dist = np.linalg.norm(grasp - com, axis=1)
+    in_reach = dist <= r_max
+    slow = np.linalg.norm(grasp_v, axis=1) <= v_max
+    calm = np.linalg.norm(ws, axis=1) <= w_max
+    checks = (("out of reach", in_reach), ("grasp speed", in_reach & slow), ("grasp rate", in_reach & slow & calm))
+    ok = checks[-1][1]
+    next_ok = _next_true(ok)
+
+    starts: list[StartScreen] = []
+    for s in offsets:
+        i0 = int(round((s + tf_min - contact[0]) / CONTACT_STEP_S))
+        i1 = min(n_contact - 1, int(math.floor((s + tf_max - contact[0]) / CONTACT_STEP_S + 1e-9)))
+        j = next_ok[i0] if i0 < n_contact else n_contact
+        if j > i1:
+            reason = next(name for name, mask in checks if not mask[i0 : i1 + 1].any())
+            starts.append(StartScreen(float(s), reason, math.inf, math.inf, math.inf))
+            continue
+        k = j
+        while k + 1 <= i1 and ok[k + 1]:
+            k += 1
+        deepest = j + int(np.argmin(dist[j : k + 1]))
+        lead = float(contact[deepest] - s)
+        starts.append(StartScreen(float(s), "ok" if lead <= max_lead_s else "early", lead, float(contact[j] - s), float(dist[deepest])))
+    return WindowScreen(tuple(starts), r_max, v_max, w_max)
+
+
+def _next_true(mask: np.ndarray) -> np.ndarray:
+    """For each index i, the smallest j >= i with mask[j] (len(mask) if none)."""
+    n = len(mask)
+    out = np.full(n + 1, n, dtype=int)
+    for i in range(n - 1, -1, -1):
+        out[i] = i if mask[i] else out[i + 1]
+    return out[:n]
