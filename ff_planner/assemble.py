@@ -20,7 +20,7 @@ from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.paths import repo_root
 from ff_planner.plan import CaptureSummary, ChaserStart, FinalErrors, MomentumHistory, Plan, SolveStats
-from ff_planner.planner import SolveOutcome
+from ff_planner.planner import STEP1_BUDGET, SolveOutcome
 from ff_planner.request import CaptureRequest
 from ff_planner.sampling import Samples
 from ff_planner.status import IPOPT_INFEASIBLE, IPOPT_STOPPED, PlanStatus
@@ -39,6 +39,12 @@ def solver_status(outcome: SolveOutcome) -> tuple[PlanStatus, str]:
                 if outcome.cancelled:
                     return PlanStatus.CANCELLED, f"cancelled during the {step.method} ({step.objective_name}) step"
                 return PlanStatus.TIMEOUT, f"solver time limit reached in the {step.method} ({step.objective_name}) step"
+            if sol.status == STEP1_BUDGET:
+                starts = f"{step.starts} starts (t_f guesses {', '.join(f'{g:g}' for g in step.tf_guesses)} s)"
+                return PlanStatus.INFEASIBLE, (
+                    f"{step.method} ({step.objective_name}) step: no feasible point within the step-1 budget from {starts}, "
+                    f"{sol.iterations} iterations in the last; the most violated: {', '.join(sol.violations[:3]) or 'not recorded'}"
+                )
             status = PlanStatus.INFEASIBLE if sol.status in IPOPT_INFEASIBLE else PlanStatus.NOT_CONVERGED
             starts = f" from {step.starts} starts (t_f guesses {', '.join(f'{g:g}' for g in step.tf_guesses)} s)" if step.starts > 1 else ""
             return status, f"{step.method} ({step.objective_name}) step: IPOPT {sol.status} after {sol.iterations} iterations{starts}"

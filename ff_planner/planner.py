@@ -44,10 +44,12 @@ from ff_planner.status import IPOPT_INFEASIBLE
 from ff_planner.target import TargetMotion
 from ff_planner.transcription import get_transcription
 
-__all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_guess"]
+__all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_guess", "STEP1_BUDGET"]
 
 LIMIT_BACKOFF = 0.005
 """The NLP imposes joint position, rate and torque limits this fraction inside the true ones."""
+STEP1_BUDGET = "Step1_Budget_Exhausted"
+"""The status of a step-1 start stopped by its wall-time budget (``Planner.solve``)."""
 MULTI_START_TF_S = (5.0, 10.0, 40.0)
 """Further t_f guesses of step 1 (clipped to the bounds) when IPOPT reports infeasibility."""
 
@@ -321,6 +323,7 @@ class Planner:
         step2_nodes: int | None = None,
         progress: ProgressClock | None = None,
         max_starts: int | None = None,
+        step1_budget_s: float | None = None,
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -338,12 +341,24 @@ class Planner:
             max_starts: at most this many step-1 starts when IPOPT reports infeasibility
                 (default: all of the module text's; a window search, which tries other
                 starts of the manoeuvre instead, bounds it).
+            step1_budget_s: each step-1 start is stopped after this much wall time, s (its
+                status then ``STEP1_BUDGET``, and the next start is tried): an infeasible
+                start is answered in bounded time (IPOPT's proof of infeasibility took 2-20 s
+                per start on the paper's S/C target at far phases).
         """
         if max_starts is not None and max_starts < 1:
             raise RequestError(f"max_starts must be >= 1, got {max_starts}")
         with self._lock:
             return self._solve(
-                request, tf_guess, time_limit_s, warm_start, should_stop, step2_nodes, progress or ProgressClock(None), max_starts
+                request,
+                tf_guess,
+                time_limit_s,
+                warm_start,
+                should_stop,
+                step2_nodes,
+                progress or ProgressClock(None),
+                max_starts,
+                step1_budget_s,
             )
 
     def _solve(
@@ -356,6 +371,7 @@ class Planner:
         step2_nodes: int | None,
         progress: ProgressClock,
         max_starts: int | None = None,
+        step1_budget_s: float | None = None,
     ) -> SolveOutcome:
         settings = self.settings
         key2 = settings.step2_key if step2_nodes is None else settings.step2_key._replace(nodes=step2_nodes)
@@ -373,10 +389,19 @@ class Planner:
         x0, v0, L_t, p_target = prep.x0, prep.v0, prep.L_t, prep.p_target
         kappa, bounds, margin = prep.kappa, prep.bounds, prep.margin
 
-        def run(nlp: TranscribedNLP, key: NLPKey, X0: np.ndarray, U0: np.ndarray, tf0: float, label: str) -> StepResult:
+        def run(
+            nlp: TranscribedNLP, key: NLPKey, X0: np.ndarray, U0: np.ndarray, tf0: float, label: str, budget_s: float | None = None
+        ) -> StepResult:
             self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
             progress.stage(label.split(" (t_f")[0])
-            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=stop, on_iteration=progress.iteration)
+            until = None if budget_s is None else time.monotonic() + budget_s
+
+            def step_stop() -> bool:
+                return stop() or (until is not None and time.monotonic() > until)
+
+            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=progress.iteration)
+            if until is not None and sol.status == STOPPED and not stop():
+                sol = dataclasses.replace(sol, status=STEP1_BUDGET)
             self._say(f"  {sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
             return StepResult(key, sol, nlp.build_s)
 
@@ -402,9 +427,11 @@ class Planner:
             for n, (tf0, kind) in enumerate(starts, start=1):
                 guess = self.coasting_guess if kind == "coasting" else self.reaching_guess
                 X1 = guess(x0, p_target, nlp1.transcription.tau, tf0)
-                step1 = run(nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, f"step 1 (t_f guess {tf0:g} s, {kind})")
+                step1 = run(
+                    nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, f"step 1 (t_f guess {tf0:g} s, {kind})", step1_budget_s
+                )
                 step1 = dataclasses.replace(step1, starts=n, tf_guesses=tuple(g for g, _ in starts[:n]))
-                if step1.solution.success or step1.solution.status not in IPOPT_INFEASIBLE or stop():
+                if step1.solution.success or step1.solution.status not in IPOPT_INFEASIBLE | {STEP1_BUDGET} or stop():
                     break
             assert step1 is not None
             if step1.solution.success:

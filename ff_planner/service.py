@@ -79,6 +79,10 @@ MAX_WINDOW_ATTEMPTS = 6
 WINDOW_STEP1_STARTS = 2
 """Step 1's starts per attempted start of a window search: the chaser's own state guess and
 the other one, at the start's t_f guess (a later start is the search's next try)."""
+STEP1_BUDGET_S = 1.5
+"""Wall time of one step-1 start of a window attempt, s: step 1 of a start that solves took
+0.2-0.5 s on the paper's S/C target (20 nodes); proving a far phase infeasible took IPOPT
+2-20 s per start."""
 FINISH_MARGIN_S = 0.8
 """A live plan's solve is stopped this long before its start: sampling, verification and
 sending take about this (``plan_window``), s."""
@@ -225,6 +229,7 @@ class PlanningService:
         progress: ProgressSink | None = None,
         max_refined_nodes: int = MAX_REFINED_NODES,
         max_starts: int | None = None,
+        step1_budget_s: float | None = None,
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -242,6 +247,7 @@ class PlanningService:
             max_refined_nodes: the refinement below goes up to this many nodes (at most the
                 settings' nodes: a solution that does not verify is answered as it is).
             max_starts: bounds step 1's multi-start (``Planner.solve``).
+            step1_budget_s: wall time of each step-1 start (``Planner.solve``), s.
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -288,7 +294,7 @@ class PlanningService:
                     token.set()
             try:
                 return self._solve_and_verify(
-                    request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes, max_starts
+                    request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes, max_starts, step1_budget_s
                 )
             finally:
                 with self._run_lock:
@@ -383,6 +389,7 @@ class PlanningService:
                 return False
 
             self._say(f"window: trying the start at {s:.2f} s (t_f guess {at_start.tf_guess_s:.2f} s)")
+            attempt_begun = time.monotonic()
             plan = self.plan(
                 at_start,
                 name=name,
@@ -393,12 +400,21 @@ class PlanningService:
                 progress=progress,
                 max_refined_nodes=max_refined_nodes,
                 max_starts=WINDOW_STEP1_STARTS,
+                step1_budget_s=STEP1_BUDGET_S,
             )
             if clock is not None and plan.solved and now() > s - finish_s / 2:
                 late.set()  # solved, but too near its start to be sent in time
             status = PlanStatus.LATE if late.is_set() else plan.status
             text = f"could no longer be ready before its start ({plan.status_text})" if late.is_set() else plan.status_text
-            attempts.append({"start_offset_s": s, "status": str(status), "text": text, "tf_guess_s": at_start.tf_guess_s})
+            attempts.append(
+                {
+                    "start_offset_s": s,
+                    "status": str(status),
+                    "text": text,
+                    "tf_guess_s": at_start.tf_guess_s,
+                    "duration_s": time.monotonic() - attempt_begun,
+                }
+            )
             plan = dataclasses.replace(plan, start_offset_s=s, window=record)
             if plan.solved and not late.is_set():
                 self._say(f"window: the start at {s:.2f} s verified (t_f {plan.tf:.2f} s)")
@@ -435,6 +451,7 @@ class PlanningService:
         clock: ProgressClock,
         max_refined_nodes: int = MAX_REFINED_NODES,
         max_starts: int | None = None,
+        step1_budget_s: float | None = None,
     ) -> Plan:
         planner = self._planner
         start = time.monotonic()
@@ -443,7 +460,8 @@ class PlanningService:
         while True:
             left = None if time_limit_s is None else max(0.0, time_limit_s - (time.monotonic() - start))
             outcome = planner.solve(
-                request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes, progress=clock, max_starts=max_starts
+                request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes, progress=clock, max_starts=max_starts,
+                step1_budget_s=step1_budget_s,
             )
             if token.is_set():
                 # cancelled: answer at once, without sampling or verifying what was stopped

@@ -23,7 +23,8 @@ start, computed once on a grid of contact times (``CONTACT_STEP_S``) over the wh
   A start whose lead exceeds ``max_lead_s`` would spend most of its manoeuvre waiting for
   the grasp point, which a later start reaches with a shorter one: such starts are "early"
   and left to the later ones (a documented choice: the search finds the earliest start
-  whose manoeuvre is not mostly a wait).
+  whose manoeuvre is not mostly a wait); a start whose aim is less than tf_min after it
+  ("past") would chase a receding grasp point and is left to the next pass.
 
 The starts that pass are solved in start order (``PlanningService.plan_window``), each
 after the full prechecks of its own request (collision at the start and the swept volume,
@@ -70,6 +71,8 @@ MAX_START_STEP_S = 0.5
 """Largest spacing of the screened starts, s."""
 START_STEP_DEG = 2.0
 """The target turns at most this much between two screened starts, deg."""
+LOOK_BACK_S = 30.0
+"""The contact grid starts this long before the first admissible contact, s."""
 RETRY_STEP_S = 1.0
 """After a failed attempt, the next attempted start is at least this much later, s."""
 MAX_WINDOW_S = 120.0
@@ -88,10 +91,12 @@ class StartScreen:
         reason: "ok" (worth solving), or why not: "out of reach" (no admissible contact time
             has the grasp point within R_max), "grasp speed" / "grasp rate" (in reach only
             where the grasp feature moves or turns faster than the grasp frame can),
-            "early" (the first contact in reach is more than ``max_lead_s`` after the start).
-        lead_s: time from the start to the aim: the admissible contact time, in the first
-            run of them within the start's t_f bounds, at which the grasp point is nearest
-            the chaser's centre of mass (deepest inside the reach bound), s (inf if none).
+            "early" (the aim is more than ``max_lead_s`` after the start), "past" (the aim
+            is less than tf_min after it: the grasp point is already receding).
+        lead_s: time from the start to the aim: in the first run of admissible contact
+            times that reaches into the start's t_f bounds, the one at which the grasp point
+            is nearest the chaser's centre of mass (deepest inside the reach bound), s (inf
+            if none; below tf_min for a "past" start).
         first_contact_s: time from the start to the first admissible contact time, s.
         distance_m: the grasp point's distance from the centre of mass at the aim, m.
     """
@@ -146,7 +151,8 @@ class WindowScreen:
             "out of reach": "out of reach",
             "grasp speed": "the grasp point too fast for the joint rate limits",
             "grasp rate": "the target turning too fast for the joint rate limits",
-            "early": "the grasp point in reach only later in the manoeuvre (a later start reaches it)",
+            "early": "the grasp point nearest the chaser later than the t_f guess after the start (a later start reaches it)",
+            "past": "the grasp point nearest the chaser before t_f_min after the start (receding)",
         }
         parts = []
         for reason, a, b in self.bands():
@@ -252,8 +258,12 @@ def screen_starts(
 
     motion = request.target_motion
     tf_min, tf_max = float(request.tf_min_s), float(request.tf_max_s)
-    n_contact = int(math.ceil((offsets[-1] + tf_max - (first_s + tf_min)) / CONTACT_STEP_S)) + 1
-    contact = first_s + tf_min + CONTACT_STEP_S * np.arange(n_contact)
+    # from before the first admissible contact: a run of admissible contacts that began
+    # earlier is seen whole (its nearest point may lie before the first start can reach it)
+    before = CONTACT_STEP_S * math.ceil(min(tf_max, LOOK_BACK_S) / CONTACT_STEP_S)
+    contact0 = first_s + tf_min - before
+    n_contact = int(math.ceil((offsets[-1] + tf_max - contact0) / CONTACT_STEP_S)) + 1
+    contact = contact0 + CONTACT_STEP_S * np.arange(n_contact)
     Rs, ws = motion.rotations_and_rates(contact)
     c0 = np.asarray(motion.state.com_position, dtype=float)
     vc = np.asarray(motion.state.com_velocity, dtype=float)
@@ -281,6 +291,9 @@ def screen_starts(
     checks = (("out of reach", in_reach), ("grasp speed", in_reach & slow), ("grasp rate", in_reach & slow & calm))
     ok = checks[-1][1]
     next_ok = _next_true(ok)
+    # runs of consecutive admissible contact times, and the nearest (deepest) time of each
+    run_id = np.cumsum(np.concatenate([[ok[0]], ok[1:] & ~ok[:-1]])) - 1
+    run_deepest = {int(r): int(np.flatnonzero(ok & (run_id == r))[np.argmin(dist[ok & (run_id == r)])]) for r in np.unique(run_id[ok])}
 
     starts: list[StartScreen] = []
     for s in offsets:
@@ -291,12 +304,16 @@ def screen_starts(
             reason = next(name for name, mask in checks if not mask[i0 : i1 + 1].any())
             starts.append(StartScreen(float(s), reason, math.inf, math.inf, math.inf))
             continue
-        k = j
-        while k + 1 <= i1 and ok[k + 1]:
-            k += 1
-        deepest = j + int(np.argmin(dist[j : k + 1]))
-        lead = float(contact[deepest] - s)
-        starts.append(StartScreen(float(s), "ok" if lead <= max_lead_s else "early", lead, float(contact[j] - s), float(dist[deepest])))
+        run = int(run_id[j])
+        deepest = int(run_deepest[run])
+        aim = float(contact[deepest] - s)
+        if aim < tf_min - 1e-9:
+            reason = "past"  # the grasp point is nearest before this start can reach it: receding
+        elif aim > max_lead_s:
+            reason = "early"
+        else:
+            reason = "ok"
+        starts.append(StartScreen(float(s), reason, aim, float(contact[j] - s), float(dist[deepest])))
     return WindowScreen(tuple(starts), r_max, v_max, w_max)
 
 
