@@ -42,7 +42,7 @@ def solver_status(outcome: SolveOutcome) -> tuple[PlanStatus, str]:
             if sol.status == STEP1_BUDGET:
                 starts = f"{step.starts} starts (t_f guesses {', '.join(f'{g:g}' for g in step.tf_guesses)} s)"
                 return PlanStatus.INFEASIBLE, (
-                    f"{step.method} ({step.objective_name}) step: no feasible point within the step-1 budget from {starts}, "
+                    f"{step.method} ({step.objective_name}) step: no feasible point within the step-1 iteration budget from {starts}, "
                     f"{sol.iterations} iterations in the last; the most violated: {', '.join(sol.violations[:3]) or 'not recorded'}"
                 )
             status = PlanStatus.INFEASIBLE if sol.status in IPOPT_INFEASIBLE else PlanStatus.NOT_CONVERGED

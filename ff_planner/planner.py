@@ -49,7 +49,7 @@ __all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_gu
 LIMIT_BACKOFF = 0.005
 """The NLP imposes joint position, rate and torque limits this fraction inside the true ones."""
 STEP1_BUDGET = "Step1_Budget_Exhausted"
-"""The status of a step-1 start stopped by its wall-time budget (``Planner.solve``)."""
+"""The status of a step-1 start stopped by its iteration budget (``Planner.solve``)."""
 MULTI_START_TF_S = (5.0, 10.0, 40.0)
 """Further t_f guesses of step 1 (clipped to the bounds) when IPOPT reports infeasibility."""
 
@@ -323,7 +323,7 @@ class Planner:
         step2_nodes: int | None = None,
         progress: ProgressClock | None = None,
         max_starts: int | None = None,
-        step1_budget_s: float | None = None,
+        step1_max_iter: int | None = None,
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -341,10 +341,12 @@ class Planner:
             max_starts: at most this many step-1 starts when IPOPT reports infeasibility
                 (default: all of the module text's; a window search, which tries other
                 starts of the manoeuvre instead, bounds it).
-            step1_budget_s: each step-1 start is stopped after this much wall time, s (its
-                status then ``STEP1_BUDGET``, and the next start is tried): an infeasible
-                start is answered in bounded time (IPOPT's proof of infeasibility took 2-20 s
-                per start on the paper's S/C target at far phases).
+            step1_max_iter: each step-1 start is stopped after this many IPOPT iterations
+                (its status then ``STEP1_BUDGET``, and the next start is tried): an
+                infeasible start is answered in bounded time (IPOPT's proof of
+                infeasibility took 190-700 iterations, 2-20 s, per start on the paper's S/C
+                target at far phases; starts that solve took 20-60). Counted in iterations,
+                not seconds: a loaded machine must not change the answer.
         """
         if max_starts is not None and max_starts < 1:
             raise RequestError(f"max_starts must be >= 1, got {max_starts}")
@@ -358,7 +360,7 @@ class Planner:
                 step2_nodes,
                 progress or ProgressClock(None),
                 max_starts,
-                step1_budget_s,
+                step1_max_iter,
             )
 
     def _solve(
@@ -371,7 +373,7 @@ class Planner:
         step2_nodes: int | None,
         progress: ProgressClock,
         max_starts: int | None = None,
-        step1_budget_s: float | None = None,
+        step1_max_iter: int | None = None,
     ) -> SolveOutcome:
         settings = self.settings
         key2 = settings.step2_key if step2_nodes is None else settings.step2_key._replace(nodes=step2_nodes)
@@ -390,17 +392,21 @@ class Planner:
         kappa, bounds, margin = prep.kappa, prep.bounds, prep.margin
 
         def run(
-            nlp: TranscribedNLP, key: NLPKey, X0: np.ndarray, U0: np.ndarray, tf0: float, label: str, budget_s: float | None = None
+            nlp: TranscribedNLP, key: NLPKey, X0: np.ndarray, U0: np.ndarray, tf0: float, label: str, max_iter: int | None = None
         ) -> StepResult:
             self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
             progress.stage(label.split(" (t_f")[0])
-            until = None if budget_s is None else time.monotonic() + budget_s
+            count = [0]
+
+            def on_iteration(objective: float) -> None:
+                count[0] += 1
+                progress.iteration(objective)
 
             def step_stop() -> bool:
-                return stop() or (until is not None and time.monotonic() > until)
+                return stop() or (max_iter is not None and count[0] >= max_iter)
 
-            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=progress.iteration)
-            if until is not None and sol.status == STOPPED and not stop():
+            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration)
+            if max_iter is not None and sol.status == STOPPED and not stop():
                 sol = dataclasses.replace(sol, status=STEP1_BUDGET)
             self._say(f"  {sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
             return StepResult(key, sol, nlp.build_s)
@@ -428,7 +434,7 @@ class Planner:
                 guess = self.coasting_guess if kind == "coasting" else self.reaching_guess
                 X1 = guess(x0, p_target, nlp1.transcription.tau, tf0)
                 step1 = run(
-                    nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, f"step 1 (t_f guess {tf0:g} s, {kind})", step1_budget_s
+                    nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, f"step 1 (t_f guess {tf0:g} s, {kind})", step1_max_iter
                 )
                 step1 = dataclasses.replace(step1, starts=n, tf_guesses=tuple(g for g, _ in starts[:n]))
                 if step1.solution.success or step1.solution.status not in IPOPT_INFEASIBLE | {STEP1_BUDGET} or stop():

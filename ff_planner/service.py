@@ -79,10 +79,10 @@ MAX_WINDOW_ATTEMPTS = 6
 WINDOW_STEP1_STARTS = 2
 """Step 1's starts per attempted start of a window search: the chaser's own state guess and
 the other one, at the start's t_f guess (a later start is the search's next try)."""
-STEP1_BUDGET_S = 1.5
-"""Wall time of one step-1 start of a window attempt, s: step 1 of a start that solves took
-0.2-0.5 s on the paper's S/C target (20 nodes); proving a far phase infeasible took IPOPT
-2-20 s per start."""
+STEP1_MAX_ITER = 150
+"""IPOPT iterations of one step-1 start of a window attempt: step 1 of a start that solves
+took 20-60 on the paper's S/C target (20 nodes, about 10 ms each); proving a far phase
+infeasible took IPOPT 190-700."""
 FINISH_MARGIN_S = 0.8
 """A live plan's solve is stopped this long before its start: sampling, verification and
 sending take about this (``plan_window``), s."""
@@ -229,7 +229,7 @@ class PlanningService:
         progress: ProgressSink | None = None,
         max_refined_nodes: int = MAX_REFINED_NODES,
         max_starts: int | None = None,
-        step1_budget_s: float | None = None,
+        step1_max_iter: int | None = None,
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -247,7 +247,7 @@ class PlanningService:
             max_refined_nodes: the refinement below goes up to this many nodes (at most the
                 settings' nodes: a solution that does not verify is answered as it is).
             max_starts: bounds step 1's multi-start (``Planner.solve``).
-            step1_budget_s: wall time of each step-1 start (``Planner.solve``), s.
+            step1_max_iter: IPOPT iterations of each step-1 start (``Planner.solve``).
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -294,7 +294,7 @@ class PlanningService:
                     token.set()
             try:
                 return self._solve_and_verify(
-                    request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes, max_starts, step1_budget_s
+                    request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes, max_starts, step1_max_iter
                 )
             finally:
                 with self._run_lock:
@@ -400,7 +400,7 @@ class PlanningService:
                 progress=progress,
                 max_refined_nodes=max_refined_nodes,
                 max_starts=WINDOW_STEP1_STARTS,
-                step1_budget_s=STEP1_BUDGET_S,
+                step1_max_iter=STEP1_MAX_ITER,
             )
             if clock is not None and plan.solved and now() > s - finish_s / 2:
                 late.set()  # solved, but too near its start to be sent in time
@@ -451,7 +451,7 @@ class PlanningService:
         clock: ProgressClock,
         max_refined_nodes: int = MAX_REFINED_NODES,
         max_starts: int | None = None,
-        step1_budget_s: float | None = None,
+        step1_max_iter: int | None = None,
     ) -> Plan:
         planner = self._planner
         start = time.monotonic()
@@ -461,7 +461,7 @@ class PlanningService:
             left = None if time_limit_s is None else max(0.0, time_limit_s - (time.monotonic() - start))
             outcome = planner.solve(
                 request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes, progress=clock, max_starts=max_starts,
-                step1_budget_s=step1_budget_s,
+                step1_max_iter=step1_max_iter,
             )
             if token.is_set():
                 # cancelled: answer at once, without sampling or verifying what was stopped

@@ -23,8 +23,9 @@ start, computed once on a grid of contact times (``CONTACT_STEP_S``) over the wh
   A start whose lead exceeds ``max_lead_s`` would spend most of its manoeuvre waiting for
   the grasp point, which a later start reaches with a shorter one: such starts are "early"
   and left to the later ones (a documented choice: the search finds the earliest start
-  whose manoeuvre is not mostly a wait); a start whose aim is less than tf_min after it
-  ("past") would chase a receding grasp point and is left to the next pass.
+  whose manoeuvre is not mostly a wait). A start whose aim is less than tf_min after it
+  chases a receding grasp point: it is tried (half way to where the grasp point leaves the
+  bounds) unless that is less than ``RECEDING_SPAN_S`` beyond tf_min ("past").
 
 The starts that pass are solved in start order (``PlanningService.plan_window``), each
 after the full prechecks of its own request (collision at the start and the swept volume,
@@ -71,6 +72,9 @@ MAX_START_STEP_S = 0.5
 """Largest spacing of the screened starts, s."""
 START_STEP_DEG = 2.0
 """The target turns at most this much between two screened starts, deg."""
+RECEDING_SPAN_S = 2.0
+"""A start chasing a receding grasp point is tried if it stays admissible this long beyond
+tf_min after the start, s."""
 LOOK_BACK_S = 30.0
 """The contact grid starts this long before the first admissible contact, s."""
 RETRY_STEP_S = 1.0
@@ -99,6 +103,8 @@ class StartScreen:
             if none; below tf_min for a "past" start).
         first_contact_s: time from the start to the first admissible contact time, s.
         distance_m: the grasp point's distance from the centre of mass at the aim, m.
+        run_end_s: time from the start to the last admissible contact of that run (within
+            the start's t_f bounds), s.
     """
 
     offset_s: float
@@ -106,6 +112,7 @@ class StartScreen:
     lead_s: float
     first_contact_s: float
     distance_m: float
+    run_end_s: float = math.inf
 
     @property
     def promising(self) -> bool:
@@ -113,10 +120,13 @@ class StartScreen:
 
     def tf_guess_s(self, tf_min_s: float, tf_max_s: float) -> float:
         """A first t_f for this start: contact at the aim (``lead_s``), clipped to the
-        bounds, s. (For the paper's S/C case the aim is 7.7-8.0 s after the paper's start,
+        bounds; for a receding grasp point (the aim before tf_min) half way from tf_min to
+        the end of its run in the bounds, s. (For the paper's S/C case the aim is 7.7-8.0 s after the paper's start,
         where the nozzle also points at the chaser within 5 deg; its optimum has t_f 7.2 s.)"""
         if not math.isfinite(self.lead_s):
             return float(tf_min_s)
+        if self.lead_s < tf_min_s:  # receding: half way to where it leaves the bounds
+            return float(np.clip(0.5 * (tf_min_s + self.run_end_s), tf_min_s, tf_max_s))
         return float(np.clip(self.lead_s, tf_min_s, tf_max_s))
 
 
@@ -152,7 +162,7 @@ class WindowScreen:
             "grasp speed": "the grasp point too fast for the joint rate limits",
             "grasp rate": "the target turning too fast for the joint rate limits",
             "early": "the grasp point nearest the chaser later than the t_f guess after the start (a later start reaches it)",
-            "past": "the grasp point nearest the chaser before t_f_min after the start (receding)",
+            "past": "the grasp point receding, out of the bounds' reach within t_f_min + 2 s of the start",
         }
         parts = []
         for reason, a, b in self.bands():
@@ -293,7 +303,12 @@ def screen_starts(
     next_ok = _next_true(ok)
     # runs of consecutive admissible contact times, and the nearest (deepest) time of each
     run_id = np.cumsum(np.concatenate([[ok[0]], ok[1:] & ~ok[:-1]])) - 1
-    run_deepest = {int(r): int(np.flatnonzero(ok & (run_id == r))[np.argmin(dist[ok & (run_id == r)])]) for r in np.unique(run_id[ok])}
+    run_deepest: dict[int, int] = {}
+    run_last: dict[int, int] = {}
+    for r in np.unique(run_id[ok]):
+        members = np.flatnonzero(ok & (run_id == r))
+        run_deepest[int(r)] = int(members[np.argmin(dist[members])])
+        run_last[int(r)] = int(members[-1])
 
     starts: list[StartScreen] = []
     for s in offsets:
@@ -302,18 +317,19 @@ def screen_starts(
         j = next_ok[i0] if i0 < n_contact else n_contact
         if j > i1:
             reason = next(name for name, mask in checks if not mask[i0 : i1 + 1].any())
-            starts.append(StartScreen(float(s), reason, math.inf, math.inf, math.inf))
+            starts.append(StartScreen(float(s), reason, math.inf, math.inf, math.inf, math.inf))
             continue
         run = int(run_id[j])
-        deepest = int(run_deepest[run])
+        deepest, last = run_deepest[run], run_last[run]
         aim = float(contact[deepest] - s)
-        if aim < tf_min - 1e-9:
-            reason = "past"  # the grasp point is nearest before this start can reach it: receding
+        end = float(contact[min(last, i1)] - s)
+        if aim < tf_min - 1e-9 and end < tf_min + RECEDING_SPAN_S:
+            reason = "past"  # nearest before this start can reach it, and out of reach soon after
         elif aim > max_lead_s:
             reason = "early"
         else:
             reason = "ok"
-        starts.append(StartScreen(float(s), reason, aim, float(contact[j] - s), float(dist[deepest])))
+        starts.append(StartScreen(float(s), reason, aim, float(contact[j] - s), float(dist[deepest]), end))
     return WindowScreen(tuple(starts), r_max, v_max, w_max)
 
 

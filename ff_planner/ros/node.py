@@ -67,9 +67,10 @@ from ff_planner.ros.params import SPECS, NodeConfig, ParamSpec, defaults, descri
 from ff_planner.ros.status import diagnostic_level
 from ff_planner.ros.throttle import RefusalThrottle
 from ff_planner.ros.validate import check_chaser_state, check_odometry, check_request, goal_changes, goal_has_chaser
-from ff_planner.service import PlannerSettings, PlanningService
+from ff_planner.service import FINISH_MARGIN_S, WINDOW_STEP1_STARTS, PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
+from ff_planner.window import window_horizon_s
 from ff_planner_msgs.action import PlanCapture
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
@@ -744,44 +745,104 @@ class FFPlannerNode(LifecycleNode):
             self._answer(job, PlanStatus.REFUSED, str(exc))
             return
         begun = self._now_s()
-        self._latency.configure(cfg["latency_allowance_s"], cfg["learn_latency_allowance"])
+        self._latency.configure(cfg["latency_allowance_s"], cfg["learn_latency_allowance"], cfg["max_latency_allowance_s"])
         allowance = self._latency.allowance_s()
         executing = self._executing if job.kind == "estimate" and self._tracking(cfg, begun) else None
+        pending = self._pending(cfg, begun, allowance) if job.kind == "estimate" and executing is None else None
+        late = threading.Event()
+
+        def stop_at(start: float) -> Callable[[], bool]:
+            """The solve's stop: a goal's cancel, or the plan can no longer be ready before
+            ``start`` (then answered LATE at once)."""
+
+            def stop() -> bool:
+                if job.kind == "goal" and job.stop.is_set():
+                    return True
+                if self._now_s() > start - FINISH_MARGIN_S:
+                    late.set()
+                    return True
+                return False
+
+            return stop
+
         warm: Plan | None
+        mode = "window"
         try:
             body = convert.target_body(cfg, job.request)
+            common: dict[str, Any] = dict(
+                name=job.request_id or ("tracking" if executing is not None else "estimate"),
+                time_limit_s=cfg["solver_time_limit_s"],
+                max_refined_nodes=cfg["max_refined_nodes"],
+                tolerances=convert.verify_tolerances(cfg),
+                progress=(lambda progress: self._feedback(job, progress)) if job.kind == "goal" else None,
+            )
             if executing is not None:
+                mode = "tracking"
                 if measured is None:
                     raise RefusedInput("tracking re-plans need chaser_state_source: measured (the base is not known otherwise)")
                 start_s = max(begun + allowance, executing.latest.start_s)
                 base = convert.capture_request(cfg, service.chaser, body, estimate, start_s)
                 join = join_request(service.chaser, base, executing, measured, start_s, base.target_state, convert.tracking_settings(cfg))
                 request, warm = join.request, join.warm_start
+                self._log_planning(job, estimate, start_s, begun, f", joining the trajectory ending at {executing.end_s:.3f} s")
+                plan = service.plan(request, warm_start=warm, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, **common)
+            elif pending is not None:
+                # a newer estimate of the window already published: the same start, warm from its plan
+                mode = "same window"
+                start_s = pending.start_s
+                request = convert.capture_request(cfg, service.chaser, body, estimate, start_s, measured)
+                self._log_planning(job, estimate, start_s, begun, ", the published window again")
+                plan = service.plan(request, warm_start=pending.plan, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, **common)
+            elif cfg["capture_window_s"] > 0:
+                # the search's time base: now for the measured chaser (propagated from its stamp);
+                # for the assumed one, the earliest start, where it is as the parameters assume
+                # (pre-loaded, arm at rest) and from where it coasts
+                t_ref = max(begun, estimate.stamp_s, measured.stamp_s if measured is not None else -math.inf)
+                if measured is None:
+                    t_ref = max(t_ref, estimate.stamp_s + float(cfg["start_delay_s"]))
+                request = convert.capture_request(cfg, service.chaser, body, estimate, t_ref, measured)
+                earliest = max(0.0, estimate.stamp_s + float(cfg["start_delay_s"]) - t_ref)
+                horizon = window_horizon_s(request, cfg["capture_window_s"])
+                self._log_planning(job, estimate, t_ref + earliest, begun, f", searching the capture window up to {horizon:.1f} s later")
+                plan = service.plan_window(
+                    request,
+                    earliest_start_s=earliest,
+                    horizon_s=horizon,
+                    clock=lambda: self._now_s() - t_ref,
+                    lead_s=allowance,
+                    finish_s=FINISH_MARGIN_S,
+                    should_stop=job.stop.is_set if job.kind == "goal" else None,
+                    **common,
+                )
+                start_s = t_ref + plan.start_offset_s
             else:
+                mode = "fixed start"
                 start_s = convert.start_time_s(estimate, cfg, begun + allowance, measured)
                 request = convert.capture_request(cfg, service.chaser, body, estimate, start_s, measured)
                 warm = self._warm_plan if cfg["warm_start"] and job.kind == "estimate" else None
-            self.get_logger().info(
-                f"planning {job.request_id or 'an estimate'} stamped {estimate.stamp_s:.3f} s "
-                f"(spin {np.degrees(np.linalg.norm(estimate.angular_velocity)):.3f} deg/s): start at {start_s:.3f} s, "
-                f"{start_s - begun:.2f} s ahead" + (f", joining the trajectory ending at {executing.end_s:.3f} s" if executing else "")
-            )
-            plan = service.plan(
-                request,
-                name=job.request_id or ("tracking" if executing is not None else "estimate"),
-                time_limit_s=cfg["solver_time_limit_s"],
-                max_refined_nodes=cfg["max_refined_nodes"],
-                warm_start=warm,
-                tolerances=convert.verify_tolerances(cfg),
-                should_stop=job.stop.is_set if job.kind == "goal" else None,
-                progress=(lambda progress: self._feedback(job, progress)) if job.kind == "goal" else None,
-            )
+                self._log_planning(job, estimate, start_s, begun, "")
+                plan = service.plan(request, warm_start=warm, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, **common)
         except FFPlannerError as exc:
             self._answer(job, PlanStatus.REFUSED, str(exc))
             return
         ready = self._now_s()
-        self._latency.record(ready - begun)
-        values = {"start_in_s": f"{start_s - ready:.3f}", "latency_allowance_s": f"{allowance:.3f}", "tracking": str(executing is not None)}
+        if late.is_set() and not plan.solved:
+            plan = dataclasses.replace(
+                plan,
+                status=PlanStatus.LATE,
+                status_text=f"stopped {ready - begun:.2f} s after it was begun: it could no longer be ready before its start "
+                f"at {start_s:.3f} s (latency allowance {allowance:.2f} s)",
+            )
+        if plan.solved:  # only solved plans teach the allowance (ff_planner.latency)
+            attempts = (plan.window or {}).get("attempts") or []
+            self._latency.record(float(attempts[-1]["duration_s"]) if attempts else ready - begun)
+        values = {
+            "start_in_s": f"{start_s - ready:.3f}",
+            "latency_allowance_s": f"{allowance:.3f}",
+            "tracking": str(executing is not None),
+            "mode": mode,
+            "start_offset_s": f"{plan.start_offset_s:.3f}",
+        }
         if plan.solved and executing is not None:
             jump_q, jump_v = join_jump(plan, executing, start_s)
             values.update(join_jump_rad=f"{jump_q:.2e}", join_jump_rad_s=f"{jump_v:.2e}")
@@ -814,6 +875,7 @@ class FFPlannerNode(LifecycleNode):
         if plan.solved:
             self._warm_plan = plan
             sent = Executing(plan, start_s)
+            # a tracking re-plan joins the schedule; a window's (re-)plan replaces what waits
             self._executing = executing.then(sent, ready) if executing is not None else Schedule((sent,))
             messages = (
                 convert.joint_trajectory(plan, stamp, frame, cfg["trajectory_point_period_s"], cfg["trajectory_include_effort"]),
@@ -847,17 +909,38 @@ class FFPlannerNode(LifecycleNode):
             self.get_logger().info(f"execute: trajectories go to {self._pub_execute.topic_name}")
         self._pub_execute.publish(trajectory)
 
+    def _log_planning(self, job: _Job, estimate: TargetEstimate, start_s: float, begun: float, how: str) -> None:
+        self.get_logger().info(
+            f"planning {job.request_id or 'an estimate'} stamped {estimate.stamp_s:.3f} s "
+            f"(spin {np.degrees(np.linalg.norm(estimate.angular_velocity)):.3f} deg/s): start at {start_s:.3f} s, "
+            f"{start_s - begun:.2f} s ahead{how}"
+        )
+
+    def _pending(self, cfg: NodeConfig, now_s: float, allowance_s: float) -> Executing | None:
+        """The published plan whose start is still far enough ahead to plan it again from a
+        newer estimate (at least the latency allowance), when capture windows are on."""
+        if cfg["capture_window_s"] <= 0 or self._executing is None:
+            return None
+        latest = self._executing.latest
+        return latest if latest.start_s >= now_s + allowance_s + FINISH_MARGIN_S else None
+
     def _tracking(self, cfg: NodeConfig, now_s: float) -> bool:
         """A published trajectory is executing (or about to) and tracking is on."""
         return cfg["tracking_rate_hz"] > 0 and self._executing is not None and now_s < self._executing.end_s
 
     def _holding(self, cfg: NodeConfig, now_s: float) -> bool:
-        """Tracking, but too near contact for another re-plan (``tracking.min_horizon_s``)."""
-        if not self._tracking(cfg, now_s):
+        """No estimate is planned now: tracking, but too near contact for another re-plan
+        (``tracking.min_horizon_s``); or, not tracking, a published window's plan starts
+        within the latency allowance or is executing (it is not replaced: a new window is
+        searched after its contact)."""
+        schedule = self._executing
+        if schedule is None or now_s >= schedule.end_s:
             return False
-        assert self._executing is not None
-        join = max(now_s + self._latency.allowance_s(), self._executing.latest.start_s)
-        return self._executing.end_s - join < cfg["tracking.min_horizon_s"]
+        allowance = self._latency.allowance_s()
+        if self._tracking(cfg, now_s):
+            join = max(now_s + allowance, schedule.latest.start_s)
+            return schedule.end_s - join < cfg["tracking.min_horizon_s"]
+        return cfg["capture_window_s"] > 0 and schedule.latest.start_s < now_s + allowance + FINISH_MARGIN_S
 
     def _write_plan(self, plan: Plan, cfg: NodeConfig) -> None:
         # relative: to the source tree when running from one (``make demo``: out/), else to the

@@ -99,7 +99,23 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "learn_latency_allowance",
         "bool",
-        "raise the latency allowance to 1.25 x the longest of the last 5 plan durations (begun -> ready) when longer",
+        "raise the latency allowance to 1.25 x the longest of the last 5 solved plans' durations (begun -> ready) when longer, "
+        "up to max_latency_allowance_s",
+    ),
+    ParamSpec(
+        "max_latency_allowance_s",
+        "double",
+        "the learnt latency allowance never exceeds this, s (the floor latency_allowance_s still holds)",
+        0.0,
+        600.0,
+    ),
+    ParamSpec(
+        "capture_window_s",
+        "double",
+        "plan the earliest capture start at which the grasp point is in reach, searched this long after the earliest "
+        "admissible start (now + latency allowance) and at most one target revolution; 0: plan for that start only, s",
+        0.0,
+        600.0,
     ),
     ParamSpec(
         "tracking_rate_hz",

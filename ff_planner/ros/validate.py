@@ -149,13 +149,18 @@ def check_request(msg: PlanRequest | Any, where: str = "plan_request") -> None:
 def goal_changes(goal: Any) -> dict[str, Any]:
     """A PlanCapture goal's problem overrides as parameter changes (to be validated with
     ``params.validate_changes``, like a run-time parameter change): t_f bounds given as
-    non-zero, the weights when ``override_weights``; raises RefusedInput on non-finite values."""
+    non-zero, the weights when ``override_weights``, ``window_s`` as ``capture_window_s`` when
+    non-zero (negative: 0, no search); raises RefusedInput on non-finite values."""
     changes: dict[str, Any] = {}
     for name in ("tf_min_s", "tf_max_s"):
         value = float(getattr(goal, name))
         _finite(f"plan_capture: {name}", [value])
         if value != 0.0:
             changes[name] = value
+    window = float(getattr(goal, "window_s", 0.0))
+    _finite("plan_capture: window_s", [window])
+    if window != 0.0:
+        changes["capture_window_s"] = max(0.0, window)
     if goal.override_weights:
         kappa = [float(k) for k in goal.kappa]
         _finite("plan_capture: kappa", kappa)
