@@ -411,6 +411,15 @@ def test_plan_window_with_a_clock_past_every_candidate_attempts_nothing(service,
     assert "no verified capture for starts 0.0-72.0 s" in plan.status_text
 
 
+def test_plan_window_with_a_clock_past_every_candidate_says_so(service, d50) -> None:
+    """The answer says why the starts worth solving were not attempted: the clock had passed
+    them (the screen alone calls 50.0-56.4 s worth solving)."""
+    reads = itertools.chain([0.0], itertools.repeat(1000.0))
+    plan = service.plan_window(d50, horizon_s=REVOLUTION_S, clock=lambda: next(reads))
+    assert plan.window is not None and plan.window["attempts"] == []
+    assert re.search(r"\b(late|clock|passed|too late|already past)\b", plan.status_text), plan.status_text
+
+
 def test_plan_window_with_a_fast_clock_stops_late_attempts(service, d50) -> None:
     """The clock starts at 30 s and every read adds 0.5 s: an attempt at ~50 s is overtaken."""
     reads = itertools.count(30.0, 0.5)
