@@ -40,7 +40,9 @@ def solver_status(outcome: SolveOutcome) -> tuple[PlanStatus, str]:
                     return PlanStatus.CANCELLED, f"cancelled during the {step.method} ({step.objective_name}) step"
                 return PlanStatus.TIMEOUT, f"solver time limit reached in the {step.method} ({step.objective_name}) step"
             if sol.status == STEP1_BUDGET:
-                starts = f"{step.starts} starts (t_f guesses {', '.join(f'{g:g}' for g in step.tf_guesses)} s)"
+                many = step.starts > 1
+                guesses = ", ".join(f"{g:g}" for g in step.tf_guesses)
+                starts = f"{step.starts} start{'s' if many else ''} (t_f guess{'es' if many else ''} {guesses} s)"
                 return PlanStatus.INFEASIBLE, (
                     f"{step.method} ({step.objective_name}) step: no feasible point within the step-1 iteration budget from {starts}, "
                     f"{sol.iterations} iterations in the last; the most violated: {', '.join(sol.violations[:3]) or 'not recorded'}"

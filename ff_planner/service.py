@@ -367,11 +367,15 @@ class PlanningService:
         warm = warm_start
         next_allowed = -math.inf
         all_late = True
+        passed = 0
         for cand in screen.promising:
             if len(attempts) >= max_attempts or (should_stop is not None and should_stop()):
                 break
             s = cand.offset_s
-            if s < next_allowed or (clock is not None and now() + lead_s > s):
+            if s < next_allowed:
+                continue
+            if clock is not None and now() + max(lead_s, finish_s) > s:
+                passed += 1  # the clock has passed it: it could not be ready before it
                 continue
             left = None if time_limit_s is None else time_limit_s - (time.monotonic() - begun)
             if left is not None and left <= 0:
@@ -428,9 +432,13 @@ class PlanningService:
             next_allowed = s + RETRY_STEP_S
         tried = "; ".join(f"start {a['start_offset_s']:.2f} s: {a['status']}" for a in attempts)
         text = f"no verified capture for starts {first:.1f}-{first + horizon_s:.1f} s: {screen.describe()}" + (
-            f"; solved starts: {tried}" if tried else ""
+            f"; attempts: {tried}" if tried else ""
         )
-        status = PlanStatus.LATE if attempts and all_late else PlanStatus.INFEASIBLE
+        if passed:
+            text += f"; {passed} of the starts worth solving passed by the clock before they could be tried (too late)"
+        record["passed_by_clock"] = passed
+        late_only = (attempts and all_late) or (passed and not attempts)
+        status = PlanStatus.LATE if late_only else PlanStatus.INFEASIBLE
         self._say(f"window: {text}")
         diagnosis = [f"screen: {screen.describe()}"] + [f"start {a['start_offset_s']:.2f} s: {a['status']}: {a['text']}" for a in attempts]
         if last_plan is not None:

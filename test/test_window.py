@@ -196,22 +196,30 @@ def test_screen_bands_of_the_d50_case(screen50, d50, max_lead) -> None:
     assert len(ok) == 1, bands
     _, a, b = ok[0]
     assert a <= 50.0 + 1e-9 <= b, f"the ok band {a}-{b} s does not contain the paper's start at 50 s"
-    assert b < 57.0, f"the ok band ends at {b} s: the aim (57.7 s) is less than t_f_min after later starts"
+    # the run of admissible contacts ends at ~64.6 s: a later start than 64.6 - t_f_min - 2 s
+    # chases a grasp point that leaves the bounds too soon ("past")
+    assert 61.0 < b < 62.0, f"the ok band ends at {b} s"
     # starts around 20 s wait ~38 s for the grasp point: left to the later starts
     for st in screen50.starts:
         if 15.0 <= st.offset_s <= 25.0:
             assert st.reason == "early", st
             assert st.lead_s > max_lead
-    # every ok start aims within [tf_min, max_lead]; every early one beyond; past ones before tf_min
+    # every ok start aims within max_lead (before tf_min: receding, the guess half way to the
+    # end of the run); every early one beyond; past ones before tf_min with a short run
     for st in screen50.starts:
         if st.reason == "ok":
-            assert d50.tf_min_s - 1e-9 <= st.lead_s <= max_lead + 1e-9, st
-            assert st.tf_guess_s(d50.tf_min_s, d50.tf_max_s) == pytest.approx(st.lead_s, abs=1e-12)
+            assert st.lead_s <= max_lead + 1e-9, st
+            guess = st.tf_guess_s(d50.tf_min_s, d50.tf_max_s)
+            if st.lead_s >= d50.tf_min_s:
+                assert guess == pytest.approx(st.lead_s, abs=1e-12)
+            else:
+                assert st.run_end_s >= d50.tf_min_s + 2.0 - 1e-9, st
+                assert guess == pytest.approx(0.5 * (d50.tf_min_s + st.run_end_s), abs=1e-12)
             assert st.distance_m <= screen50.reach_m
         elif st.reason == "early":
             assert st.lead_s > max_lead, st
         elif st.reason == "past":
-            assert st.lead_s < d50.tf_min_s, st
+            assert st.lead_s < d50.tf_min_s and st.run_end_s < d50.tf_min_s + 2.0, st
     # the grid: 2 deg of a 5 deg/s spin = 0.4 s
     assert start_grid_step(d50) == pytest.approx(0.4, abs=1e-12)
     assert screen50.starts[1].offset_s - screen50.starts[0].offset_s == pytest.approx(0.4, abs=1e-9)
@@ -333,7 +341,7 @@ def test_plan_window_finds_the_papers_start(plan50, d50) -> None:
     assert w is not None
     assert w["earliest_start_s"] == 0.0 and w["horizon_s"] == REVOLUTION_S
     assert w["screened_starts"] == 181 and w["start_step_s"] == pytest.approx(0.4, abs=1e-9)
-    assert "worth solving for starts 50.0-56.4 s" in w["screen"]
+    assert "worth solving for starts 50.0-61.6 s" in w["screen"]
     attempts = w["attempts"]
     assert attempts and attempts[-1]["status"] == "solved"
     assert attempts[-1]["start_offset_s"] == plan50.start_offset_s
@@ -447,11 +455,11 @@ def test_plan_window_with_a_fast_clock_stops_late_attempts(service, d50) -> None
 @pytest.mark.parametrize("max_starts", [1, 2])
 def test_step1_budget_answers_infeasible_naming_it(service, d50, max_starts: int) -> None:
     """At the D = 50 request's own instant the grasp point is ~50 s away: step 1 cannot be
-    feasible within 10 ms."""
-    plan = service.plan(d50, max_starts=max_starts, step1_budget_s=0.01)
+    feasible within one iteration."""
+    plan = service.plan(d50, max_starts=max_starts, step1_max_iter=1)
     assert plan.status is PlanStatus.INFEASIBLE, plan.status_text
-    assert "step-1 budget" in plan.status_text
-    assert f"from {max_starts} starts" in plan.status_text
+    assert "step-1 iteration budget" in plan.status_text
+    assert f"from {max_starts} start{'s' if max_starts > 1 else ''} " in plan.status_text
     assert len(plan.solve.tf_guesses) == max_starts
     assert plan.solve.step1_status == "Step1_Budget_Exhausted"
     assert plan.solve.step2_status == "not run"

@@ -577,20 +577,21 @@ def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_i
 
 
 def test_a_plan_ready_after_its_start_is_late_and_not_published(h: Harness) -> None:
-    """No start delay and no latency allowance: the plan starts when it is begun, so it is
-    ready after its start and is answered STATUS_LATE, with no trajectory; with the harness's
-    lead it is published again (the check can pass as well as fail)."""
-    assert all(r.successful for r in h.set_params(start_delay_s=0.0, latency_allowance_s=0.0))
+    """No capture window, no start delay and no latency allowance: the plan starts when it is
+    begun, so it can never be ready before its start: its solve is stopped at once and it is
+    answered STATUS_LATE, with no trajectory; with the harness's lead it is published again
+    (the check can pass as well as fail)."""
+    assert all(r.successful for r in h.set_params(start_delay_s=0.0, latency_allowance_s=0.0, capture_window_s=0.0))
     try:
         n = len(h.trajectories)
         h.requests.publish(h.request("late", h.odometry(lead_s=0.0)))
         late = _result_for(h, "late")
         assert late.status == PlanResult.STATUS_LATE, late.status_text
-        assert "after its start: not published" in late.status_text
+        assert "could no longer be ready before its start" in late.status_text
         time.sleep(0.5)
         assert len(h.trajectories) == n
     finally:
-        assert all(r.successful for r in h.set_params(start_delay_s=LEAD_S, latency_allowance_s=1.0))
+        assert all(r.successful for r in h.set_params(start_delay_s=LEAD_S, latency_allowance_s=1.0, capture_window_s=120.0))
     h.requests.publish(h.request("on-time"))
     on_time = _result_for(h, "on-time")
     assert on_time.status == PlanResult.STATUS_SOLVED, on_time.status_text
