@@ -81,10 +81,12 @@ class ChaserState:
         return momentum_of(chaser, self.q, self.v)
 
 
-def momentum_map(chaser: Chaser, q: np.ndarray) -> np.ndarray:
+def momentum_map(chaser: Chaser, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
     """A(q) (6 x nv): (P, L about the inertial origin) = A(q) v (see the module text); its
-    product with v is ``momentum_of``."""
-    data = chaser.model.createData()
+    product with v is ``momentum_of``. ``data``: a Data of ``chaser.model`` to reuse (one per
+    thread; ``propagate`` passes its own to its thousands of calls)."""
+    if data is None:
+        data = chaser.model.createData()
     Ag = np.array(pin.computeCentroidalMap(chaser.model, data, q))
     com = np.array(data.com[0])
     A = Ag.copy()
@@ -99,10 +101,10 @@ def momentum_of(chaser: Chaser, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.concatenate([split.P, split.L])
 
 
-def base_velocity_for(chaser: Chaser, q: np.ndarray, v_arm: np.ndarray, h: np.ndarray) -> np.ndarray:
+def base_velocity_for(chaser: Chaser, q: np.ndarray, v_arm: np.ndarray, h: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
     """The generalized velocity (nv) whose arm part is ``v_arm`` and whose momentum is ``h``
-    on the rows the root moves in: A_b v_b = h - A_m v_arm."""
-    A = momentum_map(chaser, q)
+    on the rows the root moves in: A_b v_b = h - A_m v_arm (``data``: as ``momentum_map``)."""
+    A = momentum_map(chaser, q, data)
     nb = chaser.nv_base
     rows = chaser.momentum_rows
     v = np.zeros(chaser.model.nv)
@@ -130,9 +132,10 @@ def propagate(chaser: Chaser, state: ChaserState, duration_s: float, arm: ArmMot
         arm = held_rates(state.q[nqb:], state.v[nb:])
     h = state.momentum(chaser)
     model = chaser.model
+    data = model.createData()  # one for the whole march (createData per call was most of its time)
 
     def velocity(t: float, q: np.ndarray) -> np.ndarray:
-        return base_velocity_for(chaser, q, arm(t)[1], h)
+        return base_velocity_for(chaser, q, arm(t)[1], h, data)
 
     q = state.q.copy()
     steps = max(1, math.ceil(duration_s / PROPAGATION_STEP_S)) if duration_s > 0 else 0
