@@ -11,10 +11,19 @@ rebuilt only when a structural parameter changes.
 Queueing: action goals (``~/plan_capture``) come first, the newest winning: a new goal
 supersedes one waiting and stops one running at its next solver iteration (both end ABORTED
 with ``STATUS_SUPERSEDED``); a cancelled goal ends CANCELED within ``GOAL_CANCEL_GRACE_S``.
+Every goal is accepted (``wait_for_server()`` returning means a goal is taken), rejected only
+once the node shuts down: one that comes while the node configures or activates (autostart,
+or a lifecycle manager's transition under way) waits for it and is planned once active; one
+the node cannot plan (not active and no transition under way, configure failed) ends ABORTED
+with ``STATUS_REFUSED`` and the reason.
 Explicit PlanRequests are answered in arrival order, each with exactly one PlanResult
 (refusals included); target estimates go to a one-slot mailbox where the newest replaces one
 not yet started (latest wins: the replaced one is answered ``STATUS_SUPERSEDED`` on
-``~/plan_result``), at most one per ``min_replan_period_s``.
+``~/plan_result``), at most one per ``min_replan_period_s``. Inputs that come before the node
+is active (the subscriptions exist from start-up with autostart, and during configure and
+activate) are dropped and counted per topic; the heartbeat says so at WARN ("configuring;
+dropped before active: target/odometry 12, joint_states 40") until the node is active, and a
+PlanRequest among them is answered ``STATUS_REFUSED`` ("the node is not active yet ...").
 """
 
 from __future__ import annotations
@@ -127,6 +136,9 @@ class _Job:
     stop: threading.Event = dataclasses.field(default_factory=threading.Event)
     superseded: bool = False
     started: bool = False
+    model_checked: bool = False
+    """The checks that need the chaser model were made (a goal that came before configure
+    loaded it is checked when the worker takes it)."""
     last_feedback: tuple[str, float] = ("", -float("inf"))
     _resolve_lock: threading.Lock = dataclasses.field(default_factory=threading.Lock)
 
@@ -154,12 +166,15 @@ class FFPlannerNode(LifecycleNode):
     - **configure** validates the parameters (start-up values too, as a change at run time
       would be), loads the chaser and builds the NLPs; a bad value fails it with the reason
       (the node stays unconfigured, the value can be changed and configure tried again);
-    - **activate** subscribes to the inputs and starts serving goals; **deactivate**
+    - **activate** serves the inputs and the goal that waited for it; **deactivate**
       unsubscribes, stops a running plan, answers what was queued and publishes no more
       trajectories; **cleanup** drops the chaser and the NLPs; **shutdown** stops the worker.
     - ``autostart`` (default true): the node configures and activates itself at start-up, on
       its worker thread (the executor keeps answering meanwhile), for users without a
       lifecycle manager.
+    - The action server exists from start-up and accepts every goal (see the module text);
+      the inputs are subscribed while active and while a transition towards it is under way
+      (from start-up with autostart): what comes before active is dropped and counted.
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -190,8 +205,16 @@ class FFPlannerNode(LifecycleNode):
         self._received: dict[str, float] = {}
         """Input topic -> node time of the last message that passed the door (staleness)."""
         self._inputs: list[Any] = []
-        """The subscriptions, while active."""
+        """The subscriptions: while active, and while a transition towards active is under way
+        (what arrives then is dropped and counted in ``_dropped``)."""
         self._active = False
+        self._autostarting = bool(self._cfg["autostart"])
+        """The autostart's configure and activate are still to come or under way."""
+        self._awaiting_active = self._autostarting
+        """A transition towards active is under way (autostart, configuring, activating): a
+        goal waits for it instead of being refused (guarded by ``_wake``)."""
+        self._dropped: collections.Counter[str] = collections.Counter()
+        """Input topic -> messages dropped because the node was not active (reset on activate)."""
         self._chaser_lock = threading.Lock()
         self._joint_states: JointState | None = None
         self._chaser_odometry: Odometry | None = None
@@ -228,6 +251,8 @@ class FFPlannerNode(LifecycleNode):
         re-plan joins."""
         self._latency = LatencyAllowance(self._cfg["latency_allowance_s"], learn=self._cfg["learn_latency_allowance"])
         self.plans_done = 0
+        if self._autostarting:
+            self._subscribe()  # the inputs exist from start-up: what comes before active is counted
         self._worker = threading.Thread(target=self._run, name="ff_planner_worker", daemon=True)
         self._worker.start()
 
@@ -259,6 +284,10 @@ class FFPlannerNode(LifecycleNode):
                 self.trigger_activate()
         except Exception as exc:  # noqa: BLE001 - a lifecycle manager raced us: it is in charge
             self.get_logger().warn(f"autostart: {exc}")
+        finally:
+            self._autostarting = False
+            if not self._active and not self._stop.is_set() and self.lifecycle_state() in ("unconfigured", "inactive"):
+                self._settle(self.lifecycle_state())  # activate failed, or never came: answer a waiting goal
 
     def _topic_problem(self, name: str, value: str) -> str | None:
         """Why ``value`` is not a valid topic name for parameter ``name``, or None."""
@@ -279,8 +308,11 @@ class FFPlannerNode(LifecycleNode):
         return validate_changes(defaults(), cfg.values, n_arm=n_arm, frames=frames, frozen=False)
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
-        """Validate the parameters, load the chaser, build the NLPs."""
+        """Validate the parameters, load the chaser, build the NLPs. Goals wait meanwhile and
+        inputs are counted as dropped; a failure answers a waiting goal with its reason, and
+        so does a success not followed by the autostart's activate (the node is inactive)."""
         self._state = "configuring"
+        self._toward_active()
         cfg = self.config()
         reason = self._startup_problem(cfg, None)
         chaser = None
@@ -302,10 +334,13 @@ class FFPlannerNode(LifecycleNode):
             self._unload()
             self.get_logger().error(self._model_error)
             self._state = "unconfigured"
+            self._settle("unconfigured")
             self._heartbeat()
             return TransitionCallbackReturn.FAILURE
         self._model_error = ""
         self._state = "inactive"
+        if not self._autostarting:
+            self._settle("inactive")
         return TransitionCallbackReturn.SUCCESS
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -313,20 +348,22 @@ class FFPlannerNode(LifecycleNode):
         and go back to unconfigured."""
         self._model_error = f"the {state.label} transition failed with an internal error (see the log)"
         self.get_logger().error(self._model_error)
-        self._active = False
+        self._settle("unconfigured")
         self._unload()
         self._state = "unconfigured"
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
-        """Subscribe to the inputs; goals are accepted and plans published from now on."""
-        self._inputs = [
-            self.create_subscription(Odometry, "target/odometry", self._on_estimate, ESTIMATE_QOS),
-            self.create_subscription(PlanRequest, "~/plan_request", self._on_request, REQUEST_QOS),
-            self.create_subscription(JointState, "joint_states", self._on_joint_states, ESTIMATE_QOS),
-            self.create_subscription(Odometry, "chaser/odometry", self._on_chaser_odometry, ESTIMATE_QOS),
-        ]
-        self._active = True
+        """Serve the inputs (subscribed if not yet) and the goal waiting for it; plans are
+        published from now on."""
+        self._toward_active()
+        with self._wake:
+            self._active = True
+            self._awaiting_active = False
+            dropped, self._dropped = self._dropped, collections.Counter()
+            self._wake.notify()
+        if dropped:
+            self.get_logger().warn(f"dropped before active: {_counts(dropped)}")
         self._state = "idle"
         if self.context.ok():
             self._heartbeat()  # say it now rather than at the next 1 Hz beat: the node is ready
@@ -367,9 +404,47 @@ class FFPlannerNode(LifecycleNode):
         self._state = "finalized"
         return TransitionCallbackReturn.SUCCESS
 
+    def _subscribe(self) -> None:
+        """Subscribe to the inputs (if not yet)."""
+        if self._inputs:
+            return
+        self._inputs = [
+            self.create_subscription(Odometry, "target/odometry", self._on_estimate, ESTIMATE_QOS),
+            self.create_subscription(PlanRequest, "~/plan_request", self._on_request, REQUEST_QOS),
+            self.create_subscription(JointState, "joint_states", self._on_joint_states, ESTIMATE_QOS),
+            self.create_subscription(Odometry, "chaser/odometry", self._on_chaser_odometry, ESTIMATE_QOS),
+        ]
+
+    def _toward_active(self) -> None:
+        """A transition towards active begins (configure, activate): goals wait for it, and
+        the inputs are subscribed so that what arrives meanwhile is counted."""
+        with self._wake:
+            self._awaiting_active = True
+        self._subscribe()
+
+    def _settle(self, state: str) -> None:
+        """Not active, and no transition towards it under way (now in lifecycle ``state``):
+        unsubscribe and answer a waiting goal with the reason."""
+        with self._wake:
+            self._awaiting_active = False
+        self._stop_serving(self._not_active_reason(state))
+
+    def _not_active_reason(self, state: str | None = None) -> str:
+        """Why an input is not planned while the node is not active (lifecycle ``state``,
+        else the current one), with configure's failure if it failed."""
+        if self._stop.is_set():
+            return "the node is shutting down"
+        label = state or self.lifecycle_state()
+        if self._awaiting_active:
+            return f"the node is not active yet (lifecycle state: {label})"
+        why = f"the node is not active (lifecycle state: {label})"
+        return f"{why}: {self._model_error}" if self._model_error else why
+
     def _stop_serving(self, why: str) -> None:
         """Inactive from here: unsubscribe, answer what waits, stop the running plan."""
-        self._active = False
+        with self._wake:  # a goal arriving now is queued before (and answered here) or refused
+            self._active = False
+            self._awaiting_active = False
         for sub in self._inputs:
             self.destroy_subscription(sub)
         self._inputs = []
@@ -455,7 +530,17 @@ class FFPlannerNode(LifecycleNode):
         self._diagnose(DiagnosticStatus.WARN, f"{what} refused: {reason}{more}", {"refused": reason, "suppressed": str(held)})
         self.get_logger().warn(f"{what} refused: {reason}{more}")
 
+    def _dropping(self, topic: str) -> bool:
+        """True (and counted) if a message on ``topic`` is dropped: the node is not active."""
+        with self._wake:
+            if self._active:
+                return False
+            self._dropped[topic] += 1
+        return True
+
     def _on_estimate(self, msg: Odometry) -> None:
+        if self._dropping("target/odometry"):
+            return
         cfg = self.config()
         if not cfg["plan_on_estimate"]:
             return
@@ -472,11 +557,15 @@ class FFPlannerNode(LifecycleNode):
             self._answer(replaced, PlanStatus.SUPERSEDED, "a newer estimate replaced this one before it was planned")
 
     def _on_joint_states(self, msg: JointState) -> None:
+        if self._dropping("joint_states"):
+            return
         with self._chaser_lock:
             self._joint_states = msg
         self._received["joint_states"] = self._now_s()
 
     def _on_chaser_odometry(self, msg: Odometry) -> None:
+        if self._dropping("chaser/odometry"):
+            return
         with self._chaser_lock:
             self._chaser_odometry = msg
         self._received["chaser/odometry"] = self._now_s()
@@ -504,6 +593,9 @@ class FFPlannerNode(LifecycleNode):
         )
 
     def _on_request(self, msg: PlanRequest) -> None:
+        if self._dropping("plan_request"):  # still answered: every PlanRequest gets one PlanResult
+            self._answer(_Job("request", None, request=msg), PlanStatus.REFUSED, self._not_active_reason(), record=False)
+            return
         try:
             check_request(msg)
             job = _Job("request", self._check(msg.target, "plan_request.target"), request=msg)
@@ -515,9 +607,9 @@ class FFPlannerNode(LifecycleNode):
 
     # -- action -------------------------------------------------------------------------------
     def _on_goal(self, goal: PlanCapture.Goal) -> GoalResponse:  # noqa: ARG002 - every goal is answered, refusals too
-        """Accept every goal while active (a bad one is answered with the reason); reject
-        while not (there is nobody to plan it)."""
-        return GoalResponse.ACCEPT if self._active and not self._stop.is_set() else GoalResponse.REJECT
+        """Accept every goal (a bad one, or one the node cannot plan while not active, is
+        answered with the reason); reject (without a reason) only once the node shuts down."""
+        return GoalResponse.REJECT if self._stop.is_set() else GoalResponse.ACCEPT
 
     def _goal_job(self, handle: ServerGoalHandle) -> _Job:
         """A goal, checked at the door like a PlanRequest: refused (with the reason) or with
@@ -536,14 +628,28 @@ class FFPlannerNode(LifecycleNode):
                 cfg = NodeConfig({**cfg.values, **changes})
             job.cfg = cfg
             job.estimate = self._check(goal.target, "plan_capture.target")
-            if goal_has_chaser(goal):
-                try:
-                    job.chaser = self._chaser_state(goal.chaser_joints, goal.chaser_base, cfg)
-                except RefusedInput as exc:
-                    raise RefusedInput(f"plan_capture: chaser_joints / chaser_base: {exc}") from exc
+            if self.chaser is not None:
+                self._check_goal_model(job)
         except RefusedInput as exc:
             job.refusal = str(exc)
         return job
+
+    def _check_goal_model(self, job: _Job) -> None:
+        """The goal's checks that need the chaser model: its overrides against the arm and the
+        frames, its own chaser start. Raises RefusedInput with the reason."""
+        goal: Any = job.request
+        cfg = job.cfg or self.config()
+        job.model_checked = True
+        changes = goal_changes(goal)
+        if changes:
+            reason = validate_changes(cfg.values, changes, n_arm=self._n_arm(), frames=self._frames())
+            if reason:
+                raise RefusedInput(f"plan_capture: {reason}")
+        if goal_has_chaser(goal):
+            try:
+                job.chaser = self._chaser_state(goal.chaser_joints, goal.chaser_base, cfg)
+            except RefusedInput as exc:
+                raise RefusedInput(f"plan_capture: chaser_joints / chaser_base: {exc}") from exc
 
     async def _execute_goal(self, handle: ServerGoalHandle) -> PlanCapture.Result:
         """Queue the goal for the worker (the newest goal wins) and await its answer; the
@@ -558,14 +664,21 @@ class FFPlannerNode(LifecycleNode):
         key = bytes(handle.goal_id.uuid)
         if handle.is_cancel_requested:
             job.resolve(_Answer(PlanStatus.CANCELLED, "cancelled before it was planned"))
+        elif not self._serving():
+            self._answer(job, PlanStatus.REFUSED, self._not_active_reason(), record=False)
         else:
             self._goal_jobs[key] = job
             # said before the worker can see the job: "queued" is always the first feedback
             self._feedback(job, Progress("queued", 0, float("nan"), 0.0))
-            with self._wake:
-                waiting, self._goal = self._goal, job
-                running = self._running_goal
-                self._wake.notify()
+            waiting = running = None
+            with self._wake:  # checked again with the queue: a transition may have ended meanwhile
+                queued = self._serving()
+                if queued:
+                    waiting, self._goal = self._goal, job
+                    running = self._running_goal
+                    self._wake.notify()
+            if not queued:
+                self._answer(job, PlanStatus.REFUSED, self._not_active_reason(), record=False)
             if waiting is not None:
                 waiting.superseded = True
                 waiting.stop.set()
@@ -576,6 +689,11 @@ class FFPlannerNode(LifecycleNode):
         answer: _Answer = await future
         self._goal_jobs.pop(key, None)
         return self._goal_result(handle, job, answer)
+
+    def _serving(self) -> bool:
+        """Goals are queued: the node is active, or a transition towards active is under way
+        (they wait for it); otherwise they are answered at once with the reason."""
+        return (self._active or self._awaiting_active) and not self._stop.is_set()
 
     def _goal_result(self, handle: ServerGoalHandle, job: _Job, answer: _Answer) -> PlanCapture.Result:
         result = convert.capture_result(answer.status, answer.text, answer.plan, answer.messages)
@@ -726,6 +844,11 @@ class FFPlannerNode(LifecycleNode):
         if job.stop.is_set():
             self._answer(job, PlanStatus.CANCELLED, "cancelled before it was planned")
             return
+        if job.kind == "goal" and job.refusal is None and not job.model_checked:
+            try:
+                self._check_goal_model(job)  # it came before configure loaded the model
+            except RefusedInput as exc:
+                job.refusal = str(exc)
         if job.refusal is not None or job.estimate is None:
             self._answer(job, PlanStatus.REFUSED, job.refusal or "no estimate")
             return
@@ -877,9 +1000,12 @@ class FFPlannerNode(LifecycleNode):
         plan: Plan | None = None,
         extra: dict[str, str] | None = None,
         messages: tuple[JointTrajectory, MultiDOFJointTrajectory, MomentumDiagnostics] | None = None,
+        record: bool = True,
     ) -> None:
         """One answer per outcome: a goal's result (through its future), else a PlanResult
-        (requests; estimates that were planned or superseded); and one diagnostic status."""
+        (requests; estimates that were planned or superseded); and one diagnostic status.
+        ``record`` False: the heartbeat's last plan stays (an input refused because the node
+        was not active says nothing about the planner)."""
         stamp = self.get_clock().now().to_msg()
         result = convert.plan_result(job.request_id, status, text, stamp, self.config()["inertial_frame"], plan=plan, estimate_age_s=job.age_s)
         if job.kind == "goal":
@@ -895,7 +1021,7 @@ class FFPlannerNode(LifecycleNode):
                 warm_started=str(plan.solve.warm_started),
             )
         values.update(extra or {})
-        if status is not PlanStatus.SUPERSEDED:  # a replaced input says nothing about the planner
+        if record and status is not PlanStatus.SUPERSEDED:  # a replaced input says nothing about the planner
             self._last = {"status": str(status), "message": text}
         if status is PlanStatus.REFUSED and self._throttle.admit(text) is None:
             return  # answered (PlanResult, goal result), but not reported again this second
@@ -920,21 +1046,29 @@ class FFPlannerNode(LifecycleNode):
 
     def _heartbeat(self) -> None:
         """The 1 Hz status: ERROR while configure has failed; WARN when the last plan did
-        not succeed (its status's level) or an input went stale; else OK."""
+        not succeed (its status's level), an input went stale, or inputs came while the node
+        was not active (dropped, counted per topic until it is); else OK."""
         state = self._state
         lifecycle = self.lifecycle_state()
-        if self._model_error:
-            self._diagnose(DiagnosticStatus.ERROR, self._model_error, {"state": "error", "lifecycle": lifecycle})
-            return
         with self._wake:
             queued = len(self._jobs) + (self._latest_estimate is not None) + (self._goal is not None)
+            dropped = dict(self._dropped) if not self._active else {}
+        counts = {f"dropped {topic}": str(n) for topic, n in dropped.items()}
+        said = f"dropped before active: {_counts(dropped)}" if dropped else ""
+        if self._model_error:
+            message = self._model_error + (f"; {said}" if said else "")
+            self._diagnose(DiagnosticStatus.ERROR, message, {"state": "error", "lifecycle": lifecycle, **counts})
+            return
         cfg, now = self.config(), self._now_s()
         stale = self._stale_inputs(cfg, now) if self._active else []
         last_level = diagnostic_level(PlanStatus(self._last["status"])) if self._last["status"] != "none" else DiagnosticStatus.OK
-        level = max(last_level, DiagnosticStatus.WARN if stale else DiagnosticStatus.OK)
-        message = f"{state}; last plan: {self._last['status']}" + (f"; stale input: {', '.join(stale)}" if stale else "")
+        level = max(last_level, DiagnosticStatus.WARN if stale or dropped else DiagnosticStatus.OK)
+        message = (
+            state + (f"; {said}" if said else "") + f"; last plan: {self._last['status']}" + (f"; stale input: {', '.join(stale)}" if stale else "")
+        )
         values = {"state": state, "lifecycle": lifecycle, "queued": str(queued), "plans": str(self.plans_done), "last_status": self._last["status"]}
         values.update({f"{topic} age_s": f"{now - t:.2f}" for topic, t in self._received.items()})
+        values.update(counts)
         self._diagnose(level, message, values)
 
     # -- shutdown -----------------------------------------------------------------------------
@@ -947,7 +1081,7 @@ class FFPlannerNode(LifecycleNode):
             self.service.close()
         for job in list(self._goal_jobs.values()):
             job.stop.set()
-            job.resolve(_Answer(PlanStatus.ERROR, "the node is shutting down"))
+            job.resolve(_Answer(PlanStatus.REFUSED, "the node is shutting down"))
         with self._wake:
             self._wake.notify_all()
         self._worker.join(timeout=timeout_s)
@@ -958,6 +1092,11 @@ class FFPlannerNode(LifecycleNode):
         period does not count)."""
         with self._wake:
             return self._state == "idle" and not self._jobs and not self._estimate_due()
+
+
+def _counts(counts: dict[str, int]) -> str:
+    """``target/odometry 12, joint_states 40``."""
+    return ", ".join(f"{topic} {n}" for topic, n in counts.items())
 
 
 def main(argv: Sequence[str] | None = None) -> int:
