@@ -14,6 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -28,6 +29,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy_helpers import paper_sc_odometry, ros_context, spin_until
 from sensor_msgs.msg import JointState
 
+from ff_planner.chaser_state import ChaserState
+from ff_planner.model import load_chaser
+from ff_planner.paths import config_dir
+from ff_planner.ros.convert import chaser_state_messages
 from ff_planner.ros.node import RESULT_QOS, FFPlannerNode
 from ff_planner_msgs.action import PlanCapture
 from ff_planner_msgs.msg import PlanRequest, PlanResult
@@ -230,3 +235,24 @@ def test_inputs_before_active_are_counted_and_the_heartbeat_warns(gate: threadin
         after = rig.heartbeats()[-1]
         assert "dropped" not in after.message and after.level == DiagnosticStatus.OK, after.message
         assert len([r for r in rig.results if r.request_id == "early"]) == 1
+
+
+def test_a_goal_with_its_own_chaser_start_is_checked_once_the_model_is_loaded(gate: threading.Event) -> None:
+    """Its chaser start needs the model, which configure has not loaded when the goal comes:
+    checked when the worker takes it (a stale one refused, naming it)."""
+    chaser = load_chaser(config_dir() / "urdf" / "chaser_planar.urdf", "planar", "grasp_tool")
+    with _rig(OVERRIDES, gate) as rig:
+        assert rig.client.wait_for_server(timeout_sec=10)
+        q = chaser.configuration(np.radians([-60.0, 45.0, 45.0, -30.0]))
+        stale = ChaserState(rig.probe.get_clock().now().nanoseconds * 1e-9 - 60.0, q, np.zeros(chaser.model.nv))
+        js, base = chaser_state_messages(chaser, stale, "inertial")
+        goal = rig.goal("own_chaser")
+        goal.chaser_joints, goal.chaser_base = js, base
+        handle = rig.send(goal)
+        assert handle.accepted and rig.node.lifecycle_state() == "configuring"
+        gate.set()
+        response = rig.result(handle, 60)
+        assert response.status == GoalStatus.STATUS_ABORTED
+        assert response.result.status == PlanResult.STATUS_REFUSED
+        text = response.result.status_text
+        assert "plan_capture: chaser_joints / chaser_base: " in text and "max_chaser_state_age_s" in text, text
