@@ -216,6 +216,9 @@ class FFPlannerNode(LifecycleNode):
         goal waits for it instead of being refused (guarded by ``_wake``)."""
         self._dropped: collections.Counter[str] = collections.Counter()
         """Input topic -> messages dropped because the node was not active (reset on activate)."""
+        self._kept_before_active: collections.Counter[str] = collections.Counter()
+        """Chaser-state topic -> messages received while not active: kept, not dropped (a
+        goal queued meanwhile starts from the newest; reset on activate)."""
         self._chaser_lock = threading.Lock()
         self._joint_states: JointState | None = None
         self._chaser_odometry: Odometry | None = None
@@ -362,6 +365,7 @@ class FFPlannerNode(LifecycleNode):
             self._active = True
             self._awaiting_active = False
             dropped, self._dropped = self._dropped, collections.Counter()
+            self._kept_before_active = collections.Counter()
             self._wake.notify()
         if dropped:
             self.get_logger().warn(f"dropped before active: {_counts(dropped)}")
@@ -558,18 +562,25 @@ class FFPlannerNode(LifecycleNode):
             self._answer(replaced, PlanStatus.SUPERSEDED, "a newer estimate replaced this one before it was planned")
 
     def _on_joint_states(self, msg: JointState) -> None:
-        if self._dropping("joint_states"):
-            return
+        # the chaser's state is kept even before the node is active (counted as held, not
+        # planned on): a goal queued while configuring is planned from it once active
+        self._holding_before_active("joint_states")
         with self._chaser_lock:
             self._joint_states = msg
         self._received["joint_states"] = self._now_s()
 
     def _on_chaser_odometry(self, msg: Odometry) -> None:
-        if self._dropping("chaser/odometry"):
-            return
+        self._holding_before_active("chaser/odometry")
         with self._chaser_lock:
             self._chaser_odometry = msg
         self._received["chaser/odometry"] = self._now_s()
+
+    def _holding_before_active(self, topic: str) -> None:
+        """Count a chaser-state message received while the node is not active (kept: the
+        newest is what a goal queued meanwhile starts from)."""
+        with self._wake:
+            if not self._active:
+                self._kept_before_active[topic] += 1
 
     def measured_chaser(self, cfg: NodeConfig) -> ChaserState:
         """The measured chaser from the latest joint_states and chaser/odometry (checked
@@ -1136,8 +1147,12 @@ class FFPlannerNode(LifecycleNode):
         with self._wake:
             queued = len(self._jobs) + (self._latest_estimate is not None) + (self._goal is not None)
             dropped = dict(self._dropped) if not self._active else {}
+            kept = dict(self._kept_before_active) if not self._active else {}
         counts = {f"dropped {topic}": str(n) for topic, n in dropped.items()}
+        counts.update({f"kept {topic}": str(n) for topic, n in kept.items()})
         said = f"dropped before active: {_counts(dropped)}" if dropped else ""
+        if kept:
+            said += ("; " if said else "") + f"chaser state kept for when active: {_counts(kept)}"
         if self._model_error:
             message = self._model_error + (f"; {said}" if said else "")
             self._diagnose(DiagnosticStatus.ERROR, message, {"state": "error", "lifecycle": lifecycle, **counts})

@@ -209,7 +209,7 @@ def test_inputs_before_active_are_counted_and_the_heartbeat_warns(gate: threadin
             return False
 
         def warned() -> DiagnosticStatus | None:
-            beats = [s for s in rig.heartbeats() if "dropped before active: " in s.message and "joint_states" in s.message]
+            beats = [s for s in rig.heartbeats() if "dropped before active: " in s.message and "kept for when active: joint_states" in s.message]
             return beats[-1] if beats else None
 
         assert rig.spin(lambda: stream() or warned() is not None, 10), [s.message for s in rig.heartbeats()]
@@ -218,7 +218,8 @@ def test_inputs_before_active_are_counted_and_the_heartbeat_warns(gate: threadin
         assert beat.message.startswith("configuring; dropped before active: ") or beat.message.startswith("building the NLPs; dropped"), beat.message
         values = {kv.key: kv.value for kv in beat.values}
         assert 1 <= int(values["dropped target/odometry"]) <= sent["target/odometry"]
-        assert 1 <= int(values["dropped joint_states"]) <= sent["joint_states"]
+        # the chaser's state is kept (a goal queued meanwhile starts from it), and said so
+        assert 1 <= int(values["kept joint_states"]) <= sent["joint_states"] and "dropped joint_states" not in values
         assert values["dropped plan_request"] == "1" and values["lifecycle"] == "configuring"
         assert f"target/odometry {values['dropped target/odometry']}" in beat.message
         assert rig.spin(lambda: any(r.request_id == "early" for r in rig.results), 5)
