@@ -439,6 +439,18 @@ class PlanningService:
         record["passed_by_clock"] = passed
         late_only = (attempts and all_late) or (passed and not attempts)
         status = PlanStatus.LATE if late_only else PlanStatus.INFEASIBLE
+        # the most telling outcome among the attempts leads the answer: a solution that failed
+        # a check, then the time limit, then lateness; else the screen's and solver's infeasibility
+        for kind in (PlanStatus.VERIFICATION_FAILED, PlanStatus.TIMEOUT):
+            telling = [a for a in attempts if a["status"] == str(kind)]
+            if telling:
+                status = kind
+                text = f"{telling[-1]['text']} (start {telling[-1]['start_offset_s']:.2f} s); {text}"
+                break
+        out_of_time = time_limit_s is not None and time.monotonic() - begun >= time_limit_s
+        if out_of_time and status is PlanStatus.INFEASIBLE:
+            status = PlanStatus.TIMEOUT
+            text = f"solver time limit reached ({time_limit_s:g} s) in the window search; {text}"
         self._say(f"window: {text}")
         diagnosis = [f"screen: {screen.describe()}"] + [f"start {a['start_offset_s']:.2f} s: {a['status']}: {a['text']}" for a in attempts]
         if last_plan is not None:

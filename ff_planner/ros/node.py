@@ -926,7 +926,8 @@ class FFPlannerNode(LifecycleNode):
                 start_s = pending.start_s
                 request = convert.capture_request(cfg, service.chaser, body, estimate, start_s, measured)
                 self._log_planning(job, estimate, start_s, begun, ", the published window again")
-                plan = service.plan(request, warm_start=pending.plan, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, **common)
+                warm = pending.plan if cfg["warm_start"] else None
+                plan = service.plan(request, warm_start=warm, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, **common)
             elif cfg["capture_window_s"] > 0:
                 # the search's time base: now for the measured chaser (propagated from its stamp);
                 # for the assumed one, the earliest start, where it is as the parameters assume
@@ -945,6 +946,7 @@ class FFPlannerNode(LifecycleNode):
                     clock=lambda: self._now_s() - t_ref,
                     lead_s=allowance,
                     finish_s=FINISH_MARGIN_S,
+                    warm_start=self._warm_plan if cfg["warm_start"] and job.kind == "estimate" else None,
                     should_stop=job.stop.is_set if job.kind == "goal" else None,
                     **common,
                 )
