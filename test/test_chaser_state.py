@@ -4,6 +4,7 @@ propagation to a plan's start, the checks at the door, and a plan from a measure
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pinocchio as pin
@@ -94,6 +95,21 @@ def test_latency_allowance_is_a_floor_raised_by_recent_plan_durations() -> None:
         LatencyAllowance(float("inf"))
     with pytest.raises(RequestError, match="margin"):
         LatencyAllowance(1.0, margin=0.5)
+
+
+def test_latency_allowance_is_capped_and_the_floor_wins_over_the_cap() -> None:
+    """Issue #22: the learnt allowance ran away to 78 s; it is capped (the floor still holds)."""
+    a = LatencyAllowance(3.0, learn=True, cap_s=10.0)
+    a.record(60.0)  # a 60 s plan: 1.25 x 60 = 75 s uncapped
+    assert a.allowance_s() == 10.0
+    a.configure(3.0, True, cap_s=20.0)
+    assert a.allowance_s() == 20.0
+    a.configure(30.0, True, cap_s=20.0)  # a floor above the cap is the user's explicit choice
+    assert a.allowance_s() == 30.0
+    a.configure(3.0, True, cap_s=math.inf)
+    assert a.allowance_s() == pytest.approx(75.0)
+    with pytest.raises(RequestError, match="cap"):
+        LatencyAllowance(1.0, cap_s=-1.0)
 
 
 def test_a_locked_planar_arm_turns_the_base_at_a_constant_rate(planar_chaser) -> None:
