@@ -925,6 +925,9 @@ class FFPlannerNode(LifecycleNode):
                 mode = "same window"
                 start_s = pending.start_s
                 request = convert.capture_request(cfg, service.chaser, body, estimate, start_s, measured)
+                if measured is None and pending.plan.chaser_start is not None:
+                    # the assumed chaser coasted to this start in the window's plan: the same here
+                    request = dataclasses.replace(request, q0=np.asarray(pending.plan.chaser_start.q0, dtype=float))
                 self._log_planning(job, estimate, start_s, begun, ", the published window again")
                 warm = pending.plan if cfg["warm_start"] else None
                 plan = service.plan(request, warm_start=warm, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, **common)

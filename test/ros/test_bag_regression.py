@@ -53,6 +53,10 @@ def run_replay(bag: Path, out: Path, rate: float = 0.5) -> dict[str, list]:
         Parameter("start_delay_s", value=8.0),
         Parameter("latency_allowance_s", value=1.0),
         Parameter("learn_latency_allowance", value=False),
+        # the expectations are of plans at the estimate's stamp + 8 s (a fixed start): the
+        # bag regression tests the replay, not the capture-window search (test_window.py,
+        # test_planning_service.py, test_streaming_gnc.py do)
+        Parameter("capture_window_s", value=0.0),
     ]
     node = FFPlannerNode(context=ctx, parameter_overrides=overrides)
     player = Node("bag_player", context=ctx)

@@ -314,14 +314,21 @@ def test_burst_of_100_requests_each_answered_once_in_order(h: Harness) -> None:
 
 
 def test_solver_time_limit_gives_timeout(h: Harness) -> None:
+    """A plan that ran out of time says so, and does not teach the latency allowance (only
+    solved plans do: issue #22's allowance ran away on failed searches); a solved one does."""
     (res,) = h.set_params(solver_time_limit_s=0.1)
     assert res.successful
+    recorded = h.node._latency.recent_s
     try:
         h.requests.publish(h.request("too-slow"))
         result = _result_for(h, "too-slow")
         assert result.status == PlanResult.STATUS_TIMEOUT, result.status_text
+        assert h.node._latency.recent_s == recorded
     finally:
         h.set_params(solver_time_limit_s=60.0)
+    h.requests.publish(h.request("in-time"))
+    assert _result_for(h, "in-time").status == PlanResult.STATUS_SOLVED
+    assert len(h.node._latency.recent_s) == min(5, len(recorded) + 1) and h.node._latency.recent_s != recorded
 
 
 def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
@@ -497,6 +504,48 @@ def test_an_estimate_is_planned_warm_from_the_last_solved_plan(h: Harness) -> No
         assert warm_flags()[-1] == "False"
     finally:
         h.set_params(min_replan_period_s=5.0, warm_start=True)
+
+
+def test_later_estimates_replan_the_same_window(h: Harness) -> None:
+    """Issue #22, streams: once a window's trajectory is published, a later estimate of the
+    same target re-plans the same start (not a new search), warm from the published plan, and
+    the new trajectory replaces it with the same stamp; a fresh search follows once capture
+    windows are off (the check can fail: its start is then the estimate's own)."""
+
+    def modes() -> list[str]:
+        return [kv.value for d in h.diagnostics for s in d.status for kv in s.values if kv.key == "mode"]
+
+    (res,) = h.set_params(min_replan_period_s=0.0)
+    assert res.successful
+    h.node._executing = None  # an earlier test's window may still wait
+    try:
+        n, k = len(h.trajectories), len(modes())
+        odom = h.odometry()
+        at_pose = odom.header.stamp.sec + 1e-9 * odom.header.stamp.nanosec + LEAD_S  # the target at the paper's pose then
+        h.estimates.publish(odom)
+        assert h.wait(lambda: len(h.trajectories) > n and len(modes()) > k, 120), "no trajectory for the first estimate"
+        first = h.trajectories[-1]
+        assert modes()[-1] == "window", modes()
+        assert h.node._executing is not None
+        start = h.node._executing.latest.start_s
+        n, k = len(h.trajectories), len(modes())
+        time.sleep(0.5)
+        now = h.node.get_clock().now().nanoseconds * 1e-9
+        h.estimates.publish(h.odometry(lead_s=at_pose - now))  # the same target, estimated later
+        assert h.wait(lambda: len(h.trajectories) > n and len(modes()) > k, 120), "no trajectory for the later estimate"
+        again = h.trajectories[-1]
+        assert modes()[-1] == "same window", modes()
+        stamp = lambda t: t.header.stamp.sec + 1e-9 * t.header.stamp.nanosec  # noqa: E731
+        assert stamp(again) == pytest.approx(stamp(first), abs=1e-6) == pytest.approx(start, abs=1e-6)
+        flags = [kv.value for d in h.diagnostics for s in d.status for kv in s.values if kv.key == "warm_started"]
+        assert flags[-1] == "True"
+        # the same geometry planned twice: the same trajectory (within the solver's tolerance)
+        q1 = np.array([p.positions for p in first.points])
+        q2 = np.array([p.positions for p in again.points])
+        assert q1.shape == q2.shape and np.max(np.abs(q1 - q2)) < 1e-3
+    finally:
+        h.set_params(min_replan_period_s=5.0)
+        h.node._executing = None  # the next tests plan fresh windows
 
 
 def _publish_chaser(h: Harness, start_s: float, *, age_s: float = 0.0, drop_joint: bool = False) -> np.ndarray:
