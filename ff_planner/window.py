@@ -113,6 +113,8 @@ class StartScreen:
     first_contact_s: float
     distance_m: float
     run_end_s: float = math.inf
+    max_lead_s: float = math.inf
+    """The screen's ``max_lead_s`` (the t_f guess of the request), s."""
 
     @property
     def promising(self) -> bool:
@@ -121,12 +123,13 @@ class StartScreen:
     def tf_guess_s(self, tf_min_s: float, tf_max_s: float) -> float:
         """A first t_f for this start: contact at the aim (``lead_s``), clipped to the
         bounds; for a receding grasp point (the aim before tf_min) half way from tf_min to
-        the end of its run in the bounds, s. (For the paper's S/C case the aim is 7.7-8.0 s after the paper's start,
+        the end of its run in the bounds, at most ``max_lead_s``, s. (For the paper's S/C case the aim is 7.7-8.0 s after the paper's start,
         where the nozzle also points at the chaser within 5 deg; its optimum has t_f 7.2 s.)"""
         if not math.isfinite(self.lead_s):
             return float(tf_min_s)
-        if self.lead_s < tf_min_s:  # receding: half way to where it leaves the bounds
-            return float(np.clip(0.5 * (tf_min_s + self.run_end_s), tf_min_s, tf_max_s))
+        if self.lead_s < tf_min_s:  # receding: half way to where it leaves the bounds (a target
+            # always in reach, e.g. at rest, has no nearest instant: then the request's guess)
+            return float(np.clip(min(0.5 * (tf_min_s + self.run_end_s), self.max_lead_s), tf_min_s, tf_max_s))
         return float(np.clip(self.lead_s, tf_min_s, tf_max_s))
 
 
@@ -329,7 +332,7 @@ def screen_starts(
             reason = "early"
         else:
             reason = "ok"
-        starts.append(StartScreen(float(s), reason, aim, float(contact[j] - s), float(dist[deepest]), end))
+        starts.append(StartScreen(float(s), reason, aim, float(contact[j] - s), float(dist[deepest]), end, float(max_lead_s)))
     return WindowScreen(tuple(starts), r_max, v_max, w_max)
 
 

@@ -214,7 +214,7 @@ def test_screen_bands_of_the_d50_case(screen50, d50, max_lead) -> None:
                 assert guess == pytest.approx(st.lead_s, abs=1e-12)
             else:
                 assert st.run_end_s >= d50.tf_min_s + 2.0 - 1e-9, st
-                assert guess == pytest.approx(0.5 * (d50.tf_min_s + st.run_end_s), abs=1e-12)
+                assert guess == pytest.approx(min(0.5 * (d50.tf_min_s + st.run_end_s), max_lead), abs=1e-12)
             assert st.distance_m <= screen50.reach_m
         elif st.reason == "early":
             assert st.lead_s > max_lead, st
@@ -273,6 +273,22 @@ def test_screen_of_a_target_never_in_reach(chaser, d50, max_lead) -> None:
     # and the near one is not (the checker can tell them apart)
     near = screen_starts(chaser, d50, 0.0, REVOLUTION_S, max_lead_s=max_lead)
     assert "out of reach" not in {s.reason for s in near.starts}
+
+
+def test_screen_of_a_target_at_rest_in_reach(chaser, d50, max_lead) -> None:
+    """A target that does not turn is in reach at every instant: every start is worth
+    solving, from the request's own t_f guess (no nearest instant to aim at), not a guess
+    half way to t_f_max."""
+    st = d50.target_state
+    # the paper's contact geometry, held still: the grasp point 3.4 m from the chaser's centre of mass
+    still = dataclasses.replace(
+        d50, target_state=dataclasses.replace(st, angular_velocity=np.zeros(3), orientation=np.array([0.0, 0.0, 0.0, 1.0]))
+    )
+    screen = screen_starts(chaser, still, 0.0, 20.0, max_lead_s=max_lead)
+    assert {s.reason for s in screen.starts} == {"ok"}, screen.describe()
+    assert start_grid_step(still) == 0.5 and len(screen.starts) == 41
+    guesses = {round(s.tf_guess_s(still.tf_min_s, still.tf_max_s), 9) for s in screen.starts}
+    assert guesses == {round(max_lead, 9)}, guesses
 
 
 def test_screen_refuses_bad_input(chaser, paper_request, d50, max_lead) -> None:
