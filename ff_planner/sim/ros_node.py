@@ -5,15 +5,19 @@
   ``clock_rate_hz``, starting at ``T0_S``; the plant's time t = clock - ``T0_S``. The loop
   runs at ``real_time_factor`` of the wall clock (below 1 the planner's solves take less
   simulated time: a faster computer).
-* **Truth.** The scenario's target, at the scenario's pose at t = ``lead_s`` (the capture
-  window's start; the planner's ``start_delay_s`` should be ``lead_s``).
+* **Truth.** The scenario's start geometry at t = D, the phase: by default D = ``lead_s``
+  (the staged loop: the capture window's start, the planner's ``start_delay_s`` should be
+  ``lead_s``); ``phase_s`` >= 0 sets D, and ``random_phase`` draws it from ``seed`` in
+  [0, one target revolution) — an arbitrary phase, for a planner that finds its capture
+  window itself (its default parameters, no ``start_delay_s``).
 * **The GNC.** At t = 0 it pre-loads the base from its first estimate, with the planner's
-  model: the chaser is the one that reaches the scenario's start at ``lead_s`` with the
+  model: the chaser is the one that reaches the scenario's start at D with the
   estimated pre-load (Eq. 12), rewound from there (``chaser_state.rewind``); the arm at
   rest. It publishes the plant's state on ``joint_states`` and ``chaser/odometry`` at
   ``state_rate_hz`` and noisy target estimates (``noise``: a model name or YAML file,
   ``ff_planner.sim.noise``; the grasp-point error is not sent, odometry has no field for it)
-  on ``target/odometry`` at the model's rate.
+  on ``target/odometry`` at ``estimate_rate_hz`` (0: the model's rate, 10 Hz for the
+  default), each the current estimate stamped now.
 * **The plant** (``ff_planner.sim.plant``): Pinocchio with the base inertia off by the noise
   model's error, driven at ``controller_rate_hz`` by the joint controller following the
   latest trajectory received on ``/ff_planner/joint_trajectory`` (sampled as
@@ -78,6 +82,9 @@ PARAMETERS: dict[str, Any] = {
     "noise": "default",
     "seed": 0,
     "lead_s": 4.0,
+    "phase_s": -1.0,
+    "random_phase": False,
+    "estimate_rate_hz": 0.0,
     "real_time_factor": 0.25,
     "controller_rate_hz": 500.0,
     "bandwidth_hz": 2.0,
@@ -115,12 +122,23 @@ class SimNode(Node):
                 raise FFPlannerError(f"parameter {name} must be a finite number > 0, got {p[name]!r}")
         if not 10 <= p["controller_rate_hz"] <= 10000:
             raise FFPlannerError(f"parameter controller_rate_hz must be in [10, 10000] Hz, got {p['controller_rate_hz']}")
+        if not (isinstance(p["phase_s"], float) and math.isfinite(p["phase_s"])):
+            raise FFPlannerError(f"parameter phase_s must be a finite number (< 0: lead_s), got {p['phase_s']!r}")
+        if not (isinstance(p["estimate_rate_hz"], float) and 0 <= p["estimate_rate_hz"] <= 1000):
+            raise FFPlannerError(f"parameter estimate_rate_hz must be in [0, 1000] Hz (0: the noise model's), got {p['estimate_rate_hz']!r}")
         sc = load_scenario(resolve_repo_path(p["scenario"]))
         self.noise = load_noise(p["noise"])
         self.chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
         request = request_from_scenario(sc, self.chaser)
         self.lead = p["lead_s"]
-        # the truth: the scenario's target at its pose at t = lead
+        if p["random_phase"]:  # one revolution of the scenario's target (a steady spin's period)
+            spin = float(np.linalg.norm(sc.target.state.angular_velocity))
+            period = 2 * math.pi / spin if spin > 0 else 60.0
+            self.lead = float(np.random.default_rng([int(p["seed"]), 22]).uniform(0.0, period))
+        elif p["phase_s"] >= 0:
+            self.lead = p["phase_s"]
+        self.estimate_rate_hz = p["estimate_rate_hz"] or self.noise.estimate_rate_hz
+        # the truth: the scenario's target at its pose at t = lead (the phase D)
         self.truth = TargetMotion(sc.target.body, sc.target.state).retimed(-self.lead)
         self.estimator = Estimator(self.truth, self.noise, np.random.default_rng(int(p["seed"])), self.chaser.planar)
         first, _ = self.estimator.estimate(0.0)
@@ -236,7 +254,7 @@ class SimNode(Node):
             dt = 1.0 / p["controller_rate_hz"]
             every_clock = max(1, round(p["controller_rate_hz"] / p["clock_rate_hz"]))
             every_state = max(1, round(p["controller_rate_hz"] / p["state_rate_hz"]))
-            every_estimate = max(1, round(p["controller_rate_hz"] / self.noise.estimate_rate_hz))
+            every_estimate = max(1, round(p["controller_rate_hz"] / self.estimate_rate_hz))
             every_record = max(1, round(p["controller_rate_hz"] / 50.0))
             wall0, step = time.monotonic(), 0
             while not self.done.is_set() and rclpy.ok(context=self.context):
@@ -307,6 +325,7 @@ class SimNode(Node):
             "source": "ff-planner-sim (ROS 2)",
             "scenario": self.params["scenario"],
             "seed": self.params["seed"],
+            "phase_s": self.lead,
             "parameters": dict(self.params),
             "noise": self.noise.to_dict(),
             "controller": self.gains.to_dict(),
