@@ -83,7 +83,7 @@ test: setup
 
 demo: setup
 	@mkdir -p out
-	echo "==> demo: a GNC-like client sends the paper's generic spacecraft target to ff-planner-node"
+	echo "==> demo: a streaming GNC client sends its current estimates of the paper's generic spacecraft target (random phase) to ff-planner-node"
 	$(PY) tools/demo_gnc.py
 
 bench: setup

@@ -16,7 +16,8 @@ from the paper's start, and it coasts rigidly (arm at rest) from there:
 first sees the planner idle with ``start_on_idle``):
 
 * the measured chaser at ``chaser_rate_hz`` (50 Hz) on ``joint_states`` and
-  ``chaser/odometry`` (``convert.chaser_state_messages``), stamped now;
+  ``chaser/odometry`` (``convert.chaser_state_messages``), stamped now; the estimates go out
+  on the same timer, each at the first chaser tick at or after its time;
 * mode ``stream``: the target's current truth on ``target/odometry`` at 10 Hz, stamped now
   (``convert.target_odometry``: pose in the inertial frame, twist in the body frame);
 * mode ``per_second``: the same, once a second;
@@ -361,8 +362,9 @@ class StreamingGnc(Node):
         if mode == "action":
             self._action = ActionClient(self, PlanCapture, f"{self.planner}/plan_capture")
             self.create_timer(0.05, self._goal_tick)
-        else:
-            self.create_timer(1.0 / (target_rate_hz if mode == "stream" else 1.0), self._publish_target)
+        self._estimate_period_s = 1.0 / (target_rate_hz if mode == "stream" else 1.0)
+        self._next_estimate_t = FIRST_ESTIMATE_AFTER_S
+        """Client time of the next estimate (due at the first chaser tick at or after it)."""
 
     # -- time -------------------------------------------------------------------------------------
     def _now_s(self) -> float:
@@ -384,6 +386,10 @@ class StreamingGnc(Node):
         joints, odom = chaser_state_messages(self.truth.chaser, ChaserState(now, s.q, s.v), self.frame_id)
         self._pub_joints.publish(joints)
         self._pub_base.publish(odom)
+        t = now - self.t0_s
+        if self.mode != "action" and t >= self._next_estimate_t - 1e-3:
+            self._next_estimate_t = max(self._next_estimate_t + self._estimate_period_s, t)
+            self._publish_target()
 
     def current_estimate(self) -> Odometry | None:
         """The target's truth now, stamped now (None before t = 0 + FIRST_ESTIMATE_AFTER_S)."""
