@@ -13,7 +13,9 @@ reach, or come late. The same client against such a node staged by hand (``tools
 --staged``: start_delay_s set so that it plans at the paper's instant) passes the checks at
 0.00 mm.
 
-The seed is ``FF_PLANNER_GNC_SEED`` if set (to reproduce a run), else fixed per test.
+The seed is ``FF_PLANNER_GNC_SEED`` if set (to reproduce a run), else fixed per test; the node
+is ``FF_PLANNER_GNC_NODE`` if set (an executable: another checkout's node, an installed one),
+else ``ff-planner-node`` next to this Python.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ BUDGET_S = 120.0
 MAX_LATENCY_S = 10.0
 """The first trajectory at most this long after the first estimate sent once the node is idle, s."""
 WANT = 3
-NODE = Path(sys.prefix) / "bin" / "ff-planner-node"
+NODE = Path(os.environ.get("FF_PLANNER_GNC_NODE") or Path(sys.prefix) / "bin" / "ff-planner-node")
 
 
 def _domain(offset: int) -> int:
@@ -78,3 +80,52 @@ def test_the_action_with_the_current_estimate_gets_a_checked_trajectory(tmp_path
     assert s.checks, s.summary()
     fails = s.checks[0].failures(replay=False)
     assert not fails, "\n".join(fails) + "\n" + s.summary()
+
+
+def test_the_checks_see_a_trajectory_off_the_truth() -> None:
+    """The checks are not vacuous: a base trajectory on the true chaser passes (ii)'s base
+    check at 0 mm, one 3 mm off or 0.1 deg turned fails it, and an arm left at rest is not on
+    the grasp point at contact; a start in the past fails (i). No planner: messages built here."""
+    import math
+
+    import rclpy
+    from builtin_interfaces.msg import Duration
+    from geometry_msgs.msg import Quaternion, Transform, Vector3
+    from rclpy.context import Context
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+    from ff_planner.ros.convert import to_time
+    from ff_planner.sim.streaming_gnc import Received, StreamingGnc, paper_truth
+
+    truth = paper_truth(random_phase(5))
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=_domain(6))
+    try:
+        gnc = StreamingGnc(truth, context=ctx)
+        assert gnc.t0_s is not None
+        start, tf = 5.0, 4.0
+
+        def point(t: float, dx: float = 0.0, dyaw: float = 0.0) -> MultiDOFJointTrajectoryPoint:
+            s = truth.chaser_at(t)
+            yaw = math.atan2(s.q[3], s.q[2]) + dyaw
+            tr = Transform(translation=Vector3(x=float(s.q[0]) + dx, y=float(s.q[1]), z=0.0),
+                           rotation=Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2)))
+            return MultiDOFJointTrajectoryPoint(transforms=[tr], time_from_start=Duration(sec=int(t - start)))
+
+        def received(arrival: float, dx: float = 0.0, dyaw: float = 0.0) -> Received:
+            rest = truth.chaser_at(start + tf).q[truth.chaser.nq_base:].tolist()
+            joint = JointTrajectory(points=[JointTrajectoryPoint(positions=rest, time_from_start=Duration(sec=0)),
+                                            JointTrajectoryPoint(positions=rest, time_from_start=Duration(sec=int(tf)))])
+            base = MultiDOFJointTrajectory(points=[point(start, dx, dyaw), point(start + tf)])
+            joint.header.stamp = base.header.stamp = to_time(gnc.t0_s + start)
+            return Received(gnc.t0_s + start, arrival, "topic", joint, base)
+
+        good = gnc.check(received(1.0), replay=False)
+        assert good.base_position_error_m < 1e-9 and good.base_yaw_error_deg < 1e-9 and 0 < good.lead_s <= 80
+        assert [f[:4] for f in good.failures(replay=False)] == ["(ii)"] and good.grasp_error_m > 0.01  # the arm at rest misses
+        assert any("mm off the true chaser" in f for f in gnc.check(received(1.0, dx=0.003), replay=False).failures(replay=False))
+        assert any("yaw" in f for f in gnc.check(received(1.0, dyaw=math.radians(0.1)), replay=False).failures(replay=False))
+        assert any(f.startswith("(i)") for f in gnc.check(received(start + 0.5), replay=False).failures(replay=False))
+        gnc.destroy_node()
+    finally:
+        ctx.try_shutdown()
