@@ -450,7 +450,8 @@ class StreamingGnc(Node):
             if result.status == PlanResult.STATUS_SOLVED and len(result.joint_trajectory.points) > 0:
                 data = self._snapshot(to_seconds_duration(result.joint_trajectory.points[-1].time_from_start))
                 with self._lock:  # the same plan also came on the topics: one record, the result's
-                    rec = self._record(to_seconds(result.joint_trajectory.header.stamp))
+                    stamp = to_seconds(result.joint_trajectory.header.stamp)
+                    rec = self._by_stamp.get(round(stamp * 1e9)) or self._record(stamp, "joint")
                     rec.source, rec.arrival_s = "action", arrival
                     rec.joint, rec.base = result.joint_trajectory, result.base_trajectory
                     rec.plan_file = rec.plan_file or data
@@ -470,10 +471,14 @@ class StreamingGnc(Node):
                 self._publish_chaser()
             self.idle_seen_s = self.t()
 
-    def _record(self, stamp_s: float) -> Received:
+    def _record(self, stamp_s: float, slot: str) -> Received:
+        """The record that waits for this plan's ``slot`` (``joint`` or ``base``): the node
+        publishes a plan's two trajectories back to back, with the same stamp; a re-plan of the
+        same start (a capture window re-planned from a later estimate) has that stamp too, and
+        gets a record of its own."""
         key = round(stamp_s * 1e9)
         rec = self._by_stamp.get(key)
-        if rec is None:
+        if rec is None or getattr(rec, slot) is not None:
             rec = Received(stamp_s, self.t(), "topic")
             self._by_stamp[key] = rec
             self.received.append(rec)
@@ -481,11 +486,11 @@ class StreamingGnc(Node):
 
     def _on_joint(self, msg: JointTrajectory) -> None:
         with self._lock:
-            self._record(to_seconds(msg.header.stamp)).joint = msg
+            self._record(to_seconds(msg.header.stamp), "joint").joint = msg
 
     def _on_base(self, msg: MultiDOFJointTrajectory) -> None:
         with self._lock:
-            self._record(to_seconds(msg.header.stamp)).base = msg
+            self._record(to_seconds(msg.header.stamp), "base").base = msg
 
     def _on_result(self, msg: PlanResult) -> None:
         self.plan_results.append(msg)
