@@ -638,10 +638,13 @@ class Session:
         return out
 
     def summary(self) -> str:
+        def at(t: float | None) -> str:
+            return "-" if t is None else f"{t:.2f}"
+
+        sent = "the accepted goal sent" if self.mode == "action" else "first estimate after it"
         lines = [
             f"{self.mode}{' (staged)' if self.staged else ''}: phase D = {self.phase_s:.2f} s; node idle seen at t = "
-            f"{self.idle_seen_s if self.idle_seen_s is None else round(self.idle_seen_s, 2)} s, first estimate after it at t = "
-            f"{self.first_estimate_after_idle_s if self.first_estimate_after_idle_s is None else round(self.first_estimate_after_idle_s, 2)} s; "
+            f"{at(self.idle_seen_s)} s, {sent} at t = {at(self.first_estimate_after_idle_s)} s; "
             f"first trajectory {self.latency_s:.2f} s later; {self.trajectories} trajectories; "
             f"{self.estimates_sent} estimates, {self.goals_sent} goals ({self.goals_rejected} rejected) sent",
         ]
