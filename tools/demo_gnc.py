@@ -13,7 +13,7 @@ true chaser and grasp point, the plan file replayed independently) and prints a 
 node writes out/plan.json and out/plan.png.
 
 usage: .venv/bin/python tools/demo_gnc.py [--timeout S] [--output-dir DIR] [--node EXE]
-       [--mode stream|per_second|action] [--seed N] [--want N] [--staged]
+       [--mode stream|per_second|action] [--seed N | --phase D] [--want N] [--staged]
 ``--node`` runs another ff_planner node executable (test/ros/test_colcon.py: the one a
 ``colcon build`` installed, ``install/ff_planner/lib/ff_planner/ff_planner_node``).
 ``--staged`` is the old staging, to compare with a node that plans for "now + latency": the
@@ -40,7 +40,8 @@ def main() -> int:
     ap.add_argument("--output-dir", default="out", help="where the node writes plan.json and plan.png")
     ap.add_argument("--node", help="the node executable (default: ff-planner-node next to this Python)")
     ap.add_argument("--mode", choices=("stream", "per_second", "action"), default="stream", help="10 Hz estimates, one a second, or the action")
-    ap.add_argument("--seed", type=int, help="the phase's seed (default: random)")
+    ap.add_argument("--seed", type=int, help="the phase's seed (default: drawn, and printed)")
+    ap.add_argument("--phase", type=float, help="the phase D itself, s (instead of a seed's)")
     ap.add_argument("--want", type=int, default=1, help="stop after this many trajectories")
     ap.add_argument("--staged", action="store_true", help="the old start_delay_s staging (see the module text)")
     args = ap.parse_args()
@@ -49,7 +50,9 @@ def main() -> int:
     out = Path(args.output_dir)
     if not out.is_absolute():  # as the node takes it: the source tree's out/, or the working directory's
         out = (Path.cwd() if args.node else REPO) / out
-    phase = random_phase(args.seed)
+    seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1_000_000)
+    phase = args.phase if args.phase is not None else random_phase(seed)
+    print(f"demo: phase D = {phase:.2f} s" + ("" if args.phase is not None else f" (--seed {seed})"), flush=True)
     print(f"demo: starting {node_exe.name} with its default parameters (ROS_DOMAIN_ID={domain}) ...", flush=True)
     session = run_session(
         args.mode,
