@@ -70,14 +70,14 @@ def test_streamed_estimates_get_checked_trajectories(mode: str, tmp_path: Path) 
     (ii) and (iii) for the last."""
     s = _run(mode, tmp_path, _seed(22 if mode == "stream" else 23), WANT, 0 if mode == "stream" else 2)
     fails = s.failures(want=WANT, max_latency_s=MAX_LATENCY_S)
-    assert not fails, "\n".join(fails) + "\n" + s.summary()
+    assert not fails, "\n".join(fails) + "\n" + s.summary() + "\nthe node's log ends:\n" + s.node_log[-2000:]
 
 
 def test_the_action_with_the_current_estimate_gets_a_checked_trajectory(tmp_path: Path) -> None:
     """wait_for_server, then a goal at once with the current estimate (the chaser from the
     measured topics): its result's trajectories meet (i) and (ii)."""
     s = _run("action", tmp_path, _seed(24), 1, 4)
-    assert s.checks, s.summary()
+    assert s.checks, s.summary() + "\nthe node's log ends:\n" + s.node_log[-2000:]
     fails = s.checks[0].failures(replay=False)
     assert not fails, "\n".join(fails) + "\n" + s.summary()
 
