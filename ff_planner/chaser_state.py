@@ -119,12 +119,15 @@ def held_rates(q_arm: np.ndarray, v_arm: np.ndarray) -> ArmMotion:
     return lambda t: (q_arm + t * v_arm, v_arm)
 
 
-def propagate(chaser: Chaser, state: ChaserState, duration_s: float, arm: ArmMotion | None = None) -> ChaserState:
+def propagate(
+    chaser: Chaser, state: ChaserState, duration_s: float, arm: ArmMotion | None = None, max_step_s: float = PROPAGATION_STEP_S
+) -> ChaserState:
     """The chaser ``duration_s`` later (stamp included): the arm on ``arm`` (default: its
     measured rates held), the base as momentum conservation moves it (the module text).
 
     The arm's part of the result is ``arm(duration_s)`` exactly; the base's comes from RK4
-    on the manifold with steps of at most ``PROPAGATION_STEP_S``."""
+    on the manifold with steps of at most ``max_step_s`` (default ``PROPAGATION_STEP_S``; a
+    coarser one for screening, ``ff_planner.window``)."""
     if not (math.isfinite(duration_s) and duration_s >= 0):
         raise RequestError(f"propagation time must be finite and >= 0 s, got {duration_s}")
     nqb, nb = chaser.nq_base, chaser.nv_base
@@ -138,7 +141,9 @@ def propagate(chaser: Chaser, state: ChaserState, duration_s: float, arm: ArmMot
         return base_velocity_for(chaser, q, arm(t)[1], h, data)
 
     q = state.q.copy()
-    steps = max(1, math.ceil(duration_s / PROPAGATION_STEP_S)) if duration_s > 0 else 0
+    if not (math.isfinite(max_step_s) and max_step_s > 0):
+        raise RequestError(f"propagation step must be finite and > 0 s, got {max_step_s}")
+    steps = max(1, math.ceil(duration_s / max_step_s)) if duration_s > 0 else 0
     dt = duration_s / steps if steps else 0.0
     for k in range(steps):
         q = rk4_step(velocity, k * dt, q, dt, lambda x, dx: pin.integrate(model, x, dx))

@@ -61,6 +61,7 @@ __all__ = [
     "plane_projection",
     "check_plane",
     "reach_bound",
+    "arm_reach",
     "tool_speed_bounds",
     "infeasibility",
     "SWEEP_STEP_DEG",
@@ -199,6 +200,16 @@ def reach_bound(chaser: Chaser) -> float:
     centre of mass, in any configuration, m."""
     chains = _Chains(chaser)
     return chains.mean(chains.to_tool)
+
+
+def arm_reach(chaser: Chaser) -> tuple[int, float]:
+    """(the shoulder: the first joint after the root on the grasp frame's chain, its reach:
+    no configuration puts the grasp frame farther from that joint's frame than this [m],
+    the chain's joint offsets added up)."""
+    chains = _Chains(chaser)
+    chain = chains._up(chains.tool_joint)[::-1]  # universe, root, shoulder, ..., tool joint
+    shoulder = chain[2] if len(chain) > 2 else chains.tool_joint
+    return shoulder, chains.joints(shoulder, chains.tool_joint) + chains.tool_offset
 
 
 def tool_speed_bounds(chaser: Chaser, rate_limits: np.ndarray, momentum_about_com: float) -> tuple[float, float]:

@@ -18,6 +18,10 @@ start, computed once on a grid of contact times (``CONTACT_STEP_S``) over the wh
   c(t) = c(0) + t P / M (P: the chaser's linear momentum, M its mass);
 * grasp speed and rate: |dg/dt| and |w_t| at that contact time within what the joint rate
   limits allow (``ff_planner.prechecks.tool_speed_bounds``);
+* the arm facing the grasp point (a heuristic, not a bound): the grasp point within the
+  arm's reach from its shoulder (``ff_planner.prechecks.arm_reach``) plus
+  ``SHOULDER_SLACK_M``, the shoulder where the coasting chaser has it then (the base's own
+  rotation can turn the arm away from a grasp point that is in reach of the centre of mass);
 * the aim: in the first run of contact times that pass, the one at which the grasp point is
   nearest the chaser's centre of mass (deepest inside the bound); the lead l(s) = aim - s.
   A start whose lead exceeds ``max_lead_s`` would spend most of its manoeuvre waiting for
@@ -42,12 +46,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from ff_planner.chaser_state import ChaserState, momentum_of, propagate
 from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import preload_base_velocity
-from ff_planner.prechecks import reach_bound, tool_speed_bounds
+from ff_planner.prechecks import arm_reach, reach_bound, tool_speed_bounds
 from ff_planner.request import CaptureRequest
 
 __all__ = [
@@ -75,6 +80,14 @@ START_STEP_DEG = 2.0
 RECEDING_SPAN_S = 2.0
 """A start chasing a receding grasp point is tried if it stays admissible this long beyond
 tf_min after the start, s."""
+SHOULDER_SLACK_M = 0.5
+"""The grasp point may be this much farther from the arm's shoulder (on the coasting chaser)
+than the arm reaches: the base turns during the manoeuvre. A heuristic, measured on the
+paper's S/C case: where captures exist the grasp point is 2.78-3.2 m from the shoulder (the
+arm reaches 3.0 m); one target revolution later the base has turned 181 deg, it is 4.06 m
+or more, and no start solved there (t_f guesses 8-40 s)."""
+SHOULDER_STEP_S = 0.25
+"""The RK4 step of the shoulder's track for the screen, s."""
 LOOK_BACK_S = 30.0
 """The contact grid starts this long before the first admissible contact, s."""
 RETRY_STEP_S = 1.0
@@ -142,6 +155,8 @@ class WindowScreen:
     """R_max, m."""
     grasp_speed_bound_mps: float
     grasp_rate_bound_rad_s: float
+    arm_reach_m: float = math.nan
+    """The arm's reach from its shoulder, m (``prechecks.arm_reach``)."""
 
     @property
     def promising(self) -> list[StartScreen]:
@@ -164,6 +179,7 @@ class WindowScreen:
             "out of reach": "out of reach",
             "grasp speed": "the grasp point too fast for the joint rate limits",
             "grasp rate": "the target turning too fast for the joint rate limits",
+            "arm turned away": "the grasp point out of the arm's reach from its shoulder (the base turned away)",
             "early": "the grasp point nearest the chaser later than the t_f guess after the start (a later start reaches it)",
             "past": "the grasp point receding, out of the bounds' reach within t_f_min + 2 s of the start",
         }
@@ -287,13 +303,14 @@ def screen_starts(
     coast = ChaserCoast(chaser, request)
     h = coast.momentum()
     m, d = chaser.model, chaser.model.createData()
-    import pinocchio as pin
-
     pin.centerOfMass(m, d, request.q0)
     com0 = np.array(d.com[0])
     mass = float(sum(inertia.mass for inertia in m.inertias))
     com = com0 + np.outer(contact, h[:3] / mass)
 
+    shoulder_joint, arm_m = arm_reach(chaser)
+    shoulder = _shoulder_track(chaser, coast, shoulder_joint, contact)
+    arm_dist = np.linalg.norm(grasp - shoulder, axis=1)
     r_max = reach_bound(chaser)
     L_c = h[3:] - np.cross(com0, h[:3])  # the chaser's angular momentum about its own centre of mass
     v_max, w_max = tool_speed_bounds(chaser, request.limits(chaser).v_limit, float(np.linalg.norm(L_c)))
@@ -301,7 +318,13 @@ def screen_starts(
     in_reach = dist <= r_max
     slow = np.linalg.norm(grasp_v, axis=1) <= v_max
     calm = np.linalg.norm(ws, axis=1) <= w_max
-    checks = (("out of reach", in_reach), ("grasp speed", in_reach & slow), ("grasp rate", in_reach & slow & calm))
+    facing = in_reach & slow & calm & (arm_dist <= arm_m + SHOULDER_SLACK_M)
+    checks = (
+        ("out of reach", in_reach),
+        ("grasp speed", in_reach & slow),
+        ("grasp rate", in_reach & slow & calm),
+        ("arm turned away", facing),
+    )
     ok = checks[-1][1]
     next_ok = _next_true(ok)
     # runs of consecutive admissible contact times, and the nearest (deepest) time of each
@@ -333,7 +356,34 @@ def screen_starts(
         else:
             reason = "ok"
         starts.append(StartScreen(float(s), reason, aim, float(contact[j] - s), float(dist[deepest]), end, float(max_lead_s)))
-    return WindowScreen(tuple(starts), r_max, v_max, w_max)
+    return WindowScreen(tuple(starts), r_max, v_max, w_max, arm_m)
+
+
+def _shoulder_track(chaser: Chaser, coast: ChaserCoast, joint: int, times: np.ndarray) -> np.ndarray:
+    """The shoulder joint's position (world) at ``times`` (s after the request's state time,
+    either sign) on the chaser's coast, from RK4 steps of ``SHOULDER_STEP_S`` (forward from
+    t = 0, backward by ``rewind`` before it) interpolated linearly: a screening heuristic,
+    not the planner's propagation."""
+    m, d = chaser.model, chaser.model.createData()
+    lo = SHOULDER_STEP_S * math.floor(min(0.0, float(times[0])) / SHOULDER_STEP_S)
+    hi = SHOULDER_STEP_S * math.ceil(max(0.0, float(times[-1])) / SHOULDER_STEP_S)
+    grid = np.arange(round(lo / SHOULDER_STEP_S), round(hi / SHOULDER_STEP_S) + 1) * SHOULDER_STEP_S
+    origin = coast.at(0.0)
+    states: dict[int, ChaserState] = {}
+    for sign in (1, -1):
+        state = origin if sign > 0 else ChaserState(0.0, origin.q, -origin.v)  # backward: the motion reversed
+        for k, t in enumerate(grid):
+            if sign * t < 0 or (sign < 0 and t == 0):
+                continue
+            steps = round(abs(t) / SHOULDER_STEP_S)
+            while round(abs(state.stamp_s) / SHOULDER_STEP_S) < steps:
+                state = propagate(chaser, state, SHOULDER_STEP_S, max_step_s=SHOULDER_STEP_S)
+            states[k] = state
+    points = np.empty((len(grid), 3))
+    for k in range(len(grid)):
+        pin.forwardKinematics(m, d, states[k].q)
+        points[k] = d.oMi[joint].translation
+    return np.stack([np.interp(times, grid, points[:, i]) for i in range(3)], axis=1)
 
 
 def _next_true(mask: np.ndarray) -> np.ndarray:

@@ -231,7 +231,7 @@ def test_screen_bands_of_the_d50_case(screen50, d50, max_lead) -> None:
 
 def test_screen_text_names_each_band_with_its_starts(screen50) -> None:
     text = screen50.describe()
-    words = {"ok": "worth solving", "early": "later than the t_f guess", "past": "receding", "out of reach": "out of reach"}
+    words = {"ok": "worth solving", "early": "later than the t_f guess", "past": "receding", "out of reach": "out of reach", "arm turned away": "the base turned away"}
     parts = text.split("; ")
     assert len(parts) == len(screen50.bands()), text
     for (reason, a, b), part in zip(screen50.bands(), parts, strict=True):
@@ -275,14 +275,40 @@ def test_screen_of_a_target_never_in_reach(chaser, d50, max_lead) -> None:
     assert "out of reach" not in {s.reason for s in near.starts}
 
 
-def test_screen_of_a_target_at_rest_in_reach(chaser, d50, max_lead) -> None:
+def test_screen_tells_the_arm_turned_away_by_an_independent_computation(chaser, d50, screen50) -> None:
+    """One target revolution after the paper's window the grasp point is in reach of the
+    centre of mass again, but the base has turned ~181 deg: the shoulder (propagated here
+    directly, 10 ms steps) is farther from the grasp point than the arm reaches + the slack.
+    At the paper's window it is not (the check tells them apart)."""
+    from ff_planner.prechecks import arm_reach
+    from ff_planner.window import SHOULDER_SLACK_M
+
+    turned = [st for st in screen50.starts if 64.5 <= st.offset_s <= 72.0]
+    assert turned and {st.reason for st in turned} == {"arm turned away"}, screen50.describe()
+    joint, reach = arm_reach(chaser)
+    assert reach == pytest.approx(3.0, abs=1e-9)  # the planar arm: 4 links
+    m, d = chaser.model, chaser.model.createData()
+    start = ChaserState(0.0, d50.q0, preload_base_velocity(chaser, d50.q0, d50.target_motion.angular_momentum()))
+
+    def shoulder_gap(t: float) -> float:
+        pin.forwardKinematics(m, d, propagate(chaser, start, t).q)
+        return float(np.linalg.norm(d50.target_motion.grasp(t)[0] - d.oMi[joint].translation))
+
+    assert shoulder_gap(50.0 + 72.0 + 8.0) > reach + SHOULDER_SLACK_M  # the next pass: turned away
+    assert shoulder_gap(50.0 + 8.0) < reach  # the paper's pass: facing
+
+
+def test_screen_of_a_target_at_rest_in_reach(chaser, paper_request, max_lead) -> None:
     """A target that does not turn is in reach at every instant: every start is worth
     solving, from the request's own t_f guess (no nearest instant to aim at), not a guess
     half way to t_f_max."""
-    st = d50.target_state
-    # the paper's contact geometry, held still: the grasp point 3.4 m from the chaser's centre of mass
+    st = paper_request.target_state
+    # the paper's contact geometry, held still, the chaser at the paper's start (its arm
+    # facing it): the grasp point 3.4 m from the chaser's centre of mass
     still = dataclasses.replace(
-        d50, target_state=dataclasses.replace(st, angular_velocity=np.zeros(3), orientation=np.array([0.0, 0.0, 0.0, 1.0]))
+        paper_request,
+        state_at_tf=False,
+        target_state=dataclasses.replace(st, t=0.0, angular_velocity=np.zeros(3), orientation=np.array([0.0, 0.0, 0.0, 1.0])),
     )
     screen = screen_starts(chaser, still, 0.0, 20.0, max_lead_s=max_lead)
     assert {s.reason for s in screen.starts} == {"ok"}, screen.describe()
