@@ -231,7 +231,13 @@ def test_screen_bands_of_the_d50_case(screen50, d50, max_lead) -> None:
 
 def test_screen_text_names_each_band_with_its_starts(screen50) -> None:
     text = screen50.describe()
-    words = {"ok": "worth solving", "early": "later than the t_f guess", "past": "receding", "out of reach": "out of reach", "arm turned away": "the base turned away"}
+    words = {
+        "ok": "worth solving",
+        "early": "later than the t_f guess",
+        "past": "receding",
+        "out of reach": "out of reach",
+        "arm turned away": "the base turned away",
+    }
     parts = text.split("; ")
     assert len(parts) == len(screen50.bands()), text
     for (reason, a, b), part in zip(screen50.bands(), parts, strict=True):

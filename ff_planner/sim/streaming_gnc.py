@@ -671,12 +671,18 @@ def run_session(
     node_cwd: Path | None = None,
     replay_last: bool = True,
     echo: Callable[[str], None] | None = None,
+    start_on_idle: bool | None = None,
 ) -> Session:
     """Start ``node_exe`` (its default parameters, ``output_dir`` and ``node_params``; with
     ``staged`` also ``start_delay_s`` = D - ``FIRST_ESTIMATE_AFTER_S`` and the client's clock
     starting when the node is idle: the old staging, a plan at the paper's instant) on
     ``domain_id``, run the client in ``mode`` from phase ``phase_s`` until ``want``
-    trajectories (``timeout_s`` after the client starts), check them, stop the node."""
+    trajectories (``timeout_s`` after the client starts), check them, stop the node.
+
+    ``start_on_idle`` (default: staged, or a streaming mode): the truth's t = 0 is when the
+    node first reports itself idle, so that the phase is the phase the planner meets (a node
+    start-up of 10-25 s would otherwise move it on); the action mode sends its goal at once,
+    while the node still configures, so its clock starts with the client."""
     import os
     import subprocess
     import tempfile
@@ -700,7 +706,8 @@ def run_session(
     gnc: StreamingGnc | None = None
     try:
         truth = paper_truth(phase_s)
-        gnc = StreamingGnc(truth, mode=mode, plan_file=output_dir / "plan.json", start_on_idle=staged, context=ctx)
+        on_idle = (staged or mode != "action") if start_on_idle is None else start_on_idle
+        gnc = StreamingGnc(truth, mode=mode, plan_file=output_dir / "plan.json", start_on_idle=on_idle, context=ctx)
         executor.add_node(gnc)
         if echo:
             echo(f"client: {mode}, phase D = {phase_s:.2f} s{' (staged)' if staged else ''}; waiting for the node ...")

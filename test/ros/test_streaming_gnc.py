@@ -76,7 +76,7 @@ def test_streamed_estimates_get_checked_trajectories(mode: str, tmp_path: Path) 
 def test_the_action_with_the_current_estimate_gets_a_checked_trajectory(tmp_path: Path) -> None:
     """wait_for_server, then a goal at once with the current estimate (the chaser from the
     measured topics): its result's trajectories meet (i) and (ii)."""
-    s = _run("action", tmp_path, _seed(24), 1, 4)
+    s = _run("action", tmp_path, _seed(0), 1, 4)  # D = 45.9 s from the client's start (the node's start-up included)
     assert s.checks, s.summary() + "\nthe node's log ends:\n" + s.node_log[-2000:]
     fails = s.checks[0].failures(replay=False)
     assert not fails, "\n".join(fails) + "\n" + s.summary()
