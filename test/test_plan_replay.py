@@ -64,29 +64,15 @@ def _model(data: dict) -> pin.Model:
 
 
 def test_the_plan_file_replays_with_linear_torques(plan_file) -> None:
+    """The file alone, replayed by ``ff_planner.sim.streaming_gnc.replay_plan_file`` (its
+    initial state, linear torques, RK4 on the manifold with Pinocchio's ABA: independent of
+    ``ff_planner.verify``; the streaming GNC client checks the node's files with it too)."""
+    from ff_planner.sim.streaming_gnc import replay_plan_file
+
     data = plan_file
-    model = _model(data)
-    d = model.createData()
-    t, tau = np.array(data["t"]), np.array(data["tau"])
+    t = np.array(data["t"])
     assert np.max(np.diff(t)) <= 0.01 + 1e-12 and len(t) >= 200  # sample_period_s default
-    q, v = _initial_state(model, data)
-    steps = 4 * (len(t) - 1)
-    h = t[-1] / steps
-    full = np.zeros(model.nv)
-
-    def acc(time_s: float, qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
-        full[3:] = [np.interp(time_s, t, col) for col in tau.T]
-        return pin.aba(model, d, qq, vv, full)
-
-    for k in range(steps):  # classical RK4 on the manifold
-        s = k * h
-        a1 = acc(s, q, v)
-        a2 = acc(s + h / 2, pin.integrate(model, q, h / 2 * v), v + h / 2 * a1)
-        a3 = acc(s + h / 2, pin.integrate(model, q, h / 2 * (v + h / 2 * a1)), v + h / 2 * a2)
-        a4 = acc(s + h, pin.integrate(model, q, h * (v + h / 2 * a2)), v + h * a3)
-        q = pin.integrate(model, q, h / 6 * (6 * v + h * (a1 + a2 + a3)))
-        v = v + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-    p, pv = _grasp_at_tf(model, q, v, data["grasp_frame"])
+    p, pv = replay_plan_file(data)
     assert np.linalg.norm(p - data["target"]["grasp_position_tf"]) <= REPLAY_POSITION_TOL
     assert np.linalg.norm(pv - data["target"]["grasp_velocity_tf"]) <= REPLAY_VELOCITY_TOL
     # the file's own check says the same, with the numbers
