@@ -5,11 +5,13 @@
   ``clock_rate_hz``, starting at ``T0_S``; the plant's time t = clock - ``T0_S``. The loop
   runs at ``real_time_factor`` of the wall clock (below 1 the planner's solves take less
   simulated time: a faster computer).
-* **Truth.** The scenario's start geometry at t = D, the phase: by default D = ``lead_s``
-  (the staged loop: the capture window's start, the planner's ``start_delay_s`` should be
-  ``lead_s``); ``phase_s`` >= 0 sets D, and ``random_phase`` draws it from ``seed`` in
-  [0, one target revolution) — an arbitrary phase, for a planner that finds its capture
-  window itself (its default parameters, no ``start_delay_s``).
+* **Truth.** The scenario's start geometry at t = D, the phase: by default (``random_phase``)
+  D is drawn from ``seed`` in [0, one target revolution) — an arbitrary phase, for a planner
+  with its default parameters that finds its capture window itself; ``phase_s`` >= 0 sets
+  D (before ``random_phase``); with neither, D = ``lead_s`` (the staged loop: the
+  planner's ``start_delay_s`` should be ``lead_s``). A phase whose next window the planner
+  cannot see yet (more than one target revolution away: the chaser's base turns too) is
+  reached within ``max_time_s`` of simulated time (240 s).
 * **The GNC.** At t = 0 it pre-loads the base from its first estimate, with the planner's
   model: the chaser is the one that reaches the scenario's start at D with the
   estimated pre-load (Eq. 12), rewound from there (``chaser_state.rewind``); the arm at
@@ -83,14 +85,14 @@ PARAMETERS: dict[str, Any] = {
     "seed": 0,
     "lead_s": 4.0,
     "phase_s": -1.0,
-    "random_phase": False,
+    "random_phase": True,
     "estimate_rate_hz": 0.0,
     "real_time_factor": 0.25,
     "controller_rate_hz": 500.0,
     "bandwidth_hz": 2.0,
     "state_rate_hz": 50.0,
     "clock_rate_hz": 100.0,
-    "max_time_s": 60.0,
+    "max_time_s": 240.0,
     "wait_for_planner_s": 300.0,
     "trajectory_topic": "/ff_planner/joint_trajectory",
     "result_topic": "/ff_planner/plan_result",
@@ -131,12 +133,12 @@ class SimNode(Node):
         self.chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
         request = request_from_scenario(sc, self.chaser)
         self.lead = p["lead_s"]
-        if p["random_phase"]:  # one revolution of the scenario's target (a steady spin's period)
+        if p["phase_s"] >= 0:
+            self.lead = p["phase_s"]
+        elif p["random_phase"]:  # one revolution of the scenario's target (a steady spin's period)
             spin = float(np.linalg.norm(sc.target.state.angular_velocity))
             period = 2 * math.pi / spin if spin > 0 else 60.0
             self.lead = float(np.random.default_rng([int(p["seed"]), 22]).uniform(0.0, period))
-        elif p["phase_s"] >= 0:
-            self.lead = p["phase_s"]
         self.estimate_rate_hz = p["estimate_rate_hz"] or self.noise.estimate_rate_hz
         # the truth: the scenario's target at its pose at t = lead (the phase D)
         self.truth = TargetMotion(sc.target.body, sc.target.state).retimed(-self.lead)

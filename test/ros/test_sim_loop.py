@@ -44,7 +44,15 @@ def loop(tmp_path_factory: pytest.TempPathFactory) -> dict:
         cwd=repo_root(),
         env=env,
     )
-    sim_args = {"output": str(out / "result.json"), "seed": "0", "real_time_factor": "0.1", "lead_s": f"{LEAD_S}"}
+    # the staged loop: the scene reaches the scenario's start LEAD_S after the first estimate
+    sim_args = {
+        "output": str(out / "result.json"),
+        "seed": "0",
+        "real_time_factor": "0.1",
+        "lead_s": f"{LEAD_S}",
+        "random_phase": "false",
+        "max_time_s": "60.0",
+    }
     try:
         sim = subprocess.run(
             [str(BIN / "ff-planner-sim"), "--ros-args", *[a for k, v in sim_args.items() for a in ("-p", f"{k}:={v}")]],
