@@ -74,8 +74,11 @@ dynamics (re-simulation) or overshoots a limit between its nodes."""
 REFINE_FACTOR = 1.5
 MAX_REFINED_NODES = 60
 """Step 2 is re-solved on up to this many nodes when the solution checks fail."""
-MAX_WINDOW_ATTEMPTS = 6
-"""A window search solves at most this many starts (``plan_window``)."""
+MAX_WINDOW_ATTEMPTS = 4
+"""A window search solves at most this many starts (``plan_window``). Measured: on the
+paper's S/C case described at D = 5-70 s before its start, the first attempt verified; on
+random planar geometries whose window IPOPT proves infeasible from every start and t_f guess
+(5 starts unbounded, 15-35 s each), every attempt fails, 4-5 s each on a loaded machine."""
 WINDOW_STEP1_STARTS = 2
 """Step 1's starts per attempted start of a window search: the chaser's own state guess and
 the other one, at the start's t_f guess (a later start is the search's next try)."""
