@@ -396,7 +396,7 @@ class PlanningService:
                 return False
 
             self._say(f"window: trying the start at {s:.2f} s (t_f guess {at_start.tf_guess_s:.2f} s)")
-            attempt_begun = time.monotonic()
+            attempt_begun, attempt_clock = time.monotonic(), now()
             plan = self.plan(
                 at_start,
                 name=name,
@@ -420,6 +420,7 @@ class PlanningService:
                     "text": text,
                     "tf_guess_s": at_start.tf_guess_s,
                     "duration_s": time.monotonic() - attempt_begun,
+                    "clock_begun_s": attempt_clock if clock is not None else None,
                 }
             )
             plan = dataclasses.replace(plan, start_offset_s=s, window=record)

@@ -892,7 +892,7 @@ class FFPlannerNode(LifecycleNode):
             def stop() -> bool:
                 if job.kind == "goal" and job.stop.is_set():
                     return True
-                if self._now_s() > start - FINISH_MARGIN_S:
+                if self._now_s() > start - _finish_margin(allowance):
                     late.set()
                     return True
                 return False
@@ -901,6 +901,7 @@ class FFPlannerNode(LifecycleNode):
 
         warm: Plan | None
         mode = "window"
+        t_ref = begun  # the window search's time base (its own below)
         try:
             body = convert.target_body(cfg, job.request)
             common: dict[str, Any] = dict(
@@ -948,7 +949,7 @@ class FFPlannerNode(LifecycleNode):
                     horizon_s=horizon,
                     clock=lambda: self._now_s() - t_ref,
                     lead_s=allowance,
-                    finish_s=FINISH_MARGIN_S,
+                    finish_s=_finish_margin(allowance),
                     warm_start=self._warm_plan if cfg["warm_start"] and job.kind == "estimate" else None,
                     should_stop=job.stop.is_set if job.kind == "goal" else None,
                     **common,
@@ -972,9 +973,10 @@ class FFPlannerNode(LifecycleNode):
                 status_text=f"stopped {ready - begun:.2f} s after it was begun: it could no longer be ready before its start "
                 f"at {start_s:.3f} s (latency allowance {allowance:.2f} s)",
             )
-        if plan.solved:  # only solved plans teach the allowance (ff_planner.latency)
+        if plan.solved:  # only solved plans teach the allowance (ff_planner.latency), on the node's clock
             attempts = (plan.window or {}).get("attempts") or []
-            self._latency.record(float(attempts[-1]["duration_s"]) if attempts else ready - begun)
+            attempt_begun = attempts[-1].get("clock_begun_s") if attempts else None
+            self._latency.record(ready - (t_ref + float(attempt_begun)) if attempt_begun is not None else ready - begun)
         values = {
             "start_in_s": f"{start_s - ready:.3f}",
             "latency_allowance_s": f"{allowance:.3f}",
@@ -1061,7 +1063,7 @@ class FFPlannerNode(LifecycleNode):
         if cfg["capture_window_s"] <= 0 or self._executing is None:
             return None
         latest = self._executing.latest
-        return latest if latest.start_s >= now_s + allowance_s + FINISH_MARGIN_S else None
+        return latest if latest.start_s >= now_s + allowance_s + _finish_margin(allowance_s) else None
 
     def _tracking(self, cfg: NodeConfig, now_s: float) -> bool:
         """A published trajectory is executing (or about to) and tracking is on."""
@@ -1079,7 +1081,7 @@ class FFPlannerNode(LifecycleNode):
         if self._tracking(cfg, now_s):
             join = max(now_s + allowance, schedule.latest.start_s)
             return schedule.end_s - join < cfg["tracking.min_horizon_s"]
-        return cfg["capture_window_s"] > 0 and schedule.latest.start_s < now_s + allowance + FINISH_MARGIN_S
+        return cfg["capture_window_s"] > 0 and schedule.latest.start_s < now_s + allowance + _finish_margin(allowance)
 
     def _write_plan(self, plan: Plan, cfg: NodeConfig) -> None:
         # relative: to the source tree when running from one (``make demo``: out/), else to the
@@ -1200,6 +1202,14 @@ class FFPlannerNode(LifecycleNode):
 def _counts(counts: dict[str, int]) -> str:
     """``target/odometry 12, joint_states 40``."""
     return ", ".join(f"{topic} {n}" for topic, n in counts.items())
+
+
+def _finish_margin(allowance_s: float) -> float:
+    """How long before its start a plan's solve is stopped (it could no longer be sampled,
+    verified and sent in time), on the node's clock: ``FINISH_MARGIN_S``, and at most half the
+    latency allowance (a simulator's clock running at a tenth of the wall clock, with a 0.3 s
+    allowance, would otherwise stop every tracking re-plan at once), s."""
+    return min(FINISH_MARGIN_S, 0.5 * allowance_s)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
