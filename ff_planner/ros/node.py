@@ -32,7 +32,6 @@ import collections
 import dataclasses
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -56,6 +55,7 @@ from rclpy.expand_topic_name import expand_topic_name
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from sensor_msgs.msg import JointState
@@ -1213,11 +1213,13 @@ def _finish_margin(allowance_s: float) -> float:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    rclpy.init(args=list(argv) if argv is not None else sys.argv)
+    # rclpy's own handlers (SIGINT and SIGTERM) shut the context down from C: a Python handler
+    # for SIGTERM (as before) never ran while the executor waited with no timer due (sim time
+    # with no /clock publisher: the node ignored SIGTERM for good)
+    rclpy.init(args=list(argv) if argv is not None else sys.argv, signal_handler_options=SignalHandlerOptions.ALL)
     node = FFPlannerNode()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     try:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -378,8 +378,10 @@ def test_newer_estimate_supersedes_one_not_yet_started(h: Harness) -> None:
     assert h.wait(h.node.idle, 60)
 
 
-@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
-def test_node_process_shuts_down_cleanly(sig: str) -> None:
+@pytest.mark.parametrize(("sig", "sim_time"), [("SIGINT", False), ("SIGTERM", False), ("SIGTERM", True)])
+def test_node_process_shuts_down_cleanly(sig: str, sim_time: bool) -> None:
+    """SIGINT and SIGTERM stop the node, also on sim time with no /clock publisher (no timer
+    is ever due: a Python SIGTERM handler never ran there, and the node ran on)."""
     import os
     import signal
     import subprocess
@@ -388,7 +390,8 @@ def test_node_process_shuts_down_cleanly(sig: str) -> None:
 
     exe = Path(sys.prefix) / "bin" / "ff-planner-node"
     env = dict(os.environ, ROS_DOMAIN_ID=str(220 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10))
-    proc = subprocess.Popen([str(exe)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    args = [str(exe), "--ros-args", "-p", "use_sim_time:=true"] if sim_time else [str(exe)]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     time.sleep(3.0)  # up and building its NLPs
     assert proc.poll() is None, proc.stdout.read()
     proc.send_signal(getattr(signal, sig))
