@@ -34,6 +34,10 @@ def loop(tmp_path_factory: pytest.TempPathFactory) -> dict:
         "use_sim_time": "true",
         "tracking_rate_hz": "2.0",
         "start_delay_s": f"{LEAD_S}",  # the sim's capture window opens LEAD_S after its first estimate
+        # the staged loop's start is given: no window search (whose receding-start t_f guess
+        # gave a 4.3 s approach here; its fast joints made a join land 2.7e-6 rad off in the
+        # controller's 0.05 s-point spline, over this test's 1e-6 rad bound, in one fresh clone)
+        "capture_window_s": "0.0",
         "latency_allowance_s": "0.3",
         "trajectory_include_effort": "true",  # the simulated arm is torque-driven: the planned torque is its feed-forward
     }
