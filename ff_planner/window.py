@@ -42,6 +42,7 @@ starts (``WindowScreen.bands``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -245,8 +246,6 @@ def request_at(request: CaptureRequest, offset_s: float, chaser_state: ChaserSta
     """``request`` moved to start ``offset_s`` later: the target's state there (relabelled
     t = 0) and the chaser's (``chaser_state``; for the assumed chaser only its configuration,
     the planner derives the same pre-load from it: the arm is at rest and L_t is constant)."""
-    import dataclasses
-
     if request.state_at_tf:
         raise RequestError("a capture window needs the target's state at the start (state_time: t0), not at contact")
     state = request.target_motion.retimed(offset_s).state if offset_s != 0.0 else request.target_state
@@ -273,8 +272,8 @@ def screen_starts(
     Args:
         first_s: the earliest start, s (>= 0).
         horizon_s: how far the starts go beyond it, s (>= 0).
-        max_lead_s: a start whose first admissible contact is later than this after it is
-            "early", s.
+        max_lead_s: a start whose aim (the nearest admissible contact) is later than this
+            after it is "early", s.
         step_s: spacing of the starts (default ``start_grid_step``), s.
     """
     if request.state_at_tf:
