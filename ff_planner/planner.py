@@ -24,7 +24,7 @@ import dataclasses
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +50,8 @@ LIMIT_BACKOFF = 0.005
 """The NLP imposes joint position, rate and torque limits this fraction inside the true ones."""
 STEP1_BUDGET = "Step1_Budget_Exhausted"
 """The status of a step-1 start stopped by its iteration budget (``Planner.solve``)."""
+REACH_CHECK_NODES = 21
+"""Nodes of the reaching guess in ``Planner.reach_miss`` (only its end is used)."""
 MULTI_START_TF_S = (5.0, 10.0, 40.0)
 """Further t_f guesses of step 1 (clipped to the bounds) when IPOPT reports infeasibility."""
 
@@ -279,6 +281,29 @@ class Planner:
         infeasible from 7.7, 5 and 10 s. For the planar chaser it made step 1 infeasible for
         some phases of the paper's S/C target where coasting solves."""
         return reaching_states(self.problem, x0, p, tau_nodes * tf)
+
+    def reach_miss(self, request: CaptureRequest, tf_values: Sequence[float]) -> tuple[float, float]:
+        """How far the reaching guess (``reaching_guess``, the base's reaction to the arm
+        included) leaves the grasp frame from the grasp point at its t_f: the smallest
+        |p_tool(t_f) - g(t_f)| over ``tf_values`` (m; the position rows of the grasp
+        equality, x-y for the planar chaser), and that t_f (s).
+
+        A screening heuristic for the window search (``ff_planner.window.REACH_MISS_M``):
+        damped least squares is a local method, so a large miss says the arm cannot put its
+        tool there from its start without a detour, not that no capture exists."""
+        layout = self.problem.layout
+        rows = 2 if layout.planar else 3
+        tau = np.linspace(0.0, 1.0, REACH_CHECK_NODES)
+        with self._lock:
+            prep = self.prepare(request)
+            best = (math.inf, math.nan)
+            for tf in tf_values:
+                X = self.reaching_guess(prep.x0, prep.p_target, tau, float(tf))
+                eq = np.asarray(self.problem.grasp_equality(X[:, -1], float(tf), prep.p_target).full()).ravel()
+                miss = float(np.linalg.norm(eq[:rows]))
+                if miss < best[0]:
+                    best = (miss, float(tf))
+        return best
 
     # -- the pipeline -------------------------------------------------------------------------
     def prepare(self, request: CaptureRequest) -> PreparedRequest:

@@ -38,7 +38,7 @@ from ff_planner.sampling import Samples, sample_count, sample_solution, solution
 from ff_planner.settings import METHODS, NLPKey, PlannerSettings
 from ff_planner.status import PlanStatus
 from ff_planner.verify import Verification, VerifyTolerances, verify_plan
-from ff_planner.window import MAX_WINDOW_S, RETRY_STEP_S, ChaserCoast, request_at, screen_starts
+from ff_planner.window import MAX_REACH_CHECKS, MAX_WINDOW_S, REACH_MISS_M, RETRY_STEP_S, ChaserCoast, reach_check_tfs, request_at, screen_starts
 
 __all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "MIN_SAMPLE_PERIOD_S"]
 
@@ -371,12 +371,19 @@ class PlanningService:
         next_allowed = -math.inf
         all_late = True
         passed = 0
+        reach_checks: list[dict[str, float]] = []
+        record["reach_checks"] = reach_checks
+        verdicts: dict[float, str] = {}  # starts the search itself ruled out ("arm short")
+        shadow: str | None = None  # the verdict on the last start ruled out, for those it skips
         for cand in screen.promising:
-            if len(attempts) >= max_attempts or (should_stop is not None and should_stop()):
+            if len(attempts) >= max_attempts or len(reach_checks) >= MAX_REACH_CHECKS or (should_stop is not None and should_stop()):
                 break
             s = cand.offset_s
             if s < next_allowed:
+                if shadow is not None:
+                    verdicts[s] = shadow
                 continue
+            shadow = None
             if clock is not None and now() + max(lead_s, finish_s) > s:
                 passed += 1  # the clock has passed it: it could not be ready before it
                 continue
@@ -385,6 +392,15 @@ class PlanningService:
                 break
             at_start = request_at(request, s, coast.at(s), coast.assumed)
             at_start = dataclasses.replace(at_start, tf_guess_s=cand.tf_guess_s(request.tf_min_s, request.tf_max_s))
+            # the reach check: can the arm put its tool on the grasp point at all from here?
+            checked = time.monotonic()
+            miss, miss_tf = self._planner.reach_miss(at_start, reach_check_tfs(cand, request.tf_min_s, request.tf_max_s))
+            reach_checks.append({"start_offset_s": s, "miss_m": miss, "tf_s": miss_tf, "duration_s": time.monotonic() - checked})
+            if not miss <= REACH_MISS_M:
+                self._say(f"window: the start at {s:.2f} s: the reaching guess misses the grasp point by {miss * 100:.0f} cm (t_f {miss_tf:.2f} s)")
+                verdicts[s] = shadow = "arm short"
+                next_allowed = s + RETRY_STEP_S
+                continue
             late = threading.Event()
 
             def stop(s: float = s, late: threading.Event = late) -> bool:
@@ -425,6 +441,7 @@ class PlanningService:
             )
             plan = dataclasses.replace(plan, start_offset_s=s, window=record)
             if plan.solved and not late.is_set():
+                record["screen"] = screen.with_reasons(verdicts).describe()
                 self._say(f"window: the start at {s:.2f} s verified (t_f {plan.tf:.2f} s)")
                 return plan
             if plan.status is PlanStatus.CANCELLED and not late.is_set():
@@ -434,12 +451,16 @@ class PlanningService:
             # a converged step 2 that did not verify is a good start for the next start
             warm = plan if plan.status is PlanStatus.VERIFICATION_FAILED else None
             next_allowed = s + RETRY_STEP_S
+        screen = screen.with_reasons(verdicts)
+        record["screen"] = screen.describe()
         tried = "; ".join(f"start {a['start_offset_s']:.2f} s: {a['status']}" for a in attempts)
         text = f"no verified capture for starts {first:.1f}-{first + horizon_s:.1f} s: {screen.describe()}" + (
             f"; attempts: {tried}" if tried else ""
         )
         if passed:
             text += f"; {passed} of the starts worth solving passed by the clock before they could be tried (too late)"
+        if len(reach_checks) >= MAX_REACH_CHECKS:
+            text += f"; the search stopped after {MAX_REACH_CHECKS} reach checks"
         record["passed_by_clock"] = passed
         late_only = (attempts and all_late) or (passed and not attempts)
         status = PlanStatus.LATE if late_only else PlanStatus.INFEASIBLE

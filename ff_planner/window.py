@@ -36,7 +36,11 @@ after the full prechecks of its own request (collision at the start and the swep
 ``ff_planner.prechecks.infeasibility``), from a t_f guess that reaches the first contact in
 reach at its aim (``StartScreen.tf_guess_s``), with a bounded multi-start, warm-started from the step 2
 of the attempt before when it converged; an attempt that fails moves the next one on by at
-least ``RETRY_STEP_S``. Where no start passes, the answer names the reason per band of
+least ``RETRY_STEP_S``. Before its attempt a start gets the *reach check*
+(``Planner.reach_miss``, ~0.1 s): the arm moved smoothly to the grasp pose, the base's
+reaction included, must bring the tool within ``REACH_MISS_M`` of the grasp point at one of
+a few t_f (``reach_check_tfs``); a start that fails it is "arm short" and the next one
+checked is ``RETRY_STEP_S`` later, without an IPOPT attempt. Where no start passes, the answer names the reason per band of
 starts (``WindowScreen.bands``).
 """
 
@@ -70,6 +74,9 @@ __all__ = [
     "START_STEP_DEG",
     "RETRY_STEP_S",
     "MAX_WINDOW_S",
+    "REACH_MISS_M",
+    "MAX_REACH_CHECKS",
+    "reach_check_tfs",
 ]
 
 CONTACT_STEP_S = 0.05
@@ -95,9 +102,21 @@ RETRY_STEP_S = 1.0
 """After a failed attempt, the next attempted start is at least this much later, s."""
 MAX_WINDOW_S = 120.0
 """The longest window the node searches by default (one revolution of a 3 deg/s spin), s."""
+REACH_MISS_M = 0.25
+"""A start whose reaching guess (``Planner.reach_miss``: the arm moved smoothly to the grasp
+pose, the base's reaction included) leaves the tool farther than this from the grasp point
+at every t_f tried is "arm short" and not solved, m. A heuristic, measured (min over the
+t_f tried): the bundled cases where captures exist (paper S/C at 8 phases, paper Vega and the
+three 3D scenarios at 3 phases each) 0.0-9.0 cm; a made-up 600 kg box whose starts all
+passed the screen and none solved (4 attempts, 8 step-1 starts) 1.4-3.3 m."""
+REACH_CHECK_TF_S = (0.0, -1.5, 1.5, 3.0)
+"""The t_f tried by the reach check: the start's t_f guess plus these, clipped to the bounds, s."""
+MAX_REACH_CHECKS = 40
+"""A window search runs at most this many reach checks (~0.1 s each), then stops."""
 
 ReasonName = str
-"""One of: "ok", "out of reach", "grasp speed", "grasp rate", "early"."""
+"""One of: "ok", "out of reach", "grasp speed", "grasp rate", "arm turned away", "early",
+"past", and (set by the window search) "arm short"."""
 
 
 @dataclass(frozen=True)
@@ -163,6 +182,12 @@ class WindowScreen:
     def promising(self) -> list[StartScreen]:
         return [s for s in self.starts if s.promising]
 
+    def with_reasons(self, reasons: dict[float, ReasonName]) -> WindowScreen:
+        """This screen with the starts at the given offsets (s) given new reasons (the
+        window search's own verdicts, e.g. "arm short")."""
+        starts = tuple(dataclasses.replace(s, reason=reasons[s.offset_s]) if s.offset_s in reasons else s for s in self.starts)
+        return dataclasses.replace(self, starts=starts)
+
     def bands(self) -> list[tuple[str, float, float]]:
         """(reason, first start, last start) of each run of starts with the same reason, s."""
         out: list[tuple[str, float, float]] = []
@@ -183,12 +208,20 @@ class WindowScreen:
             "arm turned away": "the grasp point out of the arm's reach from its shoulder (the base turned away)",
             "early": "the grasp point nearest the chaser later than the t_f guess after the start (a later start reaches it)",
             "past": "the grasp point receding, out of the bounds' reach within t_f_min + 2 s of the start",
+            "arm short": f"the arm short of the grasp point (its reaching guess misses it by more than {REACH_MISS_M * 100:.0f} cm)",
         }
         parts = []
         for reason, a, b in self.bands():
             span = f"{a:.1f} s" if a == b else f"{a:.1f}-{b:.1f} s"
             parts.append(f"{words.get(reason, reason)} for starts {span}")
         return "; ".join(parts)
+
+
+def reach_check_tfs(start: StartScreen, tf_min_s: float, tf_max_s: float) -> list[float]:
+    """The t_f values the reach check tries for ``start``: its t_f guess plus
+    ``REACH_CHECK_TF_S``, clipped to the bounds, without repeats, s."""
+    guess = start.tf_guess_s(tf_min_s, tf_max_s)
+    return list(dict.fromkeys(float(np.clip(guess + d, tf_min_s, tf_max_s)) for d in REACH_CHECK_TF_S))
 
 
 def revolution_s(request: CaptureRequest) -> float:

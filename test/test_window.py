@@ -37,8 +37,11 @@ from ff_planner.status import PlanStatus
 from ff_planner.target import TargetMotion, quat_to_matrix
 from ff_planner.window import (
     CONTACT_STEP_S,
+    REACH_MISS_M,
+    RETRY_STEP_S,
     ChaserCoast,
     WindowScreen,
+    reach_check_tfs,
     request_at,
     screen_starts,
     start_grid_step,
@@ -444,6 +447,94 @@ def test_plan_window_target_never_in_reach(service, d50) -> None:
     assert "out of reach for starts 0.0-72.0 s" in plan.status_text
     assert any("out of reach for starts 0.0-72.0 s" in d for d in plan.diagnosis)
     assert plan.start_offset_s == 0.0 and len(plan.t) < 2
+
+
+BOX_SCENARIO = {
+    "name": "madeup_box",
+    "description": "a made-up 600 kg box spinning +4 deg/s, its grasp point 1.3 m out",
+    "chaser": {
+        "urdf": str(config_dir() / "urdf" / "chaser_planar.urdf"),
+        "root_joint": "planar",
+        "grasp_frame": "grasp_tool",
+        "base_position": [0.0, 0.0, 0.0],
+        "base_orientation": [0.0, 0.0, 0.0, 1.0],
+        "q_arm0_deg": [-50.0, 40.0, 40.0, -30.0],
+    },
+    "target": {
+        "mass": 600.0,
+        "inertia": [[400.0, 0, 0], [0, 400.0, 0], [0, 0, 400.0]],
+        "shape": "box",
+        "size": [1.6, 1.6, 1.6],
+        "state_time": "t0",
+        "com_position": [0.2, 4.9, 0.0],
+        "orientation": [0, 0, 0.7071068, 0.7071068],
+        "angular_velocity_deg_s": [0.0, 0.0, 4.0],
+        "com_velocity": [0.0, 0.0, 0.0],
+        "grasp_point_body": [0.0, -1.3, 0.0],
+        "approach_axis_body": [0.0, 1.0, 0.0],
+    },
+    "problem": {
+        "tf_min_s": 1.0,
+        "tf_max_s": 60.0,
+        "nodes": 30,
+        "step1_nodes": 20,
+        "kappa": [1.0, 0.02, 0.001],
+        "collision_margin_m": 0.05,
+        "momentum_condition": "eq6",
+        "mayer_omega_unit": "deg/s",
+    },
+}
+"""A capture whose starts 59.5-71 s pass every bound of the screen (reach of the centre of mass,
+grasp speed and rate, the shoulder heuristic) while the arm cannot put its tool on the grasp
+point from any of them: before the reach check, plan_window spent 4 attempts (8 step-1
+starts of 150 iterations, 16 s of IPOPT) to answer infeasible."""
+
+
+@pytest.fixture(scope="module")
+def box_request(tmp_path_factory, chaser) -> CaptureRequest:
+    path = tmp_path_factory.mktemp("box") / "box.yaml"
+    path.write_text(yaml.safe_dump(BOX_SCENARIO))
+    return request_from_scenario(load_scenario(path), chaser)
+
+
+def test_reach_check_of_a_start_that_captures(service, d50, screen50) -> None:
+    """The paper's start (50 s into the D = 50 case): the reaching guess puts the tool
+    within 2 cm of the grasp point (measured 1.0 cm; REACH_MISS_M is 25 cm)."""
+    cand = next(c for c in screen50.promising if c.offset_s >= 50.0)
+    at = request_at(d50, cand.offset_s, ChaserCoast(service.chaser, d50).at(cand.offset_s), True)
+    miss, tf = service._planner.reach_miss(at, reach_check_tfs(cand, d50.tf_min_s, d50.tf_max_s))
+    assert miss <= 0.02
+    assert d50.tf_min_s <= tf <= d50.tf_max_s
+
+
+def test_reach_check_sees_a_grasp_point_moved_out_of_the_arms_reach(service, d50, screen50) -> None:
+    """The same start with the target 1.5 m farther along +y (world): the tool misses the grasp
+    point by about that much (the arm reaches 3.0 m from its shoulder, the grasp point was
+    ~2.8 m from it)."""
+    cand = next(c for c in screen50.promising if c.offset_s >= 50.0)
+    at = request_at(d50, cand.offset_s, ChaserCoast(service.chaser, d50).at(cand.offset_s), True)
+    st = at.target_state
+    moved = dataclasses.replace(at, target_state=dataclasses.replace(st, com_position=np.asarray(st.com_position) + [0.0, 1.5, 0.0]))
+    miss, _tf = service._planner.reach_miss(moved, reach_check_tfs(cand, d50.tf_min_s, d50.tf_max_s))
+    assert miss > REACH_MISS_M
+    assert 0.9 <= miss <= 1.6
+
+
+def test_plan_window_answers_an_arm_short_case_without_solving(service, box_request) -> None:
+    plan = service.plan_window(box_request, horizon_s=window_horizon_s(box_request, 120.0))
+    assert plan.status is PlanStatus.INFEASIBLE, plan.status_text
+    w = plan.window
+    assert w is not None
+    assert w["attempts"] == []  # no IPOPT: every start worth solving failed the reach check
+    checks = w["reach_checks"]
+    assert checks and all(c["miss_m"] > REACH_MISS_M for c in checks)
+    # one check per second of the band (a start ruled out shadows the next RETRY_STEP_S)
+    starts = [c["start_offset_s"] for c in checks]
+    assert starts[0] == pytest.approx(59.5, abs=0.6)
+    assert all(b - a >= RETRY_STEP_S - 1e-9 for a, b in itertools.pairwise(starts))
+    short = r"the arm short of the grasp point \(its reaching guess misses it by more than 25 cm\)"
+    assert re.search(short + r" for starts 59\.\d-7\d\.\d s", plan.status_text)
+    assert "worth solving" not in plan.status_text
 
 
 def test_plan_window_with_a_clock_searches_from_now(service, d50) -> None:
