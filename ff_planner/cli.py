@@ -44,7 +44,8 @@ PAPER_Q_ARM0_DEG = (-60.0, 45.0, 45.0, -30.0)
 PAPER_SC_TARGET_IZZ = 579.28
 PAPER_TARGET_RATE_DEG_S = -5.0
 MAX_CLI_WINDOW_S = 3600.0
-"""Largest ``plan --window-s``, s (the search itself stops after one target revolution)."""
+"""Largest ``plan --window-s``, s (``window.window_horizon_s``: one target revolution at most
+only for a chaser at rest)."""
 
 
 def _add_model_args(p: argparse.ArgumentParser) -> None:
@@ -369,8 +370,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--window-s",
         type=float,
         default=0.0,
-        help="search the earliest capture start within this many seconds of the scenario's state time (at most one target "
-        "revolution; needs target.state_time: t0); 0: plan the given start only (default)",
+        help="search the earliest capture start within this many seconds of the scenario's state time (a pre-loaded chaser "
+        "turns, so the scene does not repeat after one target revolution; needs target.state_time: t0); "
+        "0: plan the given start only (default)",
     )
     p_plan.add_argument("--verbose", action="store_true", help="show IPOPT's iteration log")
     p_plan.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

@@ -101,7 +101,7 @@ LOOK_BACK_S = 30.0
 RETRY_STEP_S = 1.0
 """After a failed attempt, the next attempted start is at least this much later, s."""
 MAX_WINDOW_S = 120.0
-"""The longest window the node searches by default (one revolution of a 3 deg/s spin), s."""
+"""The longest window the node searches by default, s (see ``window_horizon_s``)."""
 REACH_MISS_M = 0.25
 """A start whose reaching guess (``Planner.reach_miss``: the arm moved smoothly to the grasp
 pose, the base's reaction included) leaves the tool farther than this from the grasp point
@@ -232,9 +232,18 @@ def revolution_s(request: CaptureRequest) -> float:
 
 
 def window_horizon_s(request: CaptureRequest, window_s: float) -> float:
-    """The search horizon for a requested window: ``window_s``, and no longer than one
-    target revolution (the geometry repeats), s."""
-    return float(min(window_s, revolution_s(request)))
+    """The search horizon for a requested window, s: ``window_s``; no longer than one target
+    revolution only where the scene repeats after one, a chaser at rest (measured v0 = 0)
+    and a target that does not drift.
+
+    A pre-loaded chaser turns with -L_t (Eq. 12): after one revolution of the target its base
+    has turned too, and the capture geometry comes back only when both have. Measured on the
+    paper's S/C case (the base turns +2.51 deg/s against the target's -5 deg/s): the scene
+    repeats after ~144 s; described 100 or 118 s before the paper's start it solves at that
+    start (a 120 s horizon), which a one-revolution (72 s) horizon does not see."""
+    still = request.v0 is not None and not np.any(np.asarray(request.v0, dtype=float))
+    steady = not np.any(np.asarray(request.target_state.com_velocity, dtype=float))
+    return float(min(window_s, revolution_s(request))) if still and steady else float(window_s)
 
 
 def start_grid_step(request: CaptureRequest) -> float:

@@ -332,8 +332,31 @@ def test_screen_refuses_bad_input(chaser, paper_request, d50, max_lead) -> None:
     for first, horizon in ((-1.0, 10.0), (0.0, -1.0), (0.0, math.inf), (math.nan, 1.0)):
         with pytest.raises(RequestError, match="finite and >= 0"):
             screen_starts(chaser, d50, first, horizon, max_lead_s=max_lead)
-    assert window_horizon_s(d50, 120.0) == pytest.approx(REVOLUTION_S, abs=1e-9)
     assert window_horizon_s(d50, 10.0) == 10.0
+
+
+def test_window_horizon_is_one_revolution_only_where_the_scene_repeats(chaser, d50) -> None:
+    """The pre-loaded chaser turns: the whole window is searched. A chaser at rest (measured
+    v0 = 0) in front of a target that does not drift sees the same scene after one revolution;
+    a drifting target does not."""
+    assert window_horizon_s(d50, 120.0) == 120.0  # assumed chaser: pre-loaded, turning
+    turning = dataclasses.replace(d50, v0=preload_base_velocity(chaser, d50.q0, d50.target_motion.angular_momentum()))
+    assert window_horizon_s(turning, 120.0) == 120.0
+    still = dataclasses.replace(d50, v0=np.zeros(chaser.model.nv))
+    assert window_horizon_s(still, 120.0) == pytest.approx(REVOLUTION_S, abs=1e-9)
+    assert window_horizon_s(still, 10.0) == 10.0
+    st = still.target_state
+    drifting = dataclasses.replace(still, target_state=dataclasses.replace(st, com_velocity=np.array([0.0, 0.01, 0.0])))
+    assert window_horizon_s(drifting, 120.0) == 120.0
+
+
+def test_plan_window_finds_a_start_more_than_one_revolution_out(service, chaser, paper_request, motion0) -> None:
+    """Described 100 s before the paper's start (the scene repeats after ~144 s, not after the
+    target's 72 s revolution: the base turned 181 deg by then): the 120 s window finds it."""
+    req = _earlier(chaser, paper_request, motion0, 100.0)
+    plan = service.plan_window(req, horizon_s=window_horizon_s(req, 120.0))
+    assert plan.status is PlanStatus.SOLVED, plan.status_text
+    assert plan.start_offset_s == pytest.approx(100.0, abs=0.5)
 
 
 # -- 2. the chaser's coast and the moved request ---------------------------------------------
@@ -645,7 +668,7 @@ def test_cli_window_finds_the_start(tmp_path: Path, chaser, paper_request, motio
     data = json.loads(out.read_text())
     assert data["status"] == "solved"
     assert data["start_offset_s"] == pytest.approx(40.0, abs=0.5)
-    assert data["window"]["horizon_s"] == pytest.approx(REVOLUTION_S, abs=1e-9)  # one revolution, not 120 s
+    assert data["window"]["horizon_s"] == pytest.approx(120.0, abs=1e-9)  # the chaser turns: the whole window
     assert re.search(r"start\s+: (\d+\.\d\d) s after the scenario's state time", printed)
 
 
@@ -656,7 +679,7 @@ def test_cli_window_target_never_in_reach(tmp_path: Path, chaser, paper_request,
     assert rc == 3
     text = captured.out + captured.err
     assert "infeasible" in text
-    assert re.search(r"diagnosis\s+: screen: out of reach for starts 0\.0-72\.0 s", text), text
+    assert re.search(r"diagnosis\s+: screen: out of reach for starts 0\.0-120\.0 s", text), text
 
 
 def test_cli_window_refuses_a_negative_window(tmp_path: Path, chaser, paper_request, motion0, capsys) -> None:
