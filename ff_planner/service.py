@@ -38,7 +38,17 @@ from ff_planner.sampling import Samples, sample_count, sample_solution, solution
 from ff_planner.settings import METHODS, NLPKey, PlannerSettings
 from ff_planner.status import PlanStatus
 from ff_planner.verify import Verification, VerifyTolerances, verify_plan
-from ff_planner.window import MAX_REACH_CHECKS, MAX_WINDOW_S, REACH_MISS_M, RETRY_STEP_S, ChaserCoast, reach_check_tfs, request_at, screen_starts
+from ff_planner.window import (
+    LATE_LEAD_GROWTH,
+    MAX_REACH_CHECKS,
+    MAX_WINDOW_S,
+    REACH_MISS_M,
+    RETRY_STEP_S,
+    ChaserCoast,
+    reach_check_tfs,
+    request_at,
+    screen_starts,
+)
 
 __all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "MIN_SAMPLE_PERIOD_S"]
 
@@ -335,7 +345,10 @@ class PlanningService:
                 attempt at s is begun only if clock() + lead_s <= s, and stopped as soon as
                 clock() > s - finish_s (it could no longer be sampled, verified and sent
                 before its start): the search then goes on with a later start.
-            lead_s: how long a plan is expected to take (the node's latency allowance), s.
+            lead_s: how long a plan is expected to take (the node's latency allowance), s. An
+                attempt stopped late had d s and needed more: the search then expects at least
+                ``LATE_LEAD_GROWTH`` x d + finish_s for the next one (``window["lead_s"]``: the
+                lead at the end), so that it does not repeat the same late attempt further on.
             finish_s: time kept for sampling, verification and sending after the solve, s.
             time_limit_s: wall-time limit of the whole search's solves (then ``timeout``).
             max_attempts: at most this many starts are solved.
@@ -357,6 +370,7 @@ class PlanningService:
         coast = ChaserCoast(self.chaser, request)
         record: dict[str, object] = {
             "earliest_start_s": first,
+            "lead_s": float(lead_s),
             "horizon_s": float(horizon_s),
             "screened_starts": len(screen.starts),
             "start_step_s": screen.starts[1].offset_s - screen.starts[0].offset_s if len(screen.starts) > 1 else 0.0,
@@ -371,6 +385,7 @@ class PlanningService:
         next_allowed = -math.inf
         all_late = True
         passed = 0
+        lead = float(lead_s)  # grows when an attempt is stopped late (see lead_s)
         reach_checks: list[dict[str, float]] = []
         record["reach_checks"] = reach_checks
         verdicts: dict[float, str] = {}  # starts the search itself ruled out ("arm short")
@@ -384,7 +399,7 @@ class PlanningService:
                     verdicts[s] = shadow
                 continue
             shadow = None
-            if clock is not None and now() + max(lead_s, finish_s) > s:
+            if clock is not None and now() + max(lead, finish_s) > s:
                 passed += 1  # the clock has passed it: it could not be ready before it
                 continue
             left = None if time_limit_s is None else time_limit_s - (time.monotonic() - begun)
@@ -447,6 +462,9 @@ class PlanningService:
             if plan.status is PlanStatus.CANCELLED and not late.is_set():
                 return plan  # the caller's stop or cancel: answer at once
             all_late = all_late and late.is_set()
+            if late.is_set() and clock is not None:
+                lead = max(lead, LATE_LEAD_GROWTH * (now() - attempt_clock) + finish_s)
+                record["lead_s"] = lead
             last_plan = plan
             # a converged step 2 that did not verify is a good start for the next start
             warm = plan if plan.status is PlanStatus.VERIFICATION_FAILED else None

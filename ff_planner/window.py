@@ -76,6 +76,7 @@ __all__ = [
     "MAX_WINDOW_S",
     "REACH_MISS_M",
     "MAX_REACH_CHECKS",
+    "LATE_LEAD_GROWTH",
     "reach_check_tfs",
 ]
 
@@ -111,6 +112,12 @@ three 3D scenarios at 3 phases each) 0.0-9.0 cm; a made-up 600 kg box whose star
 passed the screen and none solved (4 attempts, 8 step-1 starts) 1.4-3.3 m."""
 REACH_CHECK_TF_S = (0.0, -1.5, 1.5, 3.0)
 """The t_f tried by the reach check: the start's t_f guess plus these, clipped to the bounds, s."""
+LATE_LEAD_GROWTH = 2.0
+"""After an attempt stopped late, having had d s, the next attempt's start is at least this x d
+plus the finish margin after the clock (``PlanningService.plan_window``). Seen in the node on
+the paper's S/C target with the window 6 s ahead: three attempts in a row, each begun ~3.1 s
+before its start (the 3 s allowance), each stopped after 2.3 s, the window missed and the next
+one 113 s later."""
 MAX_REACH_CHECKS = 40
 """A window search runs at most this many reach checks (~0.1 s each), then stops."""
 

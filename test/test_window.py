@@ -14,6 +14,7 @@ import itertools
 import json
 import math
 import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,7 @@ from ff_planner.status import PlanStatus
 from ff_planner.target import TargetMotion, quat_to_matrix
 from ff_planner.window import (
     CONTACT_STEP_S,
+    LATE_LEAD_GROWTH,
     REACH_MISS_M,
     RETRY_STEP_S,
     ChaserCoast,
@@ -611,6 +613,31 @@ def test_plan_window_with_a_fast_clock_stops_late_attempts(service, d50) -> None
     assert not (plan.solved and plan.start_offset_s <= last[0]), (plan.start_offset_s, last[0])
     if all(a["status"] == "late" for a in attempts):
         assert plan.status is PlanStatus.LATE, plan.status_text
+
+
+def test_plan_window_after_a_late_attempt_expects_more_time(service, d50) -> None:
+    """A live clock (wall time) 2.5 s before the window (starts 50.0-61.6 s) and a lead of
+    0.5 s: the first attempt has ~1.5 s, less than a plan takes, and is stopped late; the next
+    attempted start is then at least LATE_LEAD_GROWTH x what the first had + the finish margin
+    after the clock, not the next start on the grid (which would be as late again)."""
+    begun = time.monotonic()
+
+    def clock() -> float:
+        return 47.5 + (time.monotonic() - begun)
+
+    finish = 0.8
+    plan = service.plan_window(d50, horizon_s=20.0, clock=clock, lead_s=0.5, finish_s=finish)
+    w = plan.window
+    assert w is not None
+    attempts = w["attempts"]
+    assert attempts and attempts[0]["status"] == "late", attempts
+    had = attempts[0]["start_offset_s"] - finish - attempts[0]["clock_begun_s"]
+    assert had < 3.0  # it had too little time
+    if len(attempts) > 1:
+        stopped = attempts[0]["clock_begun_s"] + attempts[0]["duration_s"]
+        assert attempts[1]["start_offset_s"] >= stopped + LATE_LEAD_GROWTH * had + finish - 0.3
+    assert w["lead_s"] >= LATE_LEAD_GROWTH * had + finish - 0.3
+    assert not (plan.solved and plan.start_offset_s <= clock())
 
 
 # -- 5. step 1's budget and starts -----------------------------------------------------------
