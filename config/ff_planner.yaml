@@ -36,7 +36,7 @@ ff_planner:
     latency_allowance_s: 3.0          # ... and at least this long after the plan is begun (node clock), s
     learn_latency_allowance: true     # raised to 1.25 x the longest of the last 5 solved plans' durations when longer ...
     max_latency_allowance_s: 10.0     # ... but never above this, s
-    capture_window_s: 120.0           # plan the next capture window: the earliest start, up to this far ahead (0: now + allowance only), s
+    capture_window_s: 120.0           # plan the next capture window: the earliest start, up to this far ahead and one target revolution (0: now + allowance only), s
     tracking_rate_hz: 0.0             # > 0: while a trajectory executes, re-plan at this rate joining it (measured chaser)
     tracking:
       tf_band_s: 0.5                  # a re-plan moves the contact time by at most this, s

@@ -69,6 +69,7 @@ __all__ = [
     "start_grid_step",
     "revolution_s",
     "window_horizon_s",
+    "live_horizon_s",
     "CONTACT_STEP_S",
     "MAX_START_STEP_S",
     "START_STEP_DEG",
@@ -251,6 +252,17 @@ def window_horizon_s(request: CaptureRequest, window_s: float) -> float:
     still = request.v0 is not None and not np.any(np.asarray(request.v0, dtype=float))
     steady = not np.any(np.asarray(request.target_state.com_velocity, dtype=float))
     return float(min(window_s, revolution_s(request))) if still and steady else float(window_s)
+
+
+def live_horizon_s(request: CaptureRequest, window_s: float) -> float:
+    """The search horizon of a live request (the node): ``window_s`` and at most one target
+    revolution, s. A stream is answered with a trajectory that starts at most one revolution
+    after its estimate; a window further out (the pre-loaded chaser turns, so the scene
+    repeats later than one revolution: ``window_horizon_s``) is found by a later estimate once
+    it is within one revolution. Seen with the whole 120 s searched: a window the node could not
+    plan in time (6-8 s ahead on a loaded machine) was answered with a trajectory starting
+    113-119 s after its arrival."""
+    return float(min(window_s, revolution_s(request)))
 
 
 def start_grid_step(request: CaptureRequest) -> float:

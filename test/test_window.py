@@ -43,6 +43,7 @@ from ff_planner.window import (
     RETRY_STEP_S,
     ChaserCoast,
     WindowScreen,
+    live_horizon_s,
     reach_check_tfs,
     request_at,
     screen_starts,
@@ -350,6 +351,16 @@ def test_window_horizon_is_one_revolution_only_where_the_scene_repeats(chaser, d
     st = still.target_state
     drifting = dataclasses.replace(still, target_state=dataclasses.replace(st, com_velocity=np.array([0.0, 0.01, 0.0])))
     assert window_horizon_s(drifting, 120.0) == 120.0
+
+
+def test_live_horizon_is_at_most_one_revolution(d50) -> None:
+    """The node's search: a trajectory starts at most one revolution after its estimate, even
+    where the scene repeats later (the pre-loaded, turning chaser)."""
+    assert live_horizon_s(d50, 120.0) == pytest.approx(REVOLUTION_S, abs=1e-9)
+    assert live_horizon_s(d50, 30.0) == 30.0
+    st = d50.target_state
+    at_rest = dataclasses.replace(d50, target_state=dataclasses.replace(st, angular_velocity=np.zeros(3)))
+    assert live_horizon_s(at_rest, 120.0) == 120.0
 
 
 def test_plan_window_finds_a_start_more_than_one_revolution_out(service, chaser, paper_request, motion0) -> None:

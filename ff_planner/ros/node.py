@@ -79,7 +79,7 @@ from ff_planner.ros.validate import check_chaser_state, check_odometry, check_re
 from ff_planner.service import FINISH_MARGIN_S, WINDOW_STEP1_STARTS, PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
-from ff_planner.window import window_horizon_s
+from ff_planner.window import live_horizon_s
 from ff_planner_msgs.action import PlanCapture
 from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
 
@@ -941,7 +941,7 @@ class FFPlannerNode(LifecycleNode):
                     t_ref = max(t_ref, estimate.stamp_s + float(cfg["start_delay_s"]))
                 request = convert.capture_request(cfg, service.chaser, body, estimate, t_ref, measured)
                 earliest = max(0.0, estimate.stamp_s + float(cfg["start_delay_s"]) - t_ref)
-                horizon = window_horizon_s(request, cfg["capture_window_s"])
+                horizon = live_horizon_s(request, cfg["capture_window_s"])
                 self._log_planning(job, estimate, t_ref + earliest, begun, f", searching the capture window up to {horizon:.1f} s later")
                 plan = service.plan_window(
                     request,

@@ -113,8 +113,8 @@ SPECS: tuple[ParamSpec, ...] = (
         "capture_window_s",
         "double",
         "plan the earliest capture start at which the grasp point is in reach, searched this long after the earliest "
-        "admissible start (now + latency allowance; one target revolution at most only for a chaser at rest, whose scene "
-        "repeats); 0: plan for that start only, s",
+        "admissible start (now + latency allowance) and at most one target revolution (a trajectory starts at most one "
+        "revolution after its estimate); 0: plan for that start only, s",
         0.0,
         600.0,
     ),
