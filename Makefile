@@ -90,6 +90,7 @@ bench: setup
 	@$(VENV)/bin/ff-planner bench --repeat 5 --output out/bench
 	$(PY) tools/bench_node.py --runs 5 | tee out/bench/node_latency.txt
 	$(PY) tools/bench_3d.py --repeat 5 --output out/bench
+	$(PY) tools/core_study.py --repeat 5 --output out/bench/core_study.md
 	$(PY) tools/window_study.py --family paper_like --seeds 10 --output out/bench/window_study_paper_like.md
 	$(PY) tools/window_study.py --family random --seeds 12 --output out/bench/window_study_random.md
 

@@ -38,10 +38,11 @@ __all__ = [
 Objective = Literal["min_torque", "bolza"]
 """Step 1's min int tau^T tau (Eq. 8) or step 2's Bolza objective (Eq. 9)."""
 OBJECTIVES: tuple[str, ...] = get_args(Objective)
-ClearanceHessian = Literal["exact", "gauss_newton"]
-"""How IPOPT's Hessian of the Lagrangian treats the collision-clearance rows: ``exact`` (all
-second derivatives) or ``gauss_newton`` (the clearance rows' curvature left out, see
-``TranscribedNLP._hessian_without_clearance``)."""
+ClearanceHessian = Literal["exact", "gauss_newton", "objective"]
+"""How IPOPT's Hessian of the Lagrangian treats the constraint rows: ``exact`` (all second
+derivatives), ``gauss_newton`` (the clearance rows' curvature left out, see
+``TranscribedNLP._hessian_without_clearance``) or ``objective`` (every row's curvature left
+out: lam_f grad^2 f only, no second derivative of the dynamics; the fast-core study, #23)."""
 CLEARANCE_HESSIANS: tuple[str, ...] = get_args(ClearanceHessian)
 ClearanceRows = Literal["pairs", "smooth_min"]
 """How the collision clearances enter the NLP at each node: one row per pair (``pairs``), or
@@ -245,10 +246,10 @@ class TranscribedNLP:
             self.source = "loaded"
         else:
             nlp: dict[str, ca.MX] | ca.Function = {"x": w, "f": J, "g": g, "p": params}
-            if clearance_hessian == "gauss_newton":
+            if clearance_hessian in ("gauss_newton", "objective"):
                 # expanded once, for the custom Hessian and for IPOPT's other functions alike
                 nlp = ca.Function("nlp", [w, params], [J, g], ["x", "p"], ["f", "g"]).expand()
-                opts["hess_lag"] = self._hessian_without_clearance(nlp)
+                opts["hess_lag"] = self._hessian_without_clearance(nlp, every_row=clearance_hessian == "objective")
             self.solver = ca.nlpsol(name, "ipopt", nlp, opts)
             if cache is not None and fingerprint is not None:
                 built_s = time.perf_counter() - t0
@@ -276,7 +277,7 @@ class TranscribedNLP:
         )
         return ca.nlpsol(name, "ipopt", oracle, opts)
 
-    def _hessian_without_clearance(self, nlp: ca.Function) -> ca.Function:
+    def _hessian_without_clearance(self, nlp: ca.Function, every_row: bool = False) -> ca.Function:
         """IPOPT's Hessian of the Lagrangian, lam_f grad^2 f + sum_i lam_g,i grad^2 g_i, with
         the clearance rows' terms left out (upper triangle, SX).
 
@@ -286,12 +287,15 @@ class TranscribedNLP:
         and makes each iteration cheaper. Where a clearance is active the step is no longer a
         Newton step (linear rather than quadratic convergence near the solution), but the
         first-order conditions IPOPT stops on are unchanged: the solution is a KKT point of
-        the same NLP. ``nlp``: (x, p) -> (f, g), expanded to SX."""
+        the same NLP. ``nlp``: (x, p) -> (f, g), expanded to SX. ``every_row``: all rows'
+        terms left out, lam_f grad^2 f only (a constrained Gauss-Newton step)."""
         ws, ps = ca.SX.sym("w", nlp.size1_in(0)), ca.SX.sym("p", nlp.size1_in(1))
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", self.ng)
         f_s, g_s = nlp(ws, ps)
         keep = np.ones(self.ng)
         keep[self._slices["clearance"]] = 0.0
+        if every_row:
+            keep[:] = 0.0
         lagrangian = lam_f * f_s + ca.dot(lam_g * ca.DM(keep), g_s)
         H = ca.triu(ca.hessian(lagrangian, ws)[0])
         return ca.Function("hess_lag", [ws, ps, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])

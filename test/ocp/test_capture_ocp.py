@@ -419,6 +419,31 @@ def test_gauss_newton_hessian_leaves_out_exactly_the_clearance_rows(planner, bas
     np.testing.assert_allclose(h(hess_gn, 0.7, rest), h(hess_exact, 0.7, rest), rtol=1e-9, atol=1e-9)
 
 
+def test_objective_hessian_is_the_objectives_alone(planner, base_input) -> None:
+    """clearance_hessian "objective": lam_f grad^2 f, whatever the rows' multipliers; the exact
+    Hessian with the same lam_f and no row multiplier is the same matrix."""
+    from ff_planner.ocp.nlp import TranscribedNLP
+
+    tr = get_transcription("trapezoidal", 6)
+    exact = TranscribedNLP(planner.problem, tr, "bolza", tol=1e-4, max_iter=10)
+    obj = TranscribedNLP(planner.problem, tr, "bolza", tol=1e-4, max_iter=10, clearance_hessian="objective")
+    hess_exact = exact.solver.get_function("nlp_hess_l")
+    hess_obj = obj.solver.get_function("nlp_hess_l")
+    rng = np.random.default_rng(4)
+    w = rng.normal(size=hess_exact.size1_in(0)) * 0.3
+    w[-1] = 6.0  # t_f
+    p = np.concatenate([planner.prepare(base_input).p_target, [1.0, 0.02, 0.001], [0.05]])
+    lam_g = rng.uniform(-1, 1, exact.ng)
+
+    def h(fun, lam_f: float, lam: np.ndarray) -> np.ndarray:
+        return np.asarray(fun(w, p, lam_f, lam).full())
+
+    assert np.abs(h(hess_exact, 0.0, lam_g)).max() > 1e-3  # the rows have curvature ...
+    assert np.abs(h(hess_obj, 0.0, lam_g)).max() == 0.0  # ... which "objective" leaves out
+    np.testing.assert_allclose(h(hess_obj, 0.7, lam_g), h(hess_exact, 0.7, np.zeros(exact.ng)), rtol=1e-9, atol=1e-9)
+    assert np.abs(h(hess_obj, 0.7, lam_g)).max() > 0.0
+
+
 def test_smoothing_penalty_is_eps_times_the_integral_of_the_squared_torque_rate(planner) -> None:
     from ff_planner.ocp.nlp import TranscribedNLP
 
