@@ -127,11 +127,14 @@ def lb_ratio(planner: Planner, x: np.ndarray, p_target: np.ndarray, L_t: np.ndar
 
 
 def timed(solve: Callable[[], NLPSolution], repeat: int) -> tuple[NLPSolution, float]:
+    """The solution and the median wall time of ``repeat`` solves (one, if it fails)."""
     times, sol = [], None
     for _ in range(repeat):
         t0 = time.perf_counter()
         sol = solve()
         times.append(time.perf_counter() - t0)
+        if not sol.success:
+            break
     assert sol is not None
     return sol, statistics.median(times)
 
