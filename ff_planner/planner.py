@@ -50,8 +50,9 @@ LIMIT_BACKOFF = 0.005
 """The NLP imposes joint position, rate and torque limits this fraction inside the true ones."""
 STEP1_BUDGET = "Step1_Budget_Exhausted"
 """The status of a step-1 start stopped by its iteration budget (``Planner.solve``)."""
-REACH_CHECK_NODES = 21
-"""Nodes of the reaching guess in ``Planner.reach_miss`` (only its end is used)."""
+REACH_CHECK_NODES = 41
+"""Nodes of the reaching guess in ``Planner.reach_miss``, one RK4 step between two (only its
+end is used)."""
 MULTI_START_TF_S = (5.0, 10.0, 40.0)
 """Further t_f guesses of step 1 (clipped to the bounds) when IPOPT reports infeasibility."""
 
@@ -298,7 +299,9 @@ class Planner:
             prep = self.prepare(request)
             best = (math.inf, math.nan)
             for tf in tf_values:
-                X = self.reaching_guess(prep.x0, prep.p_target, tau, float(tf))
+                # one RK4 step per interval: the same mapped function for every t_f (with
+                # 0.1 s steps each t_f built its own, 0.7 MB each: the node's memory grew)
+                X = reaching_states(self.problem, prep.x0, prep.p_target, tau * float(tf), max_step_s=math.inf)
                 eq = np.asarray(self.problem.grasp_equality(X[:, -1], float(tf), prep.p_target).full()).ravel()
                 miss = float(np.linalg.norm(eq[:rows]))
                 if miss < best[0]:

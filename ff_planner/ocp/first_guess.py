@@ -49,14 +49,15 @@ IK_BACKOFF = 0.02
 """phi_f is kept this fraction of each joint's range inside its limits."""
 
 
-def _step_grid(times: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[int]]:
+def _step_grid(times: np.ndarray, max_step_s: float = STEP_S) -> tuple[np.ndarray, np.ndarray, list[int]]:
     """The RK4 steps through ``times`` (from 0): their start times and lengths (at most
-    ``STEP_S``, equal within each interval) and, per time after the first, the index of the
-    step that ends on it."""
+    ``max_step_s``, equal within each interval) and, per time after the first, the index of the
+    step that ends on it. (``max_step_s`` inf: one step per interval, so that the number of
+    steps, and the mapped function ``_marcher`` builds for it, does not depend on t_f.)"""
     starts, lengths, ends = [], [], []
     t = 0.0
     for k in range(1, len(times)):
-        n = max(1, int(np.ceil((times[k] - t) / STEP_S)))
+        n = 1 if not np.isfinite(max_step_s) else max(1, int(np.ceil((times[k] - t) / max_step_s)))
         h = (times[k] - t) / n
         starts += [t + i * h for i in range(n)]
         lengths += [h] * n
@@ -116,11 +117,11 @@ def _marcher(problem: CaptureProblem, which: str, n: int) -> ca.Function:
     return march
 
 
-def _march(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.ndarray, arm: ArmPath) -> np.ndarray:
+def _march(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.ndarray, arm: ArmPath, max_step_s: float = STEP_S) -> np.ndarray:
     """States at ``times`` (from 0) of the base driven by the arm path ``arm``: RK4 on the
     base rows of the dynamics (the first column is x0, which the NLP fixes)."""
     nb = problem.layout.n_base_s
-    starts, lengths, ends = _step_grid(times)
+    starts, lengths, ends = _step_grid(times, max_step_s)
     n = len(starts)
 
     def arm_at(ts: np.ndarray) -> np.ndarray:
@@ -138,10 +139,10 @@ def _march(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.nda
     return X
 
 
-def coasting_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.ndarray) -> np.ndarray:
+def coasting_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.ndarray, max_step_s: float = STEP_S) -> np.ndarray:
     """States (nx x len(times)) of the chaser coasting from x0 with zero torque (the whole
-    state integrated: an arm moving at t = 0 moves on)."""
-    starts, lengths, ends = _step_grid(times)
+    state integrated: an arm moving at t = 0 moves on); RK4 steps of at most ``max_step_s``."""
+    starts, lengths, ends = _step_grid(times, max_step_s)
     n = len(starts)
     P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
     Y = np.asarray(_marcher(problem, "whole", n)(x0, lengths.reshape(1, -1), P).full())
@@ -183,16 +184,16 @@ def reach_configuration(problem: CaptureProblem, q: np.ndarray, position: np.nda
     return best
 
 
-def reaching_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.ndarray) -> np.ndarray:
+def reaching_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.ndarray, max_step_s: float = STEP_S) -> np.ndarray:
     """States (nx x len(times), times from 0 to t_f = times[-1]) of the chaser whose arm
     moves on the smooth profile to a configuration reaching the grasp feature at t_f (see
-    the module text)."""
+    the module text); RK4 steps of at most ``max_step_s`` (inf: one per interval)."""
     layout = problem.layout
     nb, n_arm = layout.n_base_s, layout.nu
     tf = float(times[-1])
     phi0 = np.asarray(x0[nb : nb + n_arm], dtype=float)
     g_pos, _g_vel, g_axis, _w = (np.asarray(v.full()).ravel() for v in problem.target_grasp(tf, tf, p))
-    X = coasting_states(problem, x0, p, times)
+    X = coasting_states(problem, x0, p, times, max_step_s)
     phi_f = phi0
     for _ in range(REACH_ROUNDS):
         q_f = np.asarray(problem.configuration(X[:, -1], p).full()).ravel()
@@ -203,5 +204,5 @@ def reaching_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, time
             s = min(max(t / tf, 0.0), 1.0)
             return phi0 + d * (3 * s * s - 2 * s**3), d * (6 * s - 6 * s * s) / tf
 
-        X = _march(problem, x0, p, times, arm)
+        X = _march(problem, x0, p, times, arm, max_step_s)
     return X
