@@ -14,6 +14,10 @@ first guess: the chaser coasting over the scenario's t_f guess, else the reachin
   (``ff_planner.ocp.shooting.ShootingNLP``, ``--grids``: 20 intervals x 4 RK4 steps), exact or
   objective-only Hessian, both steps on the same grid;
 * ``trap_shoot_gn``: the paper's trapezoidal step 1, then ``shoot_gn``'s step 2 from it.
+* ``trap_sqp``: the paper's trapezoidal step 1, then the same shooting problem in stage-wise
+  form (``ff_planner.ocp.stagewise``): SQP (CasADi ``sqpmethod``) with HPIPM's Riccati QP, the
+  generalized Gauss-Newton Hessian, the RK4 stage and its Jacobian compiled
+  (``ff_planner.ocp.compiled``), the clearances as one smooth-minimum row per knot.
 
 Reported per case and candidate (medians over ``--repeat`` solves of each step from the same
 guess; IPOPT is deterministic here, so only the times vary): iterations and seconds of each
@@ -45,6 +49,7 @@ from ff_planner.model import load_chaser
 from ff_planner.momentum import momentum_split
 from ff_planner.ocp.nlp import NLPSolution, TranscribedNLP
 from ff_planner.ocp.shooting import ShootingNLP, time_split
+from ff_planner.ocp.stagewise import StagewiseNLP
 from ff_planner.paths import config_dir
 from ff_planner.planner import Planner, default_tf_guess
 from ff_planner.scenario import load_scenario, request_from_scenario
@@ -58,6 +63,7 @@ PIPELINES = {
     "shoot_exact": ("shooting_exact", "shooting_exact"),
     "shoot_gn": ("shooting_objective", "shooting_objective"),
     "trap_shoot_gn": ("trapezoidal", "shooting_objective"),
+    "trap_sqp": ("trapezoidal", "stagewise_sqp"),
 }
 """Candidate -> (step 1, step 2): the paper's trapezoidal step 1 (exact Hessian), a Chebyshev
 step 2 with the exact (``chebyshev``) or the objective's Hessian (``chebyshev_gn``), or a
@@ -179,7 +185,7 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
         first_kind, second_kind = PIPELINES[cand]
         t0 = time.perf_counter()
         step1: TranscribedNLP | ShootingNLP
-        step2: TranscribedNLP | ShootingNLP
+        step2: TranscribedNLP | ShootingNLP | StagewiseNLP
         if first_kind == "trapezoidal":
             step1 = nlp1
         else:
@@ -190,6 +196,11 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
             )  # fmt: skip
         if second_kind.startswith("chebyshev"):
             step2 = planner.nlp(settings.step2_key._replace(clearance_hessian="objective") if second_kind.endswith("gn") else settings.step2_key)
+        elif second_kind == "stagewise_sqp":
+            step2 = StagewiseNLP(
+                planner.problem, "bolza", intervals=grid[0], substeps=grid[1], solver="sqp_hpipm", compiled=True,
+                clearance_rows="smooth_min", tol=settings.step2_tol, on_build=say,
+            )  # fmt: skip
         else:
             hessian = second_kind.split("_")[1]
             step2 = ShootingNLP(
@@ -219,7 +230,7 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
 
         else:
 
-            def torque(t: float, s2: NLPSolution = s2, sh2: ShootingNLP = step2) -> np.ndarray:
+            def torque(t: float, s2: NLPSolution = s2, sh2: ShootingNLP | StagewiseNLP = step2) -> np.ndarray:
                 return sh2.torque(s2.U, s2.tf, np.array([t]))[:, 0]
 
         row.step2 = f"{s2.iterations} it" if s2.success else f"{s2.status} ({s2.iterations} it)"
@@ -237,13 +248,15 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
 def table(rows: list[Row]) -> str:
     head = [
         "case", "candidate", "build s", "step 1", "step 1 s", "step 2", "step 2 s",
-        "step 2: jac_g / hess_l / other f / IPOPT s", "t_f s", "J", "|L_b|/|L_t|", "replay mm", "replay mm/s",
+        "step 2: Jacobian / Hessian / other f / IPOPT or QP s", "t_f s", "J", "|L_b|/|L_t|", "replay mm", "replay mm/s",
     ]  # fmt: skip
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         sp = r.split
-        other = sum(v for k, v in sp.items() if k not in ("nlp_jac_g", "nlp_hess_l", "ipopt"))
-        split = f"{sp.get('nlp_jac_g', 0):.2f} / {sp.get('nlp_hess_l', 0):.2f} / {other:.2f} / {sp.get('ipopt', 0):.2f}" if sp else "-"
+        jac = sp.get("nlp_jac_g", 0) + sp.get("nlp_jac_fg", 0)
+        own = sp.get("ipopt", 0) + sp.get("QP", 0)
+        other = sum(v for k, v in sp.items() if k not in ("nlp_jac_g", "nlp_jac_fg", "nlp_hess_l", "ipopt", "QP"))
+        split = f"{jac:.2f} / {sp.get('nlp_hess_l', 0):.2f} / {other:.2f} / {own:.2f}" if sp else "-"
         out.append(
             f"| {r.case} | {r.candidate} | {r.build_s:.1f} | {r.step1} | {r.step1_s:.3f} | {r.step2} | {r.step2_s:.3f} | {split} | "
             f"{r.tf:.3f} | {r.cost:.4f} | {r.lb_ratio:.4f} | {r.replay_mm:.3f} | {r.replay_mm_s:.3f} |"

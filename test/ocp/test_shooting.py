@@ -15,7 +15,9 @@ import pytest
 
 from ff_planner.errors import RequestError
 from ff_planner.model import load_chaser
+from ff_planner.ocp.compiled import compiled_stage
 from ff_planner.ocp.shooting import ShootingNLP, rk4_stage
+from ff_planner.ocp.stagewise import StagewiseNLP
 from ff_planner.paths import config_dir
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
@@ -150,3 +152,138 @@ def test_step2_by_shooting_from_the_papers_step1_replays_onto_the_grasp(service,
     tool_v = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
     assert np.linalg.norm((tool_v - g_vel)[:2]) <= 1e-3
     np.testing.assert_allclose(s2.X[planner.problem.layout.arm_s, -1], q[chaser.nq_base :], atol=1e-3)
+
+
+# -- the stage-wise form (ff_planner.ocp.stagewise) and the compiled stage (ff_planner.ocp.compiled)
+
+
+@pytest.fixture(scope="module")
+def stagewise(service) -> StagewiseNLP:
+    """Step 2 in stage-wise form, SQP with HPIPM, the symbolic stage (no compiler needed)."""
+    return StagewiseNLP(service.planner.problem, "bolza", intervals=20, substeps=4, solver="sqp_hpipm", clearance_rows="smooth_min")
+
+
+def test_stagewise_gaps_vanish_on_a_propagated_trajectory_and_only_there(service, prep, stagewise) -> None:
+    """Knots made by propagating the RK4 stage from x0 under piecewise-linear torques satisfy
+    every gap row (to 1e-12) and unpack to what was packed; moving one interior torque knot
+    opens the gaps of the two stages beside it and no other."""
+    sw, problem = stagewise, service.planner.problem
+    rng = np.random.default_rng(3)
+    U = rng.normal(size=(sw.nu, sw.N)) * 2.0
+    tf, N = 7.0, sw.intervals
+    stage = rk4_stage(problem, 4)
+    X = np.zeros((sw.nx, sw.N))
+    X[:, 0] = prep.x0
+    for k in range(N):
+        X[:, k + 1] = np.asarray(stage(X[:, k], U[:, k], U[:, k + 1], tf / N, prep.p_target).full()).ravel()
+    params = np.concatenate([prep.p_target, prep.kappa, [prep.margin]])
+    w = sw.decision_vector(X, U, tf)
+    X2, U2, tf2 = sw.unpack(w)
+    np.testing.assert_array_equal(X2, X)
+    np.testing.assert_array_equal(U2, U)
+    assert tf2 == tf
+
+    def gaps(w: np.ndarray) -> np.ndarray:
+        g = np.asarray(sw.rows(w, params).full()).ravel()
+        out, off = [], 0
+        for k in range(N + 1):
+            if k < N:
+                out.append(np.max(np.abs(g[off : off + sw.nz])))
+                off += sw.nz
+            off += sw.ng_stage[k]
+        return np.array(out)
+
+    assert np.max(gaps(w)) <= 1e-12
+    U3 = U.copy()
+    U3[:, 7] += 1.0  # u_7 is stage 6's control c_6 and part of stage 7's state z_7
+    opened = gaps(sw.decision_vector(X, U3, tf))
+    assert set(np.flatnonzero(opened > 1e-6)) == {6, 7}
+    lbw, ubw, lbg, ubg = sw.bounds_arrays(prep.bounds)
+    assert lbw.size == ubw.size == sw.nw and lbg.size == ubg.size == sw.ng
+
+
+def test_stagewise_hessian_is_gauss_newton_psd_and_block_diagonal(prep, stagewise) -> None:
+    """The objective's generalized Gauss-Newton Hessian at a random point: symmetric, no
+    eigenvalue below -1e-9 of its largest, and zero between different stages (HPIPM's form)."""
+    sw = stagewise
+    rng = np.random.default_rng(5)
+    w = rng.normal(size=sw.nw)
+    w[sw.nz - 1] = 6.0  # T > 0 in every stage
+    X, U, _ = sw.unpack(w)
+    w = sw.decision_vector(X, U, 6.0)
+    params = np.concatenate([prep.p_target, prep.kappa, [prep.margin]])
+    H = np.asarray(sw.gauss_newton(w, params).full())
+    np.testing.assert_allclose(H, H.T, atol=1e-12)
+    eig = np.linalg.eigvalsh(H)
+    assert eig.min() >= -1e-9 * eig.max()
+    sizes = [sw.nz + (sw.nu if k < sw.intervals else 0) for k in range(sw.N)]
+    edges = np.cumsum([0, *sizes])
+    for a in range(sw.N):
+        for b in range(sw.N):
+            if a != b:
+                assert not np.any(H[edges[a] : edges[a + 1], edges[b] : edges[b + 1]])
+
+
+def test_stagewise_refuses_bad_options(service) -> None:
+    problem = service.planner.problem
+    with pytest.raises(RequestError, match="solver"):
+        StagewiseNLP(problem, "bolza", solver="snopt")
+    with pytest.raises(RequestError, match="objective"):
+        StagewiseNLP(problem, "fastest")  # type: ignore[arg-type]
+    with pytest.raises(RequestError, match="intervals"):
+        StagewiseNLP(problem, "bolza", intervals=1)
+
+
+def test_step2_by_stagewise_sqp_converges_to_the_shooting_optimum_and_replays(service, prep, stagewise) -> None:
+    """The paper's trapezoidal step 1, then step 2 by SQP with HPIPM on the stage-wise form:
+    converged in at most 60 iterations (measured 24), t_f within 2 % of the paper's optimum
+    (measured 7.246 s, the shooting's neighbouring optimum), and the torques replayed at 1 ms
+    by numeric Pinocchio reach the grasp point within 1 mm (measured 0.15 mm) and its velocity
+    within 1 mm/s."""
+    planner, sw = service.planner, stagewise
+    nlp1 = planner.nlp(planner.settings.step1_key)
+    tf0 = 7.746
+    args = (prep.bounds, prep.p_target, prep.kappa, prep.margin)
+    s1 = nlp1.solve(*args, planner.coasting_guess(prep.x0, prep.p_target, nlp1.transcription.tau, tf0), np.zeros((4, nlp1.N)), tf0)
+    assert s1.success, s1.status
+    X2 = s1.X @ nlp1.transcription.interpolation_matrix(sw.tau).T
+    U2 = s1.U @ nlp1.transcription.control_interpolation_matrix(sw.tau).T
+    s2 = sw.solve(*args, X2, U2, s1.tf)
+    assert s2.success, s2.status
+    assert s2.iterations <= 60
+    assert s2.tf == pytest.approx(PAPER_TF_S, rel=0.02)
+    assert s2.constraint_violation <= 1e-6
+    q, v = _fine_motion(service, prep, lambda t: sw.torque(s2.U, s2.tf, np.array([t]))[:, 0], s2.tf, step=1e-3)
+    chaser, problem = service.chaser, planner.problem
+    model, data = chaser.model, chaser.model.createData()
+    pin.forwardKinematics(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    fid = chaser.grasp_frame_id()
+    g_pos, g_vel, _a, _w = (np.asarray(z.full()).ravel() for z in problem.target_grasp(s2.tf, s2.tf, prep.p_target))
+    assert np.linalg.norm((data.oMf[fid].translation - g_pos)[:2]) <= 1e-3
+    tool_v = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+    assert np.linalg.norm((tool_v - g_vel)[:2]) <= 1e-3
+
+
+def test_compiled_stage_is_the_symbolic_stage_value_and_jacobian(service, prep, tmp_path) -> None:
+    """The compiled RK4 stage (one step, to keep the compilation short) against the symbolic
+    one at a random point: the next state and the Jacobian with respect to (x, u0, u1, h)
+    agree to 1e-10 (relative to the largest entry), the Jacobian with respect to p is the
+    declared structural zero, and a second call loads the cached library without compiling."""
+    problem = service.planner.problem
+    built: list[str] = []
+    ext = compiled_stage(problem, 1, directory=tmp_path, on_build=built.append)
+    assert len(built) == 1 and "compiled the RK4 stage" in built[0]
+    sym = rk4_stage(problem, 1)
+    rng = np.random.default_rng(11)
+    args = [prep.x0 + 0.05 * rng.normal(size=prep.x0.size), rng.normal(size=4), rng.normal(size=4), 0.3, prep.p_target]
+    np.testing.assert_allclose(np.asarray(ext(*args).full()), np.asarray(sym(*args).full()), rtol=0, atol=1e-12)
+    out = np.zeros(sym.size1_out(0))
+    J_ext = [np.asarray(j.full()) for j in ext.jacobian()(*args, out)]
+    J_sym = [np.asarray(j.full()) for j in sym.jacobian()(*args, out)]
+    for a, b in zip(J_ext[:4], J_sym[:4], strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * max(1.0, np.abs(b).max()))
+    assert not np.any(J_ext[4])
+    again: list[str] = []
+    compiled_stage(problem, 1, directory=tmp_path, on_build=again.append)
+    assert again == []

@@ -1,0 +1,86 @@
+"""Compiled per-stage functions (issue #23, item 1 (c)): the RK4 stage and its Jacobian as C.
+
+Only the stage is compiled, not the NLP: ``compiled_stage`` generates C for
+Phi(x, u0, u1, h, p) (``ff_planner.ocp.shooting.rk4_stage``) and for its Jacobian with respect
+to (x, u0, u1, h), compiles both into one shared object with the system C compiler and loads
+it with ``casadi.external``, so that CasADi calls the compiled Jacobian whenever it
+differentiates a graph that calls the stage. The Jacobian with respect to the parameters p is
+declared structurally zero: p holds the target's parameters and the conserved momentum, which
+no NLP here differentiates (``calc_lam_p`` is off); a caller that needs dPhi/dp must not use
+this function.
+
+The shared object is cached under ``ff_planner.paths.cache_dir() / "stages"``, keyed by the
+SHA-256 of the generated C and the compiler flags (the C encodes the URDF's numbers through
+the symbolic model, so another chaser or another substep count is another key). A first build
+says how long it took through ``on_build``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import casadi as ca
+
+from ff_planner.errors import FFPlannerError
+from ff_planner.ocp.problem import CaptureProblem
+from ff_planner.ocp.shooting import rk4_stage
+from ff_planner.paths import cache_dir
+
+__all__ = ["compiled_stage", "COMPILER_FLAGS"]
+
+COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
+
+
+def _stage_and_jacobian(problem: CaptureProblem, substeps: int) -> tuple[ca.Function, ca.Function]:
+    stage = rk4_stage(problem, substeps)
+    ins = stage.sx_in()
+    y = stage.call(ins)[0]
+    x, u0, u1, h, p = ins
+    out = ca.SX.sym("out_x_next", y.sparsity())
+    # reverse mode (one sweep per output row): 256 k instructions against 448 k forward on the
+    # planar S/C chaser with 4 RK4 steps
+    v = ca.vertcat(x, u0, u1, h)
+    Jv = ca.jtimes(y, v, ca.SX.eye(y.numel()), True).T
+    cols = [0, x.numel(), x.numel() + u0.numel(), x.numel() + 2 * u0.numel(), v.numel()]
+    blocks = [Jv[:, cols[i] : cols[i + 1]] for i in range(4)] + [ca.SX(y.numel(), p.numel())]
+    names_out = [f"jac_x_next_{n}" for n in ("x", "u0", "u1", "h", "p")]
+    jac = ca.Function("jac_rk4_stage", [x, u0, u1, h, p, out], blocks, [*stage.name_in(), "out_x_next"], names_out)
+    return stage, jac
+
+
+def compiled_stage(
+    problem: CaptureProblem, substeps: int, *, directory: Path | None = None, on_build: Callable[[str], None] | None = None
+) -> ca.Function:
+    """The RK4 stage of ``problem`` with ``substeps`` steps, compiled (module text)."""
+    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    if compiler is None:
+        raise FFPlannerError("compiled stage: no C compiler found (set CC or install gcc)")
+    stage, jac = _stage_and_jacobian(problem, substeps)
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator("rk4_stage.c", {"with_header": False})
+        cg.add(stage)
+        cg.add(jac)
+        cg.generate(tmp + os.sep)
+        source = Path(tmp, "rk4_stage.c").read_bytes()
+        key = hashlib.sha256(source + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
+        where = directory if directory is not None else cache_dir() / "stages"
+        lib = where / f"rk4_stage_{key}.so"
+        if not lib.exists():
+            where.mkdir(parents=True, exist_ok=True)
+            t0 = time.perf_counter()
+            partial = Path(tmp, lib.name)
+            command = [compiler, *COMPILER_FLAGS, "-o", str(partial), str(Path(tmp, "rk4_stage.c")), "-lm"]
+            run = subprocess.run(command, capture_output=True, text=True, check=False)
+            if run.returncode != 0:
+                raise FFPlannerError(f"compiled stage: {compiler} failed ({run.returncode}): {run.stderr[-2000:]}")
+            shutil.move(str(partial), lib)  # whole files only: a concurrent reader never sees half a library
+            if on_build is not None:
+                on_build(f"compiled the RK4 stage ({len(source) / 1e6:.1f} MB of C) in {time.perf_counter() - t0:.1f} s: {lib}")
+    return ca.external("rk4_stage", str(lib))

@@ -1,0 +1,320 @@
+"""The capture OCP by multiple shooting in stage-wise form, for structure-exploiting solvers
+(a candidate core of the fast-core study, issue #23).
+
+The same problem as ``ff_planner.ocp.shooting`` (RK4 on piecewise-linear torques, the same rows
+and objectives), written as a standard discrete-time OCP so that a Riccati-based QP solver
+(HPIPM, inside CasADi's ``sqpmethod``) or FATROP can exploit its stages:
+
+* stage state z_k = (x_k, u_k, T) (nz = nx + nu + 1): the chaser state, the torque at knot k
+  and the duration T = t_f carried along (T_{k+1} = T_k);
+* stage control c_k = u_{k+1}, the torque at the next knot (k = 0 .. N-1);
+* dynamics z_{k+1} = (Phi(x_k, u_k, c_k, T / N), c_k, T) with Phi the RK4 steps of
+  ``shooting.rk4_stage``;
+* path rows at knots 1 .. N-1: the clearances at t_k = k T / N; at knot N: the clearances and
+  the grasp rows, Eq. 6 and the kinetic-energy bound (as ``shooting``);
+* decision vector w = (z_0, c_0, z_1, c_1, ..., z_{N-1}, c_{N-1}, z_N), rows
+  (gap_0, path_0, gap_1, path_1, ..., path_N): HPIPM's layout (nx, nu, ng per stage).
+
+Objective: a sum of convex outer functions of inner functions of one stage each,
+  J = sum_i phi_i(r_i(z_k, c_k)),
+the torque integral exact for linear pieces, h / 3 (|a|^2 + a.b + |b|^2) = |sqrt(h/3)(a + b/2)|^2
++ |sqrt(h/3) (sqrt(3)/2) b|^2 (h = T / N), the rates by the trapezoidal rule, and the Mayer
+term kappa_1 sqrt(|w_b(t_f)|^2 + eps^2). The Hessian given to the solver is the generalized
+Gauss-Newton one, sum_i J_i^T grad^2 phi_i J_i: positive semi-definite, block-diagonal by
+stage, with no second derivative of the dynamics or of any row; a small multiple of the
+identity (``REGULARISATION``) makes each QP strictly convex. The KKT point is that of the
+same NLP.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ff_planner.errors import RequestError
+from ff_planner.ocp.compiled import compiled_stage
+from ff_planner.ocp.nlp import NLPBounds, NLPSolution, Objective, _StopCheck
+from ff_planner.ocp.problem import EQ6_EPS, OMEGA_EPS, CaptureProblem
+from ff_planner.ocp.shooting import rk4_stage, time_split
+
+__all__ = ["StagewiseNLP", "STAGEWISE_SOLVERS"]
+
+REGULARISATION = 1e-8
+STAGEWISE_SOLVERS = ("sqp_hpipm", "ipopt", "fatrop")
+HPIPM_OPTIONS: dict[str, Any] = {"mode": __import__("os").environ.get("FF_HPIPM_MODE", "balance")}
+
+
+class StagewiseNLP:
+    """The capture OCP in stage-wise multiple-shooting form (module text), one objective.
+
+    ``solve`` takes and returns the states and torques at the N + 1 knots as
+    ``ff_planner.ocp.shooting.ShootingNLP`` does."""
+
+    def __init__(
+        self,
+        problem: CaptureProblem,
+        objective: Objective,
+        *,
+        intervals: int = 20,
+        substeps: int = 4,
+        solver: str = "sqp_hpipm",
+        clearance_rows: str = "pairs",
+        tol: float = 1e-6,
+        max_iter: int = 200,
+        verbose: bool = False,
+        compiled: bool = False,
+        on_build: Callable[[str], None] | None = None,
+    ) -> None:
+        if objective not in ("min_torque", "bolza"):
+            raise RequestError(f"objective must be min_torque or bolza, got {objective!r}")
+        if solver not in STAGEWISE_SOLVERS:
+            raise RequestError(f"solver must be one of {list(STAGEWISE_SOLVERS)}, got {solver!r}")
+        if clearance_rows not in ("pairs", "smooth_min"):
+            raise RequestError(f"clearance_rows must be pairs or smooth_min, got {clearance_rows!r}")
+        if intervals < 2 or substeps < 1:
+            raise RequestError(f"intervals must be >= 2 and substeps >= 1, got {intervals} and {substeps}")
+        t0 = time.perf_counter()
+        self.problem, self.objective, self.solver_name = problem, objective, solver
+        layout = problem.layout
+        N, nx, nu = intervals, layout.nx, layout.nu
+        nz = nx + nu + 1
+        self.nx, self.nu, self.nz, self.intervals, self.N = nx, nu, nz, N, N + 1
+        self.tau = np.linspace(0.0, 1.0, N + 1)
+        p_target, kappa, margin = ca.SX.sym("p_target", problem.n_target), ca.SX.sym("kappa", 3), ca.SX.sym("margin")
+        params = ca.vertcat(p_target, kappa, margin)
+        Z = [ca.SX.sym(f"z{k}", nz) for k in range(N + 1)]
+        C = [ca.SX.sym(f"c{k}", nu) for k in range(N)]
+        w = ca.vertcat(*[v for k in range(N + 1) for v in ([Z[k], C[k]] if k < N else [Z[k]])])
+        self.nw = w.numel()
+        stage = rk4_stage(problem, substeps)
+        self.compiled = compiled
+        if compiled:
+            # the rows call the compiled stage (and, through CasADi, its compiled Jacobian)
+            Zm = [ca.MX.sym(f"z{k}", nz) for k in range(N + 1)]
+            Cm = [ca.MX.sym(f"c{k}", nu) for k in range(N)]
+            wm = ca.vertcat(*[v for k in range(N + 1) for v in ([Zm[k], Cm[k]] if k < N else [Zm[k]])])
+            pm = ca.MX.sym("p", params.numel())
+            fast = compiled_stage(problem, substeps, on_build=on_build)
+            gm, self.ng_stage = self._rows(Zm, Cm, pm[: problem.n_target], pm[-1], fast, clearance_rows)
+        g, self.ng_stage = self._rows(Z, C, p_target, margin, stage, clearance_rows)
+        self.ng = g.numel()
+        # objective: sum_i phi_i(r_i), phi = |.|^2 for the torques and rates, the Mayer term
+        squares: list[ca.SX] = []
+        k3 = kappa[2] if objective == "bolza" else ca.SX(1)
+        for k in range(N + 1):
+            x, u, T = Z[k][:nx], Z[k][nx : nx + nu], Z[k][nx + nu]
+            h = T / N
+            if objective == "bolza":
+                weight = 0.5 if k in (0, N) else 1.0
+                squares.append(ca.sqrt(kappa[1] * h * weight) * x[layout.arm_v])
+            if k < N:
+                c = C[k]
+                squares.append(ca.sqrt(k3 * h / 3) * (u + c / 2))
+                squares.append(ca.sqrt(k3 * h / 3) * (np.sqrt(3) / 2) * c)
+        r = ca.vertcat(*squares)
+        J = ca.dot(r, r)
+        if objective == "bolza":
+            w_b = _base_rate(problem, Z[N][:nx], p_target)
+            J = J + kappa[0] * ca.sqrt(ca.dot(w_b, w_b) + OMEGA_EPS**2)
+        # the generalized Gauss-Newton Hessian: 2 J_r' J_r + J_w' grad^2 phi J_w (phi: the Mayer
+        # term as a function of w_b, convex), block-diagonal by stage
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", self.ng)
+        Jr = ca.jacobian(r, w)
+        H = 2 * (Jr.T @ Jr)
+        if objective == "bolza":
+            wb = ca.SX.sym("wb", w_b.numel())
+            phi_h = ca.hessian(kappa[0] * ca.sqrt(ca.dot(wb, wb) + OMEGA_EPS**2), wb)[0]
+            Jw = ca.jacobian(w_b, w)
+            H = H + Jw.T @ ca.substitute(phi_h, wb, w_b) @ Jw
+        self.gauss_newton = ca.Function("gauss_newton_hessian", [w, params], [H], ["x", "p"], ["H"])
+        """The objective's generalized Gauss-Newton Hessian at (w, p), without the regularisation."""
+        self.rows = ca.Function("rows", [w, params], [g], ["x", "p"], ["g"])
+        """The rows g(w, p) (symbolic stage; the solver may call the compiled one)."""
+        H = lam_f * H + REGULARISATION * ca.SX.eye(self.nw)
+        if compiled:
+            f_fn = ca.Function("f", [w, params], [J])
+            nlp: dict[str, Any] = {"x": wm, "p": pm, "f": f_fn(wm, pm), "g": gm}
+        else:
+            nlp = {"x": w, "p": params, "f": J, "g": g}
+        self._slices_N = self._terminal_slices(problem)
+        self._stop_check = _StopCheck(self.nw, self.ng, params.numel())
+        common: dict[str, Any] = {"iteration_callback": self._stop_check, "print_time": False, "calc_lam_p": False, "no_nlp_grad": True}
+        if solver == "sqp_hpipm":
+            hess = ca.Function("hess_lag", [w, params, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+            opts = dict(common)
+            opts.update({
+                "hess_lag": hess, "qpsol": "hpipm", "max_iter": max_iter, "tol_pr": tol, "tol_du": max(tol, 1e-6),
+                "print_header": verbose, "print_iteration": verbose, "print_status": verbose, "error_on_fail": False,
+                "qpsol_options": {
+                    "N": N, "nx": [nz] * (N + 1), "nu": [nu] * N + [0], "ng": self.ng_stage,
+                    "error_on_fail": False, "print_time": False, "hpipm": HPIPM_OPTIONS,
+                },
+            })  # fmt: skip
+            self.solver = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_sqp", "sqpmethod", nlp, opts)
+        elif solver == "ipopt":
+            hess = ca.Function("hess_lag", [w, params, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+            opts = dict(common)
+            opts.update({
+                "hess_lag": hess, "ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes", "ipopt.tol": tol,
+                "ipopt.acceptable_tol": max(10 * tol, 1e-4), "ipopt.constr_viol_tol": tol, "ipopt.max_iter": max_iter,
+                "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive",
+            })  # fmt: skip
+            self.solver = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_ipopt", "ipopt", nlp, opts)
+        else:
+            opts = dict(common)
+            opts.pop("no_nlp_grad")
+            opts.update({
+                "structure_detection": "manual", "N": N, "nx": [nz] * (N + 1), "nu": [nu] * N + [0], "ng": self.ng_stage,
+                "expand": True, "fatrop": {"print_level": 5 if verbose else 0, "max_iter": max_iter, "tol": tol},
+            })  # fmt: skip
+            self.solver = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_fatrop", "fatrop", nlp, opts)
+        self.build_s = time.perf_counter() - t0
+        self._last_solve_s = 0.0
+
+    def _rows(self, Z: list, C: list, p_target: Any, margin: Any, stage: ca.Function, clearance_rows: str) -> tuple[Any, list[int]]:
+        """The rows (gap_0, path_0, ..., path_N) and the path rows' count per stage."""
+        problem, nx, nu, N = self.problem, self.nx, self.nu, self.intervals
+        clearance = problem.clearance if clearance_rows == "pairs" else problem.clearance_min
+        rows, sizes = [], []
+        for k in range(N + 1):
+            x, u, T = Z[k][:nx], Z[k][nx : nx + nu], Z[k][nx + nu]
+            path = []
+            if k >= 1:
+                path.append(clearance(x, k * T / N, T, p_target, margin))
+            if k == N:
+                path += [
+                    problem.grasp_equality(x, T, p_target),
+                    problem.grasp_alignment(x, T, p_target),
+                    problem.grasp_full(x, T, p_target),
+                    problem.grasp_full_alignment(x, T, p_target),
+                    problem.eq6(x, p_target),
+                    problem.kinetic_energy(x, p_target),
+                ]
+            if k < N:
+                rows.append(ca.vertcat(stage(x, u, C[k], T / N, p_target), C[k], T) - Z[k + 1])
+            block = ca.vertcat(*path) if path else type(x)(0, 1)
+            sizes.append(block.numel())
+            rows.append(block)
+        return ca.vertcat(*rows), sizes
+
+    def _terminal_slices(self, problem: CaptureProblem) -> dict[str, slice]:
+        """Row slices (within the last stage's path rows) of the terminal blocks."""
+        n_clear = self.ng_stage[-1] - sum(self._terminal_sizes(problem))
+        names = ["grasp", "alignment", "grasp_full", "full_alignment", "eq6", "kinetic_energy"]
+        out, start = {"clearance": slice(0, n_clear)}, n_clear
+        for name, size in zip(names, self._terminal_sizes(problem), strict=True):
+            out[name] = slice(start, start + size)
+            start += size
+        return out
+
+    def _terminal_sizes(self, problem: CaptureProblem) -> list[int]:
+        fs = (problem.grasp_equality, problem.grasp_alignment, problem.grasp_full, problem.grasp_full_alignment)
+        return [f.size1_out(0) for f in fs] + [problem.eq6.size1_out(0), problem.kinetic_energy.size1_out(0)]
+
+    # -- numeric layout ---------------------------------------------------------------------
+    def decision_vector(self, X: np.ndarray, U: np.ndarray, tf: float) -> np.ndarray:
+        parts: list[np.ndarray] = []
+        for k in range(self.intervals + 1):
+            parts += [X[:, k], U[:, k], np.array([tf])]
+            if k < self.intervals:
+                parts.append(U[:, k + 1])
+        return np.concatenate(parts)
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        nx, nu, nz = self.nx, self.nu, self.nz
+        X, U = np.zeros((nx, self.N)), np.zeros((nu, self.N))
+        off = 0
+        for k in range(self.N):
+            X[:, k], U[:, k] = w[off : off + nx], w[off + nx : off + nx + nu]
+            tf = float(w[off + nz - 1])
+            off += nz + (nu if k < self.intervals else 0)
+        return X, U, tf
+
+    def bounds_arrays(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        lo: list[np.ndarray] = []
+        hi: list[np.ndarray] = []
+        for k in range(self.N):
+            xl, xu = (b.x0, b.x0) if k == 0 else (b.x_lower, b.x_upper)
+            lo += [xl, -b.u_limit, np.array([b.tf_min])]
+            hi += [xu, b.u_limit, np.array([b.tf_max])]
+            if k < self.intervals:
+                lo.append(-b.u_limit)
+                hi.append(b.u_limit)
+        lbg_parts, ubg_parts = [], []
+        for k in range(self.N):
+            if k < self.intervals:
+                lbg_parts.append(np.zeros(self.nz))
+                ubg_parts.append(np.zeros(self.nz))
+            n = self.ng_stage[k]
+            lo_k, hi_k = np.zeros(n), np.full(n, np.inf)
+            if k == self.intervals:
+                s = self._slices_N
+                lo_k[s["grasp"]] = hi_k[s["grasp"]] = 0.0
+                if not b.full_grasp:
+                    lo_k[s["grasp_full"]], hi_k[s["grasp_full"]] = -np.inf, np.inf
+                    lo_k[s["full_alignment"]] = -np.inf
+                else:
+                    hi_k[s["grasp_full"]] = 0.0
+                if b.eq6:
+                    lo_k[s["eq6"]] = -np.inf
+                    hi_k[s["eq6"]] = [0.0, -EQ6_EPS]
+                else:
+                    lo_k[s["eq6"]] = -np.inf
+                lo_k[s["kinetic_energy"]] = -np.inf
+                hi_k[s["kinetic_energy"]] = b.kinetic_energy_max
+            lbg_parts.append(lo_k)
+            ubg_parts.append(hi_k)
+        return np.concatenate(lo), np.concatenate(hi), np.concatenate(lbg_parts), np.concatenate(ubg_parts)
+
+    def solve(
+        self,
+        bounds: NLPBounds,
+        p_target: np.ndarray,
+        kappa: np.ndarray,
+        margin: float,
+        X0: np.ndarray,
+        U0: np.ndarray,
+        tf0: float,
+        *,
+        should_stop: Callable[[], bool] | None = None,
+        on_iteration: Callable[[float], None] | None = None,
+    ) -> NLPSolution:
+        lbw, ubw, lbg, ubg = self.bounds_arrays(bounds)
+        w0 = np.clip(self.decision_vector(X0, U0, tf0), lbw, ubw)
+        params = np.concatenate([p_target, kappa, [margin]])
+        self._stop_check.should_stop = should_stop
+        self._stop_check.on_iteration = on_iteration
+        t0 = time.perf_counter()
+        try:
+            res = self.solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
+        finally:
+            self._stop_check.should_stop = None
+            self._stop_check.on_iteration = None
+        solve_s = time.perf_counter() - t0
+        self._last_solve_s = solve_s
+        stats = self.solver.stats()
+        X, U, tf = self.unpack(res["x"].full().ravel())
+        g = res["g"].full().ravel()
+        viol = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
+        return NLPSolution(
+            X=X, U=U, tf=tf,
+            success=bool(stats.get("success", False)), status=str(stats.get("return_status", "unknown")),
+            iterations=int(stats.get("iter_count", -1)), solve_s=solve_s, objective=float(res["f"]), constraint_violation=viol,
+        )  # fmt: skip
+
+    def time_split(self) -> dict[str, float]:
+        return time_split(self.solver, self._last_solve_s)
+
+    def torque(self, U: np.ndarray, tf: float, t: np.ndarray) -> np.ndarray:
+        knots = self.tau * tf
+        return np.stack([np.interp(t, knots, U[j]) for j in range(U.shape[0])])
+
+
+def _base_rate(problem: CaptureProblem, x: ca.SX, p_target: ca.SX) -> ca.SX:
+    """The base's angular velocity (the rows of v that ``bolza_terminal`` takes) at state x."""
+    v = problem.velocity(x, p_target)
+    return v[problem.layout.chaser.base_angular_velocity_indices]
