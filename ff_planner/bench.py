@@ -36,6 +36,7 @@ import numpy as np
 from ff_planner import THREAD_VARIABLES, thread_settings
 from ff_planner.errors import UsageError
 from ff_planner.model import load_chaser
+from ff_planner.ocp.nlp import TranscribedNLP
 from ff_planner.paths import config_dir
 from ff_planner.request import CaptureRequest
 from ff_planner.scenario import load_scenario, request_from_scenario
@@ -234,6 +235,7 @@ def slsqp_step1(scenario: str, *, max_iter: int = 300, time_limit_s: float = 300
     service, request = _service_for(scenario, None)
     planner = service.planner
     nlp = planner.nlp(service.settings.step1_key)
+    assert isinstance(nlp, TranscribedNLP), "step 1 is trapezoidal"
     prep = planner.prepare(request)
     tf0 = float(np.clip(20.0, request.tf_min_s, request.tf_max_s))
     X0 = planner.coasting_guess(prep.x0, prep.p_target, nlp.transcription.tau, tf0)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import shutil
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -37,12 +39,14 @@ from ff_planner.ocp.first_guess import coasting_states, reaching_states
 from ff_planner.ocp.nlp import STOPPED, NLPBounds, NLPSolution, TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
+from ff_planner.ocp.stagewise import StagewiseNLP
 from ff_planner.progress import ProgressClock
 from ff_planner.request import CaptureRequest
 from ff_planner.settings import NLPKey, PlannerSettings
 from ff_planner.status import IPOPT_INFEASIBLE
 from ff_planner.target import TargetMotion
 from ff_planner.transcription import get_transcription
+from ff_planner.transcription.rk4_shooting import SUBSTEPS as SHOOTING_SUBSTEPS
 
 __all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_guess", "STEP1_BUDGET"]
 
@@ -53,6 +57,9 @@ STEP1_BUDGET = "Step1_Budget_Exhausted"
 REACH_CHECK_NODES = 41
 """Nodes of the reaching guess in ``Planner.reach_miss``, one RK4 step between two (only its
 end is used)."""
+SHOOTING_MAX_ITER = 80
+"""SQP iterations of the shooting method's step 2 (full steps, then again with the line search):
+it converged in 16-31 on the paper cases from step 1."""
 MULTI_START_TF_S = (5.0, 10.0, 40.0)
 """Further t_f guesses of step 1 (clipped to the bounds) when IPOPT reports infeasibility."""
 
@@ -189,7 +196,7 @@ class Planner:
         else:
             self.nlp_cache = nlp_cache or None
         self.problem = CaptureProblem(chaser)
-        self._nlps: dict[NLPKey, TranscribedNLP] = {}
+        self._nlps: dict[NLPKey, TranscribedNLP | StagewiseNLP] = {}
         self._lock = threading.Lock()
 
     def _say(self, text: str) -> None:
@@ -202,8 +209,10 @@ class Planner:
         """Keys of the NLPs built so far."""
         return tuple(self._nlps)
 
-    def nlp(self, key: NLPKey) -> TranscribedNLP:
+    def nlp(self, key: NLPKey) -> TranscribedNLP | StagewiseNLP:
         """The cached NLP for ``key``, built on first use."""
+        if key not in self._nlps and key.method == "shooting":
+            self._nlps[key] = self._shooting_nlp(key)
         if key not in self._nlps:
             self._say(f"building the {key.method} NLP with {key.nodes} nodes ({key.objective}) ...")
             fingerprint = nlp_fingerprint(self.chaser.fingerprint(), key._asdict()) if self.nlp_cache else None
@@ -227,6 +236,23 @@ class Planner:
             else:
                 self._say(f"  built in {nlp.build_s:.1f} s")
         return self._nlps[key]
+
+    def _shooting_nlp(self, key: NLPKey) -> StagewiseNLP:
+        """The shooting method's NLP: stage-wise, SQP with HPIPM, the RK4 stage compiled when
+        a C compiler is there (else CasADi's virtual machine, about 5x slower per Jacobian)."""
+        if key.objective != "bolza":
+            raise RequestError(f"the shooting method is a step-2 method (Bolza objective), got {key.objective!r}")
+        self._say(f"building the stage-wise shooting NLP with {key.nodes - 1} intervals x {SHOOTING_SUBSTEPS} RK4 steps ({key.objective}) ...")
+        compiled = shutil.which(os.environ.get("CC", "gcc")) is not None
+        if not compiled:
+            self._say("  no C compiler (gcc or $CC): the RK4 stage runs in CasADi's virtual machine")
+        nlp = StagewiseNLP(
+            self.problem, "bolza", intervals=key.nodes - 1, substeps=SHOOTING_SUBSTEPS, solver="sqp_hpipm", compiled=compiled,
+            clearance_rows=key.clearance_rows, tol=key.tol, max_iter=min(key.max_iter, SHOOTING_MAX_ITER), verbose=key.verbose,
+            on_build=self._say,
+        )  # fmt: skip
+        self._say(f"  built in {nlp.build_s:.1f} s")
+        return nlp
 
     def drop_unused(self) -> list[NLPKey]:
         """Forget NLPs the current settings do not use; returns their keys."""
@@ -420,7 +446,7 @@ class Planner:
         kappa, bounds, margin = prep.kappa, prep.bounds, prep.margin
 
         def run(
-            nlp: TranscribedNLP, key: NLPKey, X0: np.ndarray, U0: np.ndarray, tf0: float, label: str, max_iter: int | None = None
+            nlp: TranscribedNLP | StagewiseNLP, key: NLPKey, X0: np.ndarray, U0: np.ndarray, tf0: float, label: str, max_iter: int | None = None
         ) -> StepResult:
             self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
             progress.stage(label.split(" (t_f")[0])

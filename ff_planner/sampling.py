@@ -1,5 +1,6 @@
-"""Sampling a solution: the solver's node values through the transcription's own interpolant,
-on a uniform grid, turned into the quantities a plan carries (numeric Pinocchio).
+"""Sampling a solution: the solver's node values through the transcription's own interpolant
+(or, for the shooting method, the torques integrated from the start), on a uniform grid,
+turned into the quantities a plan carries (numeric Pinocchio).
 
 For each sample time t_k = k t_f / (n - 1): the OCP state x(t_k) and torque u(t_k) from the
 interpolant; q(x), v(x) (the base twist from momentum conservation, ``ff_planner.ocp.state``);
@@ -23,7 +24,7 @@ from ff_planner.planner import SolveOutcome
 from ff_planner.target import matrix_to_quat
 from ff_planner.transcription import get_transcription
 
-__all__ = ["Samples", "sample_solution", "sample_count", "solution_torque", "MIN_SAMPLES"]
+__all__ = ["Samples", "sample_solution", "sample_count", "solution_torque", "integrated_states", "MIN_SAMPLES"]
 
 MIN_SAMPLES = 201
 """Fewest samples of a plan (uniform in time, both ends included)."""
@@ -75,6 +76,39 @@ def solution_torque(outcome: SolveOutcome) -> Callable[[float], np.ndarray]:
     return tau_of_t
 
 
+INTEGRATION_STEP_S = 0.005
+"""Longest RK4 step of ``integrated_states``."""
+
+
+def integrated_states(
+    problem: CaptureProblem, x0: np.ndarray, torque: Callable[[float], np.ndarray], t: np.ndarray, p_target: np.ndarray
+) -> np.ndarray:
+    """OCP states (nx x len(t)) at the increasing times t (t[0] = 0) of the motion from x0
+    under ``torque`` (t [s] -> N m): classical RK4 of ``problem.dynamics`` (the base from the
+    conserved momentum, the arm from the ABA), each sample interval cut into steps of at most
+    ``INTEGRATION_STEP_S`` (the shooting NLP's own steps are 10-20 times longer: the samples
+    are the motion, its knots agree with it to RK4's error at their step)."""
+    f = problem.dynamics
+    X = np.zeros((len(x0), len(t)))
+    X[:, 0] = x = np.asarray(x0, dtype=float)
+
+    def rate(y: np.ndarray, time_s: float) -> np.ndarray:
+        return np.asarray(f(y, torque(time_s), p_target).full()).ravel()
+
+    for i in range(1, len(t)):
+        n = max(1, math.ceil((t[i] - t[i - 1]) / INTEGRATION_STEP_S - 1e-9))
+        h = (t[i] - t[i - 1]) / n
+        for j in range(n):
+            s0 = t[i - 1] + j * h
+            k1 = rate(x, s0)
+            k2 = rate(x + h / 2 * k1, s0 + h / 2)
+            k3 = rate(x + h / 2 * k2, s0 + h / 2)
+            k4 = rate(x + h * k3, s0 + h)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        X[:, i] = x
+    return X
+
+
 def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: int = MIN_SAMPLES) -> Samples:
     """The final step's solution on ``n_samples`` uniform samples of [0, t_f]."""
     chaser, layout = problem.chaser, problem.layout
@@ -83,9 +117,12 @@ def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: i
     tr = get_transcription(final.method, final.nodes)
     tf = sol.tf
     t = np.linspace(0.0, tf, n_samples)
-    W = tr.interpolation_matrix(t / tf)
-    Xs, Us = sol.X @ W.T, sol.U @ tr.control_interpolation_matrix(t / tf).T
     p = outcome.p_target
+    Us = sol.U @ tr.control_interpolation_matrix(t / tf).T
+    if tr.integrates:  # shooting: the states are the torques' motion from x0, not an interpolant
+        Xs = integrated_states(problem, sol.X[:, 0], lambda time_s: sol.U @ tr.control_interpolation_matrix(np.array([time_s / tf]))[0], t, p)
+    else:
+        Xs = sol.X @ tr.interpolation_matrix(t / tf).T
     m, d = chaser.model, chaser.model.createData()
     fid = chaser.grasp_frame_id()
     nb = chaser.nv_base

@@ -33,6 +33,7 @@ grasp frame's distance from the grasp point and the speed mismatch.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import statistics
@@ -52,8 +53,10 @@ from ff_planner.ocp.shooting import ShootingNLP, time_split
 from ff_planner.ocp.stagewise import StagewiseNLP
 from ff_planner.paths import config_dir
 from ff_planner.planner import Planner, default_tf_guess
+from ff_planner.request import CaptureRequest
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
+from ff_planner.target import TargetMotion
 from ff_planner.transcription.base import Transcription
 
 CASES = ("paper_sc_target", "paper_vega_rb")
@@ -70,6 +73,9 @@ step 2 with the exact (``chebyshev``) or the objective's Hessian (``chebyshev_gn
 shooting step with either Hessian."""
 CANDIDATES = tuple(PIPELINES)
 REPLAY_STEP_S = 0.001
+REPLAN_DELAY_S, REPLAN_SPIN = 0.2, 1.02
+"""The warm re-plan's newer estimate: the target 0.2 s later, its spin rate x 1.02 (as ``make
+bench``'s re-plan rows)."""
 STEP1_MAX_ITER = 300
 """A shooting step 1 is stopped after this many iterations (the trapezoidal one needs 12-15)."""
 
@@ -90,6 +96,8 @@ class Row:
     replay_mm: float = math.nan
     replay_mm_s: float = math.nan
     note: str = ""
+    warm: str = ""
+    """The warm re-plan (target 0.2 s later, spin x 1.02) from this solution: iterations, median s."""
 
 
 def replay(planner: Planner, x0: np.ndarray, p_target: np.ndarray, torque: Callable[[float], np.ndarray], tf: float) -> tuple[float, float]:
@@ -124,6 +132,17 @@ def replay(planner: Planner, x0: np.ndarray, p_target: np.ndarray, torque: Calla
     tool_v = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
     rows = slice(0, 2) if problem.layout.planar else slice(0, 3)
     return float(np.linalg.norm((data.oMf[fid].translation - g_pos)[rows])), float(np.linalg.norm((tool_v - g_vel)[rows]))
+
+
+def newer_request(request: CaptureRequest, tf: float, delay_s: float = REPLAN_DELAY_S, spin: float = REPLAN_SPIN) -> CaptureRequest:
+    """The request with the target as seen ``delay_s`` later (its state at t = 0 of the first
+    plan, whose t_f is ``tf``, moved on) and its spin rate times ``spin``: a newer estimate."""
+    state = request.target_state
+    if request.state_at_tf:  # the given state is at contact: rewind it by the first plan's t_f
+        state = dataclasses.replace(state, t=tf)
+    seen = TargetMotion(request.target_body, state).retimed(delay_s).state
+    newer = dataclasses.replace(seen, angular_velocity=spin * np.asarray(seen.angular_velocity, dtype=float))
+    return dataclasses.replace(request, target_state=newer, state_at_tf=False)
 
 
 def lb_ratio(planner: Planner, x: np.ndarray, p_target: np.ndarray, L_t: np.ndarray) -> float:
@@ -221,7 +240,7 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
         else:
             X2, U2 = s1.X, s1.U
         s2, row.step2_s = timed(lambda: step2.solve(*args, X2, U2, s1.tf), repeat)  # noqa: B023 - called at once
-        row.split = time_split(step2.solver, s2.solve_s)
+        row.split = step2.time_split() if isinstance(step2, StagewiseNLP) else time_split(step2.solver, s2.solve_s)
         torque: Callable[[float], np.ndarray]
         if isinstance(step2, TranscribedNLP):
 
@@ -237,9 +256,16 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
         row.tf, row.cost = s2.tf, s2.objective
         row.lb_ratio = lb_ratio(planner, s2.X[:, -1], prep.p_target, prep.L_t)
         row.replay_mm, row.replay_mm_s = (1000 * e for e in replay(planner, prep.x0, prep.p_target, torque, s2.tf))
+        if isinstance(step2, StagewiseNLP):
+            prep2 = planner.prepare(newer_request(request, s2.tf))
+            args2 = (prep2.bounds, prep2.p_target, prep2.kappa, prep2.margin)
+            X3 = step2.rollout(prep2.x0, s2.U, s2.tf, prep2.p_target)
+            s3, warm_s = timed(lambda: step2.solve(*args2, X3, s2.U, s2.tf), repeat)  # noqa: B023 - called at once
+            row.warm = f"{s3.iterations} it, {warm_s:.3f} s" + ("" if s3.success else f" ({s3.status})") + f", t_f {s3.tf:.3f} s"
         say(
             f"  step 1 {row.step1} {row.step1_s:.3f} s, step 2 {row.step2} {row.step2_s:.3f} s, t_f {row.tf:.3f} s, "
             f"J {row.cost:.4f}, |L_b|/|L_t| {row.lb_ratio:.4f}, replay {row.replay_mm:.3f} mm / {row.replay_mm_s:.3f} mm/s"
+            + (f", warm re-plan {row.warm}" if row.warm else "")
         )
         rows.append(row)
     return rows
@@ -248,7 +274,7 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
 def table(rows: list[Row]) -> str:
     head = [
         "case", "candidate", "build s", "step 1", "step 1 s", "step 2", "step 2 s",
-        "step 2: Jacobian / Hessian / other f / IPOPT or QP s", "t_f s", "J", "|L_b|/|L_t|", "replay mm", "replay mm/s",
+        "step 2: Jacobian / Hessian / other f / IPOPT or QP s", "t_f s", "J", "|L_b|/|L_t|", "replay mm", "replay mm/s", "warm re-plan",
     ]  # fmt: skip
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -259,7 +285,7 @@ def table(rows: list[Row]) -> str:
         split = f"{jac:.2f} / {sp.get('nlp_hess_l', 0):.2f} / {other:.2f} / {own:.2f}" if sp else "-"
         out.append(
             f"| {r.case} | {r.candidate} | {r.build_s:.1f} | {r.step1} | {r.step1_s:.3f} | {r.step2} | {r.step2_s:.3f} | {split} | "
-            f"{r.tf:.3f} | {r.cost:.4f} | {r.lb_ratio:.4f} | {r.replay_mm:.3f} | {r.replay_mm_s:.3f} |"
+            f"{r.tf:.3f} | {r.cost:.4f} | {r.lb_ratio:.4f} | {r.replay_mm:.3f} | {r.replay_mm_s:.3f} | {r.warm or '-'} |"
         )
     return "\n".join(out)
 

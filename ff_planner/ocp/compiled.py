@@ -38,31 +38,41 @@ __all__ = ["compiled_stage", "COMPILER_FLAGS"]
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
 
 
-def _stage_and_jacobian(problem: CaptureProblem, substeps: int) -> tuple[ca.Function, ca.Function]:
-    stage = rk4_stage(problem, substeps)
+def _stage_and_jacobian(problem: CaptureProblem, substeps: int, inner_rates: bool = False) -> tuple[ca.Function, ca.Function]:
+    stage = rk4_stage(problem, substeps, inner_rates)
     ins = stage.sx_in()
-    y = stage.call(ins)[0]
+    outs = stage.call(ins)
     x, u0, u1, h, p = ins
-    out = ca.SX.sym("out_x_next", y.sparsity())
     # reverse mode (one sweep per output row): 256 k instructions against 448 k forward on the
     # planar S/C chaser with 4 RK4 steps
     v = ca.vertcat(x, u0, u1, h)
-    Jv = ca.jtimes(y, v, ca.SX.eye(y.numel()), True).T
     cols = [0, x.numel(), x.numel() + u0.numel(), x.numel() + 2 * u0.numel(), v.numel()]
-    blocks = [Jv[:, cols[i] : cols[i + 1]] for i in range(4)] + [ca.SX(y.numel(), p.numel())]
-    names_out = [f"jac_x_next_{n}" for n in ("x", "u0", "u1", "h", "p")]
-    jac = ca.Function("jac_rk4_stage", [x, u0, u1, h, p, out], blocks, [*stage.name_in(), "out_x_next"], names_out)
+    dummies, blocks, names_out = [], [], []
+    for name, y in zip(stage.name_out(), outs, strict=True):
+        dummies.append(ca.SX.sym(f"out_{name}", y.sparsity()))
+        yv = ca.vec(y)
+        Jv = ca.jtimes(yv, v, ca.SX.eye(yv.numel()), True).T if yv.numel() else ca.SX(0, v.numel())
+        blocks += [Jv[:, cols[i] : cols[i + 1]] for i in range(4)] + [ca.SX(yv.numel(), p.numel())]
+        names_out += [f"jac_{name}_{n}" for n in stage.name_in()]
+    names_in = [*stage.name_in(), *(f"out_{n}" for n in stage.name_out())]
+    jac = ca.Function("jac_rk4_stage", [x, u0, u1, h, p, *dummies], blocks, names_in, names_out)
     return stage, jac
 
 
 def compiled_stage(
-    problem: CaptureProblem, substeps: int, *, directory: Path | None = None, on_build: Callable[[str], None] | None = None
+    problem: CaptureProblem,
+    substeps: int,
+    *,
+    inner_rates: bool = False,
+    directory: Path | None = None,
+    on_build: Callable[[str], None] | None = None,
 ) -> ca.Function:
-    """The RK4 stage of ``problem`` with ``substeps`` steps, compiled (module text)."""
+    """The RK4 stage of ``problem`` with ``substeps`` steps (and its ``inner_rates`` output,
+    ``shooting.rk4_stage``), compiled (module text)."""
     compiler = shutil.which(os.environ.get("CC", "gcc"))
     if compiler is None:
         raise FFPlannerError("compiled stage: no C compiler found (set CC or install gcc)")
-    stage, jac = _stage_and_jacobian(problem, substeps)
+    stage, jac = _stage_and_jacobian(problem, substeps, inner_rates)
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator("rk4_stage.c", {"with_header": False})
         cg.add(stage)

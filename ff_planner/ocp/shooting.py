@@ -49,15 +49,21 @@ ShootingHessian = Literal["exact", "objective"]
 SHOOTING_HESSIANS: tuple[str, ...] = get_args(ShootingHessian)
 
 
-def rk4_stage(problem: CaptureProblem, substeps: int) -> ca.Function:
+def rk4_stage(problem: CaptureProblem, substeps: int, inner_rates: bool = False) -> ca.Function:
     """Phi(x, u0, u1, h, p) -> x+: ``substeps`` RK4 steps of h / substeps of
-    ``problem.dynamics`` with the torque linear from u0 (t = 0) to u1 (t = h)."""
+    ``problem.dynamics`` with the torque linear from u0 (t = 0) to u1 (t = h).
+
+    ``inner_rates``: a second output, the arm's joint rates after each RK4 step but the last
+    (nu x (substeps - 1), column m after m + 1 steps): the points between the knots where the
+    rate limits must also hold (a rate arc at its limit bulges between knots 0.36 s apart by
+    6 % on the paper's S/C wrist)."""
     layout = problem.layout
     x = ca.SX.sym("x", layout.nx)
     u0, u1 = ca.SX.sym("u0", layout.nu), ca.SX.sym("u1", layout.nu)
     h, p = ca.SX.sym("h"), ca.SX.sym("p", problem.n_target)
     y = x
     step = h / substeps
+    inner = []
     for m in range(substeps):
         ua = u0 + (u1 - u0) * (m / substeps)
         ub = u0 + (u1 - u0) * ((m + 0.5) / substeps)
@@ -67,7 +73,12 @@ def rk4_stage(problem: CaptureProblem, substeps: int) -> ca.Function:
         k3 = problem.dynamics(y + step / 2 * k2, ub, p)
         k4 = problem.dynamics(y + step * k3, uc, p)
         y = y + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("rk4_stage", [x, u0, u1, h, p], [y], ["x", "u0", "u1", "h", "p"], ["x_next"])
+        if m < substeps - 1:
+            inner.append(y[layout.arm_v])
+    if not inner_rates:
+        return ca.Function("rk4_stage", [x, u0, u1, h, p], [y], ["x", "u0", "u1", "h", "p"], ["x_next"])
+    rates = ca.horzcat(*inner) if inner else ca.SX(layout.nu, 0)
+    return ca.Function("rk4_stage", [x, u0, u1, h, p], [y, rates], ["x", "u0", "u1", "h", "p"], ["x_next", "inner_rates"])
 
 
 class ShootingNLP:

@@ -10,8 +10,11 @@ and objectives), written as a standard discrete-time OCP so that a Riccati-based
 * stage control c_k = u_{k+1}, the torque at the next knot (k = 0 .. N-1);
 * dynamics z_{k+1} = (Phi(x_k, u_k, c_k, T / N), c_k, T) with Phi the RK4 steps of
   ``shooting.rk4_stage``;
-* path rows at knots 1 .. N-1: the clearances at t_k = k T / N; at knot N: the clearances and
-  the grasp rows, Eq. 6 and the kinetic-energy bound (as ``shooting``);
+* path rows of interval k = 0 .. N-1: the arm's joint rates after each inner RK4 step within
+  the rate limits (``rk4_stage``'s ``inner_rates``: between knots 0.36 s apart a rate arc at
+  its limit bulged by 6 % on the paper's S/C); at knots 1 .. N: the clearances at
+  t_k = k T / N; at knot N also the grasp rows, Eq. 6 and the kinetic-energy bound (as
+  ``shooting``);
 * decision vector w = (z_0, c_0, z_1, c_1, ..., z_{N-1}, c_{N-1}, z_N), rows
   (gap_0, path_0, gap_1, path_1, ..., path_N): HPIPM's layout (nx, nu, ng per stage).
 
@@ -24,10 +27,16 @@ Gauss-Newton one, sum_i J_i^T grad^2 phi_i J_i: positive semi-definite, block-di
 stage, with no second derivative of the dynamics or of any row; a small multiple of the
 identity (``REGULARISATION``) makes each QP strictly convex. The KKT point is that of the
 same NLP.
+
+``sqp_hpipm`` takes full steps by default (``line_search`` False: no merit-function line
+search). From the trapezoidal step 1 full steps converge on both paper cases, and on Vega they
+reach the optimum IPOPT finds on the same problem (J 3.833) where the line search stopped at
+another (J 4.083). Full steps are not globally convergent: a caller must check ``success``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from typing import Any
@@ -40,12 +49,19 @@ from ff_planner.ocp.compiled import compiled_stage
 from ff_planner.ocp.nlp import NLPBounds, NLPSolution, Objective, _StopCheck
 from ff_planner.ocp.problem import EQ6_EPS, OMEGA_EPS, CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage, time_split
+from ff_planner.transcription.rk4_shooting import RK4Shooting
 
 __all__ = ["StagewiseNLP", "STAGEWISE_SOLVERS"]
 
 REGULARISATION = 1e-8
 STAGEWISE_SOLVERS = ("sqp_hpipm", "ipopt", "fatrop")
-HPIPM_OPTIONS: dict[str, Any] = {"mode": __import__("os").environ.get("FF_HPIPM_MODE", "balance")}
+RATE_MARGIN = 0.985
+"""The joint-rate bounds at the knots and at the inner RK4 points are this fraction of the
+request's (already 0.5 % inside the limits): between points 90 ms apart a rate arc at its
+bound still bulged by 1.1 % on the paper's S/C wrist (measured), so the NLP keeps 2 % off."""
+HPIPM_OPTIONS: dict[str, Any] = {"mode": "balance"}
+"""HPIPM's interior point in its ``balance`` mode: 4-6 ms per QP here; ``robust`` took 9 ms and
+``speed`` did not converge on the paper's S/C case."""
 
 
 class StagewiseNLP:
@@ -67,6 +83,7 @@ class StagewiseNLP:
         max_iter: int = 200,
         verbose: bool = False,
         compiled: bool = False,
+        line_search: bool = False,
         on_build: Callable[[str], None] | None = None,
     ) -> None:
         if objective not in ("min_torque", "bolza"):
@@ -79,18 +96,27 @@ class StagewiseNLP:
             raise RequestError(f"intervals must be >= 2 and substeps >= 1, got {intervals} and {substeps}")
         t0 = time.perf_counter()
         self.problem, self.objective, self.solver_name = problem, objective, solver
+        self._fallback: ca.Function | None = None
         layout = problem.layout
         N, nx, nu = intervals, layout.nx, layout.nu
         nz = nx + nu + 1
         self.nx, self.nu, self.nz, self.intervals, self.N = nx, nu, nz, N, N + 1
-        self.tau = np.linspace(0.0, 1.0, N + 1)
+        self.transcription = RK4Shooting(N + 1)
+        """The knots and the torque interpolant (``ff_planner.transcription.rk4_shooting``)."""
+        self.tau = self.transcription.tau
+        self.source = "built"
+        """As ``TranscribedNLP.source``: the stage-wise NLP is not kept in the NLP cache (its
+        compiled stage is, ``ff_planner.ocp.compiled``)."""
         p_target, kappa, margin = ca.SX.sym("p_target", problem.n_target), ca.SX.sym("kappa", 3), ca.SX.sym("margin")
         params = ca.vertcat(p_target, kappa, margin)
         Z = [ca.SX.sym(f"z{k}", nz) for k in range(N + 1)]
         C = [ca.SX.sym(f"c{k}", nu) for k in range(N)]
         w = ca.vertcat(*[v for k in range(N + 1) for v in ([Z[k], C[k]] if k < N else [Z[k]])])
         self.nw = w.numel()
-        stage = rk4_stage(problem, substeps)
+        stage = rk4_stage(problem, substeps, inner_rates=True)
+        self.substeps = substeps
+        self.n_inner = nu * (substeps - 1)
+        """Rate rows per interval: the arm's joint rates after each inner RK4 step."""
         self.compiled = compiled
         if compiled:
             # the rows call the compiled stage (and, through CasADi, its compiled Jacobian)
@@ -98,9 +124,10 @@ class StagewiseNLP:
             Cm = [ca.MX.sym(f"c{k}", nu) for k in range(N)]
             wm = ca.vertcat(*[v for k in range(N + 1) for v in ([Zm[k], Cm[k]] if k < N else [Zm[k]])])
             pm = ca.MX.sym("p", params.numel())
-            fast = compiled_stage(problem, substeps, on_build=on_build)
+            fast = compiled_stage(problem, substeps, inner_rates=True, on_build=on_build)
             gm, self.ng_stage = self._rows(Zm, Cm, pm[: problem.n_target], pm[-1], fast, clearance_rows)
         g, self.ng_stage = self._rows(Z, C, p_target, margin, stage, clearance_rows)
+        self._stage = fast if compiled else stage
         self.ng = g.numel()
         # objective: sum_i phi_i(r_i), phi = |.|^2 for the torques and rates, the Mayer term
         squares: list[ca.SX] = []
@@ -149,12 +176,16 @@ class StagewiseNLP:
             opts.update({
                 "hess_lag": hess, "qpsol": "hpipm", "max_iter": max_iter, "tol_pr": tol, "tol_du": max(tol, 1e-6),
                 "print_header": verbose, "print_iteration": verbose, "print_status": verbose, "error_on_fail": False,
+                "max_iter_ls": 3 if line_search else 0,
                 "qpsol_options": {
                     "N": N, "nx": [nz] * (N + 1), "nu": [nu] * N + [0], "ng": self.ng_stage,
                     "error_on_fail": False, "print_time": False, "hpipm": HPIPM_OPTIONS,
                 },
             })  # fmt: skip
             self.solver = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_sqp", "sqpmethod", nlp, opts)
+            if not line_search:
+                # the globalised SQP, run from the same guess when full steps fail
+                self._fallback = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_sqp_ls", "sqpmethod", nlp, {**opts, "max_iter_ls": 3})
         elif solver == "ipopt":
             hess = ca.Function("hess_lag", [w, params, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
             opts = dict(common)
@@ -172,6 +203,7 @@ class StagewiseNLP:
                 "expand": True, "fatrop": {"print_level": 5 if verbose else 0, "max_iter": max_iter, "tol": tol},
             })  # fmt: skip
             self.solver = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_fatrop", "fatrop", nlp, opts)
+        self._last_solver = self.solver
         self.build_s = time.perf_counter() - t0
         self._last_solve_s = 0.0
 
@@ -180,9 +212,17 @@ class StagewiseNLP:
         problem, nx, nu, N = self.problem, self.nx, self.nu, self.intervals
         clearance = problem.clearance if clearance_rows == "pairs" else problem.clearance_min
         rows, sizes = [], []
+        xs = ca.horzcat(*[Z[k][:nx] for k in range(N)])
+        us = ca.horzcat(*[Z[k][nx : nx + nu] for k in range(N)])
+        cs = ca.horzcat(*C)
+        hs = ca.horzcat(*[Z[k][nx + nu] / N for k in range(N)])
+        nxt_all, inner_all = stage.map(N)(xs, us, cs, hs, ca.repmat(p_target, 1, N))
+        m = self.substeps - 1
         for k in range(N + 1):
-            x, u, T = Z[k][:nx], Z[k][nx : nx + nu], Z[k][nx + nu]
+            x, T = Z[k][:nx], Z[k][nx + nu]
             path = []
+            if k < N and m:
+                path.append(ca.vec(inner_all[:, k * m : (k + 1) * m]))
             if k >= 1:
                 path.append(clearance(x, k * T / N, T, p_target, margin))
             if k == N:
@@ -195,7 +235,7 @@ class StagewiseNLP:
                     problem.kinetic_energy(x, p_target),
                 ]
             if k < N:
-                rows.append(ca.vertcat(stage(x, u, C[k], T / N, p_target), C[k], T) - Z[k + 1])
+                rows.append(ca.vertcat(nxt_all[:, k], C[k], T) - Z[k + 1])
             block = ca.vertcat(*path) if path else type(x)(0, 1)
             sizes.append(block.numel())
             rows.append(block)
@@ -234,9 +274,18 @@ class StagewiseNLP:
             off += nz + (nu if k < self.intervals else 0)
         return X, U, tf
 
+    def _rate_margin(self, b: NLPBounds) -> NLPBounds:
+        """``b`` with the joint-rate bounds times ``RATE_MARGIN``, never tighter than the start."""
+        rates = self.problem.layout.arm_v
+        lower, upper = b.x_lower.copy(), b.x_upper.copy()
+        lower[rates] = np.minimum(RATE_MARGIN * lower[rates], b.x0[rates])
+        upper[rates] = np.maximum(RATE_MARGIN * upper[rates], b.x0[rates])
+        return dataclasses.replace(b, x_lower=lower, x_upper=upper)
+
     def bounds_arrays(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         lo: list[np.ndarray] = []
         hi: list[np.ndarray] = []
+        b = self._rate_margin(b)
         for k in range(self.N):
             xl, xu = (b.x0, b.x0) if k == 0 else (b.x_lower, b.x_upper)
             lo += [xl, -b.u_limit, np.array([b.tf_min])]
@@ -251,6 +300,10 @@ class StagewiseNLP:
                 ubg_parts.append(np.zeros(self.nz))
             n = self.ng_stage[k]
             lo_k, hi_k = np.zeros(n), np.full(n, np.inf)
+            if k < self.intervals and self.n_inner:
+                rates = self.problem.layout.arm_v
+                lo_k[: self.n_inner] = np.tile(b.x_lower[rates], self.substeps - 1)
+                hi_k[: self.n_inner] = np.tile(b.x_upper[rates], self.substeps - 1)
             if k == self.intervals:
                 s = self._slices_N
                 lo_k[s["grasp"]] = hi_k[s["grasp"]] = 0.0
@@ -289,25 +342,46 @@ class StagewiseNLP:
         self._stop_check.should_stop = should_stop
         self._stop_check.on_iteration = on_iteration
         t0 = time.perf_counter()
+        note, iterations = "", 0
         try:
-            res = self.solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
+            solver = self.solver
+            res = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
+            stats = solver.stats()
+            stopped = should_stop is not None and should_stop()
+            if not stats.get("success", False) and self._fallback is not None and not stopped:
+                iterations, note = int(stats.get("iter_count", 0)), f" (line search, after {stats.get('return_status')} in full steps)"
+                solver = self._fallback
+                res = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
+                stats = solver.stats()
         finally:
             self._stop_check.should_stop = None
             self._stop_check.on_iteration = None
         solve_s = time.perf_counter() - t0
         self._last_solve_s = solve_s
-        stats = self.solver.stats()
+        self._last_solver = solver
         X, U, tf = self.unpack(res["x"].full().ravel())
         g = res["g"].full().ravel()
         viol = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
         return NLPSolution(
             X=X, U=U, tf=tf,
-            success=bool(stats.get("success", False)), status=str(stats.get("return_status", "unknown")),
-            iterations=int(stats.get("iter_count", -1)), solve_s=solve_s, objective=float(res["f"]), constraint_violation=viol,
+            success=bool(stats.get("success", False)), status=str(stats.get("return_status", "unknown")) + note,
+            iterations=iterations + int(stats.get("iter_count", -1)), solve_s=solve_s, objective=float(res["f"]), constraint_violation=viol,
         )  # fmt: skip
 
+    def rollout(self, x0: np.ndarray, U: np.ndarray, tf: float, p_target: np.ndarray) -> np.ndarray:
+        """The knots' states (nx x (N+1)) of the stage propagated from x0 under the knot
+        torques U over tf: a guess whose gap rows all vanish (e.g. a previous plan's torques
+        from a new start)."""
+        X = np.zeros((self.nx, self.N))
+        X[:, 0] = x0
+        h = tf / self.intervals
+        for k in range(self.intervals):
+            X[:, k + 1] = np.asarray(self._stage(X[:, k], U[:, k], U[:, k + 1], h, p_target)[0].full()).ravel()
+        return X
+
     def time_split(self) -> dict[str, float]:
-        return time_split(self.solver, self._last_solve_s)
+        """Where the last solve's wall time went (``shooting.time_split``; the solver that ran last)."""
+        return time_split(self._last_solver, self._last_solve_s)
 
     def torque(self, U: np.ndarray, tf: float, t: np.ndarray) -> np.ndarray:
         knots = self.tau * tf

@@ -8,7 +8,9 @@ quadrature rule and the interpolant through the node values:
     differentiation matrix, Clenshaw-Curtis weights, barycentric Lagrange interpolation
     (the paper's step 2);
   * ``hp_radau``: K short Legendre-Gauss-Radau segments (block-sparse, no overshoot of a
-    global polynomial between nodes).
+    global polynomial between nodes);
+  * ``shooting``: not a collocation: uniform knots, RK4 on piecewise-linear torques between
+    them (``rk4_shooting``; solved in stage-wise form by SQP, ``ff_planner.ocp.stagewise``).
 
 The registry (``METHODS``, ``get_transcription``) lives here; the modules below import only
 ``base``, so there is no import circle.
@@ -22,11 +24,12 @@ from ff_planner.errors import FFPlannerError
 from ff_planner.transcription.base import Transcription
 from ff_planner.transcription.chebyshev_lobatto import ChebyshevLobatto
 from ff_planner.transcription.hp_radau import HPRadau
+from ff_planner.transcription.rk4_shooting import RK4Shooting
 from ff_planner.transcription.trapezoidal import Trapezoidal
 
-__all__ = ["ChebyshevLobatto", "HPRadau", "Method", "METHODS", "Transcription", "Trapezoidal", "get_transcription"]
+__all__ = ["ChebyshevLobatto", "HPRadau", "Method", "METHODS", "RK4Shooting", "Transcription", "Trapezoidal", "get_transcription"]
 
-Method = Literal["trapezoidal", "chebyshev_lobatto", "hp_radau"]
+Method = Literal["trapezoidal", "chebyshev_lobatto", "hp_radau", "shooting"]
 """Name of a transcription."""
 METHODS: tuple[str, ...] = get_args(Method)
 
@@ -34,6 +37,7 @@ _CLASSES: dict[str, type[Transcription]] = {
     "trapezoidal": Trapezoidal,
     "chebyshev_lobatto": ChebyshevLobatto,
     "hp_radau": HPRadau,
+    "shooting": RK4Shooting,
 }
 
 

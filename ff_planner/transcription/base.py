@@ -19,6 +19,9 @@ class Transcription(ABC):
     """
 
     name: str
+    integrates: bool = False
+    """True if the states between the nodes come from integrating the torques (shooting), not
+    from ``interpolation_matrix``."""
 
     def __init__(self, nodes: int) -> None:
         if nodes < 3:

@@ -266,24 +266,32 @@ def test_step2_by_stagewise_sqp_converges_to_the_shooting_optimum_and_replays(se
 
 
 def test_compiled_stage_is_the_symbolic_stage_value_and_jacobian(service, prep, tmp_path) -> None:
-    """The compiled RK4 stage (one step, to keep the compilation short) against the symbolic
-    one at a random point: the next state and the Jacobian with respect to (x, u0, u1, h)
-    agree to 1e-10 (relative to the largest entry), the Jacobian with respect to p is the
-    declared structural zero, and a second call loads the cached library without compiling."""
+    """The compiled RK4 stage (two steps and the rates between them, to keep the compilation
+    short) against the symbolic one at a random point: both outputs and their Jacobians with
+    respect to (x, u0, u1, h) agree to 1e-10 (relative to the largest entry), the Jacobians
+    with respect to p are the declared structural zeros, the inner rates are the arm rates
+    after one step, and a second call loads the cached library without compiling."""
     problem = service.planner.problem
     built: list[str] = []
-    ext = compiled_stage(problem, 1, directory=tmp_path, on_build=built.append)
+    ext = compiled_stage(problem, 2, inner_rates=True, directory=tmp_path, on_build=built.append)
     assert len(built) == 1 and "compiled the RK4 stage" in built[0]
-    sym = rk4_stage(problem, 1)
+    sym = rk4_stage(problem, 2, inner_rates=True)
     rng = np.random.default_rng(11)
-    args = [prep.x0 + 0.05 * rng.normal(size=prep.x0.size), rng.normal(size=4), rng.normal(size=4), 0.3, prep.p_target]
-    np.testing.assert_allclose(np.asarray(ext(*args).full()), np.asarray(sym(*args).full()), rtol=0, atol=1e-12)
-    out = np.zeros(sym.size1_out(0))
-    J_ext = [np.asarray(j.full()) for j in ext.jacobian()(*args, out)]
-    J_sym = [np.asarray(j.full()) for j in sym.jacobian()(*args, out)]
-    for a, b in zip(J_ext[:4], J_sym[:4], strict=True):
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * max(1.0, np.abs(b).max()))
-    assert not np.any(J_ext[4])
+    u0, u1 = rng.normal(size=4), rng.normal(size=4)
+    args = [prep.x0 + 0.05 * rng.normal(size=prep.x0.size), u0, u1, 0.3, prep.p_target]
+    for a, b in zip(ext(*args), sym(*args), strict=True):
+        np.testing.assert_allclose(np.asarray(a.full()), np.asarray(b.full()), rtol=0, atol=1e-12)
+    half = np.asarray(rk4_stage(problem, 1)(args[0], u0, (u0 + u1) / 2, 0.15, prep.p_target).full()).ravel()
+    np.testing.assert_allclose(np.asarray(sym(*args)[1].full()).ravel(), half[problem.layout.arm_v], rtol=0, atol=1e-12)
+    outs = [np.zeros(sym.size_out(i)) for i in range(sym.n_out())]
+    J_ext = [np.asarray(j.full()) for j in ext.jacobian()(*args, *outs)]
+    J_sym = [np.asarray(j.full()) for j in sym.jacobian()(*args, *outs)]
+    assert len(J_ext) == len(J_sym) == 10
+    for i, (a, b) in enumerate(zip(J_ext, J_sym, strict=True)):
+        if i % 5 == 4:
+            assert not np.any(a)  # d/dp: declared zero
+        else:
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * max(1.0, np.abs(b).max()))
     again: list[str] = []
-    compiled_stage(problem, 1, directory=tmp_path, on_build=again.append)
+    compiled_stage(problem, 2, inner_rates=True, directory=tmp_path, on_build=again.append)
     assert again == []

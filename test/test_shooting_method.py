@@ -1,0 +1,89 @@
+"""The shooting method through the whole pipeline (``PlannerSettings(method="shooting")``):
+step 1 trapezoidal, step 2 by SQP on the stage-wise multiple-shooting NLP, states sampled by
+integrating the piecewise-linear torques, every verification check, the plan file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ff_planner.model import load_chaser
+from ff_planner.ocp.shooting import rk4_stage
+from ff_planner.paths import config_dir
+from ff_planner.plan import Plan
+from ff_planner.sampling import integrated_states
+from ff_planner.scenario import load_scenario, request_from_scenario
+from ff_planner.service import PlannerSettings, PlanningService
+from ff_planner.status import PlanStatus
+
+SCENARIO = config_dir() / "scenarios" / "paper_sc_target.yaml"
+PAPER_TF_S = 7.199
+
+
+@pytest.fixture(scope="module")
+def service() -> PlanningService:
+    sc = load_scenario(SCENARIO)
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    return PlanningService(chaser, PlannerSettings(method="shooting", nodes=21, clearance_rows="smooth_min"))
+
+
+@pytest.fixture(scope="module")
+def request_(service):
+    return request_from_scenario(load_scenario(SCENARIO), service.chaser)
+
+
+@pytest.fixture(scope="module")
+def plan(service, request_) -> Plan:
+    return service.plan(request_, name="shooting")
+
+
+def test_a_shooting_plan_verifies_on_its_own_grid_and_round_trips(plan, tmp_path: Path) -> None:
+    """The paper's S/C case: solved and every check passed on the first grid (20 intervals,
+    no refinement round), t_f within 2.5 % of the paper method's optimum (measured 7.327 s:
+    the rate bounds 2 % inside, ``stagewise.RATE_MARGIN``), |L_b(t_f)| under 1 % of |L_t|,
+    the file's replay at contact within 2 mm / 2 mm/s (measured 0.03 mm), the joint rates within
+    their limits on every sample (they bulged 6 % over with bounds at the knots only)."""
+    assert plan.status is PlanStatus.SOLVED and plan.verification.passed, [c.name for c in plan.verification.checks if not c.passed]
+    assert plan.solve.nodes == 21
+    assert plan.tf == pytest.approx(PAPER_TF_S, rel=0.025)
+    assert plan.summary.L_b_tf_ratio < 0.01
+    assert plan.verification.check("file replay position").value <= 2e-3
+    assert plan.verification.check("file replay velocity").value <= 2e-3
+    assert plan.verification.check("joint rate limit (file replay)").value <= 0.0
+    loaded = Plan.load(plan.save(tmp_path / "plan.json"))
+    assert loaded.status is PlanStatus.SOLVED
+    assert json.loads((tmp_path / "plan.json").read_text())["solve"]["method"] == "shooting"
+
+
+def test_integrated_states_are_the_motion_between_the_knots(service, request_) -> None:
+    """``integrated_states`` (RK4 at 5 ms) at the knots of states propagated by the NLP's own
+    RK4 stage (4 steps of 50 ms, torques of about 0.5 N m, 4 s) agrees with them to the coarse
+    steps' error (2e-4; measured 4.1e-5), and between the knots it is the motion, which the
+    knots' linear interpolant misses by more than 1e-2 rad/s (measured 0.11): a plan sampled
+    through the interpolant would not be the motion its torques make."""
+    planner = service.planner
+    prep = planner.prepare(request_)
+    problem = planner.problem
+    rng = np.random.default_rng(2)
+    N, tf = 20, 4.0
+    U = rng.normal(size=(problem.layout.nu, N + 1)) * 0.5
+    knots = np.linspace(0.0, tf, N + 1)
+    stage = rk4_stage(problem, 4)
+    X = np.zeros((problem.layout.nx, N + 1))
+    X[:, 0] = prep.x0
+    for k in range(N):
+        X[:, k + 1] = np.asarray(stage(X[:, k], U[:, k], U[:, k + 1], tf / N, prep.p_target).full()).ravel()
+    mids = (knots[:-1] + knots[1:]) / 2
+    t = np.sort(np.concatenate([knots, mids]))
+
+    def torque(time_s: float) -> np.ndarray:
+        return np.array([np.interp(time_s, knots, row) for row in U])
+
+    Xi = integrated_states(problem, prep.x0, torque, t, prep.p_target)
+    at_knots = np.isin(t, knots)
+    assert np.max(np.abs(Xi[:, at_knots] - X)) <= 2e-4
+    linear = np.array([np.interp(t[~at_knots], knots, row) for row in X])
+    assert np.max(np.abs(Xi[problem.layout.arm_v][:, ~at_knots] - linear[problem.layout.arm_v])) > 1e-2
