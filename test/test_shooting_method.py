@@ -10,7 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ff_planner.errors import UsageError
 from ff_planner.model import load_chaser
+from ff_planner.ocp.compiled import compiled_stage
+from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage
 from ff_planner.paths import config_dir
 from ff_planner.plan import Plan
@@ -87,3 +90,13 @@ def test_integrated_states_are_the_motion_between_the_knots(service, request_) -
     assert np.max(np.abs(Xi[:, at_knots] - X)) <= 2e-4
     linear = np.array([np.interp(t[~at_knots], knots, row) for row in X])
     assert np.max(np.abs(Xi[problem.layout.arm_v][:, ~at_knots] - linear[problem.layout.arm_v])) > 1e-2
+
+
+def test_the_shooting_method_refuses_a_stage_too_big_to_compile(tmp_path: Path) -> None:
+    """The 3D 6-DoF chaser's stage Jacobian is ~4.5 M instructions (~100 MB of C): compiling
+    it is refused at once, saying what to use instead, and nothing is written."""
+    sc = load_scenario(config_dir() / "scenarios" / "sc_target_3d.yaml")
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    with pytest.raises(UsageError, match="chebyshev_lobatto"):
+        compiled_stage(CaptureProblem(chaser), 4, inner_rates=True, directory=tmp_path)
+    assert not any(tmp_path.iterdir())

@@ -28,14 +28,19 @@ from pathlib import Path
 
 import casadi as ca
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import FFPlannerError, UsageError
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage
 from ff_planner.paths import cache_dir
 
-__all__ = ["compiled_stage", "COMPILER_FLAGS"]
+__all__ = ["compiled_stage", "COMPILER_FLAGS", "MAX_INSTRUCTIONS"]
 
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
+MAX_INSTRUCTIONS = 1_500_000
+"""Largest stage Jacobian compiled (CasADi instructions). The planar S/C chaser's, 4 RK4 steps
+with the inner rates, is ~0.4 M (6 MB of C, 36-60 s to compile); the 3D 6-DoF chaser's is 4.5 M
+(about 100 MB of C, far too long to compile): that needs analytical derivatives (Pinocchio's),
+not generated code."""
 
 
 def _stage_and_jacobian(problem: CaptureProblem, substeps: int, inner_rates: bool = False) -> tuple[ca.Function, ca.Function]:
@@ -73,6 +78,12 @@ def compiled_stage(
     if compiler is None:
         raise FFPlannerError("compiled stage: no C compiler found (set CC or install gcc)")
     stage, jac = _stage_and_jacobian(problem, substeps, inner_rates)
+    if jac.n_instructions() > MAX_INSTRUCTIONS:
+        raise UsageError(
+            f"compiled stage: its Jacobian has {jac.n_instructions():,} instructions (more than {MAX_INSTRUCTIONS:,}); "
+            f"the shooting method is for chasers whose stage compiles in about a minute (the planar ones here): "
+            f"use chebyshev_lobatto for this one"
+        )
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator("rk4_stage.c", {"with_header": False})
         cg.add(stage)
