@@ -105,6 +105,7 @@ DEFAULT_METHODS: tuple[MethodSpec, ...] = (
     MethodSpec("chebyshev_lobatto, 30, Gauss-Newton clearance", "chebyshev_lobatto", 30, 0.0, "gauss_newton"),
     MethodSpec("hp_radau, 60, smoothing 1e-5, GN, smooth-min clearance", "hp_radau", 60, 1e-5, "gauss_newton", "smooth_min"),
     MethodSpec("trapezoidal, 60", "trapezoidal", 60),
+    MethodSpec("shooting, 21 knots x 4 RK4 steps, SQP/HPIPM, smooth-min clearance", "shooting", 21, clearance_rows="smooth_min"),
 )
 
 
@@ -319,7 +320,10 @@ def run_bench(
     for scenario in scenarios:
         for spec in methods:
             say(f"[bench] {scenario}: {spec.label} ...")
-            rows.append(bench_method(scenario, spec, repeat, say))
+            try:
+                rows.append(bench_method(scenario, spec, repeat, say))
+            except UsageError as exc:  # a method that does not take this chaser (shooting on 3D)
+                say(f"  skipped: {exc}")
     replans = []
     for scenario in scenarios:
         say(f"[bench] {scenario}: warm re-plan ({methods[0].label}) ...")

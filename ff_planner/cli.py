@@ -43,6 +43,8 @@ PAPER_Q_ARM0_DEG = (-60.0, 45.0, 45.0, -30.0)
 # The paper's generic S/C target: Izz 579.28 kg m^2 in a flat spin of -5 deg/s about z.
 PAPER_SC_TARGET_IZZ = 579.28
 PAPER_TARGET_RATE_DEG_S = -5.0
+SHOOTING_KNOTS = 21
+"""Knots of ``--method shooting`` unless ``--nodes`` says otherwise (20 intervals x 4 RK4 steps)."""
 MAX_CLI_WINDOW_S = 3600.0
 """Largest ``plan --window-s``, s (``window.window_horizon_s``: one target revolution at most
 only for a chaser at rest)."""
@@ -180,11 +182,14 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError(f"--window-s must be in [0, {MAX_CLI_WINDOW_S:g}] s, got {args.window_s}")
     say(f"scenario {scenario.name}: {scenario.description}")
     chaser = load_chaser(scenario.chaser.urdf, scenario.chaser.root_joint, scenario.chaser.grasp_frame)
+    method = args.method or "chebyshev_lobatto"
     settings = PlannerSettings(
-        method=args.method or "chebyshev_lobatto",
-        nodes=args.nodes or scenario.problem.nodes,
+        method=method,  # type: ignore[arg-type]  # checked against METHODS above
+        nodes=args.nodes or (SHOOTING_KNOTS if method == "shooting" else scenario.problem.nodes),
         step1_nodes=scenario.problem.step1_nodes,
         verbose=args.verbose,
+        # the shooting QP is a third as long with one smooth-minimum row per knot (same optima)
+        clearance_rows="smooth_min" if method == "shooting" else "pairs",
     )
     service = PlanningService(chaser, settings, progress=say)
     request = request_from_scenario(scenario, chaser)
@@ -361,8 +366,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_plan.add_argument("--scenario", required=True, help="scenario YAML (see config/scenarios/)")
     p_plan.add_argument("--output", required=True, help="plan file to write (JSON)")
     p_plan.add_argument("--plot", help="also draw the plan into this PNG")
-    p_plan.add_argument("--method", help="step-2 transcription: chebyshev_lobatto (default, the paper's), hp_radau (experimental) or trapezoidal")
-    p_plan.add_argument("--nodes", type=int, help="step-2 nodes (default: the scenario's)")
+    p_plan.add_argument(
+        "--method",
+        help="step 2: chebyshev_lobatto (default, the paper's), shooting (RK4 multiple shooting by SQP, planar chasers, "
+        "about 4x faster; its first use compiles the chaser's stage, ~1 min), hp_radau (experimental) or trapezoidal",
+    )
+    p_plan.add_argument("--nodes", type=int, help="step-2 nodes (default: the scenario's; 21 knots for shooting)")
     p_plan.add_argument(
         "--sample-period", type=float, help="largest spacing of the plan file's samples, s (default: the scenario's, 0.01)"
     )
