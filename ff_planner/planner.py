@@ -58,8 +58,14 @@ REACH_CHECK_NODES = 41
 """Nodes of the reaching guess in ``Planner.reach_miss``, one RK4 step between two (only its
 end is used)."""
 SHOOTING_MAX_ITER = 80
-"""SQP iterations of the shooting method's step 2 (full steps, then again with the line search):
-it converged in 16-31 on the paper cases from step 1."""
+"""Full SQP steps of the shooting method's step 2 before the line-search SQP takes over from the
+same guess (``ff_planner.ocp.stagewise``): they converged in 16-31 on the paper cases from step
+1 and in 66 on the S/C case's newer estimate (target 0.2 s later, spin x 1.02), which the line
+search from the same guess did not solve in 300 (with 40 full steps)."""
+WARM_SHOOTING_MAX_ITER = 25
+"""Full SQP steps a shooting warm start gets before the cold pipeline runs instead."""
+WARM_BUDGET = "Warm_Start_Budget_Exhausted"
+"""The status of a warm start stopped by its iteration budget."""
 MULTI_START_TF_S = (5.0, 10.0, 40.0)
 """Further t_f guesses of step 1 (clipped to the bounds) when IPOPT reports infeasibility."""
 
@@ -446,7 +452,14 @@ class Planner:
         kappa, bounds, margin = prep.kappa, prep.bounds, prep.margin
 
         def run(
-            nlp: TranscribedNLP | StagewiseNLP, key: NLPKey, X0: np.ndarray, U0: np.ndarray, tf0: float, label: str, max_iter: int | None = None
+            nlp: TranscribedNLP | StagewiseNLP,
+            key: NLPKey,
+            X0: np.ndarray,
+            U0: np.ndarray,
+            tf0: float,
+            label: str,
+            max_iter: int | None = None,
+            budget_status: str = STEP1_BUDGET,
         ) -> StepResult:
             self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
             progress.stage(label.split(" (t_f")[0])
@@ -461,7 +474,7 @@ class Planner:
 
             sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration)
             if max_iter is not None and sol.status == STOPPED and not stop():
-                sol = dataclasses.replace(sol, status=STEP1_BUDGET)
+                sol = dataclasses.replace(sol, status=budget_status)
             self._say(f"  {sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
             return StepResult(key, sol, nlp.build_s)
 
@@ -470,7 +483,10 @@ class Planner:
         if warm_start is not None:
             tf0 = float(np.clip(warm_start.t[-1], request.tf_min_s, request.tf_max_s))
             X0, U0 = warm_start.at(nlp2.transcription.tau * tf0)
-            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)")
+            # a shooting warm start that has not converged in a few full SQP steps will not: the
+            # cold pipeline is then cheaper (0.6-1.4 s) than the line search (measured 10 s)
+            budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else None
+            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET)
             if not step2.solution.success and not stop():
                 self._say("  the warm start did not converge: solving cold")
                 step2 = None

@@ -31,7 +31,12 @@ same NLP.
 ``sqp_hpipm`` takes full steps by default (``line_search`` False: no merit-function line
 search). From the trapezoidal step 1 full steps converge on both paper cases, and on Vega they
 reach the optimum IPOPT finds on the same problem (J 3.833) where the line search stopped at
-another (J 4.083). Full steps are not globally convergent: a caller must check ``success``.
+another (J 4.083). Full steps are not globally convergent: when they fail, ``fallback`` runs
+from the same guess: the line-search SQP (default), IPOPT on the same NLP and Hessian, or
+nothing. Measured on a newer estimate of the paper's cases (target 0.2 s later, spin x 1.02): on S/C
+80 full steps converged (66) where 40 did not and neither the line search (300) nor IPOPT (557)
+from the same guess did; on Vega full steps failed, the line search converged (2.3-3.7 s cold),
+IPOPT too (2.7 s). The SQP is fragile on this change; the paper method's IPOPT took 2.7-3.5 s.
 """
 
 from __future__ import annotations
@@ -55,6 +60,9 @@ __all__ = ["StagewiseNLP", "STAGEWISE_SOLVERS"]
 
 REGULARISATION = 1e-8
 STAGEWISE_SOLVERS = ("sqp_hpipm", "ipopt", "fatrop")
+FALLBACKS = ("ipopt", "line_search", "none")
+FALLBACK_MAX_ITER = 300
+"""Iterations of the fallback (on the same NLP, the same Gauss-Newton Hessian)."""
 RATE_MARGIN = 0.985
 """The joint-rate bounds at the knots and at the inner RK4 points are this fraction of the
 request's (already 0.5 % inside the limits): between points 90 ms apart a rate arc at its
@@ -84,12 +92,15 @@ class StagewiseNLP:
         verbose: bool = False,
         compiled: bool = False,
         line_search: bool = False,
+        fallback: str = "line_search",
         on_build: Callable[[str], None] | None = None,
     ) -> None:
         if objective not in ("min_torque", "bolza"):
             raise RequestError(f"objective must be min_torque or bolza, got {objective!r}")
         if solver not in STAGEWISE_SOLVERS:
             raise RequestError(f"solver must be one of {list(STAGEWISE_SOLVERS)}, got {solver!r}")
+        if fallback not in FALLBACKS:
+            raise RequestError(f"fallback must be one of {list(FALLBACKS)}, got {fallback!r}")
         if clearance_rows not in ("pairs", "smooth_min"):
             raise RequestError(f"clearance_rows must be pairs or smooth_min, got {clearance_rows!r}")
         if intervals < 2 or substeps < 1:
@@ -97,6 +108,7 @@ class StagewiseNLP:
         t0 = time.perf_counter()
         self.problem, self.objective, self.solver_name = problem, objective, solver
         self._fallback: ca.Function | None = None
+        self._fallback_name = ""
         layout = problem.layout
         N, nx, nu = intervals, layout.nx, layout.nu
         nz = nx + nu + 1
@@ -170,11 +182,19 @@ class StagewiseNLP:
         self._slices_N = self._terminal_slices(problem)
         self._stop_check = _StopCheck(self.nw, self.ng, params.numel())
         common: dict[str, Any] = {"iteration_callback": self._stop_check, "print_time": False, "calc_lam_p": False, "no_nlp_grad": True}
+        name = f"capture_stagewise_{N}x{substeps}_{objective}"
+        hess_full = ca.Function("hess_lag", [w, params, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+        hess_triu = ca.Function("hess_lag", [w, params, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        ipopt_opts = dict(common)
+        ipopt_opts.update({
+            "hess_lag": hess_triu, "ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes", "ipopt.tol": tol,
+            "ipopt.acceptable_tol": max(10 * tol, 1e-4), "ipopt.constr_viol_tol": tol, "ipopt.max_iter": max_iter,
+            "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive",
+        })  # fmt: skip
         if solver == "sqp_hpipm":
-            hess = ca.Function("hess_lag", [w, params, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
             opts = dict(common)
             opts.update({
-                "hess_lag": hess, "qpsol": "hpipm", "max_iter": max_iter, "tol_pr": tol, "tol_du": max(tol, 1e-6),
+                "hess_lag": hess_full, "qpsol": "hpipm", "max_iter": max_iter, "tol_pr": tol, "tol_du": max(tol, 1e-6),
                 "print_header": verbose, "print_iteration": verbose, "print_status": verbose, "error_on_fail": False,
                 "max_iter_ls": 3 if line_search else 0,
                 "qpsol_options": {
@@ -182,19 +202,14 @@ class StagewiseNLP:
                     "error_on_fail": False, "print_time": False, "hpipm": HPIPM_OPTIONS,
                 },
             })  # fmt: skip
-            self.solver = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_sqp", "sqpmethod", nlp, opts)
-            if not line_search:
-                # the globalised SQP, run from the same guess when full steps fail
-                self._fallback = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_sqp_ls", "sqpmethod", nlp, {**opts, "max_iter_ls": 3})
+            self.solver = ca.nlpsol(f"{name}_sqp", "sqpmethod", nlp, opts)
+            self._fallback_name = "line-search SQP" if fallback == "line_search" else "IPOPT"
+            if fallback == "line_search":
+                self._fallback = ca.nlpsol(f"{name}_sqp_ls", "sqpmethod", nlp, {**opts, "max_iter_ls": 3, "max_iter": FALLBACK_MAX_ITER})
+            elif fallback == "ipopt":
+                self._fallback = ca.nlpsol(f"{name}_ipopt", "ipopt", nlp, {**ipopt_opts, "ipopt.max_iter": FALLBACK_MAX_ITER})
         elif solver == "ipopt":
-            hess = ca.Function("hess_lag", [w, params, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-            opts = dict(common)
-            opts.update({
-                "hess_lag": hess, "ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes", "ipopt.tol": tol,
-                "ipopt.acceptable_tol": max(10 * tol, 1e-4), "ipopt.constr_viol_tol": tol, "ipopt.max_iter": max_iter,
-                "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive",
-            })  # fmt: skip
-            self.solver = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_ipopt", "ipopt", nlp, opts)
+            self.solver = ca.nlpsol(f"{name}_ipopt", "ipopt", nlp, ipopt_opts)
         else:
             opts = dict(common)
             opts.pop("no_nlp_grad")
@@ -349,7 +364,7 @@ class StagewiseNLP:
             stats = solver.stats()
             stopped = should_stop is not None and should_stop()
             if not stats.get("success", False) and self._fallback is not None and not stopped:
-                iterations, note = int(stats.get("iter_count", 0)), f" (line search, after {stats.get('return_status')} in full steps)"
+                iterations, note = int(stats.get("iter_count", 0)), f" ({self._fallback_name}, after {stats.get('return_status')} in SQP)"
                 solver = self._fallback
                 res = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
                 stats = solver.stats()
