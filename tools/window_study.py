@@ -129,10 +129,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--window-s", type=float, default=120.0)
     ap.add_argument("--family", choices=("random", "paper_like"), default="paper_like", help="made-up geometries, or the paper's perturbed")
+    ap.add_argument("--method", choices=("chebyshev_lobatto", "shooting"), default="chebyshev_lobatto", help="step 2's method")
     ap.add_argument("--output", type=Path, default=Path("out/bench/window_study.md"))
     args = ap.parse_args(argv)
     chaser = load_chaser(config_dir() / "urdf" / "chaser_planar.urdf", "planar", "grasp_tool")
-    service = PlanningService(chaser, PlannerSettings(nodes=30, step1_nodes=20))
+    if args.method == "shooting":
+        settings = PlannerSettings(method="shooting", nodes=21, step1_nodes=20, clearance_rows="smooth_min")
+    else:
+        settings = PlannerSettings(nodes=30, step1_nodes=20)
+    service = PlanningService(chaser, settings)
     service.warm_up()
     rows = []
     for seed in range(args.first_seed, args.first_seed + args.seeds):
@@ -165,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     head = ["seed", "capture", "answer", "start s", "t_f s", "screen s", "reach checks n / s", "attempts n / s", "after screen s"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    title = f"# Capture windows on made-up captures (tools/window_study.py --family {args.family})"
+    title = f"# Capture windows on made-up captures (tools/window_study.py --family {args.family} --method {args.method})"
     args.output.write_text(title + "\n\n" + "\n".join(lines) + "\n")
     print(f"wrote {args.output}")
     return 0
