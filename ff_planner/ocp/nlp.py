@@ -91,6 +91,35 @@ class _StopCheck(ca.Callback):
         return [1 if self.should_stop is not None and self.should_stop() else 0]
 
 
+def solve_once(
+    solver: ca.Function,
+    stop_check: _StopCheck,
+    w0: np.ndarray,
+    arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    params: np.ndarray,
+    should_stop: Callable[[], bool] | None,
+    on_iteration: Callable[[float], None] | None,
+) -> tuple[dict[str, Any], dict[str, Any], float]:
+    """One call of an ``nlpsol`` from w0 (clipped to its bounds ``arrays`` = (lbw, ubw, lbg,
+    ubg)) with ``stop_check`` wired to ``should_stop`` / ``on_iteration`` for its duration:
+    (result, stats, wall seconds)."""
+    lbw, ubw, lbg, ubg = arrays
+    stop_check.should_stop = should_stop
+    stop_check.on_iteration = on_iteration
+    t0 = time.perf_counter()
+    try:
+        res = solver(x0=np.clip(w0, lbw, ubw), lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
+    finally:
+        stop_check.should_stop = None
+        stop_check.on_iteration = None
+    return res, solver.stats(), time.perf_counter() - t0
+
+
+def max_violation(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> float:
+    """The largest amount by which rows g leave [lbg, ubg] (0 if none does)."""
+    return float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
+
+
 @dataclass(frozen=True)
 class NLPBounds:
     """Numeric bounds of one solve."""
@@ -367,26 +396,17 @@ class TranscribedNLP:
         stops IPOPT with status ``STOPPED`` when true; ``on_iteration(f)`` is told each
         iteration's objective (an observer that raises is dropped, the solve goes on). Not
         re-entrant: one solve at a time."""
-        lbw, ubw, lbg, ubg = self._bounds(bounds)
-        w0 = self.decision_vector(X0, U0, tf0)
-        w0 = np.clip(w0, lbw, ubw)
+        arrays = self._bounds(bounds)
+        lbg, ubg = arrays[2], arrays[3]
         params = np.concatenate([p_target, kappa, [margin]])
-        self._stop_check.should_stop = should_stop
-        self._stop_check.on_iteration = on_iteration
-        t0 = time.perf_counter()
-        try:
-            res = self.solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
-        finally:
-            self._stop_check.should_stop = None
-            self._stop_check.on_iteration = None
-        solve_s = time.perf_counter() - t0
-        stats = self.solver.stats()
+        w0 = self.decision_vector(X0, U0, tf0)
+        res, stats, solve_s = solve_once(self.solver, self._stop_check, w0, arrays, params, should_stop, on_iteration)
         w = res["x"].full().ravel()
         nX = self.nx * self.N
         X = w[:nX].reshape((self.nx, self.N), order="F")
         U = w[nX : nX + self.nu * self.N].reshape((self.nu, self.N), order="F")
         g = res["g"].full().ravel()
-        viol = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
+        viol = max_violation(g, lbg, ubg)
         success = bool(stats.get("success", False))
         return NLPSolution(
             X=X,

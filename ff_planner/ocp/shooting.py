@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 
 from ff_planner.errors import RequestError
-from ff_planner.ocp.nlp import NLPBounds, NLPSolution, Objective, _StopCheck
+from ff_planner.ocp.nlp import NLPBounds, NLPSolution, Objective, _StopCheck, max_violation, solve_once
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 
 __all__ = ["ShootingNLP", "ShootingHessian", "SHOOTING_HESSIANS", "rk4_stage"]
@@ -223,23 +223,13 @@ class ShootingNLP:
         on_iteration: Callable[[float], None] | None = None,
     ) -> NLPSolution:
         """Solve from the guess (X0, U0 at the knots, tf0); as ``TranscribedNLP.solve``."""
-        lbw, ubw, lbg, ubg = self.bounds_arrays(bounds)
-        w0 = np.clip(self.decision_vector(X0, U0, tf0), lbw, ubw)
+        arrays = self.bounds_arrays(bounds)
         params = np.concatenate([p_target, kappa, [margin]])
-        self._stop_check.should_stop = should_stop
-        self._stop_check.on_iteration = on_iteration
-        t0 = time.perf_counter()
-        try:
-            res = self.solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
-        finally:
-            self._stop_check.should_stop = None
-            self._stop_check.on_iteration = None
-        solve_s = time.perf_counter() - t0
+        w0 = self.decision_vector(X0, U0, tf0)
+        res, stats, solve_s = solve_once(self.solver, self._stop_check, w0, arrays, params, should_stop, on_iteration)
         self._last_solve_s = solve_s
-        stats = self.solver.stats()
         w = res["x"].full().ravel()
         nX = self.nx * self.N
-        g = res["g"].full().ravel()
         return NLPSolution(
             X=w[:nX].reshape((self.nx, self.N), order="F"),
             U=w[nX : nX + self.nu * self.N].reshape((self.nu, self.N), order="F"),
@@ -249,7 +239,7 @@ class ShootingNLP:
             iterations=int(stats.get("iter_count", -1)),
             solve_s=solve_s,
             objective=float(res["f"]),
-            constraint_violation=float(np.max(np.concatenate([[0.0], lbg - g, g - ubg]))),
+            constraint_violation=max_violation(res["g"].full().ravel(), arrays[2], arrays[3]),
         )
 
     def time_split(self) -> dict[str, float]:

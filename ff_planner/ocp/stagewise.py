@@ -51,7 +51,7 @@ import numpy as np
 
 from ff_planner.errors import RequestError
 from ff_planner.ocp.compiled import compiled_stage
-from ff_planner.ocp.nlp import NLPBounds, NLPSolution, Objective, _StopCheck
+from ff_planner.ocp.nlp import NLPBounds, NLPSolution, Objective, _StopCheck, max_violation, solve_once
 from ff_planner.ocp.problem import EQ6_EPS, OMEGA_EPS, CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage, time_split
 from ff_planner.transcription.rk4_shooting import RK4Shooting
@@ -351,32 +351,22 @@ class StagewiseNLP:
         should_stop: Callable[[], bool] | None = None,
         on_iteration: Callable[[float], None] | None = None,
     ) -> NLPSolution:
-        lbw, ubw, lbg, ubg = self.bounds_arrays(bounds)
-        w0 = np.clip(self.decision_vector(X0, U0, tf0), lbw, ubw)
+        arrays = self.bounds_arrays(bounds)
         params = np.concatenate([p_target, kappa, [margin]])
-        self._stop_check.should_stop = should_stop
-        self._stop_check.on_iteration = on_iteration
-        t0 = time.perf_counter()
+        w0 = self.decision_vector(X0, U0, tf0)
         note, iterations = "", 0
-        try:
-            solver = self.solver
-            res = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
-            stats = solver.stats()
-            stopped = should_stop is not None and should_stop()
-            if not stats.get("success", False) and self._fallback is not None and not stopped:
-                iterations, note = int(stats.get("iter_count", 0)), f" ({self._fallback_name}, after {stats.get('return_status')} in SQP)"
-                solver = self._fallback
-                res = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
-                stats = solver.stats()
-        finally:
-            self._stop_check.should_stop = None
-            self._stop_check.on_iteration = None
-        solve_s = time.perf_counter() - t0
+        solver = self.solver
+        res, stats, solve_s = solve_once(solver, self._stop_check, w0, arrays, params, should_stop, on_iteration)
+        stopped = should_stop is not None and should_stop()
+        if not stats.get("success", False) and self._fallback is not None and not stopped:
+            iterations, note = int(stats.get("iter_count", 0)), f" ({self._fallback_name}, after {stats.get('return_status')} in SQP)"
+            solver = self._fallback
+            res, stats, more_s = solve_once(solver, self._stop_check, w0, arrays, params, should_stop, on_iteration)
+            solve_s += more_s
         self._last_solve_s = solve_s
         self._last_solver = solver
         X, U, tf = self.unpack(res["x"].full().ravel())
-        g = res["g"].full().ravel()
-        viol = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
+        viol = max_violation(res["g"].full().ravel(), arrays[2], arrays[3])
         return NLPSolution(
             X=X, U=U, tf=tf,
             success=bool(stats.get("success", False)), status=str(stats.get("return_status", "unknown")) + note,

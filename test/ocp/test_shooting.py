@@ -73,6 +73,22 @@ def _fine_motion(service, prep, torque, duration: float, step: float = 1e-4) -> 
     return q, v
 
 
+def _assert_replay_reaches_the_grasp(service, prep, torque, tf: float) -> np.ndarray:
+    """Replay ``torque`` at 1 ms by numeric Pinocchio: the grasp frame within 1 mm of the grasp
+    point and 1 mm/s of its velocity at t_f (the plane's two axes); returns q(t_f)."""
+    q, v = _fine_motion(service, prep, torque, tf, step=1e-3)
+    chaser, problem = service.chaser, service.planner.problem
+    model, data = chaser.model, chaser.model.createData()
+    pin.forwardKinematics(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    fid = chaser.grasp_frame_id()
+    g_pos, g_vel, _a, _w = (np.asarray(z.full()).ravel() for z in problem.target_grasp(tf, tf, prep.p_target))
+    assert np.linalg.norm((data.oMf[fid].translation - g_pos)[:2]) <= 1e-3
+    tool_v = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+    assert np.linalg.norm((tool_v - g_vel)[:2]) <= 1e-3
+    return q
+
+
 def test_rk4_stage_is_the_free_floating_motion_under_a_linear_torque(service, prep) -> None:
     """One 0.2 s stage, the torque linear from u0 to u1, against numeric Pinocchio at 0.1 ms
     steps: with 32 RK4 steps the arm's angles agree to 1e-8 rad and its rates to 1e-7 rad/s
@@ -141,17 +157,8 @@ def test_step2_by_shooting_from_the_papers_step1_replays_onto_the_grasp(service,
     assert s2.tf == pytest.approx(PAPER_TF_S, rel=0.02)
     split = sh.time_split()
     assert split["nlp_hess_l"] >= 0.0 and split["ipopt"] >= 0.0
-    q, v = _fine_motion(service, prep, lambda t: sh.torque(s2.U, s2.tf, np.array([t]))[:, 0], s2.tf, step=1e-3)
-    chaser, problem = service.chaser, planner.problem
-    model, data = chaser.model, chaser.model.createData()
-    pin.forwardKinematics(model, data, q, v)
-    pin.updateFramePlacements(model, data)
-    fid = chaser.grasp_frame_id()
-    g_pos, g_vel, _a, _w = (np.asarray(z.full()).ravel() for z in problem.target_grasp(s2.tf, s2.tf, prep.p_target))
-    assert np.linalg.norm((data.oMf[fid].translation - g_pos)[:2]) <= 1e-3
-    tool_v = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
-    assert np.linalg.norm((tool_v - g_vel)[:2]) <= 1e-3
-    np.testing.assert_allclose(s2.X[planner.problem.layout.arm_s, -1], q[chaser.nq_base :], atol=1e-3)
+    q = _assert_replay_reaches_the_grasp(service, prep, lambda t: sh.torque(s2.U, s2.tf, np.array([t]))[:, 0], s2.tf)
+    np.testing.assert_allclose(s2.X[planner.problem.layout.arm_s, -1], q[service.chaser.nq_base :], atol=1e-3)
 
 
 # -- the stage-wise form (ff_planner.ocp.stagewise) and the compiled stage (ff_planner.ocp.compiled)
@@ -253,16 +260,7 @@ def test_step2_by_stagewise_sqp_converges_to_the_shooting_optimum_and_replays(se
     assert s2.iterations <= 60
     assert s2.tf == pytest.approx(PAPER_TF_S, rel=0.02)
     assert s2.constraint_violation <= 1e-6
-    q, v = _fine_motion(service, prep, lambda t: sw.torque(s2.U, s2.tf, np.array([t]))[:, 0], s2.tf, step=1e-3)
-    chaser, problem = service.chaser, planner.problem
-    model, data = chaser.model, chaser.model.createData()
-    pin.forwardKinematics(model, data, q, v)
-    pin.updateFramePlacements(model, data)
-    fid = chaser.grasp_frame_id()
-    g_pos, g_vel, _a, _w = (np.asarray(z.full()).ravel() for z in problem.target_grasp(s2.tf, s2.tf, prep.p_target))
-    assert np.linalg.norm((data.oMf[fid].translation - g_pos)[:2]) <= 1e-3
-    tool_v = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
-    assert np.linalg.norm((tool_v - g_vel)[:2]) <= 1e-3
+    _assert_replay_reaches_the_grasp(service, prep, lambda t: sw.torque(s2.U, s2.tf, np.array([t]))[:, 0], s2.tf)
 
 
 def test_compiled_stage_is_the_symbolic_stage_value_and_jacobian(service, prep, tmp_path) -> None:
