@@ -25,6 +25,7 @@ takes fewer (see ``Planner.solve``).
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable
 
 import casadi as ca
@@ -102,19 +103,42 @@ def _steppers(problem: CaptureProblem) -> tuple[ca.Function, ca.Function]:
     return base, whole
 
 
-_MARCHES: dict[tuple[int, str, int], tuple[CaptureProblem, ca.Function]] = {}
+_MARCHES: OrderedDict[tuple[int, str, int], tuple[CaptureProblem, ca.Function]] = OrderedDict()
+MAX_MARCHES = 24
+"""Mapped RK4 marches kept (least recently used dropped): each is ~0.7 MB."""
+MIN_MARCH_STEPS = 16
+
+
+def march_steps(n: int) -> int:
+    """The step count a march of n steps runs with: the next power of two (at least
+    ``MIN_MARCH_STEPS``), the extra steps of zero length. So a few mapped functions serve every
+    t_f: one per distinct count leaked ~0.7 MB per t_f a request tried (issue #22's review)."""
+    return max(MIN_MARCH_STEPS, 1 << max(0, n - 1).bit_length())
 
 
 def _marcher(problem: CaptureProblem, which: str, n: int) -> ca.Function:
-    """The ``which`` ("base" or "whole") RK4 step mapped over n steps (``mapaccum``), built
-    once per (problem, n): a request only calls it."""
-    held = _MARCHES.get((id(problem), which, n))
+    """The ``which`` ("base" or "whole") RK4 step mapped over n steps (``mapaccum``; n from
+    ``march_steps``), built once per (problem, n) and kept among the last ``MAX_MARCHES``."""
+    key = (id(problem), which, n)
+    held = _MARCHES.get(key)
     if held is not None and held[0] is problem:
+        _MARCHES.move_to_end(key)
         return held[1]
     base, whole = _steppers(problem)
     march = (base if which == "base" else whole).mapaccum(f"guess_{which}_march", n)
-    _MARCHES[(id(problem), which, n)] = (problem, march)
+    _MARCHES[key] = (problem, march)
+    while len(_MARCHES) > MAX_MARCHES:
+        _MARCHES.popitem(last=False)
     return march
+
+
+def _padded(starts: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The step grid padded to ``march_steps`` with zero-length steps at its end (RK4 leaves
+    the state unchanged over them)."""
+    n = len(starts)
+    extra = march_steps(n) - n
+    end = starts[-1] + lengths[-1] if n else 0.0
+    return np.concatenate([starts, np.full(extra, end)]), np.concatenate([lengths, np.zeros(extra)])
 
 
 def _march(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.ndarray, arm: ArmPath, max_step_s: float = STEP_S) -> np.ndarray:
@@ -122,6 +146,7 @@ def _march(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.nda
     base rows of the dynamics (the first column is x0, which the NLP fixes)."""
     nb = problem.layout.n_base_s
     starts, lengths, ends = _step_grid(times, max_step_s)
+    starts, lengths = _padded(starts, lengths)
     n = len(starts)
 
     def arm_at(ts: np.ndarray) -> np.ndarray:
@@ -143,6 +168,7 @@ def coasting_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, time
     """States (nx x len(times)) of the chaser coasting from x0 with zero torque (the whole
     state integrated: an arm moving at t = 0 moves on); RK4 steps of at most ``max_step_s``."""
     starts, lengths, ends = _step_grid(times, max_step_s)
+    starts, lengths = _padded(starts, lengths)
     n = len(starts)
     P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
     Y = np.asarray(_marcher(problem, "whole", n)(x0, lengths.reshape(1, -1), P).full())

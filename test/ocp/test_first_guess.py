@@ -83,3 +83,30 @@ def test_reach_configuration_finds_a_pose_it_was_given_and_is_best_effort_beyond
     assert np.all(far >= ch.q_arm_lower) and np.all(far <= ch.q_arm_upper)
     pin.framesForwardKinematics(m, d, ch.configuration(far))
     assert np.linalg.norm(d.oMf[ch.grasp_frame_id()].translation - [0.0, 20.0, 0.0]) > 10.0
+
+
+def test_guesses_at_many_t_f_share_a_few_marches_and_padding_changes_nothing() -> None:
+    """Coasting guesses at 40 t_f guesses from 1 to 60 s (RK4 steps of at most 0.1 s: 10 to
+    600 steps) build at most 7 mapped marches (the step counts padded to powers of two; one per
+    count leaked ~0.7 MB per t_f before), and a padded march's states equal an unpadded RK4
+    march step by step (zero-length steps change nothing)."""
+    from ff_planner.ocp import first_guess as fg
+
+    problem, prep = _setup("paper_sc_target")
+    fg._MARCHES.clear()
+    for tf in np.linspace(1.0, 60.0, 40):
+        coasting_states(problem, prep.x0, prep.p_target, np.linspace(0.0, tf, 21))
+    assert 1 <= len(fg._MARCHES) <= 7
+    assert fg.march_steps(1) == fg.MIN_MARCH_STEPS and fg.march_steps(17) == 32 and fg.march_steps(32) == 32
+    times = np.linspace(0.0, 2.3, 24)  # 23 steps of 0.1 s, padded to 32
+    X = coasting_states(problem, prep.x0, prep.p_target, times)
+    f = problem.dynamics
+    x, u = prep.x0.copy(), np.zeros(problem.layout.nu)
+    for k in range(1, len(times)):
+        h = times[k] - times[k - 1]
+        k1 = np.asarray(f(x, u, prep.p_target).full()).ravel()
+        k2 = np.asarray(f(x + h / 2 * k1, u, prep.p_target).full()).ravel()
+        k3 = np.asarray(f(x + h / 2 * k2, u, prep.p_target).full()).ravel()
+        k4 = np.asarray(f(x + h * k3, u, prep.p_target).full()).ravel()
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        np.testing.assert_allclose(X[:, k], x, rtol=0, atol=1e-10)
