@@ -187,6 +187,7 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
     prep = planner.prepare(request)
     tf0 = request.tf_guess_s or default_tf_guess(request.tf_min_s, request.tf_max_s)
     nlp1 = planner.nlp(settings.step1_key)
+    assert isinstance(nlp1, TranscribedNLP), "step 1 is trapezoidal"
     args = (prep.bounds, prep.p_target, prep.kappa, prep.margin)
     nu = prep.bounds.u_limit.size
 
