@@ -167,9 +167,15 @@ def test_good_estimates_among_garbage_keep_the_node_up_planning_and_finite() -> 
         assert refused, "the garbage requests were answered"
         for kind, msgs in out.items():
             assert all(_finite(m) for m in msgs), f"non-finite {kind}"
-        # memory bounded: after the first quarter (imports, NLPs, first plans) it does not grow
+        # memory bounded: after the first quarter (imports, NLPs, first plans) its floor does
+        # not rise. The floor, not the peak: a plan in flight holds tens of MB for a moment
+        # (measured on a fresh clone: 634 -> 723 -> 682 MB within 5 s, and with the code
+        # before this change 619 -> 678 MB), while a leak raises every later sample (the march
+        # leak of 2026-12-18 grew ~6 MB/s: +126 MB in 20 s, +45 MB between these halves' floors)
         after_warmup = [mb for t, mb in rss if t >= duration / 4]
-        assert after_warmup and max(after_warmup) - after_warmup[0] < 50.0, rss
+        half = len(after_warmup) // 2
+        assert half >= 2, rss
+        assert min(after_warmup[half:]) - min(after_warmup[:half]) < 40.0, rss
     finally:
         executor.shutdown()
         ctx.try_shutdown()
