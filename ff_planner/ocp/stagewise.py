@@ -3,7 +3,7 @@
 
 The same problem as ``ff_planner.ocp.shooting`` (RK4 on piecewise-linear torques, the same rows
 and objectives), written as a standard discrete-time OCP so that a Riccati-based QP solver
-(HPIPM, inside CasADi's ``sqpmethod``) or FATROP can exploit its stages:
+(HPIPM, inside CasADi's ``sqpmethod``) can exploit its stages:
 
 * stage state z_k = (x_k, u_k, T) (nz = nx + nu + 1): the chaser state, the torque at knot k
   and the duration T = t_f carried along (T_{k+1} = T_k);
@@ -59,7 +59,7 @@ from ff_planner.transcription.rk4_shooting import RK4Shooting
 __all__ = ["StagewiseNLP", "STAGEWISE_SOLVERS"]
 
 REGULARISATION = 1e-8
-STAGEWISE_SOLVERS = ("sqp_hpipm", "ipopt", "fatrop")
+STAGEWISE_SOLVERS = ("sqp_hpipm", "ipopt")
 FALLBACKS = ("ipopt", "line_search", "none")
 FALLBACK_MAX_ITER = 300
 """Iterations of the fallback (on the same NLP, the same Gauss-Newton Hessian)."""
@@ -125,21 +125,25 @@ class StagewiseNLP:
         C = [ca.SX.sym(f"c{k}", nu) for k in range(N)]
         w = ca.vertcat(*[v for k in range(N + 1) for v in ([Z[k], C[k]] if k < N else [Z[k]])])
         self.nw = w.numel()
-        stage = rk4_stage(problem, substeps, inner_rates=True)
         self.substeps = substeps
         self.n_inner = nu * (substeps - 1)
         """Rate rows per interval: the arm's joint rates after each inner RK4 step."""
         self.compiled = compiled
         if compiled:
-            # the rows call the compiled stage (and, through CasADi, its compiled Jacobian)
+            # the rows call the compiled stage (and, through CasADi, its compiled Jacobian);
+            # the symbolic stage is never inlined 20 times, so building stays short
             Zm = [ca.MX.sym(f"z{k}", nz) for k in range(N + 1)]
             Cm = [ca.MX.sym(f"c{k}", nu) for k in range(N)]
             wm = ca.vertcat(*[v for k in range(N + 1) for v in ([Zm[k], Cm[k]] if k < N else [Zm[k]])])
             pm = ca.MX.sym("p", params.numel())
-            fast = compiled_stage(problem, substeps, inner_rates=True, on_build=on_build)
-            gm, self.ng_stage = self._rows(Zm, Cm, pm[: problem.n_target], pm[-1], fast, clearance_rows)
-        g, self.ng_stage = self._rows(Z, C, p_target, margin, stage, clearance_rows)
-        self._stage = fast if compiled else stage
+            self._stage = compiled_stage(problem, substeps, inner_rates=True, on_build=on_build)
+            g, self.ng_stage = self._rows(Zm, Cm, pm[: problem.n_target], pm[-1], self._stage, clearance_rows)
+            self.rows = ca.Function("rows", [wm, pm], [g], ["x", "p"], ["g"])
+        else:
+            self._stage = rk4_stage(problem, substeps, inner_rates=True)
+            g, self.ng_stage = self._rows(Z, C, p_target, margin, self._stage, clearance_rows)
+            self.rows = ca.Function("rows", [w, params], [g], ["x", "p"], ["g"])
+        """The rows g(w, p), as the solver evaluates them."""
         self.ng = g.numel()
         # objective: sum_i phi_i(r_i), phi = |.|^2 for the torques and rates, the Mayer term
         squares: list[ca.SX] = []
@@ -171,12 +175,10 @@ class StagewiseNLP:
             H = H + Jw.T @ ca.substitute(phi_h, wb, w_b) @ Jw
         self.gauss_newton = ca.Function("gauss_newton_hessian", [w, params], [H], ["x", "p"], ["H"])
         """The objective's generalized Gauss-Newton Hessian at (w, p), without the regularisation."""
-        self.rows = ca.Function("rows", [w, params], [g], ["x", "p"], ["g"])
-        """The rows g(w, p) (symbolic stage; the solver may call the compiled one)."""
         H = lam_f * H + REGULARISATION * ca.SX.eye(self.nw)
         if compiled:
             f_fn = ca.Function("f", [w, params], [J])
-            nlp: dict[str, Any] = {"x": wm, "p": pm, "f": f_fn(wm, pm), "g": gm}
+            nlp: dict[str, Any] = {"x": wm, "p": pm, "f": f_fn(wm, pm), "g": g}
         else:
             nlp = {"x": w, "p": params, "f": J, "g": g}
         self._slices_N = self._terminal_slices(problem)
@@ -210,14 +212,6 @@ class StagewiseNLP:
                 self._fallback = ca.nlpsol(f"{name}_ipopt", "ipopt", nlp, {**ipopt_opts, "ipopt.max_iter": FALLBACK_MAX_ITER})
         elif solver == "ipopt":
             self.solver = ca.nlpsol(f"{name}_ipopt", "ipopt", nlp, ipopt_opts)
-        else:
-            opts = dict(common)
-            opts.pop("no_nlp_grad")
-            opts.update({
-                "structure_detection": "manual", "N": N, "nx": [nz] * (N + 1), "nu": [nu] * N + [0], "ng": self.ng_stage,
-                "expand": True, "fatrop": {"print_level": 5 if verbose else 0, "max_iter": max_iter, "tol": tol},
-            })  # fmt: skip
-            self.solver = ca.nlpsol(f"capture_stagewise_{N}x{substeps}_{objective}_fatrop", "fatrop", nlp, opts)
         self._last_solver = self.solver
         self.build_s = time.perf_counter() - t0
         self._last_solve_s = 0.0
