@@ -10,14 +10,19 @@ no NLP here differentiates (``calc_lam_p`` is off); a caller that needs dPhi/dp 
 this function.
 
 The shared object is cached under ``ff_planner.paths.cache_dir() / "stages"``, keyed by the
-SHA-256 of the generated C and the compiler flags (the C encodes the URDF's numbers through
-the symbolic model, so another chaser or another substep count is another key). A first build
+SHA-256 of what the stage is built from (``stage_fingerprint``): the chaser's fingerprint (URDF
+text, root joint, grasp frame, the bridge's key), the substep count and the inner-rate output,
+the CasADi version, the compiler and its flags, and the sources of the modules the stage is
+derived by (``ff_planner.ocp.nlp_cache.source_version`` of this module, so of the problem and
+the model too). A cached stage is loaded without deriving anything: building the symbolic
+stage, its Jacobian and 6 MB of C only to hash them took 1.3 s of every launch. A first build
 says how long it took through ``on_build``.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -25,16 +30,19 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
 from ff_planner.errors import FFPlannerError, UsageError
+from ff_planner.ocp.nlp_cache import source_version
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage
 from ff_planner.paths import cache_dir
 
-__all__ = ["compiled_stage", "COMPILER_FLAGS", "MAX_INSTRUCTIONS"]
+__all__ = ["compiled_stage", "stage_fingerprint", "COMPILER_FLAGS", "MAX_INSTRUCTIONS"]
 
+FORMAT = "ff_planner.compiled_stage/1"
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
 MAX_INSTRUCTIONS = 1_500_000
 """Largest stage Jacobian compiled (CasADi instructions). The planar S/C chaser's, 4 RK4 steps
@@ -64,6 +72,21 @@ def _stage_and_jacobian(problem: CaptureProblem, substeps: int, inner_rates: boo
     return stage, jac
 
 
+def stage_fingerprint(problem: CaptureProblem, substeps: int, inner_rates: bool, compiler: str) -> dict[str, Any]:
+    """What the compiled stage of ``problem`` is built from, as JSON-able data (module text);
+    its SHA-256 names the shared object."""
+    return {
+        "format": FORMAT,
+        "casadi": ca.__version__,
+        "source": source_version(("ff_planner.ocp.compiled",)),
+        "chaser": problem.chaser.fingerprint(),
+        "substeps": substeps,
+        "inner_rates": inner_rates,
+        "compiler": compiler,
+        "flags": list(COMPILER_FLAGS),
+    }
+
+
 def compiled_stage(
     problem: CaptureProblem,
     substeps: int,
@@ -77,6 +100,18 @@ def compiled_stage(
     compiler = shutil.which(os.environ.get("CC", "gcc"))
     if compiler is None:
         raise FFPlannerError("compiled stage: no C compiler found (set CC or install gcc)")
+    fingerprint = stage_fingerprint(problem, substeps, inner_rates, compiler)
+    key = hashlib.sha256(json.dumps(fingerprint, sort_keys=True).encode()).hexdigest()[:20]
+    where = directory if directory is not None else cache_dir() / "stages"
+    lib = where / f"rk4_stage_{key}.so"
+    if not lib.exists():
+        _build(problem, substeps, inner_rates, compiler, lib, on_build)
+    return ca.external("rk4_stage", str(lib))
+
+
+def _build(problem: CaptureProblem, substeps: int, inner_rates: bool, compiler: str, lib: Path, on_build: Callable[[str], None] | None) -> None:
+    """Generate the C of the stage and its Jacobian and compile it into ``lib``."""
+    t0 = time.perf_counter()
     stage, jac = _stage_and_jacobian(problem, substeps, inner_rates)
     if jac.n_instructions() > MAX_INSTRUCTIONS:
         raise UsageError(
@@ -89,19 +124,14 @@ def compiled_stage(
         cg.add(stage)
         cg.add(jac)
         cg.generate(tmp + os.sep)
-        source = Path(tmp, "rk4_stage.c").read_bytes()
-        key = hashlib.sha256(source + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
-        where = directory if directory is not None else cache_dir() / "stages"
-        lib = where / f"rk4_stage_{key}.so"
-        if not lib.exists():
-            where.mkdir(parents=True, exist_ok=True)
-            t0 = time.perf_counter()
-            partial = Path(tmp, lib.name)
-            command = [compiler, *COMPILER_FLAGS, "-o", str(partial), str(Path(tmp, "rk4_stage.c")), "-lm"]
-            run = subprocess.run(command, capture_output=True, text=True, check=False)
-            if run.returncode != 0:
-                raise FFPlannerError(f"compiled stage: {compiler} failed ({run.returncode}): {run.stderr[-2000:]}")
-            shutil.move(str(partial), lib)  # whole files only: a concurrent reader never sees half a library
-            if on_build is not None:
-                on_build(f"compiled the RK4 stage ({len(source) / 1e6:.1f} MB of C) in {time.perf_counter() - t0:.1f} s: {lib}")
-    return ca.external("rk4_stage", str(lib))
+        source = Path(tmp, "rk4_stage.c")
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        partial = Path(tmp, lib.name)
+        command = [compiler, *COMPILER_FLAGS, "-o", str(partial), str(source), "-lm"]
+        run = subprocess.run(command, capture_output=True, text=True, check=False)
+        if run.returncode != 0:
+            raise FFPlannerError(f"compiled stage: {compiler} failed ({run.returncode}): {run.stderr[-2000:]}")
+        shutil.move(str(partial), lib)  # whole files only: a concurrent reader never sees half a library
+        if on_build is not None:
+            size = source.stat().st_size / 1e6
+            on_build(f"compiled the RK4 stage ({size:.1f} MB of C) in {time.perf_counter() - t0:.1f} s: {lib}")

@@ -55,13 +55,14 @@ _ROOT_MODULES = ("ff_planner.ocp.nlp", "ff_planner.transcription")
 their sources are part of the cache key."""
 
 
-@lru_cache(maxsize=1)
-def source_version() -> str:
-    """SHA-256 of the sources the NLPs are built from: the files of ``_ROOT_MODULES`` and of
-    every ff_planner module they import, found by reading their ``import`` statements. An
-    edited transcription or problem never loads old NLPs; an edited node or CLI keeps them."""
+@lru_cache(maxsize=4)
+def source_version(roots: tuple[str, ...] = _ROOT_MODULES) -> str:
+    """SHA-256 of the sources the NLPs are built from: the files of the modules ``roots``
+    (default ``_ROOT_MODULES``) and of every ff_planner module they import, found by reading
+    their ``import`` statements. An edited transcription or problem never loads old NLPs; an
+    edited node or CLI keeps them."""
     package = Path(__file__).resolve().parents[1]
-    files = sorted(_module_closure(package))
+    files = sorted(_module_closure(package, roots))
     h = hashlib.sha256()
     for path in files:
         h.update(str(path.relative_to(package)).encode())
@@ -83,11 +84,11 @@ def _module_file(package: Path, module: str) -> list[Path]:
     return []
 
 
-def _module_closure(package: Path) -> set[Path]:
-    """Files of ``_ROOT_MODULES`` (packages: all their modules) and of the ff_planner modules
-    they import, transitively."""
+def _module_closure(package: Path, roots: tuple[str, ...]) -> set[Path]:
+    """Files of the modules ``roots`` (packages: all their modules) and of the ff_planner
+    modules they import, transitively."""
     todo: list[Path] = []
-    for module in _ROOT_MODULES:
+    for module in roots:
         base = package.joinpath(*module.split(".")[1:])
         todo += sorted(base.glob("*.py")) if base.is_dir() else _module_file(package, module)
     seen: set[Path] = set()

@@ -11,7 +11,7 @@ import pytest
 
 from ff_planner.errors import UsageError
 from ff_planner.ocp.nlp import TranscribedNLP
-from ff_planner.ocp.nlp_cache import MANIFEST, NLP_FUNCTIONS, CacheMiss, NLPCache, _module_closure, nlp_fingerprint, source_version
+from ff_planner.ocp.nlp_cache import _ROOT_MODULES, MANIFEST, NLP_FUNCTIONS, CacheMiss, NLPCache, _module_closure, nlp_fingerprint, source_version
 from ff_planner.paths import config_dir
 from ff_planner.planner import Planner
 from ff_planner.scenario import load_scenario, request_from_scenario
@@ -94,13 +94,25 @@ def test_the_key_separates_what_the_functions_depend_on(planner, planar_chaser) 
 
 def test_the_source_version_covers_the_modules_an_nlp_is_built_from_and_not_the_node() -> None:
     package = Path(__file__).resolve().parents[2] / "ff_planner"
-    files = {str(p.relative_to(package)) for p in _module_closure(package)}
+    files = {str(p.relative_to(package)) for p in _module_closure(package, _ROOT_MODULES)}
     for needed in ("ocp/nlp.py", "ocp/problem.py", "ocp/collision.py", "transcription/hp_radau.py",
                    "transcription/chebyshev_lobatto.py", "model/symbolic.py", "target.py"):
         assert needed in files
     for unrelated in ("ros/node.py", "cli.py", "bench.py", "service.py", "verify.py"):
         assert unrelated not in files
     assert len(source_version()) == 64
+
+
+def test_the_compiled_stage_key_covers_the_stage_and_the_model_and_not_the_collocation() -> None:
+    """The compiled RK4 stage is loaded by a key, without deriving it: the key must change with
+    the stage's code, the dynamics and the model, and only with them."""
+    package = Path(__file__).resolve().parents[2] / "ff_planner"
+    files = {str(p.relative_to(package)) for p in _module_closure(package, ("ff_planner.ocp.compiled",))}
+    for needed in ("ocp/compiled.py", "ocp/shooting.py", "ocp/problem.py", "model/symbolic.py"):
+        assert needed in files
+    for unrelated in ("transcription/chebyshev_lobatto.py", "ros/node.py", "cli.py"):
+        assert unrelated not in files
+    assert source_version(("ff_planner.ocp.compiled",)) != source_version()
 
 
 def test_a_damaged_entry_is_reported_discarded_and_rebuilt(planner, tmp_path) -> None:

@@ -293,3 +293,4 @@ def test_compiled_stage_is_the_symbolic_stage_value_and_jacobian(service, prep, 
     again: list[str] = []
     compiled_stage(problem, 2, inner_rates=True, directory=tmp_path, on_build=again.append)
     assert again == []
+    assert len(list(tmp_path.glob("rk4_stage_*.so"))) == 1  # loaded by its key, not built again
