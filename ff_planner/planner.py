@@ -58,10 +58,10 @@ REACH_CHECK_NODES = 41
 """Nodes of the reaching guess in ``Planner.reach_miss``, one RK4 step between two (only its
 end is used)."""
 SHOOTING_MAX_ITER = 80
-"""Full SQP steps of the shooting method's step 2 before the line-search SQP takes over from the
-same guess (``ff_planner.ocp.stagewise``): they converged in 16-31 on the paper cases from step
-1 and in 66 on the S/C case's newer estimate (target 0.2 s later, spin x 1.02), which the line
-search from the same guess did not solve in 300 (with 40 full steps)."""
+"""Full SQP steps of the shooting method's step 2 before the paper's method takes over from the
+same step-1 solution (``PlannerSettings.fallback_key``): they converged in 16-38 on the paper
+cases from step 1 and in 66 on the S/C case's newer estimate (target 0.2 s later, spin x 1.02),
+which the line-search SQP from the same guess did not solve in 300 (with 40 full steps)."""
 WARM_SHOOTING_MAX_ITER = 25
 """Full SQP steps a shooting warm start gets before the cold pipeline runs instead."""
 WARM_BUDGET = "Warm_Start_Budget_Exhausted"
@@ -255,14 +255,14 @@ class Planner:
         nlp = StagewiseNLP(
             self.problem, "bolza", intervals=key.nodes - 1, substeps=SHOOTING_SUBSTEPS, solver="sqp_hpipm", compiled=compiled,
             clearance_rows=key.clearance_rows, tol=key.tol, max_iter=min(key.max_iter, SHOOTING_MAX_ITER), verbose=key.verbose,
-            on_build=self._say,
+            fallback="none", on_build=self._say,
         )  # fmt: skip
         self._say(f"  built in {nlp.build_s:.1f} s")
         return nlp
 
     def drop_unused(self) -> list[NLPKey]:
         """Forget NLPs the current settings do not use; returns their keys."""
-        keep = {self.settings.step1_key, self.settings.step2_key}
+        keep = set(self.settings.keys)
         dropped = [k for k in self._nlps if k not in keep]
         for k in dropped:
             del self._nlps[k]
@@ -516,6 +516,16 @@ class Planner:
                 Wu = nlp1.transcription.control_interpolation_matrix(tau2)
                 sol1 = step1.solution
                 step2 = run(nlp2, key2, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, "step 2")
+                fallback = settings.fallback_key(key2.nodes)
+                if not step2.solution.success and fallback is not None and not stop():
+                    # the shooting SQP stalled (Gauss-Newton, docs/core_study.md): the paper's
+                    # method from the same step-1 solution
+                    self._say(f"  the {key2.method} step 2 did not converge ({step2.solution.status}): the paper's method takes over")
+                    nlpf = self.nlp(fallback)
+                    tau2 = nlpf.transcription.tau
+                    W = nlp1.transcription.interpolation_matrix(tau2)
+                    Wu = nlp1.transcription.control_interpolation_matrix(tau2)
+                    step2 = run(nlpf, fallback, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, "step 2 (fallback)")
         final = step2 if step2 is not None else step1
         assert final is not None, "a solve runs at least one step"
         target0 = motion

@@ -37,6 +37,7 @@ from ff_planner.request import CaptureRequest
 from ff_planner.sampling import Samples, sample_count, sample_solution, solution_torque
 from ff_planner.settings import METHODS, NLPKey, PlannerSettings
 from ff_planner.status import PlanStatus
+from ff_planner.transcription import get_transcription
 from ff_planner.verify import Verification, VerifyTolerances, verify_plan
 from ff_planner.window import (
     LATE_LEAD_GROWTH,
@@ -179,9 +180,9 @@ class PlanningService:
 
     @property
     def ready(self) -> bool:
-        """True when the NLPs of the current settings are built."""
+        """True when the NLPs of the current settings (``PlannerSettings.keys``) are built."""
         built = set(self._planner.built)
-        return {self.settings.step1_key, self.settings.step2_key} <= built
+        return set(self.settings.keys) <= built
 
     def _say(self, text: str) -> None:
         if self._progress is not None:
@@ -189,14 +190,18 @@ class PlanningService:
 
     # -- building -----------------------------------------------------------------------------
     def warm_up(self) -> float:
-        """Build the NLPs of the current settings (a no-op once built); returns the seconds
-        spent building."""
+        """Build the NLPs of the current settings, step 2's fallback included (a no-op once
+        built); returns the seconds spent building."""
         with self._lock:
             return self._build()[1]
 
-    def _build(self) -> tuple[tuple[NLPKey, ...], float]:
+    def _build(self, fallback: bool = True) -> tuple[tuple[NLPKey, ...], float]:
+        """Build what ``warm_up`` does; without ``fallback``, only the two steps (a plan with
+        no warm-up loads step 2's fallback only if it needs it: 2.8 s that one CLI plan of a
+        converging shooting step 2 does not spend)."""
         planner = self._planner
-        todo = [k for k in (self.settings.step1_key, self.settings.step2_key) if k not in planner.built]
+        keys = self.settings.keys if fallback else (self.settings.step1_key, self.settings.step2_key)
+        todo = [k for k in keys if k not in planner.built]
         start = time.perf_counter()
         for key in todo:
             if self._closed:
@@ -299,7 +304,7 @@ class PlanningService:
                 text = "; ".join(str(f) for f in findings)
                 self._say(f"not solved: {text}")
                 return unsolved_plan(self.chaser, request, PlanStatus.INFEASIBLE, text, [str(f) for f in findings], name)
-            self._build()
+            self._build(fallback=False)
             token = _StopToken(should_stop)
             with self._run_lock:
                 self._running = token
@@ -584,8 +589,13 @@ class PlanningService:
             # samples, so denser samples integrate the solution's own interpolant more
             # finely as well (measured: hp_radau, 60 nodes, S/C case: the angular rate at
             # contact fails, over 0.05 deg/s, on 10 ms steps and passes, 0.02 deg/s, on 5 ms).
+            # A shooting plan's samples are its torques' motion (``sampling.integrated_states``),
+            # not an interpolant: when a check of that motion fails as well, denser samples
+            # cannot mend it (measured: a perturbed S/C capture whose joint rate bulged over its
+            # limit went through three halvings, 1.25 ms and ~10 s, per refinement round).
             failed = {c.name for c in verification.checks if not c.passed}
-            if not outcome.success or not failed & FILE_REPLAY_CHECKS or period / 2 < MIN_SAMPLE_PERIOD_S:
+            motion_fails = get_transcription(outcome.final.method, outcome.final.nodes).integrates and bool(failed - FILE_REPLAY_CHECKS)
+            if not outcome.success or not failed & FILE_REPLAY_CHECKS or motion_fails or period / 2 < MIN_SAMPLE_PERIOD_S:
                 return samples, verification
             period /= 2
             while sample_count(tf, period) == n and period / 2 >= MIN_SAMPLE_PERIOD_S:

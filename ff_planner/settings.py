@@ -18,6 +18,7 @@ __all__ = [
     "METHODS",
     "Method",
     "MIN_NODES",
+    "SHOOTING_FALLBACK_NODES",
     "ClearanceHessian",
     "CLEARANCE_HESSIANS",
     "ClearanceRows",
@@ -25,6 +26,9 @@ __all__ = [
 ]
 
 MIN_NODES = 4
+SHOOTING_FALLBACK_NODES = 30
+"""Nodes of the paper's Chebyshev-Lobatto step 2 that takes over when the shooting method's SQP
+does not converge (``PlannerSettings.fallback_key``)."""
 
 
 class NLPKey(NamedTuple):
@@ -124,6 +128,23 @@ class PlannerSettings:
             self.clearance_hessian,
             self.clearance_rows,
         )
+
+    def fallback_key(self, nodes: int | None = None) -> NLPKey | None:
+        """The step 2 that takes over from the same step-1 solution when this one does not
+        converge: for ``shooting`` (whose Gauss-Newton SQP stalls on some captures, measured in
+        docs/core_study.md) the paper's method, Chebyshev-Lobatto on at least
+        ``SHOOTING_FALLBACK_NODES`` nodes (``nodes``: the shooting knots of a refinement round)
+        with one clearance row per sphere pair; for the other methods none."""
+        if self.method != "shooting":
+            return None
+        n = max(SHOOTING_FALLBACK_NODES, nodes or 0)
+        return self.step2_key._replace(method="chebyshev_lobatto", nodes=n, clearance_rows="pairs")
+
+    @property
+    def keys(self) -> tuple[NLPKey, ...]:
+        """The NLPs these settings plan with: step 1, step 2 and step 2's fallback (if any)."""
+        fallback = self.fallback_key()
+        return (self.step1_key, self.step2_key) + ((fallback,) if fallback is not None else ())
 
     def changed_fields(self, other: PlannerSettings) -> list[str]:
         """Names of the fields whose values differ between ``self`` and ``other``."""

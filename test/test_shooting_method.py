@@ -100,3 +100,70 @@ def test_the_shooting_method_refuses_a_stage_too_big_to_compile(tmp_path: Path) 
     with pytest.raises(UsageError, match="chebyshev_lobatto"):
         compiled_stage(CaptureProblem(chaser), 4, inner_rates=True, directory=tmp_path)
     assert not any(tmp_path.iterdir())
+
+
+def test_the_settings_name_the_fallback_of_the_shooting_method_only() -> None:
+    """A shooting step 2 has the paper's method as its fallback (Chebyshev-Lobatto on at least
+    30 nodes, one clearance row per pair), built by ``warm_up`` with the two steps; the paper's
+    method has none."""
+    shooting = PlannerSettings(method="shooting", nodes=21, clearance_rows="smooth_min")
+    fallback = shooting.fallback_key()
+    assert fallback is not None and fallback.method == "chebyshev_lobatto" and fallback.nodes == 30
+    assert fallback.clearance_rows == "pairs" and fallback.objective == "bolza"
+    assert shooting.fallback_key(45).nodes == 45
+    assert shooting.keys == (shooting.step1_key, shooting.step2_key, fallback)
+    default = PlannerSettings()
+    assert default.fallback_key() is None and default.keys == (default.step1_key, default.step2_key)
+
+
+def test_a_shooting_step_that_does_not_converge_hands_over_to_the_paper_method(request_, monkeypatch) -> None:
+    """With the SQP stopped after 2 full steps (it needs 26-38 on this case) the step-1
+    solution goes to the paper's Chebyshev-Lobatto step 2, whose plan is solved and verified:
+    without the fallback this plan would be unsolved."""
+    import ff_planner.planner as planner_module
+
+    monkeypatch.setattr(planner_module, "SHOOTING_MAX_ITER", 2)
+    sc = load_scenario(SCENARIO)
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    said: list[str] = []
+    service = PlanningService(chaser, PlannerSettings(method="shooting", nodes=21, clearance_rows="smooth_min"), progress=said.append)
+    plan = service.plan(request_, name="fallback")
+    assert any("the paper's method takes over" in line for line in said), said
+    assert plan.status is PlanStatus.SOLVED and plan.verification.passed, [c.name for c in plan.verification.checks if not c.passed]
+    assert plan.solve.method == "chebyshev_lobatto" and plan.solve.nodes == 30
+    assert plan.tf == pytest.approx(PAPER_TF_S, rel=0.01)
+
+
+def test_a_shooting_motion_over_its_limits_is_not_resampled_finer(service, request_, monkeypatch) -> None:
+    """When the motion itself fails a check (here: the joint rates, re-simulated and in the
+    file, forced to fail), a shooting plan's samples, which are that motion, are not halved
+    in spacing (each halving re-verifies, ~10 s over three): one verification per round.
+    A file-replay failure alone is still resampled (two verifications: it passes on the
+    denser samples)."""
+    import dataclasses
+
+    import ff_planner.service as service_module
+    from ff_planner.verify import verify_plan
+
+    calls: list[int] = []
+
+    def failing(names: set[str]):
+        def verify(*args, **kwargs):
+            v = verify_plan(*args, **kwargs)
+            calls.append(len(args[4].t))  # verify_plan(chaser, target, q0, v0, samples, ...)
+            if len(calls) > 1 and "joint rate limit" not in names:
+                return v  # the file-replay failure mended by denser samples
+            checks = [dataclasses.replace(c, passed=False) if c.name in names else c for c in v.checks]
+            return dataclasses.replace(v, passed=False, checks=checks)
+
+        return verify
+
+    monkeypatch.setattr(service_module, "verify_plan", failing({"joint rate limit", "joint rate limit (file replay)"}))
+    plan = service.plan(request_, name="over", max_refined_nodes=21)
+    assert plan.status is not PlanStatus.SOLVED
+    assert len(calls) == 1
+    calls.clear()
+    monkeypatch.setattr(service_module, "verify_plan", failing({"joint rate limit (file replay)"}))
+    plan = service.plan(request_, name="resampled", max_refined_nodes=21)
+    assert len(calls) == 2 and calls[1] > calls[0]
+    assert plan.status is PlanStatus.SOLVED
