@@ -223,7 +223,13 @@ class FFPlannerNode(LifecycleNode):
         self._joint_states: JointState | None = None
         self._chaser_odometry: Odometry | None = None
         """The latest chaser state messages, checked together when a plan starts."""
-        self.create_timer(1.0, self._heartbeat)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # the heartbeat beats on the steady clock: under use_sim_time a ROS-time timer never
+        # fires while the /clock stands still, and a simulator that holds its clock until the
+        # planner says "idle" (ff-planner-sim) waited forever when it had missed the one beat
+        # sent on becoming idle (a fresh-clone test_sim_loop: its process came up after the
+        # node's NLPs had loaded from the cache in 8.4 s)
+        self.create_timer(1.0, self._heartbeat, clock=self._steady)
 
         self._jobs: collections.deque[_Job] = collections.deque()
         self._goal: _Job | None = None
@@ -231,7 +237,6 @@ class FFPlannerNode(LifecycleNode):
         self._running_goal: _Job | None = None
         self._goal_jobs: dict[bytes, _Job] = {}
         """Every goal whose execute callback awaits its answer, by goal id."""
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._action = ActionServer(
             self,
             PlanCapture,

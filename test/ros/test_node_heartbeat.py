@@ -49,3 +49,32 @@ def test_bad_model_is_reported_not_crashed() -> None:
     status = _heartbeat([Parameter("grasp_frame", value="no_such_frame")], level=DiagnosticStatus.ERROR)
     assert status.level == DiagnosticStatus.ERROR
     assert "no_such_frame" in status.message
+
+
+def test_the_heartbeat_beats_under_sim_time_with_the_clock_standing_still() -> None:
+    """Under ``use_sim_time`` with no /clock (sim time stands at 0), the node still reports
+    at 1 Hz once idle: a simulator that holds its clock until the planner says "idle" must
+    not wait forever for a beat it missed (a ROS-time timer never fires here; measured: 0
+    beats in 3.5 s before the heartbeat moved to the steady clock)."""
+    import time
+
+    from ff_planner.ros.convert import reports_idle
+
+    got: list[tuple[float, DiagnosticArray]] = []
+    with ros_context() as (ctx, executor):
+        node = FFPlannerNode(context=ctx, parameter_overrides=[Parameter("use_sim_time", value=True)])
+        probe = Node("probe", context=ctx)
+        probe.create_subscription(DiagnosticArray, "/diagnostics", lambda m: got.append((time.monotonic(), m)), 10)
+        executor.add_node(node)
+        executor.add_node(probe)
+        try:
+            assert spin_until(executor, lambda: any(reports_idle(m) for _, m in got), timeout_s=120.0), "the node never said idle"
+            idle_at = time.monotonic()
+            spin_until(executor, lambda: False, timeout_s=3.5)
+        finally:
+            node.shutdown()
+            node.destroy_node()
+            probe.destroy_node()
+    later = [m for t, m in got if t > idle_at]
+    assert len(later) >= 2, f"{len(later)} heartbeats in the 3.5 s after idle"
+    assert all(reports_idle(m) for m in later)
