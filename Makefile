@@ -23,11 +23,12 @@ PKG_SRC := setup.py setup.cfg package.xml resource/ff_planner
 # IPOPT/MUMPS is faster and repeatable single-threaded on this class of machine.
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: help setup setup-steps test demo bench soak sim-study sweep-study lock clean distclean
+.PHONY: help setup setup-steps test check demo bench soak sim-study sweep-study lock clean distclean
 
 help:
 	@echo "make demo    set up what is missing, then run the demo (writes under out/)"
 	@echo "make test    set up what is missing, then run the whole test suite"
+	@echo "make check   the quick loop: ruff, mypy and the tests not marked slow"
 	@echo "make setup   only the set-up (.venv, bridge, ff_planner_msgs, editable install)"
 	@echo "make bench   time and verify the planner's methods (out/bench/), node latency"
 	@echo "make soak    two minutes of good estimates at 20 Hz among three times as many garbage ones (test_garbage_stream)"
@@ -80,6 +81,10 @@ $(STAMPS)/install: $(PKG_SRC) $(STAMPS)/deps
 
 test: setup
 	@tools/run_tests.sh $(PY)
+
+# the quick loop: the static checks and every test not marked slow (> 4 s each here)
+check: setup
+	@tools/run_tests.sh $(PY) -m "not slow"
 
 demo: setup
 	@mkdir -p out

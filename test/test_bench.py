@@ -7,9 +7,12 @@ from __future__ import annotations
 import json
 import math
 
+import pytest
+
 from ff_planner.bench import MethodSpec, markdown_table, run_bench, write
 
 
+@pytest.mark.slow
 def test_bench_rows_carry_the_verified_plans_numbers(tmp_path) -> None:
     # 30 nodes: the scenario's own, which verifies without refinement (its NLPs are the other
     # tests' too); the refinement column is checked on a row that says it was refined, below

@@ -165,6 +165,7 @@ def measured_case(planar_chaser):
     return planar_chaser, start, service.plan(request, name="measured"), service, request
 
 
+@pytest.mark.slow
 def test_a_plan_from_a_measured_state_starts_there_and_conserves_its_momentum(measured_case) -> None:
     chaser, start, plan, _, _ = measured_case
     assert plan.solved, plan.status_text
@@ -186,6 +187,7 @@ def test_a_plan_from_a_measured_state_starts_there_and_conserves_its_momentum(me
     assert plan.to_dict()["chaser_start"]["source"] == "measured"
 
 
+@pytest.mark.slow
 def test_the_initial_momentum_check_catches_a_plan_that_conserves_the_wrong_momentum(measured_case) -> None:
     chaser, start, plan, service, request = measured_case
     outcome = service.planner.solve(request)

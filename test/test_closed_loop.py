@@ -55,6 +55,7 @@ def test_a_noise_file_keeps_the_defaults_it_does_not_set_and_refuses_what_is_wro
         load_noise("no_such_model")
 
 
+@pytest.mark.slow
 def test_estimates_carry_the_models_errors_decaying_and_in_the_plane(rig) -> None:
     truth = rig.nominal.target
     biased = NoiseModel(noise_position_m=0.0, noise_attitude_deg=0.0, noise_spin_rate_deg_s=0.0)
@@ -198,6 +199,7 @@ def test_a_schedule_follows_each_trajectory_from_its_start_and_forgets_the_ones_
         Schedule(())
 
 
+@pytest.mark.slow
 def test_without_errors_the_loop_captures_where_the_plan_says(rig) -> None:
     """No estimate or model error: the controller follows a verified plan on the same model,
     so contact is as close as the plan's own re-simulation (a check of the loop itself)."""
@@ -208,6 +210,7 @@ def test_without_errors_the_loop_captures_where_the_plan_says(rig) -> None:
     assert r.contact.axis_error_deg < 0.1
 
 
+@pytest.mark.slow
 def test_tracking_joins_every_plan_without_a_jump_and_keeps_the_contact_time_in_its_band(rig) -> None:
     settings = SimSettings(tracking_rate_hz=2.0)
     r = rig.run(load_noise("default"), settings, seed=1)
@@ -229,6 +232,7 @@ def test_bad_simulation_settings_are_refused() -> None:
         SimSettings(tracking_rate_hz=-1.0).checked()
 
 
+@pytest.mark.slow
 def test_ff_planner_simulate_writes_the_result_file(tmp_path: Path, capsys) -> None:
     out = tmp_path / "result.json"
     rc = cli_main(["simulate", "--scenario", str(SC), "--tracking-rate-hz", "0", "--seed", "4", "--output", str(out), "--quiet"])
@@ -243,6 +247,7 @@ def test_ff_planner_simulate_writes_the_result_file(tmp_path: Path, capsys) -> N
     assert cli_main(["simulate", "--scenario", str(SC), "--seed", "-1", "--output", str(out), "--quiet"]) == 2
 
 
+@pytest.mark.slow
 def test_gains_sized_on_the_floating_base_inertia_do_not_chatter(monkeypatch) -> None:
     """Vega, no errors, open loop: the feed-forward alone stays below the limits, so the
     feedback must too. Per-joint gains sized on the fixed-base inertia M_mm (up to 2x too

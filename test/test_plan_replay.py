@@ -63,6 +63,7 @@ def _model(data: dict) -> pin.Model:
     return model
 
 
+@pytest.mark.slow
 def test_the_plan_file_replays_with_linear_torques(plan_file) -> None:
     """The file alone, replayed by ``ff_planner.sim.streaming_gnc.replay_plan_file`` (its
     initial state, linear torques, RK4 on the manifold with Pinocchio's ABA: independent of

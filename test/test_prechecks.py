@@ -87,6 +87,7 @@ def test_an_arm_inside_the_swept_volume_is_infeasible_at_once(tmp_path: Path) ->
     assert "swept volume" in proc.stdout
 
 
+@pytest.mark.slow
 def test_an_arm_the_target_sweeps_through_later_is_left_to_the_nlp(chaser, sc) -> None:
     """0.5 m closer, the box's corners sweep through the arm at rest (2.7 cm deep) long after
     some starts: the arm can move away first, so this is no proof of infeasibility (it was

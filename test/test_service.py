@@ -47,6 +47,7 @@ def cold_plan(service, request_):
     return service.plan(request_, name="cold")
 
 
+@pytest.mark.slow
 def test_warm_up_builds_once_and_reports_the_time(service) -> None:
     assert not service.ready
     first = service.warm_up()
@@ -54,6 +55,7 @@ def test_warm_up_builds_once_and_reports_the_time(service) -> None:
     assert service.warm_up() == pytest.approx(0.0, abs=1e-3)  # nothing left to build
 
 
+@pytest.mark.slow
 def test_plan_is_typed_and_round_trips_through_the_plan_file(cold_plan, tmp_path: Path) -> None:
     assert cold_plan.status is PlanStatus.SOLVED and cold_plan.solved
     assert cold_plan.verification.passed and not cold_plan.diagnosis
@@ -84,6 +86,7 @@ def test_the_plan_file_says_its_sample_period(cold_plan, request_, tmp_path: Pat
     assert np.isnan(older.requested_sample_period_s)
 
 
+@pytest.mark.slow
 def test_too_coarse_a_sample_period_is_densified_until_the_file_replays(service, request_) -> None:
     # 0.1 s requested: the 7.25 s plan gets its 201 samples (36 ms apart), at which the file
     # replays 2.7 mm off the solution (measured; test_verify_checks). The service halves the
@@ -113,6 +116,7 @@ def test_a_broken_plan_file_is_refused_naming_the_key(cold_plan, tmp_path: Path)
         Plan.load(tmp_path / "other.json")
 
 
+@pytest.mark.slow
 def test_warm_start_from_a_previous_plan(service, request_, cold_plan) -> None:
     faster = dc.replace(
         request_,
@@ -130,6 +134,7 @@ def test_warm_start_from_a_previous_plan(service, request_, cold_plan) -> None:
     assert warm.tf == pytest.approx(cold_plan.tf, rel=0.05)  # a re-plan stays near the plan it starts from
 
 
+@pytest.mark.slow
 def test_max_refined_nodes_at_the_settings_nodes_answers_a_failed_verification_unrefined(service, request_, cold_plan) -> None:
     """A solution that does not verify (a grasp tolerance of 1e-12 m, its error is ~1e-8 m) is
     refined on 1.5 x the nodes by default; with max_refined_nodes at the settings' nodes it is
@@ -163,6 +168,7 @@ def test_a_tumbling_target_is_refused_by_a_planar_chaser(service, request_) -> N
         service.plan(dc.replace(request_, target_body=body, target_state=state))
 
 
+@pytest.mark.slow
 def test_cancel_stops_the_running_plan(service, request_) -> None:
     service.warm_up()
     service.cancel()  # nothing runs: no effect on the next plan
@@ -190,6 +196,7 @@ def test_cancel_stops_the_running_plan(service, request_) -> None:
     assert len(plan.t) == 1 and not plan.verification.passed
 
 
+@pytest.mark.slow
 def test_should_stop_cancels_and_progress_reports_each_stage(service, request_) -> None:
     service.warm_up()
     seen: list = []
@@ -218,6 +225,7 @@ def test_should_stop_cancels_and_progress_reports_each_stage(service, request_) 
     assert service.plan(request_).status is PlanStatus.SOLVED  # the flag was this plan's only
 
 
+@pytest.mark.slow
 def test_reconfigure_rebuilds_only_what_is_structural(chaser, request_) -> None:
     svc = PlanningService(chaser, PlannerSettings(method="trapezoidal", nodes=20, step1_nodes=20))
     svc.warm_up()

@@ -43,6 +43,7 @@ def plan(service, request_) -> Plan:
     return service.plan(request_, name="shooting")
 
 
+@pytest.mark.slow
 def test_a_shooting_plan_verifies_on_its_own_grid_and_round_trips(plan, tmp_path: Path) -> None:
     """The paper's S/C case: solved and every check passed on the first grid (20 intervals,
     no refinement round), t_f within 2.5 % of the paper method's optimum (measured 7.327 s:
@@ -116,6 +117,7 @@ def test_the_settings_name_the_fallback_of_the_shooting_method_only() -> None:
     assert default.fallback_key() is None and default.keys == (default.step1_key, default.step2_key)
 
 
+@pytest.mark.slow
 def test_a_shooting_step_that_does_not_converge_hands_over_to_the_paper_method(request_, monkeypatch) -> None:
     """With the SQP stopped after 2 full steps (it needs 26-38 on this case) the step-1
     solution goes to the paper's Chebyshev-Lobatto step 2, whose plan is solved and verified:
@@ -134,6 +136,7 @@ def test_a_shooting_step_that_does_not_converge_hands_over_to_the_paper_method(r
     assert plan.tf == pytest.approx(PAPER_TF_S, rel=0.01)
 
 
+@pytest.mark.slow
 def test_a_shooting_motion_over_its_limits_is_not_resampled_finer(service, request_, monkeypatch) -> None:
     """When the motion itself fails a check (here: the joint rates, re-simulated and in the
     file, forced to fail), a shooting plan's samples, which are that motion, are not halved

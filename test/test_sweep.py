@@ -76,6 +76,7 @@ def _summary(outcomes: list[CaseOutcome]) -> dict:
     return summarize_sweep(outcomes, scenario="paper_sc_target", noise=NOISE_MODELS["default"], seed=SEED, settings=SimSettings(tracking_rate_hz=0.0))
 
 
+@pytest.mark.slow
 def test_a_small_sweep_captures_and_its_numbers_are_the_cases(local_two) -> None:
     s = _summary(local_two)
     assert s["cases"] == CASES and [r["index"] for r in s["table"]] == list(range(CASES))
@@ -91,6 +92,7 @@ def test_a_small_sweep_captures_and_its_numbers_are_the_cases(local_two) -> None
     assert len({round(r["estimate_position_m"], 9) for r in s["table"]}) == CASES
 
 
+@pytest.mark.slow
 def test_a_local_ray_instance_with_one_actor_gives_the_summary_of_two_local_processes(local_two) -> None:
     """Neither the backend nor the number of workers changes a summary: each case draws from
     (seed, index) alone. (One Ray actor here against two processes keeps make test short; the
@@ -100,6 +102,7 @@ def test_a_local_ray_instance_with_one_actor_gives_the_summary_of_two_local_proc
     assert json.dumps(_summary(ray), sort_keys=True) == reference
 
 
+@pytest.mark.slow
 def test_ff_planner_sweep_writes_the_summary_and_figures(tmp_path: Path, capsys) -> None:
     # without estimate errors every case captures: the planner's own error, open loop
     out = tmp_path / "sweep"

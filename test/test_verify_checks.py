@@ -53,6 +53,7 @@ def _failed(v) -> set[str]:
     return {c.name for c in v.checks if not c.passed}
 
 
+@pytest.mark.slow
 def test_the_good_plan_passes_every_check(solved) -> None:
     v = _verify(solved)
     assert v.passed, v.failures

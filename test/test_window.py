@@ -363,6 +363,7 @@ def test_live_horizon_is_at_most_one_revolution(d50) -> None:
     assert live_horizon_s(at_rest, 120.0) == 120.0
 
 
+@pytest.mark.slow
 def test_plan_window_finds_a_start_more_than_one_revolution_out(service, chaser, paper_request, motion0) -> None:
     """Described 100 s before the paper's start (the scene repeats after ~144 s, not after the
     target's 72 s revolution: the base turned 181 deg by then): the 120 s window finds it."""
@@ -626,6 +627,7 @@ def test_plan_window_with_a_fast_clock_stops_late_attempts(service, d50) -> None
         assert plan.status is PlanStatus.LATE, plan.status_text
 
 
+@pytest.mark.slow
 def test_plan_window_after_a_late_attempt_expects_more_time(service, d50) -> None:
     """A live clock (wall time) 2.5 s before the window (starts 50.0-61.6 s) and a lead of
     0.5 s: the first attempt has ~1.5 s, less than a plan takes, and is stopped late; the next
@@ -693,6 +695,7 @@ def _t0_scenario(tmp_path: Path, chaser, paper_request, motion0, D: float, name:
     return path
 
 
+@pytest.mark.slow
 def test_cli_window_finds_the_start(tmp_path: Path, chaser, paper_request, motion0, capsys) -> None:
     f = _t0_scenario(tmp_path, chaser, paper_request, motion0, 40.0, "d40")
     # the file is the case it means to be: arm at Eq. 13, the target 40 s before the paper's start

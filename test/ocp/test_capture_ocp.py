@@ -63,6 +63,7 @@ def _assert_verified(plan, pos_tol: float = GRASP_POS_TOL, vel_tol: float = GRAS
     assert v.min_clearance_m > 0
 
 
+@pytest.mark.slow
 def test_generic_spacecraft_reaches_the_ideal_distribution(sc_plan) -> None:
     _assert_verified(sc_plan)
     L_t = np.asarray(sc_plan.momentum.L_t)
@@ -74,6 +75,7 @@ def test_generic_spacecraft_reaches_the_ideal_distribution(sc_plan) -> None:
     np.testing.assert_allclose(sc_plan.q_arm[0], np.radians([-60, 45, 45, -30]), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_the_paper_cases_pass_the_strict_tolerances(sc_plan, service) -> None:
     # issue #8: numerical consistency (2 mm, 2 mm/s, 0.5 deg, 0.05 deg/s, limits 1e-6 on every sample)
     from ff_planner.verify import VerifyTolerances
@@ -131,6 +133,7 @@ def test_active_torque_bound(service, base_input) -> None:
     assert 3.0 * (1 - LIMIT_BACKOFF) * (1 - 1e-3) <= np.abs(plan.tau).max() <= 3.0
 
 
+@pytest.mark.slow
 def test_active_time_bound(service, base_input, sc_plan) -> None:
     assert sc_plan.tf > 6.5
     plan = service.plan(dc.replace(base_input, tf_max_s=6.0))
@@ -205,6 +208,7 @@ def test_unreachable_grasp_point_is_infeasible_before_solving(service, base_inpu
     assert plan.diagnosis and plan.diagnosis[0].startswith("reach:")
 
 
+@pytest.mark.slow
 def test_first_tf_guess_is_the_geometric_mean_of_the_bounds(planner, base_input) -> None:
     assert default_tf_guess(1.0, 60.0) == pytest.approx(60.0**0.5, rel=1e-12)
     assert default_tf_guess(4.0, 4.0) == pytest.approx(4.0)
@@ -218,6 +222,7 @@ def test_first_tf_guess_is_the_geometric_mean_of_the_bounds(planner, base_input)
             planner.prepare(dc.replace(base_input, tf_guess_s=bad))
 
 
+@pytest.mark.slow
 def test_too_short_a_manoeuvre_is_infeasible_for_ipopt(service, base_input) -> None:
     # reachable, but not within 1.5 s at 15 deg/s: IPOPT proves it
     plan = service.plan(dc.replace(base_input, tf_max_s=1.5))
@@ -228,6 +233,7 @@ def test_too_short_a_manoeuvre_is_infeasible_for_ipopt(service, base_input) -> N
     assert len(plan.diagnosis) > 1 and all(" at node " in d and "violated by" in d for d in plan.diagnosis[1:])
 
 
+@pytest.mark.slow
 def test_trapezoidal_and_chebyshev_agree(service, base_input, sc_plan) -> None:
     # The same t_f and momentum distribution. Not the same arm configuration: two local optima
     # of nearly equal cost end at joints (5, -59, 24, 15) and (-21, 17, -60, 49) deg, and which
@@ -242,6 +248,7 @@ def test_trapezoidal_and_chebyshev_agree(service, base_input, sc_plan) -> None:
     assert plan.final_errors.position_m > sc_plan.final_errors.position_m
 
 
+@pytest.mark.slow
 def test_sample_period_sets_the_plan_file_spacing(service, base_input) -> None:
     # uniform, at most the requested period apart: that period, or the service halved it
     # until the file replayed (measured: the S/C plan needs 2.5 ms to stay within 1 mm)
@@ -317,6 +324,7 @@ def test_time_limit_gives_timeout(service, base_input) -> None:
     assert plan.status is PlanStatus.TIMEOUT and "time limit" in plan.status_text
 
 
+@pytest.mark.slow
 def test_3d_chaser_with_a_free_flyer_root_plans_and_verifies() -> None:
     # The slowest test (about 2-3 min with an empty NLP cache: the 3D NLPs take about 1.5 min to build),
     # and the only end-to-end check of the free-flyer path (it caught a missing zero-gravity).
@@ -465,6 +473,7 @@ def test_smoothing_penalty_is_eps_times_the_integral_of_the_squared_torque_rate(
     assert extra == pytest.approx(eps * nu * 2.0**2 * tf, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_hp_radau_with_the_torque_rate_penalty_verifies_at_the_strict_tolerances(sc) -> None:
     # hp_radau with the torque-rate penalty (1e-5) and the Gauss-Newton clearance Hessian, through
     # the service's refinement (31 nodes miss by 3.9 mm; measured: verified at 60 nodes)
@@ -548,6 +557,7 @@ def test_smooth_min_rows_replace_the_pair_rows_one_per_node(planner, base_input)
     assert any("clearance at node 2 (smooth minimum" in v for v in smin.most_violated(g, lbg, ubg))
 
 
+@pytest.mark.slow
 def test_smooth_min_clearance_plans_verify_on_the_vega_case() -> None:
     # the fast configuration: hp_radau at 60 nodes, torque-rate penalty, Gauss-Newton clearance
     # Hessian, one smooth-minimum clearance row per node (measured: verified to 0.3 mm)

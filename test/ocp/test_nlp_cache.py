@@ -59,6 +59,7 @@ def _solve(nlp: TranscribedNLP, prep, planner: Planner):
 
 
 @pytest.mark.parametrize("clearance_hessian", ["exact", "gauss_newton"])
+@pytest.mark.slow
 def test_a_loaded_nlp_solves_exactly_like_the_one_it_was_stored_from(planner, prepared, tmp_path, clearance_hessian) -> None:
     cache = NLPCache(tmp_path)
     fp = _fingerprint(planner, clearance_hessian=clearance_hessian)
@@ -115,6 +116,7 @@ def test_the_compiled_stage_key_covers_the_stage_and_the_model_and_not_the_collo
     assert source_version(("ff_planner.ocp.compiled",)) != source_version()
 
 
+@pytest.mark.slow
 def test_a_damaged_entry_is_reported_discarded_and_rebuilt(planner, tmp_path) -> None:
     said: list[str] = []
     cache = NLPCache(tmp_path, progress=said.append)
@@ -129,6 +131,7 @@ def test_a_damaged_entry_is_reported_discarded_and_rebuilt(planner, tmp_path) ->
     assert _nlp(planner, cache, fp).source == "loaded"  # the rebuilt entry is good
 
 
+@pytest.mark.slow
 def test_an_entry_of_another_nlp_or_with_wrong_sizes_is_refused(planner, tmp_path) -> None:
     cache = NLPCache(tmp_path)
     fp = _fingerprint(planner)

@@ -89,6 +89,7 @@ def _assert_replay_reaches_the_grasp(service, prep, torque, tf: float) -> np.nda
     return q
 
 
+@pytest.mark.slow
 def test_rk4_stage_is_the_free_floating_motion_under_a_linear_torque(service, prep) -> None:
     """One 0.2 s stage, the torque linear from u0 to u1, against numeric Pinocchio at 0.1 ms
     steps: with 32 RK4 steps the arm's angles agree to 1e-8 rad and its rates to 1e-7 rad/s
@@ -136,6 +137,7 @@ def test_shooting_refuses_bad_options(service) -> None:
         ShootingNLP(problem, "bolza", intervals=1)
 
 
+@pytest.mark.slow
 def test_step2_by_shooting_from_the_papers_step1_replays_onto_the_grasp(service, request_, prep) -> None:
     """The paper's trapezoidal step 1, then a shooting step 2 (20 intervals x 4 RK4 steps, the
     objective's Hessian): converged, t_f within 2 % of the paper's optimum, and the torques
@@ -170,6 +172,7 @@ def stagewise(service) -> StagewiseNLP:
     return StagewiseNLP(service.planner.problem, "bolza", intervals=20, substeps=4, solver="sqp_hpipm", clearance_rows="smooth_min")
 
 
+@pytest.mark.slow
 def test_stagewise_gaps_vanish_on_a_propagated_trajectory_and_only_there(service, prep, stagewise) -> None:
     """Knots made by propagating the RK4 stage from x0 under piecewise-linear torques satisfy
     every gap row (to 1e-12) and unpack to what was packed; moving one interior torque knot
@@ -263,6 +266,7 @@ def test_step2_by_stagewise_sqp_converges_to_the_shooting_optimum_and_replays(se
     _assert_replay_reaches_the_grasp(service, prep, lambda t: sw.torque(s2.U, s2.tf, np.array([t]))[:, 0], s2.tf)
 
 
+@pytest.mark.slow
 def test_compiled_stage_is_the_symbolic_stage_value_and_jacobian(service, prep, tmp_path) -> None:
     """The compiled RK4 stage (two steps and the rates between them, to keep the compilation
     short) against the symbolic one at a random point: both outputs and their Jacobians with

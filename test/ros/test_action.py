@@ -132,6 +132,7 @@ def c() -> Iterator[Client]:
         assert "Traceback" not in out, out
 
 
+@pytest.mark.slow
 def test_a_goal_gets_a_verified_trajectory_with_feedback(c: Client) -> None:
     feedback: list = []
     sent = c.now()
@@ -162,6 +163,7 @@ def test_a_goal_gets_a_verified_trajectory_with_feedback(c: Client) -> None:
     assert r.momentum.request_id == "g1"
 
 
+@pytest.mark.slow
 def test_a_cancelled_goal_ends_canceled(c: Client) -> None:
     feedback: list = []
     handle = c.send(c.goal("to_cancel", spin_deg_s=-5.2), feedback)
@@ -181,6 +183,7 @@ def test_a_cancelled_goal_ends_canceled(c: Client) -> None:
     assert result_of(c.send(c.goal("after_cancel"))).status == GoalStatus.STATUS_SUCCEEDED
 
 
+@pytest.mark.slow
 def test_the_newest_goal_wins(c: Client) -> None:
     first_feedback: list = []
     first = c.send(c.goal("older", spin_deg_s=-4.8), first_feedback)
@@ -213,6 +216,7 @@ def test_a_bad_goal_is_aborted_with_the_reason(c: Client, fields: dict, reason: 
     assert reason in response.result.status_text
 
 
+@pytest.mark.slow
 def test_a_goal_brings_its_own_chaser_start_and_bounds(c: Client) -> None:
     chaser = load_chaser(config_dir() / "urdf" / "chaser_planar.urdf", "planar", "grasp_tool")
     arm = np.radians(ARM_DEG)

@@ -23,6 +23,8 @@ from ff_planner.ros.bags import Recorder, read_messages, replay, typestore
 from ff_planner.ros.node import FFPlannerNode
 from ff_planner_msgs.msg import PlanResult
 
+pytestmark = pytest.mark.slow  # every test here: their shared fixture records and replays a bag (~28 s)
+
 DATA = repo_root() / "test" / "data"
 BAG = DATA / "gnc_sc_estimates"
 EXPECTED = DATA / "gnc_sc_estimates.expected.yaml"

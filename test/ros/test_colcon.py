@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from ff_planner.paths import source_tree
 
 REPO = source_tree()
@@ -23,6 +25,7 @@ def _env() -> dict[str, str]:
     return env
 
 
+@pytest.mark.slow
 def test_colcon_builds_and_the_installed_node_plans_the_demo_estimate(tmp_path: Path) -> None:
     assert REPO is not None, "run from the source tree"
     ws = tmp_path / "ws"

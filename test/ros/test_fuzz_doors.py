@@ -278,6 +278,7 @@ LIVE = settings(max_examples=60, deadline=None, suppress_health_check=list(Healt
 
 @LIVE
 @given(st.data())
+@pytest.mark.slow
 def test_no_input_raises_out_of_a_callback(live, data: st.DataObject) -> None:
     node, _, executor, _ = live
     node.set_parameters([Parameter("plan_on_estimate", value=False)])  # the callbacks run, plans do not pile up
@@ -301,6 +302,7 @@ def test_no_input_raises_out_of_a_callback(live, data: st.DataObject) -> None:
     executor.spin_once(timeout_sec=0.0)
 
 
+@pytest.mark.slow
 def test_after_the_fuzz_nothing_non_finite_was_published_and_a_good_request_plans(live) -> None:
     node, probe, executor, out = live
     node.set_parameters([Parameter("plan_on_estimate", value=True)])

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from lifecycle_msgs.srv import GetState
@@ -91,6 +92,7 @@ def _garbage(node: Node, k: int) -> Odometry:
     return o
 
 
+@pytest.mark.slow
 def test_good_estimates_among_garbage_keep_the_node_up_planning_and_finite() -> None:
     duration = float(os.environ.get("FF_PLANNER_STREAM_S", "20"))
     domain = 80 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10

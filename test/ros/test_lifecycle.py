@@ -106,6 +106,7 @@ def _estimate(node: Node) -> Odometry:
     return paper_sc_odometry(node.get_clock().now().to_msg(), LEAD_S)
 
 
+@pytest.mark.slow
 def test_transitions_configure_activate_deactivate_cleanup_shutdown(rig: Rig) -> None:
     node, probe = rig.node, rig.probe
     # autostart false: nothing happens until asked
@@ -144,6 +145,7 @@ def test_transitions_configure_activate_deactivate_cleanup_shutdown(rig: Rig) ->
 
 
 @pytest.mark.parametrize("rig", [{"tf_min_s": 50.0, "tf_max_s": 10.0}], indirect=True)
+@pytest.mark.slow
 def test_a_bad_start_up_value_fails_configure_with_the_reason_and_can_be_fixed(rig: Rig) -> None:
     assert not rig.transition(Transition.TRANSITION_CONFIGURE)
     assert rig.state() == "unconfigured"
@@ -175,18 +177,21 @@ def test_start_up_values_are_checked_like_changes(rig: Rig, reason: str) -> None
 
 
 @pytest.mark.parametrize("rig", [{"tf_max_s": 30}], indirect=True)
+@pytest.mark.slow
 def test_an_integer_for_a_double_is_taken(rig: Rig) -> None:
     assert rig.node.get_parameter("tf_max_s").value == 30.0
     assert rig.transition(Transition.TRANSITION_CONFIGURE)
 
 
 @pytest.mark.parametrize("rig", [{"tf_min_s": "soon"}], indirect=True)
+@pytest.mark.slow
 def test_a_refused_start_up_value_is_forgotten_once_set(rig: Rig) -> None:
     assert not rig.transition(Transition.TRANSITION_CONFIGURE)
     assert all(r.successful for r in rig.set(tf_min_s=1.5))
     assert rig.transition(Transition.TRANSITION_CONFIGURE)
 
 
+@pytest.mark.slow
 def test_load_time_parameters_change_only_while_unconfigured(rig: Rig) -> None:
     urdf = rig.node.get_parameter("robot_description_path").value
     assert all(r.successful for r in rig.set(robot_description_path=urdf))  # unconfigured: allowed
@@ -198,6 +203,7 @@ def test_load_time_parameters_change_only_while_unconfigured(rig: Rig) -> None:
     assert all(r.successful for r in rig.set(robot_description_path=urdf))
 
 
+@pytest.mark.slow
 def test_the_status_is_named_after_the_node_and_refusals_are_throttled() -> None:
     with ros_context() as (ctx, executor):
         overrides = [Parameter("chaser_state_source", value="assumed"), Parameter("max_estimate_age_s", value=1.0)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -51,6 +52,7 @@ def test_bad_model_is_reported_not_crashed() -> None:
     assert "no_such_frame" in status.message
 
 
+@pytest.mark.slow
 def test_the_heartbeat_beats_under_sim_time_with_the_clock_standing_still() -> None:
     """Under ``use_sim_time`` with no /clock (sim time stands at 0), the node still reports
     at 1 Hz once idle: a simulator that holds its clock until the planner says "idle" must

@@ -136,6 +136,7 @@ def _result_for(h: Harness, request_id: str, timeout_s: float = 120) -> PlanResu
     return next(r for r in h.results if r.request_id == request_id)
 
 
+@pytest.mark.slow
 def test_defaults_equal_the_params_file(h: Harness) -> None:
     d = defaults()
     for spec in SPECS:
@@ -255,6 +256,7 @@ def test_slightly_off_quaternion_is_normalised(h: Harness) -> None:
     assert _result_for(h, "normalised").status == PlanResult.STATUS_SOLVED
 
 
+@pytest.mark.slow
 def test_parameter_refusals_and_acceptance(h: Harness) -> None:
     refused = {
         "tf_min_s": 80.0,  # not < tf_max_s
@@ -295,6 +297,7 @@ def test_parameter_service_answers_during_a_solve(h: Harness) -> None:
     assert answered_while_planning, "the parameter service waited for the solve"
 
 
+@pytest.mark.slow
 def test_burst_of_100_requests_each_answered_once_in_order(h: Harness) -> None:
     ids = [f"burst-{k:03d}" for k in range(100)]
     good = {ids[0], ids[50], ids[99]}
@@ -331,6 +334,7 @@ def test_solver_time_limit_gives_timeout(h: Harness) -> None:
     assert len(h.node._latency.recent_s) == min(5, len(recorded) + 1) and h.node._latency.recent_s != recorded
 
 
+@pytest.mark.slow
 def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
     (res,) = h.set_params(collocation_nodes=24)
     assert res.successful
@@ -350,6 +354,7 @@ def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
         h.set_params(collocation_nodes=30)
 
 
+@pytest.mark.slow
 def test_newer_estimate_supersedes_one_not_yet_started(h: Harness) -> None:
     assert h.wait(h.node.idle, 120)
     (res,) = h.set_params(min_replan_period_s=3600.0)  # estimates now wait in the mailbox
@@ -379,6 +384,7 @@ def test_newer_estimate_supersedes_one_not_yet_started(h: Harness) -> None:
 
 
 @pytest.mark.parametrize(("sig", "sim_time"), [("SIGINT", False), ("SIGTERM", False), ("SIGTERM", True)])
+@pytest.mark.slow
 def test_node_process_shuts_down_cleanly(sig: str, sim_time: bool) -> None:
     """SIGINT and SIGTERM stop the node, also on sim time with no /clock publisher (no timer
     is ever due: a Python SIGTERM handler never ran there, and the node ran on)."""
@@ -405,6 +411,7 @@ def test_node_process_shuts_down_cleanly(sig: str, sim_time: bool) -> None:
     assert "Traceback" not in out, out
 
 
+@pytest.mark.slow
 def test_gnc_client_in_another_process_gets_a_trajectory(tmp_path) -> None:
     import os
     import subprocess
@@ -431,6 +438,7 @@ def test_gnc_client_in_another_process_gets_a_trajectory(tmp_path) -> None:
     assert (Path(tmp_path) / "plan.json").is_file() and (Path(tmp_path) / "plan.png").is_file()
 
 
+@pytest.mark.slow
 def test_start_delay_propagates_the_target_and_stamps_the_trajectory(h: Harness) -> None:
     try:
         # the estimate is 1.5 s before the usual pose: after the delay the target is where the
@@ -453,6 +461,7 @@ def test_start_delay_propagates_the_target_and_stamps_the_trajectory(h: Harness)
         h.set_params(start_delay_s=LEAD_S)
 
 
+@pytest.mark.slow
 def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harness) -> None:
     """The re-simulated grasp error of the paper case is about 1e-8 m: demanding 1e-12 m makes
     the same plan fail verification, answered STATUS_VERIFICATION_FAILED naming the check,
@@ -483,6 +492,7 @@ def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harn
     assert not res.successful and "verification.grasp_position_m" in res.reason
 
 
+@pytest.mark.slow
 def test_an_estimate_is_planned_warm_from_the_last_solved_plan(h: Harness) -> None:
     def warm_flags() -> list[str]:
         return [kv.value for d in h.diagnostics for s in d.status for kv in s.values if kv.key == "warm_started"]
@@ -509,6 +519,7 @@ def test_an_estimate_is_planned_warm_from_the_last_solved_plan(h: Harness) -> No
         h.set_params(min_replan_period_s=5.0, warm_start=True)
 
 
+@pytest.mark.slow
 def test_later_estimates_replan_the_same_window(h: Harness) -> None:
     """Issue #22, streams: once a window's trajectory is published, a later estimate of the
     same target re-plans the same start (not a new search), warm from the published plan, and
@@ -575,6 +586,7 @@ def _publish_chaser(h: Harness, start_s: float, *, age_s: float = 0.0, drop_join
     return q_arm
 
 
+@pytest.mark.slow
 def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_incomplete(h: Harness) -> None:
     # the estimate's own age is not under test here (the chaser state's is): the good request's
     # estimate is made before the chaser is rewound and published, which takes seconds of RK4 on
@@ -628,6 +640,7 @@ def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_i
         assert all(r.successful for r in h.set_params(chaser_state_source="assumed", max_estimate_age_s=age_limit))
 
 
+@pytest.mark.slow
 def test_a_plan_ready_after_its_start_is_late_and_not_published(h: Harness) -> None:
     """No capture window, no start delay and no latency allowance: the plan starts when it is
     begun, so it can never be ready before its start: its solve is stopped at once and it is

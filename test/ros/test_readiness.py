@@ -117,6 +117,7 @@ def gate(monkeypatch: pytest.MonkeyPatch) -> Iterator[threading.Event]:
         release.set()
 
 
+@pytest.mark.slow
 def test_a_goal_sent_once_the_server_is_up_is_accepted_and_planned() -> None:
     """Autostart: configure really loads the chaser and the NLPs (seconds); a goal sent as
     soon as wait_for_server() returns waits for it, then is planned."""
@@ -136,6 +137,7 @@ def test_a_goal_sent_once_the_server_is_up_is_accepted_and_planned() -> None:
         assert feedback and feedback[0].feedback.stage == "queued"
 
 
+@pytest.mark.slow
 def test_a_goal_to_a_node_that_is_not_active_is_answered_with_the_reason() -> None:
     """autostart false, never activated: the goal is accepted, then ABORTED with REFUSED and
     the lifecycle state; the same once configured (inactive), with no transition under way."""
@@ -165,6 +167,7 @@ def test_a_goal_waiting_for_a_failed_configure_is_answered_with_its_reason() -> 
 
 
 @pytest.mark.parametrize("autostart", [True, False], ids=["autostart", "manual_configure"])
+@pytest.mark.slow
 def test_inputs_before_active_are_counted_and_the_heartbeat_warns(gate: threading.Event, autostart: bool) -> None:
     """Estimates, joint states and a PlanRequest while configure runs (held by ``gate``):
     dropped, counted per topic in a WARN heartbeat; the request answered REFUSED; goals wait
@@ -238,6 +241,7 @@ def test_inputs_before_active_are_counted_and_the_heartbeat_warns(gate: threadin
         assert len([r for r in rig.results if r.request_id == "early"]) == 1
 
 
+@pytest.mark.slow
 def test_a_goal_with_its_own_chaser_start_is_checked_once_the_model_is_loaded(gate: threading.Event) -> None:
     """Its chaser start needs the model, which configure has not loaded when the goal comes:
     checked when the worker takes it (a stale one refused, naming it)."""

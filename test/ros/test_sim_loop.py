@@ -22,6 +22,8 @@ import pytest
 
 from ff_planner.paths import repo_root
 
+pytestmark = pytest.mark.slow  # every test here: their shared fixture runs the closed loop (~90 s)
+
 BIN = Path(sys.prefix) / "bin"
 LEAD_S = 4.0
 

@@ -64,6 +64,7 @@ def _run(mode: str, tmp_path: Path, seed: int, want: int, offset: int) -> Sessio
 
 
 @pytest.mark.parametrize("mode", ["stream", "per_second"])
+@pytest.mark.slow
 def test_streamed_estimates_get_checked_trajectories(mode: str, tmp_path: Path) -> None:
     """10 Hz (or one a second) current estimates, stamped now: the first trajectory within
     10 s of the first estimate sent once the node is idle, at least 3 of them, (i) for all,
@@ -73,6 +74,7 @@ def test_streamed_estimates_get_checked_trajectories(mode: str, tmp_path: Path) 
     assert not fails, "\n".join(fails) + "\n" + s.summary() + "\nthe node's log ends:\n" + s.node_log[-2000:]
 
 
+@pytest.mark.slow
 def test_the_action_with_the_current_estimate_gets_a_checked_trajectory(tmp_path: Path) -> None:
     """wait_for_server, then a goal at once with the current estimate (the chaser from the
     measured topics): its result's trajectories meet (i) and (ii)."""
