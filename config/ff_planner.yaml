@@ -33,7 +33,7 @@ ff_planner:
     max_target_distance_m: 100.0      # ... so are targets farther from the inertial origin (m)
     max_target_speed_mps: 5.0         # ... and targets moving faster (m/s)
     start_delay_s: 0.0                # the manoeuvre starts no earlier than the estimate stamp + this (target propagated), s
-    latency_allowance_s: 3.0          # ... and at least this long after the plan is begun (node clock), s
+    latency_allowance_s: 5.0          # ... and at least this long after the plan is begun (node clock), s
     learn_latency_allowance: true     # raised to 1.25 x the longest of the last 5 solved plans' durations when longer ...
     max_latency_allowance_s: 10.0     # ... but never above this, s
     capture_window_s: 120.0           # plan the next capture window: the earliest start, up to this far ahead and one target revolution (0: now + allowance only), s
