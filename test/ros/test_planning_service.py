@@ -553,10 +553,13 @@ def test_later_estimates_replan_the_same_window(h: Harness) -> None:
         assert stamp(again) == pytest.approx(stamp(first), abs=1e-6) == pytest.approx(start, abs=1e-6)
         flags = [kv.value for d in h.diagnostics for s in d.status for kv in s.values if kv.key == "warm_started"]
         assert flags[-1] == "True"
-        # the same geometry planned twice: the same trajectory (within the solver's tolerance)
+        # the same geometry planned twice: the same trajectory, within what IPOPT's tolerance
+        # leaves along the objective's flat directions between a cold and a warm solve
+        # (measured up to 1.5e-3 rad in a fresh clone; another local optimum differs by tens
+        # of mrad)
         q1 = np.array([p.positions for p in first.points])
         q2 = np.array([p.positions for p in again.points])
-        assert q1.shape == q2.shape and np.max(np.abs(q1 - q2)) < 1e-3
+        assert q1.shape == q2.shape and np.max(np.abs(q1 - q2)) < 5e-3
     finally:
         h.set_params(min_replan_period_s=5.0)
         h.node._executing = None  # the next tests plan fresh windows
