@@ -555,8 +555,7 @@ def test_later_estimates_replan_the_same_window(h: Harness) -> None:
         assert flags[-1] == "True"
         # the same geometry planned twice: the same trajectory, within what IPOPT's tolerance
         # leaves along the objective's flat directions between a cold and a warm solve
-        # (measured up to 1.5e-3 rad in a fresh clone; another local optimum differs by tens
-        # of mrad)
+        # (measured up to 1.5e-3 rad in a fresh clone, against 1e-3 before)
         q1 = np.array([p.positions for p in first.points])
         q2 = np.array([p.positions for p in again.points])
         assert q1.shape == q2.shape and np.max(np.abs(q1 - q2)) < 5e-3
