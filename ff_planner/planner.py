@@ -511,21 +511,22 @@ class Planner:
                     break
             assert step1 is not None
             if step1.solution.success:
-                tau2 = nlp2.transcription.tau
-                W = nlp1.transcription.interpolation_matrix(tau2)
-                Wu = nlp1.transcription.control_interpolation_matrix(tau2)
                 sol1 = step1.solution
-                step2 = run(nlp2, key2, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, "step 2")
+
+                def from_step1(nlp: TranscribedNLP | StagewiseNLP, key: NLPKey, label: str) -> StepResult:
+                    """Step 2 on ``nlp`` from step 1's solution, interpolated onto its nodes."""
+                    tau2 = nlp.transcription.tau
+                    W = nlp1.transcription.interpolation_matrix(tau2)
+                    Wu = nlp1.transcription.control_interpolation_matrix(tau2)
+                    return run(nlp, key, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, label)
+
+                step2 = from_step1(nlp2, key2, "step 2")
                 fallback = settings.fallback_key(key2.nodes)
                 if not step2.solution.success and fallback is not None and not stop():
                     # the shooting SQP stalled (Gauss-Newton, docs/core_study.md): the paper's
                     # method from the same step-1 solution
                     self._say(f"  the {key2.method} step 2 did not converge ({step2.solution.status}): the paper's method takes over")
-                    nlpf = self.nlp(fallback)
-                    tau2 = nlpf.transcription.tau
-                    W = nlp1.transcription.interpolation_matrix(tau2)
-                    Wu = nlp1.transcription.control_interpolation_matrix(tau2)
-                    step2 = run(nlpf, fallback, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, "step 2 (fallback)")
+                    step2 = from_step1(self.nlp(fallback), fallback, "step 2 (fallback)")
         final = step2 if step2 is not None else step1
         assert final is not None, "a solve runs at least one step"
         target0 = motion

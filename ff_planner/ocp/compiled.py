@@ -21,8 +21,6 @@ says how long it took through ``on_build``.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import shutil
 import subprocess
@@ -35,7 +33,7 @@ from typing import Any
 import casadi as ca
 
 from ff_planner.errors import FFPlannerError, UsageError
-from ff_planner.ocp.nlp_cache import source_version
+from ff_planner.ocp.nlp_cache import fingerprint_key, source_version
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage
 from ff_planner.paths import cache_dir
@@ -101,7 +99,7 @@ def compiled_stage(
     if compiler is None:
         raise FFPlannerError("compiled stage: no C compiler found (set CC or install gcc)")
     fingerprint = stage_fingerprint(problem, substeps, inner_rates, compiler)
-    key = hashlib.sha256(json.dumps(fingerprint, sort_keys=True).encode()).hexdigest()[:20]
+    key = fingerprint_key(fingerprint)[:20]
     where = directory if directory is not None else cache_dir() / "stages"
     lib = where / f"rk4_stage_{key}.so"
     if not lib.exists():

@@ -39,7 +39,7 @@ import casadi as ca
 from ff_planner.errors import UsageError
 from ff_planner.paths import cache_dir
 
-__all__ = ["NLP_FUNCTIONS", "NLPCache", "CacheMiss", "cache_enabled", "nlp_fingerprint", "source_version"]
+__all__ = ["NLP_FUNCTIONS", "NLPCache", "CacheMiss", "cache_enabled", "nlp_fingerprint", "fingerprint_key", "source_version"]
 
 NLP_FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 """The functions IPOPT calls, by CasADi's names: f(x, p), g(x, p), (f, grad f)(x, p),
@@ -120,7 +120,8 @@ def nlp_fingerprint(chaser_parts: Mapping[str, Any], nlp_key: Mapping[str, Any])
     }
 
 
-def _key_of(fingerprint: Mapping[str, Any]) -> str:
+def fingerprint_key(fingerprint: Mapping[str, Any]) -> str:
+    """SHA-256 (hex) of a JSON-able fingerprint, its keys sorted: a cache entry's key."""
     return hashlib.sha256(json.dumps(fingerprint, sort_keys=True).encode()).hexdigest()
 
 
@@ -153,7 +154,7 @@ class NLPCache:
         self._lock = threading.Lock()
 
     def key(self, fingerprint: Mapping[str, Any]) -> str:
-        return _key_of(fingerprint)
+        return fingerprint_key(fingerprint)
 
     def directory(self, fingerprint: Mapping[str, Any]) -> Path:
         return self.root / self.key(fingerprint)
