@@ -97,7 +97,18 @@ def test_good_estimates_among_garbage_keep_the_node_up_planning_and_finite() -> 
     duration = float(os.environ.get("FF_PLANNER_STREAM_S", "20"))
     domain = 80 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    params = {"chaser_state_source": "assumed", "start_delay_s": LEAD_S, "learn_latency_allowance": False, "min_replan_period_s": 0.0}
+    # max_refined_nodes = collocation_nodes: no refinement. A refined NLP (45, 60 nodes) is
+    # loaded once and kept by design, a step of 40-200 MB in RSS that a 20 s floor comparison
+    # cannot tell from a leak (the fresh-clone CI of 3786bcc: 632 -> 676 MB floors, 852 MB at
+    # the end); the bound on those NLPs is max_refined_nodes, not the message handling this
+    # test is about.
+    params = {
+        "chaser_state_source": "assumed",
+        "start_delay_s": LEAD_S,
+        "learn_latency_allowance": False,
+        "min_replan_period_s": 0.0,
+        "max_refined_nodes": 30,
+    }
     args = [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
     exe = Path(sys.prefix) / "bin" / "ff-planner-node"
     cmd = [str(exe), "--ros-args", *args, "--log-level", "error"]
@@ -145,7 +156,7 @@ def test_good_estimates_among_garbage_keep_the_node_up_planning_and_finite() -> 
                     joints.publish(js)
                     chaser.publish(_garbage(node, k + 5))
             k += 1
-            if k % 200 == 0:
+            if k % 40 == 0:  # every 0.5 s
                 rss.append((time.monotonic() - start, _rss_mb(proc.pid)))
             time.sleep(max(0.0, start + k * period - time.monotonic()))  # on a fixed schedule: 80 messages a second
         sent_good = k // (1 + GARBAGE_PER_GOOD)
