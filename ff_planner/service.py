@@ -156,6 +156,9 @@ class PlanningService:
         self._run_lock = threading.Lock()
         self._running: _StopToken | None = None
         self._closed = False
+        self._halvings: dict[tuple[str, int, float], int] = {}
+        """(method, nodes, requested sample period) -> how many halvings of that period the
+        last verified plan's file needed (``_sample_and_verify`` starts there)."""
 
     @classmethod
     def from_urdf(
@@ -563,11 +566,23 @@ class PlanningService:
 
     def _sample_and_verify(self, request: CaptureRequest, outcome: SolveOutcome, tolerances: VerifyTolerances) -> tuple[Samples, Verification]:
         """Sample ``outcome`` and verify it, halving the sample spacing (down to
-        ``MIN_SAMPLE_PERIOD_S``) while a file-replay check of a converged solution fails."""
+        ``MIN_SAMPLE_PERIOD_S``) while a file-replay check of a converged solution fails.
+
+        The spacing starts as many halvings below the requested period as the last verified
+        plan of the same transcription and requested period needed (``_halvings``): plans of
+        one capture need the same (the S/C case 2.5 ms from 10 ms), and each failed round cost
+        a live plan 0.2-0.4 s before its answer (measured in the node: 10 ms 0.2 s, 5 ms
+        0.4 s, then 2.5 ms verified 0.7 s). It never starts coarser than that, so a file is at
+        most as dense as the last one's; halvings stay powers of two of the request."""
         planner = self._planner
         q0 = np.asarray(planner.problem.configuration(outcome.x0, outcome.p_target).full()).ravel()
         tf = outcome.final.solution.tf
-        period = request.sample_period_s
+        memory = (outcome.final.method, outcome.final.nodes, float(request.sample_period_s))
+        period = float(request.sample_period_s)
+        for _ in range(self._halvings.get(memory, 0)):
+            if period / 2 < MIN_SAMPLE_PERIOD_S:
+                break
+            period /= 2
         while True:
             n = sample_count(tf, period)
             samples = sample_solution(planner.problem, outcome, n)
@@ -596,6 +611,8 @@ class PlanningService:
             failed = {c.name for c in verification.checks if not c.passed}
             motion_fails = get_transcription(outcome.final.method, outcome.final.nodes).integrates and bool(failed - FILE_REPLAY_CHECKS)
             if not outcome.success or not failed & FILE_REPLAY_CHECKS or motion_fails or period / 2 < MIN_SAMPLE_PERIOD_S:
+                if outcome.success and verification.passed:
+                    self._halvings[memory] = round(math.log2(request.sample_period_s / period))
                 return samples, verification
             period /= 2
             while sample_count(tf, period) == n and period / 2 >= MIN_SAMPLE_PERIOD_S:

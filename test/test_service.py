@@ -244,3 +244,24 @@ def test_reconfigure_rebuilds_only_what_is_structural(chaser, request_) -> None:
     svc.close()
     with pytest.raises(ServiceClosed):
         svc.plan(request_)
+
+
+@pytest.mark.slow
+def test_a_second_plan_starts_sampling_where_the_last_file_replayed(chaser, request_) -> None:
+    # The S/C plan's file replays only at 2.5 ms of the requested 10 ms (two failed rounds,
+    # each said in the progress). The next plan of the same transcription and period starts
+    # there: no failed round, the same spacing. A request of another period starts at its own.
+    said: list[str] = []
+    svc = PlanningService(chaser, PlannerSettings(), progress=said.append)
+    first = svc.plan(request_)
+    rounds = [m for m in said if "does not replay at this spacing" in m]
+    assert first.solved and rounds, said  # the premise: the first plan was densified
+    assert first.sample_period_s < request_.sample_period_s
+    said.clear()
+    second = svc.plan(request_)
+    assert second.solved and not [m for m in said if "does not replay at this spacing" in m], said
+    assert second.sample_period_s == pytest.approx(first.sample_period_s, rel=1e-12)
+    assert second.requested_sample_period_s == request_.sample_period_s
+    said.clear()
+    other = svc.plan(dc.replace(request_, sample_period_s=0.008))
+    assert other.solved and [m for m in said if "does not replay at this spacing" in m], said
