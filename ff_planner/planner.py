@@ -324,21 +324,42 @@ class Planner:
         A screening heuristic for the window search (``ff_planner.window.REACH_MISS_M``):
         damped least squares is a local method, so a large miss says the arm cannot put its
         tool there from its start without a detour, not that no capture exists."""
+        best = (math.inf, math.nan)
+        for tf, miss, _rate in self.reach_needs(request, tf_values):
+            if miss < best[0]:
+                best = (miss, tf)
+        return best
+
+    def reach_needs(self, request: CaptureRequest, tf_values: Sequence[float]) -> list[tuple[float, float, float]]:
+        """For each t_f in ``tf_values``, what the reaching guess (``reaching_guess``) needs
+        to put the grasp frame on the grasp point at t_f: (t_f [s], miss [m], rate ratio).
+
+        miss: |p_tool(t_f) - g(t_f)| of its end configuration (the position rows of the grasp
+        equality, x-y for the planar chaser); rate ratio: max_i |phi_i(t_f) - phi_i(0)| /
+        (v_max,i t_f), the joint travel to that configuration over what the joint's rate
+        limit (the request's, else the URDF's) covers in t_f. Above 1 the arm cannot make
+        that travel in t_f even at its limit throughout (with the start's own rates and the
+        limit on torque it needs longer still), so no capture through that configuration at
+        t_f exists. A screening heuristic: damped least squares picks one configuration near
+        the start's; the arm's redundancy may hold another."""
         layout = self.problem.layout
         rows = 2 if layout.planar else 3
+        nb, n_arm = layout.n_base_s, layout.nu
         tau = np.linspace(0.0, 1.0, REACH_CHECK_NODES)
+        v_max = np.asarray(request.limits(self.chaser).v_limit, dtype=float)
+        out: list[tuple[float, float, float]] = []
         with self._lock:
             prep = self.prepare(request)
-            best = (math.inf, math.nan)
+            phi0 = prep.x0[nb : nb + n_arm]
             for tf in tf_values:
                 # one RK4 step per interval: the same mapped function for every t_f (with
                 # 0.1 s steps each t_f built its own, 0.7 MB each: the node's memory grew)
                 X = reaching_states(self.problem, prep.x0, prep.p_target, tau * float(tf), max_step_s=math.inf)
                 eq = np.asarray(self.problem.grasp_equality(X[:, -1], float(tf), prep.p_target).full()).ravel()
-                miss = float(np.linalg.norm(eq[:rows]))
-                if miss < best[0]:
-                    best = (miss, float(tf))
-        return best
+                travel = np.abs(X[nb : nb + n_arm, -1] - phi0)
+                rate = float(np.max(travel / (v_max * float(tf)))) if float(tf) > 0 else math.inf
+                out.append((float(tf), float(np.linalg.norm(eq[:rows])), rate))
+        return out
 
     # -- the pipeline -------------------------------------------------------------------------
     def prepare(self, request: CaptureRequest) -> PreparedRequest:

@@ -43,6 +43,7 @@ from ff_planner.window import (
     LATE_LEAD_GROWTH,
     MAX_REACH_CHECKS,
     MAX_WINDOW_S,
+    RATE_NEED_MAX,
     REACH_MISS_M,
     RETRY_STEP_S,
     ChaserCoast,
@@ -417,11 +418,19 @@ class PlanningService:
             at_start = dataclasses.replace(at_start, tf_guess_s=cand.tf_guess_s(request.tf_min_s, request.tf_max_s))
             # the reach check: can the arm put its tool on the grasp point at all from here?
             checked = time.monotonic()
-            miss, miss_tf = self._planner.reach_miss(at_start, reach_check_tfs(cand, request.tf_min_s, request.tf_max_s))
-            reach_checks.append({"start_offset_s": s, "miss_m": miss, "tf_s": miss_tf, "duration_s": time.monotonic() - checked})
-            if not miss <= REACH_MISS_M:
-                self._say(f"window: the start at {s:.2f} s: the reaching guess misses the grasp point by {miss * 100:.0f} cm (t_f {miss_tf:.2f} s)")
-                verdicts[s] = shadow = "arm short"
+            needs = self._planner.reach_needs(at_start, reach_check_tfs(cand, request.tf_min_s, request.tf_max_s))
+            miss_tf, miss, _ = min(needs, key=lambda n: n[1]) if needs else (math.nan, math.inf, math.inf)
+            near = [n for n in needs if n[1] <= REACH_MISS_M]
+            rate = min((n[2] for n in near), default=math.inf)
+            reach_checks.append(
+                {"start_offset_s": s, "miss_m": miss, "tf_s": miss_tf, "rate_need": rate, "duration_s": time.monotonic() - checked}
+            )
+            if not near or not rate <= RATE_NEED_MAX:
+                why = f"needs {rate:.2f} x the joint rate limits"
+                if not near:
+                    why = f"misses the grasp point by {miss * 100:.0f} cm (t_f {miss_tf:.2f} s)"
+                self._say(f"window: the start at {s:.2f} s: the reaching guess {why}")
+                verdicts[s] = shadow = "arm short" if not near else "arm slow"
                 next_allowed = s + RETRY_STEP_S
                 continue
             late = threading.Event()

@@ -39,8 +39,10 @@ of the attempt before when it converged; an attempt that fails moves the next on
 least ``RETRY_STEP_S``. Before its attempt a start gets the *reach check*
 (``Planner.reach_miss``, ~0.1 s): the arm moved smoothly to the grasp pose, the base's
 reaction included, must bring the tool within ``REACH_MISS_M`` of the grasp point at one of
-a few t_f (``reach_check_tfs``); a start that fails it is "arm short" and the next one
-checked is ``RETRY_STEP_S`` later, without an IPOPT attempt. Where no start passes, the answer names the reason per band of
+a few t_f (``reach_check_tfs``), and its joints must make the travel to that pose within
+their rate limits (``Planner.reach_needs``: at most ``RATE_NEED_MAX`` of the limit on average);
+a start that fails it is "arm short" (or "arm slow") and the next one checked is
+``RETRY_STEP_S`` later, without an IPOPT attempt. Where no start passes, the answer names the reason per band of
 starts (``WindowScreen.bands``).
 """
 
@@ -111,6 +113,13 @@ at every t_f tried is "arm short" and not solved, m. A heuristic, measured (min 
 t_f tried): the bundled cases where captures exist (paper S/C at 8 phases, paper Vega and the
 three 3D scenarios at 3 phases each) 0.0-9.0 cm; a made-up 600 kg box whose starts all
 passed the screen and none solved (4 attempts, 8 step-1 starts) 1.4-3.3 m."""
+RATE_NEED_MAX = 1.0
+"""A t_f of the reach check counts only if the reaching guess's joint travel to its grasp pose
+is at most this fraction of what the rate limits cover in t_f (``Planner.reach_needs``): above
+1 even a joint at its limit throughout cannot make it. Measured on the streaming demo's S/C
+truth (rate limits 15 deg/s): starts up to the phase D solve (t_f 3.8-7.8 s, contact ~D + 3.7 s),
+starts from D + 0.4 s on are infeasible after 5-9 s of IPOPT each; the travel needs 1.02-1.33
+of the limits at every t_f within the reach miss from D + 0.8 s on, and 0.59-0.93 up to D."""
 REACH_CHECK_TF_S = (0.0, -1.5, 1.5, 3.0)
 """The t_f tried by the reach check: the start's t_f guess plus these, clipped to the bounds, s."""
 LATE_LEAD_GROWTH = 2.0
@@ -124,7 +133,7 @@ MAX_REACH_CHECKS = 40
 
 ReasonName = str
 """One of: "ok", "out of reach", "grasp speed", "grasp rate", "arm turned away", "early",
-"past", and (set by the window search) "arm short"."""
+"past", and (set by the window search) "arm short", "arm slow"."""
 
 
 @dataclass(frozen=True)
@@ -217,6 +226,7 @@ class WindowScreen:
             "early": "the grasp point nearest the chaser later than the t_f guess after the start (a later start reaches it)",
             "past": "the grasp point receding, out of the bounds' reach within t_f_min + 2 s of the start",
             "arm short": f"the arm short of the grasp point (its reaching guess misses it by more than {REACH_MISS_M * 100:.0f} cm)",
+            "arm slow": "the arm too slow for the grasp pose (its joints would travel farther than their rate limits allow by the t_f tried)",
         }
         parts = []
         for reason, a, b in self.bands():

@@ -39,6 +39,7 @@ from ff_planner.target import TargetMotion, quat_to_matrix
 from ff_planner.window import (
     CONTACT_STEP_S,
     LATE_LEAD_GROWTH,
+    RATE_NEED_MAX,
     REACH_MISS_M,
     RETRY_STEP_S,
     ChaserCoast,
@@ -555,6 +556,39 @@ def test_reach_check_sees_a_grasp_point_moved_out_of_the_arms_reach(service, d50
     miss, _tf = service._planner.reach_miss(moved, reach_check_tfs(cand, d50.tf_min_s, d50.tf_max_s))
     assert miss > REACH_MISS_M
     assert 0.9 <= miss <= 1.6
+
+
+def test_reach_check_rate_need_scales_with_the_rate_limits(service, d50, screen50) -> None:
+    """The paper's start: the reaching guess's joint travel needs 0.16-0.30 of the rate
+    limits (15 deg/s) at the t_f tried (measured; the paper's plan is a slow 7.2 s one); with
+    the limits divided by 8 the same travel needs exactly 8 x that, over RATE_NEED_MAX."""
+    cand = next(c for c in screen50.promising if c.offset_s >= 50.0)
+    at = request_at(d50, cand.offset_s, ChaserCoast(service.chaser, d50).at(cand.offset_s), True)
+    tfs = reach_check_tfs(cand, d50.tf_min_s, d50.tf_max_s)
+    needs = service._planner.reach_needs(at, tfs)
+    assert [n[0] for n in needs] == pytest.approx(tfs)
+    assert all(n[1] <= REACH_MISS_M for n in needs)
+    assert all(0.1 <= n[2] <= 0.4 for n in needs), needs
+    slow = dataclasses.replace(at, v_arm_limit=np.asarray(at.limits(service.chaser).v_limit) / 8.0)
+    slow_needs = service._planner.reach_needs(slow, tfs)
+    np.testing.assert_allclose([n[2] for n in slow_needs], [8.0 * n[2] for n in needs], rtol=1e-9)
+    np.testing.assert_allclose([n[1] for n in slow_needs], [n[1] for n in needs], rtol=1e-9)  # the same guess
+    assert min(n[2] for n in slow_needs) > RATE_NEED_MAX
+
+
+def test_plan_window_answers_an_arm_slow_case_without_solving(service, d50) -> None:
+    """The D = 50 case with joints 8 x slower: its window (starts 50-60 s) passes the screen
+    and the reach miss, but the travel to the grasp pose needs more than the rate limits give
+    at every t_f tried: "arm slow", no IPOPT attempt (without the rate check: attempts)."""
+    slow = dataclasses.replace(d50, v_arm_limit=np.asarray(d50.limits(service.chaser).v_limit) / 8.0)
+    plan = service.plan_window(slow, earliest_start_s=50.0, horizon_s=10.0)
+    assert plan.status is PlanStatus.INFEASIBLE, plan.status_text
+    w = plan.window
+    assert w is not None and w["attempts"] == []
+    checks = w["reach_checks"]
+    assert checks and all(c["miss_m"] <= REACH_MISS_M and c["rate_need"] > RATE_NEED_MAX for c in checks), checks
+    assert "the arm too slow for the grasp pose" in plan.status_text
+    assert "worth solving" not in plan.status_text
 
 
 def test_plan_window_answers_an_arm_short_case_without_solving(service, box_request) -> None:
