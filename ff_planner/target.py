@@ -271,6 +271,7 @@ class TargetMotion:
     _checkpoints: dict[int, tuple[np.ndarray, np.ndarray]] = field(init=False, repr=False, compare=False)
     _recent: dict[float, tuple[np.ndarray, np.ndarray]] = field(init=False, repr=False, compare=False)
     _inertia_inv: np.ndarray = field(init=False, repr=False, compare=False)
+    _steady: bool = field(init=False, repr=False, compare=False)
 
     CHECKPOINT_S = 0.25
     """General tumbling: the state is kept every this many seconds from ``state.t`` as it is
@@ -284,6 +285,9 @@ class TargetMotion:
         object.__setattr__(self, "_checkpoints", {0: (R0, self._wb0)})
         object.__setattr__(self, "_recent", {})
         object.__setattr__(self, "_inertia_inv", np.linalg.inv(np.asarray(self.body.inertia, dtype=float)))
+        Iw = self.body.inertia @ self._wb0
+        n = np.linalg.norm(self._wb0) * np.linalg.norm(Iw)
+        object.__setattr__(self, "_steady", bool(n < 1e-12 or np.linalg.norm(np.cross(self._wb0, Iw)) <= 1e-9 * n))
 
     # -- invariants ---------------------------------------------------------------------------
     @property
@@ -308,10 +312,9 @@ class TargetMotion:
 
     @property
     def is_steady_rotation(self) -> bool:
-        """True if w is along a principal axis (or zero): then w is constant in time."""
-        Iw = self.body.inertia @ self._wb0
-        n = np.linalg.norm(self._wb0) * np.linalg.norm(Iw)
-        return bool(n < 1e-12 or np.linalg.norm(np.cross(self._wb0, Iw)) <= 1e-9 * n)
+        """True if w is along a principal axis (or zero): then w is constant in time (decided
+        once, in ``__post_init__``: queries ask it for every instant)."""
+        return self._steady
 
     @property
     def spin_axis_and_rate(self) -> tuple[np.ndarray, float]:
