@@ -14,6 +14,11 @@ Until the plan starts, the arm follows a known joint motion (held at its measure
 the plan it is executing), and the base moves as momentum conservation dictates: on the rows
 the root joint moves in (``Chaser.momentum_rows``), A_b(q) v_b = h - A_m(q) dphi. ``propagate``
 integrates that with RK4 on the configuration manifold (``pin.integrate``).
+
+A planar chaser whose arm is at rest (its rates zero and held) is one rigid body: its centre
+of mass moves on c(t) = c0 + (P/m) t and it turns at the constant rate w about it, so the
+base's origin is at c(t) + R_z(w t) (p0 - c0) and its yaw theta0 + w t. ``propagate`` takes that
+exact motion then (the RK4 march of 23 s took 0.3 s of a live plan's answer).
 """
 
 from __future__ import annotations
@@ -131,6 +136,8 @@ def propagate(
     if not (math.isfinite(duration_s) and duration_s >= 0):
         raise RequestError(f"propagation time must be finite and >= 0 s, got {duration_s}")
     nqb, nb = chaser.nq_base, chaser.nv_base
+    if arm is None and chaser.planar and not np.any(state.v[nb:]):
+        return _rigid_planar(chaser, state, duration_s)
     if arm is None:
         arm = held_rates(state.q[nqb:], state.v[nb:])
     h = state.momentum(chaser)
@@ -150,6 +157,31 @@ def propagate(
     q_arm, v_arm = arm(duration_s)
     q[nqb:] = q_arm
     return ChaserState(state.stamp_s + duration_s, q, base_velocity_for(chaser, q, v_arm, h))
+
+
+def _rigid_planar(chaser: Chaser, state: ChaserState, duration_s: float) -> ChaserState:
+    """``propagate`` of a planar chaser with its arm at rest: the rigid motion of the module
+    text. Pinocchio gives the centre of mass and its velocity; the base's twist in its local
+    frame, (v_x, v_y, w), follows from the base origin's world velocity v_c + w z x (p - c)."""
+    model = chaser.model
+    data = model.createData()
+    q0, v0 = state.q, state.v
+    c0 = pin.centerOfMass(model, data, q0, v0).copy()
+    vc = data.vcom[0].copy()
+    w = float(v0[2])  # the planar joint's rate about z (local = world for a rotation about z)
+    theta = w * duration_s
+    rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    c = c0[:2] + vc[:2] * duration_s
+    p = c + rot @ (q0[:2] - c0[:2])
+    cos0, sin0 = float(q0[2]), float(q0[3])
+    q = q0.copy()
+    q[:2] = p
+    q[2], q[3] = cos0 * math.cos(theta) - sin0 * math.sin(theta), sin0 * math.cos(theta) + cos0 * math.sin(theta)
+    v_origin = vc[:2] + w * np.array([-(p[1] - c[1]), p[0] - c[0]])
+    cos1, sin1 = float(q[2]), float(q[3])
+    v = v0.copy()
+    v[0], v[1] = cos1 * v_origin[0] + sin1 * v_origin[1], -sin1 * v_origin[0] + cos1 * v_origin[1]  # R(theta)^T v
+    return ChaserState(state.stamp_s + duration_s, q, v)
 
 
 def rewind(chaser: Chaser, state: ChaserState, duration_s: float) -> ChaserState:

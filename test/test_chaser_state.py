@@ -46,6 +46,31 @@ def test_the_base_velocity_for_a_momentum_gives_that_momentum_back(chaser) -> No
     assert np.abs(other[:nb] - s.v[:nb]).max() > 1e-4  # the base takes up the arm's change
 
 
+def test_a_planar_chaser_with_its_arm_at_rest_moves_as_one_rigid_body(chaser) -> None:
+    # the closed form (propagate, arm at rest) against the RK4 march (the same arm motion
+    # given explicitly, 2 ms steps): the same state after 23 s to 1e-9, with and without a
+    # drift of the centre of mass; the momentum is kept (on the rows a planar base moves in). A free flyer is still marched (a
+    # torque-free rigid body tumbles: no closed form): the same bits as the explicit march.
+    s = _random_state(chaser, 5)
+    nb = chaser.nv_base
+    if not chaser.planar:
+        rest = ChaserState.checked(chaser, 0.0, s.q, np.concatenate([s.v[:nb], np.zeros(chaser.model.nv - nb)]))
+        marched = propagate(chaser, rest, 3.0, arm=held_rates(rest.q[chaser.nq_base :], rest.v[nb:]))
+        np.testing.assert_array_equal(propagate(chaser, rest, 3.0).q, marched.q)
+        return
+    for drift in (np.zeros(nb), np.array([0.01, -0.02, 0.0])):
+        v = np.concatenate([s.v[:nb] + drift, np.zeros(chaser.model.nv - nb)])
+        rest = ChaserState.checked(chaser, 0.0, s.q, v)
+        closed = propagate(chaser, rest, 23.0)
+        marched = propagate(chaser, rest, 23.0, arm=held_rates(rest.q[chaser.nq_base :], rest.v[nb:]), max_step_s=0.002)
+        np.testing.assert_allclose(closed.q, marched.q, atol=1e-9)
+        np.testing.assert_allclose(closed.v, marched.v, atol=1e-9)
+        rows = chaser.momentum_rows  # P_x, P_y, L_z: the planar joint holds the others
+        np.testing.assert_allclose(closed.momentum(chaser)[rows], rest.momentum(chaser)[rows], atol=1e-9)
+        assert closed.stamp_s == 23.0
+        assert np.abs(closed.q[:2] - rest.q[:2]).max() > 1e-3  # it did move
+
+
 def test_propagation_keeps_the_momentum_and_moves_the_arm_as_told(chaser) -> None:
     s = _random_state(chaser, 11)
     later = propagate(chaser, s, 0.73)
