@@ -57,6 +57,10 @@ __all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "
 MIN_SAMPLE_PERIOD_S = 0.001
 """The service halves a plan's sample spacing no further than this (``PlanningService.plan``),
 s: from the default 10 ms, the finest is 1.25 ms."""
+MAX_REPLAY_HALVINGS = 3
+"""At most this many halvings of the sample spacing per densification round (``replay_halvings``)."""
+REPLAY_SAFETY = 1.5
+"""``replay_halvings`` aims at 1 / this of each failed file-replay check's bound."""
 FILE_REPLAY_CHECKS = frozenset(
     {
         "file replay position",
@@ -623,7 +627,10 @@ class PlanningService:
                 if outcome.success and verification.passed:
                     self._halvings[memory] = round(math.log2(request.sample_period_s / period))
                 return samples, verification
-            period /= 2
+            for _ in range(replay_halvings(verification, failed & FILE_REPLAY_CHECKS)):
+                if period / 2 < MIN_SAMPLE_PERIOD_S:
+                    break
+                period /= 2
             while sample_count(tf, period) == n and period / 2 >= MIN_SAMPLE_PERIOD_S:
                 period /= 2  # a short plan's MIN_SAMPLES are closer than the period: halve on
             replay = ", ".join(sorted(failed & FILE_REPLAY_CHECKS))
@@ -654,6 +661,37 @@ class PlanningService:
         """Cancel the running plan and refuse every later one (shutdown)."""
         self._closed = True
         self.cancel()
+
+
+def replay_halvings(verification: Verification, failed: set[str]) -> int:
+    """How many halvings of the sample spacing the failed file-replay checks ``failed`` call
+    for, 1 to ``MAX_REPLAY_HALVINGS``: the file replay's deviation from the solution shrinks
+    as h^2 with the spacing h (linear torques; measured 4-10x per halving on the S/C case), so
+    a check over its bound by a ratio r needs log_4(``REPLAY_SAFETY`` r) halvings. The ratio is
+    value / tolerance for the distances; for a limit check along the file replay, its excess
+    over the solution's own re-simulated margin to the limit (the NLP keeps 0.5 % inside:
+    the replay may use that much), (replay - solution) / (tolerance - solution).
+
+    Measured on a short (t_f 3.9 s) plan at the joint rate limit, from 10 ms: path 6.9 mm of
+    1 mm, rate excess 2.5 % over a 0.4 % margin: 2 halvings (was two rounds, 10 and 5 ms,
+    before the 2.5 ms one that verified)."""
+    ratios = []
+    for name in failed:
+        c = verification.check(name)
+        if name.endswith(" (file replay)") and "limit" in name:
+            try:
+                own = verification.check(name.replace(" (file replay)", " (re-simulated)"))
+            except KeyError:
+                ratios.append(4.0)
+                continue
+            margin = c.tolerance - own.value
+            ratios.append((c.value - own.value) / margin if margin > 0 else 4.0)
+        else:
+            ratios.append(c.value / c.tolerance if c.tolerance > 0 else 4.0)
+    worst = max(ratios, default=4.0)
+    if not (math.isfinite(worst) and worst > 1.0):
+        return 1
+    return int(min(MAX_REPLAY_HALVINGS, max(1, math.ceil(math.log(REPLAY_SAFETY * worst, 4)))))
 
 
 class _StopToken:

@@ -265,3 +265,28 @@ def test_a_second_plan_starts_sampling_where_the_last_file_replayed(chaser, requ
     said.clear()
     other = svc.plan(dc.replace(request_, sample_period_s=0.008))
     assert other.solved and [m for m in said if "does not replay at this spacing" in m], said
+
+
+def test_replay_halvings_jump_to_the_spacing_the_failed_checks_call_for() -> None:
+    # the file replay's deviation shrinks as h^2: a check r times over its bound needs
+    # log_4(1.5 r) halvings (1 to 3); a limit check counts its excess over the solution's own
+    # margin to the limit (measured numbers of a short S/C plan at 10 ms: 2 halvings)
+    from ff_planner.service import MAX_REPLAY_HALVINGS, replay_halvings
+    from ff_planner.verify import Check, Verification
+
+    def v(*checks: tuple[str, float, float]) -> Verification:
+        return Verification(passed=False, checks=[Check(n, x, tol, "", x <= tol) for n, x, tol in checks])
+
+    path = "file replay path"
+    assert replay_halvings(v((path, 0.0069, 0.001)), {path}) == 2
+    assert replay_halvings(v((path, 0.0012, 0.001)), {path}) == 1
+    assert replay_halvings(v((path, 0.0026, 0.001)), {path}) == 1  # 1.5 x 2.6 = 3.9 <= 4: one halving, 0.65 of the bound
+    assert replay_halvings(v((path, 0.0028, 0.001)), {path}) == 2  # 4.2 > 4
+    assert replay_halvings(v((path, 1.0, 0.001)), {path}) == MAX_REPLAY_HALVINGS
+    rate = "joint rate limit (file replay)"
+    inside = ("joint rate limit (re-simulated)", -0.004, 1e-6)
+    assert replay_halvings(v((rate, 0.0253, 1e-6), inside), {rate}) == 2
+    assert replay_halvings(v((rate, 0.0005, 1e-6), inside), {rate}) == 1
+    assert replay_halvings(v((rate, 0.0253, 1e-6)), {rate}) == 2  # no re-simulated check: one more than halving once
+    # the worst failed check decides
+    assert replay_halvings(v((path, 0.0012, 0.001), (rate, 0.0253, 1e-6), inside), {path, rate}) == 2
