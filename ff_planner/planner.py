@@ -28,6 +28,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -48,10 +49,12 @@ from ff_planner.target import TargetMotion
 from ff_planner.transcription import get_transcription
 from ff_planner.transcription.rk4_shooting import SUBSTEPS as SHOOTING_SUBSTEPS
 
-__all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_guess", "STEP1_BUDGET"]
+__all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_guess", "STEP1_BUDGET", "StateGuessKind"]
 
 LIMIT_BACKOFF = 0.005
 """The NLP imposes joint position, rate and torque limits this fraction inside the true ones."""
+StateGuessKind = Literal["coasting", "reaching"]
+"""Step 1's state guesses (``Planner.coasting_guess``, ``Planner.reaching_guess``)."""
 STEP1_BUDGET = "Step1_Budget_Exhausted"
 """The status of a step-1 start stopped by its iteration budget (``Planner.solve``)."""
 REACH_CHECK_NODES = 41
@@ -405,6 +408,7 @@ class Planner:
         progress: ProgressClock | None = None,
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
+        step1_first_guess: StateGuessKind | None = None,
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -428,7 +432,12 @@ class Planner:
                 infeasibility took 190-700 iterations, 2-20 s, per start on the paper's S/C
                 target at far phases; starts that solve took 20-60). Counted in iterations,
                 not seconds: a loaded machine must not change the answer.
+            step1_first_guess: the state guess of step 1's first start, "coasting" or
+                "reaching" (default: the chaser's own, the module text); the other one is
+                the second start.
         """
+        if step1_first_guess not in (None, "coasting", "reaching"):
+            raise RequestError(f"step1_first_guess must be 'coasting' or 'reaching', got {step1_first_guess!r}")
         if max_starts is not None and max_starts < 1:
             raise RequestError(f"max_starts must be >= 1, got {max_starts}")
         with self._lock:
@@ -442,6 +451,7 @@ class Planner:
                 progress or ProgressClock(None),
                 max_starts,
                 step1_max_iter,
+                step1_first_guess,
             )
 
     def _solve(
@@ -455,6 +465,7 @@ class Planner:
         progress: ProgressClock,
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
+        step1_first_guess: StateGuessKind | None = None,
     ) -> SolveOutcome:
         settings = self.settings
         key2 = settings.step2_key if step2_nodes is None else settings.step2_key._replace(nodes=step2_nodes)
@@ -518,7 +529,9 @@ class Planner:
                 first = default_tf_guess(request.tf_min_s, request.tf_max_s)
             guesses = list(dict.fromkeys(float(np.clip(g, request.tf_min_s, request.tf_max_s)) for g in (first, *MULTI_START_TF_S)))
             # the first t_f from both state guesses (the chaser's own first), then the others
-            kinds = ("coasting", "reaching") if layout.planar else ("reaching", "coasting")
+            kinds: tuple[StateGuessKind, StateGuessKind] = ("coasting", "reaching") if layout.planar else ("reaching", "coasting")
+            if step1_first_guess is not None and step1_first_guess != kinds[0]:
+                kinds = (kinds[1], kinds[0])
             starts = [(guesses[0], kinds[0]), (guesses[0], kinds[1])] + [(g, kinds[0]) for g in guesses[1:]]
             starts = starts[:max_starts]
             for n, (tf0, kind) in enumerate(starts, start=1):

@@ -30,7 +30,7 @@ from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
 from ff_planner.ocp.nlp_cache import NLPCache
 from ff_planner.plan import Plan
-from ff_planner.planner import Planner, SolveOutcome, Trajectory, default_tf_guess
+from ff_planner.planner import Planner, SolveOutcome, StateGuessKind, Trajectory, default_tf_guess
 from ff_planner.prechecks import check_plane, infeasibility, plane_projection
 from ff_planner.progress import ProgressClock, ProgressSink
 from ff_planner.request import CaptureRequest
@@ -102,6 +102,14 @@ STEP1_MAX_ITER = 150
 """IPOPT iterations of one step-1 start of a window attempt: step 1 of a start that solves
 took 20-60 on the paper's S/C target (20 nodes, about 10 ms each); proving a far phase
 infeasible took IPOPT 190-700."""
+WINDOW_STEP1_FIRST_GUESS: StateGuessKind = "reaching"
+"""A window attempt's step 1 starts from the reaching guess, the coasting one second (a plan
+outside a window search starts from the chaser's own, ``ff_planner.planner``). Measured with
+the planar chaser, 20 step-1 nodes, at most 150 iterations per start: on the streaming demo's
+S/C truth, 21 starts of its window (t_f 3.8-7.8 s) took median 43 / max 136 iterations from
+reaching first, 64 / 235 from coasting first (six coasting starts stalled at the budget; the
+node then missed the window); on the perturbed paper family (``tools/window_study.py``), 23
+starts at and after the found ones, 23 / 43 against 20 / 48; every start solved either way."""
 FINISH_MARGIN_S = 0.8
 """A live plan's solve is stopped this long before its start: sampling, verification and
 sending take about this (``plan_window``), s."""
@@ -256,6 +264,7 @@ class PlanningService:
         max_refined_nodes: int = MAX_REFINED_NODES,
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
+        step1_first_guess: StateGuessKind | None = None,
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -274,6 +283,7 @@ class PlanningService:
                 settings' nodes: a solution that does not verify is answered as it is).
             max_starts: bounds step 1's multi-start (``Planner.solve``).
             step1_max_iter: IPOPT iterations of each step-1 start (``Planner.solve``).
+            step1_first_guess: step 1's first state guess (``Planner.solve``).
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -320,7 +330,17 @@ class PlanningService:
                     token.set()
             try:
                 return self._solve_and_verify(
-                    request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes, max_starts, step1_max_iter
+                    request,
+                    name,
+                    time_limit_s,
+                    guess,
+                    tolerances or self.tolerances,
+                    token,
+                    clock,
+                    max_refined_nodes,
+                    max_starts,
+                    step1_max_iter,
+                    step1_first_guess,
                 )
             finally:
                 with self._run_lock:
@@ -460,6 +480,7 @@ class PlanningService:
                 max_refined_nodes=max_refined_nodes,
                 max_starts=WINDOW_STEP1_STARTS,
                 step1_max_iter=STEP1_MAX_ITER,
+                step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
             )
             if clock is not None and plan.solved and now() > s - finish_s / 2:
                 late.set()  # solved, but too near its start to be sent in time
@@ -536,6 +557,7 @@ class PlanningService:
         max_refined_nodes: int = MAX_REFINED_NODES,
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
+        step1_first_guess: StateGuessKind | None = None,
     ) -> Plan:
         planner = self._planner
         start = time.monotonic()
@@ -544,8 +566,15 @@ class PlanningService:
         while True:
             left = None if time_limit_s is None else max(0.0, time_limit_s - (time.monotonic() - start))
             outcome = planner.solve(
-                request, time_limit_s=left, warm_start=guess, should_stop=token.is_set, step2_nodes=nodes, progress=clock, max_starts=max_starts,
+                request,
+                time_limit_s=left,
+                warm_start=guess,
+                should_stop=token.is_set,
+                step2_nodes=nodes,
+                progress=clock,
+                max_starts=max_starts,
                 step1_max_iter=step1_max_iter,
+                step1_first_guess=step1_first_guess,
             )
             if token.is_set():
                 # cancelled: answer at once, without sampling or verifying what was stopped

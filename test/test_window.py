@@ -770,3 +770,30 @@ def test_cli_window_refuses_a_state_at_contact(tmp_path: Path, capsys) -> None:
     assert rc == 2
     assert "state_time" in capsys.readouterr().err
     assert not (tmp_path / "p.json").exists()
+
+
+def test_a_window_attempts_step_1_starts_from_the_reaching_guess(service, d50, screen50) -> None:
+    """WINDOW_STEP1_FIRST_GUESS: a window attempt's first step-1 start is the reaching guess;
+    a plan of the same start outside a window search starts from the planar chaser's own
+    (coasting); any other name is refused."""
+    from ff_planner.errors import RequestError
+
+    said: list[str] = []
+    planner = service._planner
+    before = planner.progress
+    planner.progress = said.append
+    try:
+        plan = service.plan_window(d50, earliest_start_s=50.0, horizon_s=2.0)
+        assert plan.solved, plan.status_text
+        window_first = next(m for m in said if m.startswith("step 1 ("))
+        said.clear()
+        cand = next(c for c in screen50.promising if c.offset_s >= 50.0)
+        at = request_at(d50, cand.offset_s, ChaserCoast(service.chaser, d50).at(cand.offset_s), True)
+        assert service.plan(at).solved
+        plain_first = next(m for m in said if m.startswith("step 1 ("))
+    finally:
+        planner.progress = before
+    assert window_first.endswith("reaching): min_torque, trapezoidal, 20 nodes ..."), window_first
+    assert plain_first.endswith("coasting): min_torque, trapezoidal, 20 nodes ..."), plain_first
+    with pytest.raises(RequestError, match="step1_first_guess"):
+        planner.solve(at, step1_first_guess="straight")  # type: ignore[arg-type]
