@@ -15,7 +15,7 @@ import json
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -24,9 +24,6 @@ from ff_planner.fuel import DeltaV
 from ff_planner.status import PlanStatus
 from ff_planner.target import TargetBody, TargetMotion, TargetState
 from ff_planner.verify import Verification
-
-if TYPE_CHECKING:
-    from ff_planner.planner import SolverPoint
 
 __all__ = [
     "SCHEMA",
@@ -359,10 +356,6 @@ class Plan:
     window: dict[str, Any] | None = None
     """The window search that found (or did not find) this plan: earliest start, horizon,
     the screened bands and the attempts (``ff_planner.window``); None when none ran."""
-    solver_point: SolverPoint | None = field(default=None, repr=False, compare=False)
-    """The solver's own solution of its last step (node values and IPOPT's multipliers), in
-    memory only (not in the plan file): a warm start from this plan of the same start re-enters
-    IPOPT there (``ff_planner.planner.SolverPoint``)."""
 
     @property
     def solved(self) -> bool:
@@ -465,7 +458,6 @@ class Plan:
         if data.get("schema") != SCHEMA:
             raise FFPlannerError(f"{source}: schema is {data.get('schema')!r}, expected {SCHEMA!r}")
         try:
-            series: dict[str, Any] = {k: np.asarray(data[k], dtype=float) for k in _SERIES}
             return cls(
                 status=PlanStatus(data["status"]),
                 status_text=str(data.get("status_text", "")),
@@ -474,7 +466,7 @@ class Plan:
                 root_joint=str(data["root_joint"]),
                 grasp_frame=str(data["grasp_frame"]),
                 joint_names=list(data["joint_names"]),
-                **series,
+                **{k: np.asarray(data[k], dtype=float) for k in _SERIES},
                 target=_target_from_dict(data["target"]),
                 momentum=MomentumHistory.from_dict(data["momentum"]),
                 final_errors=FinalErrors.from_dict(data["final_errors"]),

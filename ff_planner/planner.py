@@ -49,15 +49,10 @@ from ff_planner.target import TargetMotion
 from ff_planner.transcription import get_transcription
 from ff_planner.transcription.rk4_shooting import SUBSTEPS as SHOOTING_SUBSTEPS
 
-__all__ = ["StepResult", "SolveOutcome", "SolverPoint", "Trajectory", "Planner", "default_tf_guess", "STEP1_BUDGET", "StateGuessKind"]
+__all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_guess", "STEP1_BUDGET", "StateGuessKind"]
 
 LIMIT_BACKOFF = 0.005
 """The NLP imposes joint position, rate and torque limits this fraction inside the true ones."""
-WARM_POINT_X0_TOL = 1e-2
-"""A warm start uses its solver point (``SolverPoint``: primal and dual) only if the point's
-initial state is within this of the request's (max-norm over the OCP state: m, rad, rad/s):
-the same start, re-planned on a newer estimate. A shifted start (a tracking join) is
-interpolated from the samples, primal only."""
 StateGuessKind = Literal["coasting", "reaching"]
 """Step 1's state guesses (``Planner.coasting_guess``, ``Planner.reaching_guess``)."""
 STEP1_BUDGET = "Step1_Budget_Exhausted"
@@ -103,38 +98,13 @@ class StepResult:
 
 
 @dataclass(frozen=True)
-class SolverPoint:
-    """An NLP's solution as its solver left it: the key of the NLP, its node values (X, U,
-    t_f) and IPOPT's multipliers (lam_x of the variables' bounds, lam_g of the rows). In
-    memory only (a plan file does not carry it): a warm start of the same NLP from it starts
-    IPOPT at that primal-dual point (``Planner.solve``)."""
-
-    key: NLPKey
-    X: np.ndarray
-    U: np.ndarray
-    tf: float
-    lam_x: np.ndarray
-    lam_g: np.ndarray
-
-    @classmethod
-    def of(cls, step: StepResult) -> SolverPoint | None:
-        """The point of a converged step with multipliers (None otherwise)."""
-        sol = step.solution
-        if not sol.success or sol.lam_x is None or sol.lam_g is None:
-            return None
-        return cls(step.key, np.asarray(sol.X), np.asarray(sol.U), float(sol.tf), sol.lam_x, sol.lam_g)
-
-
-@dataclass(frozen=True)
 class Trajectory:
     """A state/torque history to start a solve from: times ``t`` (s, from 0, increasing),
-    states ``X`` (nx x K, the OCP's x = (s, dphi)) and torques ``U`` (nu x K); ``point``: the
-    solver's own point it came from, if known (``SolverPoint``)."""
+    states ``X`` (nx x K, the OCP's x = (s, dphi)) and torques ``U`` (nu x K)."""
 
     t: np.ndarray
     X: np.ndarray
     U: np.ndarray
-    point: SolverPoint | None = None
 
     def at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(X, U) linearly interpolated at ``times`` (clipped to the span)."""
@@ -522,7 +492,6 @@ class Planner:
             label: str,
             max_iter: int | None = None,
             budget_status: str = STEP1_BUDGET,
-            duals: tuple[np.ndarray, np.ndarray] | None = None,
         ) -> StepResult:
             self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
             progress.stage(label.split(" (t_f")[0])
@@ -535,10 +504,7 @@ class Planner:
             def step_stop() -> bool:
                 return stop() or (max_iter is not None and count[0] >= max_iter)
 
-            if duals is not None and isinstance(nlp, TranscribedNLP):
-                sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration, duals=duals)
-            else:
-                sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration)
+            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration)
             if max_iter is not None and sol.status == STOPPED and not stop():
                 sol = dataclasses.replace(sol, status=budget_status)
             self._say(f"  {sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
@@ -547,20 +513,12 @@ class Planner:
         step1: StepResult | None = None
         step2: StepResult | None = None
         if warm_start is not None:
-            point = warm_start.point
-            duals: tuple[np.ndarray, np.ndarray] | None = None
-            if point is not None and point.key == key2 and float(np.max(np.abs(point.X[:, 0] - x0))) <= WARM_POINT_X0_TOL:
-                # the solver's own point of this NLP for (nearly) this start: primal and dual
-                tf0 = float(np.clip(point.tf, request.tf_min_s, request.tf_max_s))
-                X0, U0, duals = point.X, point.U, (point.lam_x, point.lam_g)
-            else:
-                tf0 = float(np.clip(warm_start.t[-1], request.tf_min_s, request.tf_max_s))
-                X0, U0 = warm_start.at(nlp2.transcription.tau * tf0)
+            tf0 = float(np.clip(warm_start.t[-1], request.tf_min_s, request.tf_max_s))
+            X0, U0 = warm_start.at(nlp2.transcription.tau * tf0)
             # a shooting warm start that has not converged in a few full SQP steps will not: the
             # cold pipeline is then cheaper (0.6-1.4 s) than the line search (measured 10 s)
             budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else None
-            label = "step 2 (warm start, primal-dual)" if duals is not None else "step 2 (warm start)"
-            step2 = run(nlp2, key2, X0, U0, tf0, label, budget, WARM_BUDGET, duals)
+            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET)
             if not step2.solution.success and not stop():
                 self._say("  the warm start did not converge: solving cold")
                 step2 = None

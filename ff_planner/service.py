@@ -30,7 +30,7 @@ from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
 from ff_planner.ocp.nlp_cache import NLPCache
 from ff_planner.plan import Plan
-from ff_planner.planner import Planner, SolveOutcome, SolverPoint, StateGuessKind, Trajectory, default_tf_guess
+from ff_planner.planner import Planner, SolveOutcome, StateGuessKind, Trajectory, default_tf_guess
 from ff_planner.prechecks import check_plane, infeasibility, plane_projection
 from ff_planner.progress import ProgressClock, ProgressSink
 from ff_planner.request import CaptureRequest
@@ -589,7 +589,6 @@ class PlanningService:
             if token.is_set():
                 return self._cancelled(request, name, outcome)
             plan = assemble_plan(planner.problem, outcome, samples, verification, name, requested_sample_period_s=request.sample_period_s)
-            plan = dataclasses.replace(plan, solver_point=SolverPoint.of(outcome.final))
             failed = {c.name for c in verification.checks if not c.passed}
             refine = outcome.success and failed & SOLUTION_CHECKS and nodes < max_refined_nodes
             out_of_time = time_limit_s is not None and time.monotonic() - start >= time_limit_s
@@ -678,7 +677,7 @@ class PlanningService:
         layout = self._planner.problem.layout
         ref = layout.reference_of(request.q0)
         X = layout.x_of_samples(plan.base_position, plan.base_orientation, plan.q_arm, plan.v_arm, ref)
-        return Trajectory(np.asarray(plan.t, dtype=float), X, np.asarray(plan.tau, dtype=float).T, point=plan.solver_point)
+        return Trajectory(np.asarray(plan.t, dtype=float), X, np.asarray(plan.tau, dtype=float).T)
 
     def cancel(self) -> None:
         """Stop the running plan at its next solver iteration (its status: ``cancelled``);

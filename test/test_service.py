@@ -290,22 +290,3 @@ def test_replay_halvings_jump_to_the_spacing_the_failed_checks_call_for() -> Non
     assert replay_halvings(v((rate, 0.0253, 1e-6)), {rate}) == 2  # no re-simulated check: one more than halving once
     # the worst failed check decides
     assert replay_halvings(v((path, 0.0012, 0.001), (rate, 0.0253, 1e-6), inside), {path, rate}) == 2
-
-
-@pytest.mark.slow
-def test_a_warm_start_from_a_plan_in_memory_reenters_ipopt_at_its_primal_dual_point(service, cold_plan, request_, tmp_path: Path) -> None:
-    # the same request again: from the plan in memory (its solver point: node values and
-    # IPOPT's multipliers) step 2 takes a handful of iterations (measured 4); from the same
-    # plan read back from its file (samples only, no multipliers) it starts from the samples
-    # interpolated onto the nodes, primal only (measured 17). Both reach the same optimum.
-    assert cold_plan.solver_point is not None and cold_plan.solver_point.key.nodes == cold_plan.solve.nodes
-    warm = service.plan(request_, warm_start=cold_plan)
-    assert warm.solved and warm.solve.warm_started
-    assert warm.solve.step2_iterations <= 8, warm.solve.step2_iterations
-    loaded = Plan.load(cold_plan.save(tmp_path / "plan.json"))
-    assert loaded.solver_point is None
-    assert "lam_x" not in (tmp_path / "plan.json").read_text()
-    primal = service.plan(request_, warm_start=loaded)
-    assert primal.solved and primal.solve.warm_started
-    assert primal.solve.step2_iterations >= warm.solve.step2_iterations + 5, (primal.solve.step2_iterations, warm.solve.step2_iterations)
-    assert warm.tf == pytest.approx(cold_plan.tf, abs=1e-3) and primal.tf == pytest.approx(cold_plan.tf, abs=1e-3)

@@ -99,19 +99,16 @@ def solve_once(
     params: np.ndarray,
     should_stop: Callable[[], bool] | None,
     on_iteration: Callable[[float], None] | None,
-    duals: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any], float]:
     """One call of an ``nlpsol`` from w0 (clipped to its bounds ``arrays`` = (lbw, ubw, lbg,
-    ubg)) with ``stop_check`` wired to ``should_stop`` / ``on_iteration`` for its duration,
-    and ``duals`` = (lam_x0, lam_g0) as its multipliers' start if given: (result, stats, wall
-    seconds)."""
+    ubg)) with ``stop_check`` wired to ``should_stop`` / ``on_iteration`` for its duration:
+    (result, stats, wall seconds)."""
     lbw, ubw, lbg, ubg = arrays
     stop_check.should_stop = should_stop
     stop_check.on_iteration = on_iteration
-    extra = {} if duals is None else {"lam_x0": duals[0], "lam_g0": duals[1]}
     t0 = time.perf_counter()
     try:
-        res = solver(x0=np.clip(w0, lbw, ubw), lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params, **extra)
+        res = solver(x0=np.clip(w0, lbw, ubw), lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
     finally:
         stop_check.should_stop = None
         stop_check.on_iteration = None
@@ -154,27 +151,6 @@ class NLPSolution:
     constraint_violation: float
     violations: tuple[str, ...] = ()
     """On failure: the most violated constraints, named with node and amount."""
-    lam_x: np.ndarray | None = None
-    """IPOPT's multipliers of the decision variables' bounds at the end (for a warm start)."""
-    lam_g: np.ndarray | None = None
-    """... and of the constraint rows."""
-
-
-WARM_IPOPT_OPTIONS: dict[str, Any] = {
-    "ipopt.warm_start_init_point": "yes",
-    "ipopt.mu_init": 1e-4,
-    "ipopt.warm_start_bound_push": 1e-6,
-    "ipopt.warm_start_bound_frac": 1e-6,
-    "ipopt.warm_start_slack_bound_push": 1e-6,
-    "ipopt.warm_start_slack_bound_frac": 1e-6,
-    "ipopt.warm_start_mult_bound_push": 1e-6,
-}
-"""IPOPT's options for a start from an earlier primal-dual point (``TranscribedNLP.solve``
-with ``duals``): the point is kept nearly as it is (pushed 1e-6 into the bounds' interior,
-not 1e-2) and the barrier starts at 1e-4, not 0.1. Measured on the paper's S/C case (step 2,
-Chebyshev 30): the same request again 17 IPOPT iterations from its primal solution alone, 4
-from primal and dual (3 with 1e-5 / 1e-8, but then 22 where the target spins 2 % faster,
-against 20 here and 31 from the primal alone; 1e-2 / 1e-4: 7 and 39)."""
 
 
 class TranscribedNLP:
@@ -310,9 +286,6 @@ class TranscribedNLP:
                 if stored is not None:
                     self.source = "built+stored"
         self.build_s = time.perf_counter() - t0
-        self._opts = {k: v for k, v in opts.items() if k != "hess_lag"}
-        self._dims = (w.numel(), params.numel())
-        self._warm: ca.Function | None = None
         arm = problem.chaser.arm_joint_names
         base = ["base x", "base y", "base yaw"] if layout.planar else [f"base xi_{c}" for c in ("x", "y", "z", "rx", "ry", "rz")]
         self._joint_names = arm
@@ -332,16 +305,6 @@ class TranscribedNLP:
             hess_lag=functions["nlp_hess_l"],
         )
         return ca.nlpsol(name, "ipopt", oracle, opts)
-
-    def _warm_solver(self) -> ca.Function:
-        """IPOPT on the same functions as ``solver``, set up to start from a previous
-        solution's primal and dual point (``WARM_IPOPT_OPTIONS``); built on first use from
-        the solver's own functions (nothing is differentiated), then kept."""
-        if self._warm is None:
-            functions = {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}
-            opts = {**self._opts, **WARM_IPOPT_OPTIONS}
-            self._warm = self._solver_from(f"{self.solver.name()}_warm", functions, self._dims[0], self._dims[1], opts)
-        return self._warm
 
     def _hessian_without_clearance(self, nlp: ca.Function, every_row: bool = False) -> ca.Function:
         """IPOPT's Hessian of the Lagrangian, lam_f grad^2 f + sum_i lam_g,i grad^2 g_i, with
@@ -428,23 +391,16 @@ class TranscribedNLP:
         *,
         should_stop: Callable[[], bool] | None = None,
         on_iteration: Callable[[float], None] | None = None,
-        duals: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> NLPSolution:
         """Solve from the guess (X0, U0, tf0); ``should_stop()``, asked at every iteration,
         stops IPOPT with status ``STOPPED`` when true; ``on_iteration(f)`` is told each
-        iteration's objective (an observer that raises is dropped, the solve goes on). With
-        ``duals`` (lam_x, lam_g of an earlier solution of this NLP) IPOPT starts from that
-        primal-dual point (``_warm_solver``). Not re-entrant: one solve at a time."""
+        iteration's objective (an observer that raises is dropped, the solve goes on). Not
+        re-entrant: one solve at a time."""
         arrays = self._bounds(bounds)
         lbg, ubg = arrays[2], arrays[3]
         params = np.concatenate([p_target, kappa, [margin]])
         w0 = self.decision_vector(X0, U0, tf0)
-        solver = self.solver
-        if duals is not None:
-            if duals[0].shape != w0.shape or duals[1].shape != lbg.shape:
-                raise ValueError(f"duals of shapes {duals[0].shape}, {duals[1].shape} for an NLP of {w0.shape[0]} variables, {lbg.shape[0]} rows")
-            solver = self._warm_solver()
-        res, stats, solve_s = solve_once(solver, self._stop_check, w0, arrays, params, should_stop, on_iteration, duals)
+        res, stats, solve_s = solve_once(self.solver, self._stop_check, w0, arrays, params, should_stop, on_iteration)
         w = res["x"].full().ravel()
         nX = self.nx * self.N
         X = w[:nX].reshape((self.nx, self.N), order="F")
@@ -462,8 +418,6 @@ class TranscribedNLP:
             solve_s=solve_s,
             objective=float(res["f"]),
             constraint_violation=viol,
-            lam_x=np.asarray(res["lam_x"]).ravel(),
-            lam_g=np.asarray(res["lam_g"]).ravel(),
             violations=() if success else tuple(self.most_violated(g, lbg, ubg)),
         )
 
