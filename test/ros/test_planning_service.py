@@ -499,6 +499,10 @@ def test_an_estimate_is_planned_warm_from_the_last_solved_plan(h: Harness) -> No
 
     (res,) = h.set_params(min_replan_period_s=0.0)
     assert res.successful
+    # an earlier test's window may still wait: an estimate would then re-plan it, and one
+    # that is ~2 s from its start is answered late (measured in a fresh clone: 2.05 and 2.49 s
+    # ahead, 28-32 warm iterations, stopped), which is the node's rule, not this test's case
+    h.node._executing = None
     try:
         for spin_deg_s, warm in ((-5.0, None), (-5.1, "True")):
             n, k = len(h.trajectories), len(warm_flags())
