@@ -138,6 +138,17 @@ def test_good_estimates_among_garbage_keep_the_node_up_planning_and_finite() -> 
             assert proc.poll() is None, proc.stdout.read() if proc.stdout else ""
             time.sleep(0.1)
         assert idle.is_set(), "the node did not become idle"
+        # the node's first answer, and the files it writes after it, first: the plot imports
+        # matplotlib and sets up its figure, a one-time step of tens of MB that lands inside
+        # the stream otherwise (fresh-clone CI: floors 639 -> 728 MB, flat from there on)
+        estimates.publish(_good(node))
+        deadline = time.monotonic() + 120
+        while not out["traj"] and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert out["traj"], "no trajectory for the first good estimate"
+        time.sleep(5.0)  # plan.json and plan.png are written after the answer (a few seconds)
+        out["traj"].clear()
+        out["result"].clear()
         start = time.monotonic()
         rss: list[tuple[float, float]] = []
         k = 0
