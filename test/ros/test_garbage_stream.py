@@ -57,8 +57,17 @@ def _rss_mb(pid: int) -> float:
     raise AssertionError("no VmRSS")
 
 
+_AT_POSE: list[float] = []
+"""The node-clock time at which the streamed target is in the paper's pose: LEAD_S after the
+first good estimate, the same for every later one (a GNC streams one target, consistently)."""
+
+
 def _good(node: Node) -> Odometry:
-    return paper_sc_odometry(node.get_clock().now().to_msg(), LEAD_S)
+    now = node.get_clock().now()
+    t = now.nanoseconds * 1e-9
+    if not _AT_POSE:
+        _AT_POSE.append(t + LEAD_S)
+    return paper_sc_odometry(now.to_msg(), _AT_POSE[0] - t)
 
 
 def _garbage(node: Node, k: int) -> Odometry:
@@ -147,9 +156,7 @@ def test_good_estimates_among_garbage_keep_the_node_up_planning_and_finite() -> 
             time.sleep(0.1)
         assert out["traj"], "no trajectory for the first good estimate"
         time.sleep(5.0)  # plan.json and plan.png are written after the answer (a few seconds)
-        out["traj"].clear()
-        out["result"].clear()
-        start = time.monotonic()
+        start = time.monotonic()  # (that first plan counts among the solved ones below)
         rss: list[tuple[float, float]] = []
         k = 0
         period = 1.0 / (GOOD_HZ * (1 + GARBAGE_PER_GOOD))
