@@ -620,11 +620,7 @@ class PlanningService:
         q0 = np.asarray(planner.problem.configuration(outcome.x0, outcome.p_target).full()).ravel()
         tf = outcome.final.solution.tf
         memory = (outcome.final.method, outcome.final.nodes, float(request.sample_period_s))
-        period = float(request.sample_period_s)
-        for _ in range(self._halvings.get(memory, 0)):
-            if period / 2 < MIN_SAMPLE_PERIOD_S:
-                break
-            period /= 2
+        period = _halved(float(request.sample_period_s), self._halvings.get(memory, 0))
         while True:
             n = sample_count(tf, period)
             samples = sample_solution(planner.problem, outcome, n)
@@ -656,10 +652,7 @@ class PlanningService:
                 if outcome.success and verification.passed:
                     self._halvings[memory] = round(math.log2(request.sample_period_s / period))
                 return samples, verification
-            for _ in range(replay_halvings(verification, failed & FILE_REPLAY_CHECKS)):
-                if period / 2 < MIN_SAMPLE_PERIOD_S:
-                    break
-                period /= 2
+            period = _halved(period, replay_halvings(verification, failed & FILE_REPLAY_CHECKS))
             while sample_count(tf, period) == n and period / 2 >= MIN_SAMPLE_PERIOD_S:
                 period /= 2  # a short plan's MIN_SAMPLES are closer than the period: halve on
             replay = ", ".join(sorted(failed & FILE_REPLAY_CHECKS))
@@ -690,6 +683,15 @@ class PlanningService:
         """Cancel the running plan and refuse every later one (shutdown)."""
         self._closed = True
         self.cancel()
+
+
+def _halved(period_s: float, times: int) -> float:
+    """``period_s`` halved ``times`` times, but never below ``MIN_SAMPLE_PERIOD_S``, s."""
+    for _ in range(times):
+        if period_s / 2 < MIN_SAMPLE_PERIOD_S:
+            break
+        period_s /= 2
+    return period_s
 
 
 def replay_halvings(verification: Verification, failed: set[str]) -> int:
