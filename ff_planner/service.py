@@ -363,6 +363,7 @@ class PlanningService:
         should_stop: Callable[[], bool] | None = None,
         progress: ProgressSink | None = None,
         max_refined_nodes: int = MAX_REFINED_NODES,
+        stretch: bool = True,
     ) -> Plan:
         """Plan the capture with the earliest start in a window (``ff_planner.window``).
 
@@ -386,6 +387,9 @@ class PlanningService:
             time_limit_s: wall-time limit of the whole search's solves (then ``timeout``).
             max_attempts: at most this many starts are solved.
             warm_start: a previous plan of this capture, to start the first attempt's step 2.
+            stretch: when no promising start verifies, try stretched approaches
+                (``WindowScreen.stretch_starts``: from within the horizon to a pass of the
+                grasp point beyond it; ``window["stretched"]`` says the plan is one).
 
         Returns a solved plan, or (no start verified) the last attempt's plan (``late`` if
         every attempt ran out of time before its start, else ``infeasible``) whose text and
@@ -423,11 +427,17 @@ class PlanningService:
         record["reach_checks"] = reach_checks
         verdicts: dict[float, str] = {}  # starts the search itself ruled out ("arm short")
         shadow: str | None = None  # the verdict on the last start ruled out, for those it skips
-        for cand in screen.promising:
+        # the promising starts in start order, then stretched approaches (the module text of
+        # ff_planner.window): the grasp point's next pass beyond the horizon, reached from within it
+        stretches = screen.stretch_starts(request.tf_max_s) if stretch else []
+        record["stretch_starts"] = [c.offset_s for c in stretches]
+        record["stretched"] = False
+        candidates = [(c, False) for c in screen.promising] + [(c, True) for c in stretches]
+        for cand, stretched in candidates:
             if len(attempts) >= max_attempts or len(reach_checks) >= MAX_REACH_CHECKS or (should_stop is not None and should_stop()):
                 break
             s = cand.offset_s
-            if s < next_allowed:
+            if not stretched and s < next_allowed:
                 if shadow is not None:
                     verdicts[s] = shadow
                 continue
@@ -467,7 +477,8 @@ class PlanningService:
                     return True
                 return False
 
-            self._say(f"window: trying the start at {s:.2f} s (t_f guess {at_start.tf_guess_s:.2f} s)")
+            kind = ", a stretched approach to the grasp point's next pass" if stretched else ""
+            self._say(f"window: trying the start at {s:.2f} s (t_f guess {at_start.tf_guess_s:.2f} s{kind})")
             attempt_begun, attempt_clock = time.monotonic(), now()
             plan = self.plan(
                 at_start,
@@ -492,6 +503,7 @@ class PlanningService:
                     "status": str(status),
                     "text": text,
                     "tf_guess_s": at_start.tf_guess_s,
+                    "stretched": stretched,
                     "duration_s": time.monotonic() - attempt_begun,
                     "clock_begun_s": attempt_clock if clock is not None else None,
                 }
@@ -499,6 +511,7 @@ class PlanningService:
             plan = dataclasses.replace(plan, start_offset_s=s, window=record)
             if plan.solved and not late.is_set():
                 record["screen"] = screen.with_reasons(verdicts).describe()
+                record["stretched"] = stretched
                 self._say(f"window: the start at {s:.2f} s verified (t_f {plan.tf:.2f} s)")
                 return plan
             if plan.status is PlanStatus.CANCELLED and not late.is_set():
@@ -513,7 +526,7 @@ class PlanningService:
             next_allowed = s + RETRY_STEP_S
         screen = screen.with_reasons(verdicts)
         record["screen"] = screen.describe()
-        tried = "; ".join(f"start {a['start_offset_s']:.2f} s: {a['status']}" for a in attempts)
+        tried = "; ".join(f"start {a['start_offset_s']:.2f} s{' (stretched)' if a['stretched'] else ''}: {a['status']}" for a in attempts)
         text = f"no verified capture for starts {first:.1f}-{first + horizon_s:.1f} s: {screen.describe()}" + (
             f"; attempts: {tried}" if tried else ""
         )

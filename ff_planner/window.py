@@ -27,7 +27,10 @@ start, computed once on a grid of contact times (``CONTACT_STEP_S``) over the wh
   A start whose lead exceeds ``max_lead_s`` would spend most of its manoeuvre waiting for
   the grasp point, which a later start reaches with a shorter one: such starts are "early"
   and left to the later ones (a documented choice: the search finds the earliest start
-  whose manoeuvre is not mostly a wait). A start whose aim is less than tf_min after it
+  whose manoeuvre is not mostly a wait), unless those later ones lie beyond the horizon:
+  then the last early starts within it are tried as *stretched* approaches, t_f up to
+  tf_max reaching that later pass (``WindowScreen.stretch_starts``), after the others
+  failed. A start whose aim is less than tf_min after it
   chases a receding grasp point: it is tried (half way to where the grasp point leaves the
   bounds) unless that is less than ``RECEDING_SPAN_S`` beyond tf_min ("past").
 
@@ -80,6 +83,8 @@ __all__ = [
     "REACH_MISS_M",
     "MAX_REACH_CHECKS",
     "LATE_LEAD_GROWTH",
+    "STRETCH_ATTEMPTS",
+    "STRETCH_SPACING_S",
     "reach_check_tfs",
 ]
 
@@ -130,6 +135,10 @@ before its start (the 3 s allowance), each stopped after 2.3 s, the window misse
 one 113 s later."""
 MAX_REACH_CHECKS = 40
 """A window search runs at most this many reach checks (~0.1 s each), then stops."""
+STRETCH_ATTEMPTS = 2
+"""At most this many stretched approaches are tried per window search (``WindowScreen.stretch_starts``)."""
+STRETCH_SPACING_S = 4.0
+"""Two stretched approaches tried are at least this far apart in start, s."""
 
 ReasonName = str
 """One of: "ok", "out of reach", "grasp speed", "grasp rate", "arm turned away", "early",
@@ -198,6 +207,38 @@ class WindowScreen:
     @property
     def promising(self) -> list[StartScreen]:
         return [s for s in self.starts if s.promising]
+
+    def stretch_starts(self, tf_max_s: float, *, count: int = STRETCH_ATTEMPTS, spacing_s: float = STRETCH_SPACING_S) -> list[StartScreen]:
+        """Starts for a *stretched* approach: where the screen ends in a band of "early" starts
+        (the grasp point's next pass nearest the chaser lies more than the t_f guess after the
+        horizon's last starts), the starts of that band that have an admissible contact within
+        ``tf_max_s``, latest first (the shortest of the long manoeuvres), ``spacing_s`` apart,
+        at most ``count``. Their t_f guess is the lead to the aim, clipped to the bounds
+        (``StartScreen.tf_guess_s``).
+
+        Why: the pre-loaded chaser turns, so the capture geometry comes back later than the
+        target's revolution (~144 s for the paper's S/C case against 72 s): from about half of
+        the phases the next short approach starts beyond a one-revolution horizon. An approach
+        that starts within the horizon and spends longer reaching the same pass is a capture
+        too. Measured on the streaming demo's S/C truth described 100 s before the paper's
+        start (the short approaches start 92.8-104.4 s later): starts at 40.8, 60.0, 74.8 and
+        90.0 s solved and verified with t_f 60.0, 42.7, 28.4 and 13.7 s (contact 100.8-103.7 s),
+        10.3, 10.7, 6.4 and 4.3 s of planning each."""
+        trailing: list[StartScreen] = []
+        for start in reversed(self.starts):
+            if start.reason != "early":
+                break
+            trailing.append(start)
+        out: list[StartScreen] = []
+        for start in trailing:
+            if len(out) >= count:
+                break
+            if start.first_contact_s > tf_max_s + 1e-9:
+                continue
+            if out and out[-1].offset_s - start.offset_s < spacing_s - 1e-9:
+                continue
+            out.append(start)
+        return out
 
     def with_reasons(self, reasons: dict[float, ReasonName]) -> WindowScreen:
         """This screen with the starts at the given offsets (s) given new reasons (the

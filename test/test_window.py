@@ -42,6 +42,8 @@ from ff_planner.window import (
     RATE_NEED_MAX,
     REACH_MISS_M,
     RETRY_STEP_S,
+    STRETCH_ATTEMPTS,
+    STRETCH_SPACING_S,
     ChaserCoast,
     WindowScreen,
     live_horizon_s,
@@ -372,6 +374,46 @@ def test_plan_window_finds_a_start_more_than_one_revolution_out(service, chaser,
     plan = service.plan_window(req, horizon_s=window_horizon_s(req, 120.0))
     assert plan.status is PlanStatus.SOLVED, plan.status_text
     assert plan.start_offset_s == pytest.approx(100.0, abs=0.5)
+
+
+@pytest.fixture(scope="module")
+def d100(chaser, paper_request, motion0) -> CaptureRequest:
+    """100 s before the paper's start: the next pass of the grasp point (contacts from ~100.8 s)
+    is reached by short approaches only from starts beyond a one-revolution horizon."""
+    return _earlier(chaser, paper_request, motion0, 100.0)
+
+
+def test_stretch_starts_are_the_latest_early_starts_of_the_horizon(chaser, d100, max_lead, screen50) -> None:
+    screen = screen_starts(chaser, d100, 0.0, REVOLUTION_S, max_lead_s=max_lead)
+    assert screen.bands()[-1][0] == "early" and screen.bands()[-1][2] == REVOLUTION_S
+    stretch = screen.stretch_starts(d100.tf_max_s)
+    assert [s.offset_s for s in stretch] == pytest.approx([REVOLUTION_S - k * STRETCH_SPACING_S for k in range(STRETCH_ATTEMPTS)], abs=0.21)
+    for s in stretch:
+        assert s.reason == "early" and s.lead_s > max_lead
+        assert s.first_contact_s <= d100.tf_max_s
+        # the pass they reach is the one the 120 s window's short approach reaches (start ~100 s)
+        assert 100.0 <= s.offset_s + s.first_contact_s <= 102.0
+        assert s.tf_guess_s(d100.tf_min_s, d100.tf_max_s) == pytest.approx(min(s.lead_s, d100.tf_max_s))
+    # a t_f bound short of the pass leaves them out; so does a screen not ending in early starts
+    assert screen.stretch_starts(stretch[0].first_contact_s - 0.5) == []
+    assert screen50.bands()[-1][0] != "early" and screen50.stretch_starts(d100.tf_max_s) == []
+
+
+@pytest.mark.slow
+def test_plan_window_stretches_an_approach_to_a_pass_beyond_the_horizon(service, d100, max_lead) -> None:
+    """With a one-revolution horizon (the node's) the short approaches to the next pass start
+    too late (from ~100 s): a start within the horizon reaches that pass with a longer t_f."""
+    off = service.plan_window(d100, horizon_s=REVOLUTION_S, stretch=False)
+    assert off.status is PlanStatus.INFEASIBLE and off.window is not None and off.window["attempts"] == []
+    assert "later than the t_f guess after the start (a later start reaches it) for starts 41.2-72.0 s" in off.status_text
+    plan = service.plan_window(d100, horizon_s=REVOLUTION_S)
+    assert plan.status is PlanStatus.SOLVED, plan.status_text
+    w = plan.window
+    assert w is not None and w["stretched"] is True and w["attempts"][-1]["stretched"] is True
+    assert REVOLUTION_S - STRETCH_SPACING_S * (STRETCH_ATTEMPTS - 1) - 0.5 <= plan.start_offset_s <= REVOLUTION_S + 1e-9
+    assert plan.tf > 3 * max_lead
+    assert 100.0 <= plan.start_offset_s + plan.tf <= 110.0  # that pass: contacts 100.8-107.7 s
+    assert plan.verification.passed
 
 
 # -- 2. the chaser's coast and the moved request ---------------------------------------------
