@@ -67,6 +67,12 @@ cases from step 1 and in 66 on the S/C case's newer estimate (target 0.2 s later
 which the line-search SQP from the same guess did not solve in 300 (with 40 full steps)."""
 WARM_SHOOTING_MAX_ITER = 25
 """Full SQP steps a shooting warm start gets before the cold pipeline runs instead."""
+WARM_MAX_ITER = 60
+"""IPOPT iterations a collocation warm start gets before the cold pipeline runs instead. Warm
+step 2 converged in 17-38 iterations on the paper cases (the same request, a newer estimate:
+``ff_planner.bench.warm_replan``; cold 47-48); a stretched 55 s approach
+(``ff_planner.window.WindowScreen.stretch_starts``) planned again warm from its own plan ran
+475 iterations (30 s, stopped) towards the t_f bound where cold took 46 + 86."""
 WARM_BUDGET = "Warm_Start_Budget_Exhausted"
 """The status of a warm start stopped by its iteration budget."""
 MULTI_START_TF_S = (5.0, 10.0, 40.0)
@@ -517,7 +523,7 @@ class Planner:
             X0, U0 = warm_start.at(nlp2.transcription.tau * tf0)
             # a shooting warm start that has not converged in a few full SQP steps will not: the
             # cold pipeline is then cheaper (0.6-1.4 s) than the line search (measured 10 s)
-            budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else None
+            budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else WARM_MAX_ITER
             step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET)
             if not step2.solution.success and not stop():
                 self._say("  the warm start did not converge: solving cold")
@@ -525,6 +531,8 @@ class Planner:
         warm = step2 is not None
         if step2 is None:  # the cold pipeline (a stopped solve stops at its first iteration)
             first = tf_guess if tf_guess is not None else request.tf_guess_s
+            if first is None and warm_start is not None:
+                first = float(warm_start.t[-1])  # the warm start failed: its t_f is still the best guess
             if first is None:
                 first = default_tf_guess(request.tf_min_s, request.tf_max_s)
             guesses = list(dict.fromkeys(float(np.clip(g, request.tf_min_s, request.tf_max_s)) for g in (first, *MULTI_START_TF_S)))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import json
+import math
 import threading
 from pathlib import Path
 
@@ -132,6 +133,29 @@ def test_warm_start_from_a_previous_plan(service, request_, cold_plan) -> None:
     # neighbours (measured: 7.152 s warm, 7.197 s cold, from a 7.199 s plan), not far apart
     assert warm.tf == pytest.approx(cold.tf, rel=0.02)
     assert warm.tf == pytest.approx(cold_plan.tf, rel=0.05)  # a re-plan stays near the plan it starts from
+
+
+@pytest.mark.slow
+def test_a_warm_start_out_of_budget_is_solved_cold_from_its_t_f(service, request_, cold_plan, monkeypatch) -> None:
+    """A warm step 2 that has not converged within ``WARM_MAX_ITER`` iterations gives way to
+    the cold pipeline, whose first t_f guess is the warm start's (the request has none): seen
+    on a stretched 55 s approach planned again warm, 475 iterations towards the t_f bound, then
+    a cold step 1 from the default 7.7 s guess that was infeasible at every guess."""
+    import ff_planner.planner as planner_module
+
+    faster = dc.replace(
+        request_,
+        target_state=dc.replace(request_.target_state, angular_velocity=1.02 * request_.target_state.angular_velocity),
+        tf_guess_s=None,
+    )
+    monkeypatch.setattr(planner_module, "WARM_MAX_ITER", 3)  # the warm start takes ~20-40 here
+    plan = service.plan(faster, warm_start=cold_plan)
+    assert plan.status is PlanStatus.SOLVED, plan.status_text
+    assert not plan.solve.warm_started and plan.solve.step1_iterations > 0
+    assert plan.solve.tf_guesses[0] == pytest.approx(cold_plan.tf, abs=1e-9)
+    # without a warm start the guess is the default one (geometric mean of the bounds)
+    cold = service.plan(faster)
+    assert cold.solve.tf_guesses[0] == pytest.approx(math.sqrt(faster.tf_min_s * faster.tf_max_s), abs=1e-9)
 
 
 @pytest.mark.slow
