@@ -12,7 +12,8 @@ manifold)::
 
 Users: the target's attitude (``ff_planner.target``, in Lie-algebra coordinates, so the
 rotation stays on SO(3)), the chaser's first guesses (``ff_planner.ocp.first_guess``) and the
-open-loop re-simulation (``ff_planner.verify``, on Pinocchio's configuration manifold).
+open-loop re-simulation (``ff_planner.verify``, on Pinocchio's configuration manifold),
+which takes the arm torques over time as a ``TorqueProfile``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import TypeVar
 
 import numpy as np
 
-__all__ = ["rk4_step", "vector_retract"]
+__all__ = ["rk4_step", "vector_retract", "TorqueProfile"]
 
 State = TypeVar("State")
 
@@ -45,3 +46,15 @@ def rk4_step(
     k3 = f(t + 0.5 * h, retract(x, 0.5 * h * k2))
     k4 = f(t + h, retract(x, h * k3))
     return retract(x, (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+
+
+class TorqueProfile:
+    """Arm torques over time: ``profile(t)`` at one time (s -> N m, shape (n_arm,)) and
+    ``profile.many(times)`` at many at once (shape (len(times), n_arm)), which ``resimulate``
+    uses to evaluate every RK4 stage time in one call."""
+
+    def __init__(self, many: Callable[[np.ndarray], np.ndarray]) -> None:
+        self.many = many
+
+    def __call__(self, time_s: float) -> np.ndarray:
+        return np.asarray(self.many(np.array([float(time_s)])))[0]

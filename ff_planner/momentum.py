@@ -46,21 +46,19 @@ class MomentumSplit:
         return self.L_b + self.L_bm + self.L_p
 
 
-def momentum_split(chaser: Chaser, q: np.ndarray, v: np.ndarray) -> MomentumSplit:
-    """Eq. 4-5 at state (q, v) with numeric Pinocchio (``ccrba``)."""
-    data = chaser.model.createData()
+def momentum_split(chaser: Chaser, q: np.ndarray, v: np.ndarray, data: pin.Data | None = None) -> MomentumSplit:
+    """Eq. 4-5 at state (q, v) with numeric Pinocchio (``ccrba``). ``data``: a
+    ``chaser.model.createData()`` to work in (a loop over samples passes its own: creating one
+    costs ~20 times the ``ccrba``)."""
+    if data is None:
+        data = chaser.model.createData()
     Ag = pin.ccrba(chaser.model, data, q, v)
     nb = chaser.nv_base
     angular = Ag[3:6]
     P = np.array(data.hg.linear)
-    com = np.array(data.com[0])
-    return MomentumSplit(
-        L_b=angular[:, :nb] @ v[:nb],
-        L_bm=angular[:, nb:] @ v[nb:],
-        L_p=np.cross(com, P),
-        P=P,
-        com=com,
-    )
+    c = np.array(data.com[0])
+    L_p = np.array([c[1] * P[2] - c[2] * P[1], c[2] * P[0] - c[0] * P[2], c[0] * P[1] - c[1] * P[0]])  # r_g x P
+    return MomentumSplit(L_b=angular[:, :nb] @ v[:nb], L_bm=angular[:, nb:] @ v[nb:], L_p=L_p, P=P, com=c)
 
 
 def preload_base_velocity(chaser: Chaser, q: np.ndarray, L_target: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ff_planner.errors import RequestError
+from ff_planner.integrate import TorqueProfile
 from ff_planner.momentum import momentum_split
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.planner import SolveOutcome
@@ -64,16 +65,17 @@ class Samples:
     """Pinocchio configuration at t_f."""
 
 
-def solution_torque(outcome: SolveOutcome) -> Callable[[float], np.ndarray]:
-    """t [s] -> arm torques [N m] of the final step's own interpolant."""
+def solution_torque(outcome: SolveOutcome) -> TorqueProfile:
+    """t [s] -> arm torques [N m] of the final step's own interpolant (also at many times at
+    once: ``TorqueProfile.many``)."""
     final = outcome.final
     sol = final.solution
     tr = get_transcription(final.method, final.nodes)
 
-    def tau_of_t(time_s: float) -> np.ndarray:
-        return np.asarray(sol.U @ tr.control_interpolation_matrix(np.array([time_s / sol.tf]))[0])
+    def many(times: np.ndarray) -> np.ndarray:
+        return np.asarray(sol.U @ tr.control_interpolation_matrix(np.asarray(times, dtype=float) / sol.tf).T).T
 
-    return tau_of_t
+    return TorqueProfile(many)
 
 
 INTEGRATION_STEP_S = 0.005
@@ -123,7 +125,7 @@ def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: i
         Xs = integrated_states(problem, sol.X[:, 0], lambda time_s: sol.U @ tr.control_interpolation_matrix(np.array([time_s / tf]))[0], t, p)
     else:
         Xs = sol.X @ tr.interpolation_matrix(t / tf).T
-    m, d = chaser.model, chaser.model.createData()
+    m, d, work = chaser.model, chaser.model.createData(), chaser.model.createData()
     fid = chaser.grasp_frame_id()
     nb = chaser.nv_base
     keys = ("q", "v", "a", "pos", "quat", "vlin", "vang", "grasp", "L_b", "L_bm", "L_p")
@@ -140,7 +142,7 @@ def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: i
         pin.framesForwardKinematics(m, d, q)
         R = d.oMi[1].rotation
         lin, ang = chaser.base_velocity_world(R, v)
-        split = momentum_split(chaser, q, v)
+        split = momentum_split(chaser, q, v, work)
         rows["q"].append(q[chaser.nq_base :])
         rows["v"].append(v[nb:])
         rows["a"].append(a)

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ff_planner.integrate import rk4_step
+from ff_planner.integrate import TorqueProfile, rk4_step
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split
 from ff_planner.request import JointLimits
@@ -222,16 +222,17 @@ class Verification:
         )
 
 
-def linear_interpolant(t: np.ndarray, values: np.ndarray) -> Callable[[float], np.ndarray]:
+def linear_interpolant(t: np.ndarray, values: np.ndarray) -> TorqueProfile:
     """time [s] -> values linearly interpolated between samples (rows of ``values`` at ``t``),
     held at the ends: how a consumer of the plan file reads its torques."""
     t = np.asarray(t, dtype=float)
     values = np.asarray(values, dtype=float)
 
-    def at(time_s: float) -> np.ndarray:
-        return np.array([np.interp(time_s, t, col) for col in values.T])
+    def many(times: np.ndarray) -> np.ndarray:
+        times = np.asarray(times, dtype=float)
+        return np.stack([np.interp(times, t, col) for col in values.T], axis=1)
 
-    return at
+    return TorqueProfile(many)
 
 
 def resimulate(
@@ -249,7 +250,8 @@ def resimulate(
     ``max(min_steps, ceil(tf / max_step_s))`` equal steps.
 
     Args:
-        tau_of_t: callable t -> arm torques (n_arm,), N m.
+        tau_of_t: callable t -> arm torques (n_arm,), N m; a ``TorqueProfile`` is evaluated
+            at all stage times in one call.
 
     Returns:
         (t, Q, V): sample times (every step) and the states, rows = samples.
@@ -264,9 +266,13 @@ def resimulate(
     # each distinct time is evaluated once (the interpolants cost as much as the ABA)
     # (every stage time is a whole number of half steps: that number is the key)
     recent: dict[int, np.ndarray] = {}
+    many = getattr(tau_of_t, "many", None)
+    table = None if many is None else np.asarray(many(np.arange(2 * steps + 1) * (h / 2.0)), dtype=float)
 
     def torque(t: float) -> np.ndarray:
         key = round(2.0 * t / h)
+        if table is not None:
+            return table[key]
         hit = recent.get(key)
         if hit is None:
             if len(recent) >= 4:
@@ -395,7 +401,8 @@ def verify_plan(
 
     # 2. momentum: the pre-load at t_0, then conservation
     stride = max(1, len(ts) // 400)
-    splits = [momentum_split(chaser, Q[k], V[k]) for k in range(0, len(ts), stride)]
+    work = m.createData()
+    splits = [momentum_split(chaser, Q[k], V[k], work) for k in range(0, len(ts), stride)]
     L0, P0 = splits[0].L, splits[0].P
     # on the rows the root moves in (a planar chaser holds P_x, P_y, L_z; the rest is projected)
     if momentum0 is None:
