@@ -113,7 +113,7 @@ def integrated_states(
 
 def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: int = MIN_SAMPLES) -> Samples:
     """The final step's solution on ``n_samples`` uniform samples of [0, t_f]."""
-    chaser, layout = problem.chaser, problem.layout
+    chaser = problem.chaser
     final = outcome.final
     sol = final.solution
     tr = get_transcription(final.method, final.nodes)
@@ -136,9 +136,11 @@ def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: i
     P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
     Q_all = np.asarray(problem.configuration(Xs, P).full()).reshape(m.nq, n)
     V_all = np.asarray(problem.velocity(Xs, P).full()).reshape(m.nv, n)
-    A_all = np.asarray(problem.dynamics(Xs, Us, P).full())[layout.ns :, :]
+    tau = np.zeros(m.nv)
     for k in range(n):
-        q, v, a = Q_all[:, k].copy(), V_all[:, k].copy(), A_all[:, k].copy()
+        q, v = Q_all[:, k].copy(), V_all[:, k].copy()
+        tau[nb:] = Us[:, k]
+        a = pin.aba(m, work, q, v, tau)[nb:].copy()  # numeric: the CasADi dynamics mapped over samples cost ~0.15 ms each
         pin.framesForwardKinematics(m, d, q)
         R = d.oMi[1].rotation
         lin, ang = chaser.base_velocity_world(R, v)
