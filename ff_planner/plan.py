@@ -362,6 +362,12 @@ class Plan:
         return self.status is PlanStatus.SOLVED
 
     @property
+    def stretched(self) -> bool:
+        """Whether a window search found this plan as a stretched approach (a start within its
+        horizon reaching a pass of the grasp point beyond it: ``WindowScreen.stretch_starts``)."""
+        return bool((self.window or {}).get("stretched"))
+
+    @property
     def sample_period_s(self) -> float:
         """The spacing of the samples, t_f / (n - 1), s (NaN for a single sample): the
         request's period or less (rounded to fit t_f, at least ``MIN_SAMPLES`` samples, or

@@ -85,6 +85,7 @@ __all__ = [
     "LATE_LEAD_GROWTH",
     "STRETCH_ATTEMPTS",
     "STRETCH_SPACING_S",
+    "STRETCH_TF_MARGIN_S",
     "reach_check_tfs",
 ]
 
@@ -139,6 +140,11 @@ STRETCH_ATTEMPTS = 2
 """At most this many stretched approaches are tried per window search (``WindowScreen.stretch_starts``)."""
 STRETCH_SPACING_S = 4.0
 """Two stretched approaches tried are at least this far apart in start, s."""
+STRETCH_TF_MARGIN_S = 5.0
+"""A stretched approach is tried only where its aim is at least this far inside tf_max, s.
+Measured on the streaming demo's S/C truth: from t_f guesses clipped to the 60 s bound (the
+aim beyond it) step 1 stopped at its 150-iteration budget twice (7 s for nothing); from 50.9,
+53.4 and 55.4 s it solved."""
 
 ReasonName = str
 """One of: "ok", "out of reach", "grasp speed", "grasp rate", "arm turned away", "early",
@@ -211,10 +217,10 @@ class WindowScreen:
     def stretch_starts(self, tf_max_s: float, *, count: int = STRETCH_ATTEMPTS, spacing_s: float = STRETCH_SPACING_S) -> list[StartScreen]:
         """Starts for a *stretched* approach: where the screen ends in a band of "early" starts
         (the grasp point's next pass nearest the chaser lies more than the t_f guess after the
-        horizon's last starts), the starts of that band that have an admissible contact within
-        ``tf_max_s``, latest first (the shortest of the long manoeuvres), ``spacing_s`` apart,
-        at most ``count``. Their t_f guess is the lead to the aim, clipped to the bounds
-        (``StartScreen.tf_guess_s``).
+        horizon's last starts), the starts of that band whose aim is at least
+        ``STRETCH_TF_MARGIN_S`` inside ``tf_max_s``, latest first (the shortest of the long
+        manoeuvres), ``spacing_s`` apart, at most ``count``. Their t_f guess is the lead to the
+        aim (``StartScreen.tf_guess_s``).
 
         Why: the pre-loaded chaser turns, so the capture geometry comes back later than the
         target's revolution (~144 s for the paper's S/C case against 72 s): from about half of
@@ -233,7 +239,7 @@ class WindowScreen:
         for start in trailing:
             if len(out) >= count:
                 break
-            if start.first_contact_s > tf_max_s + 1e-9:
+            if start.lead_s > tf_max_s - STRETCH_TF_MARGIN_S + 1e-9:
                 continue
             if out and out[-1].offset_s - start.offset_s < spacing_s - 1e-9:
                 continue

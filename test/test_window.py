@@ -44,6 +44,7 @@ from ff_planner.window import (
     RETRY_STEP_S,
     STRETCH_ATTEMPTS,
     STRETCH_SPACING_S,
+    STRETCH_TF_MARGIN_S,
     ChaserCoast,
     WindowScreen,
     live_horizon_s,
@@ -390,12 +391,14 @@ def test_stretch_starts_are_the_latest_early_starts_of_the_horizon(chaser, d100,
     assert [s.offset_s for s in stretch] == pytest.approx([REVOLUTION_S - k * STRETCH_SPACING_S for k in range(STRETCH_ATTEMPTS)], abs=0.21)
     for s in stretch:
         assert s.reason == "early" and s.lead_s > max_lead
-        assert s.first_contact_s <= d100.tf_max_s
+        assert s.first_contact_s <= s.lead_s <= d100.tf_max_s - STRETCH_TF_MARGIN_S
         # the pass they reach is the one the 120 s window's short approach reaches (start ~100 s)
         assert 100.0 <= s.offset_s + s.first_contact_s <= 102.0
         assert s.tf_guess_s(d100.tf_min_s, d100.tf_max_s) == pytest.approx(min(s.lead_s, d100.tf_max_s))
-    # a t_f bound short of the pass leaves them out; so does a screen not ending in early starts
-    assert screen.stretch_starts(stretch[0].first_contact_s - 0.5) == []
+    # a t_f bound that leaves the aim less than the margin inside it leaves them out (earlier
+    # starts have longer leads); so does a screen not ending in early starts
+    assert screen.stretch_starts(stretch[0].lead_s + STRETCH_TF_MARGIN_S - 0.1) == []
+    assert [s.offset_s for s in screen.stretch_starts(stretch[0].lead_s + STRETCH_TF_MARGIN_S + 0.1)] == [stretch[0].offset_s]
     assert screen50.bands()[-1][0] != "early" and screen50.stretch_starts(d100.tf_max_s) == []
 
 
@@ -409,7 +412,7 @@ def test_plan_window_stretches_an_approach_to_a_pass_beyond_the_horizon(service,
     plan = service.plan_window(d100, horizon_s=REVOLUTION_S)
     assert plan.status is PlanStatus.SOLVED, plan.status_text
     w = plan.window
-    assert w is not None and w["stretched"] is True and w["attempts"][-1]["stretched"] is True
+    assert w is not None and w["stretched"] is True and w["attempts"][-1]["stretched"] is True and plan.stretched
     assert REVOLUTION_S - STRETCH_SPACING_S * (STRETCH_ATTEMPTS - 1) - 0.5 <= plan.start_offset_s <= REVOLUTION_S + 1e-9
     assert plan.tf > 3 * max_lead
     assert 100.0 <= plan.start_offset_s + plan.tf <= 110.0  # that pass: contacts 100.8-107.7 s
@@ -467,6 +470,7 @@ def test_request_at_moves_the_target_and_the_chaser(chaser, d50, paper_request) 
 # -- 3. plan_window on the D = 50 case -------------------------------------------------------
 def test_plan_window_finds_the_papers_start(plan50, d50) -> None:
     assert plan50.status is PlanStatus.SOLVED, plan50.status_text
+    assert not plan50.stretched and plan50.window is not None and plan50.window["stretch_starts"] == []
     assert plan50.start_offset_s == pytest.approx(50.0, abs=0.5)
     w = plan50.window
     assert w is not None

@@ -981,7 +981,7 @@ class FFPlannerNode(LifecycleNode):
         # only solved plans teach the allowance (ff_planner.latency), on the node's clock, and
         # not a stretched approach's (a long manoeuvre planned far ahead of its start: the
         # allowance is for the near ones) nor a re-plan of one
-        stretched = _stretched(plan) or (mode == "same window" and pending is not None and _stretched(pending.plan))
+        stretched = plan.stretched or (mode == "same window" and pending is not None and pending.plan.stretched)
         if plan.solved and not stretched:
             attempts = (plan.window or {}).get("attempts") or []
             attempt_begun = attempts[-1].get("clock_begun_s") if attempts else None
@@ -1211,11 +1211,6 @@ class FFPlannerNode(LifecycleNode):
 def _counts(counts: dict[str, int]) -> str:
     """``target/odometry 12, joint_states 40``."""
     return ", ".join(f"{topic} {n}" for topic, n in counts.items())
-
-
-def _stretched(plan: Plan) -> bool:
-    """Whether ``plan`` is a window search's stretched approach (``WindowScreen.stretch_starts``)."""
-    return bool((plan.window or {}).get("stretched"))
 
 
 def _finish_margin(allowance_s: float) -> float:
