@@ -647,6 +647,40 @@ def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_i
 
 
 @pytest.mark.slow
+def test_a_stretched_approach_teaches_the_latency_allowance_nothing(h: Harness) -> None:
+    """The measured chaser and the target reach the paper's start geometry 30 s from now; a
+    window of 12 s ends among the starts that would wait for that pass, so the answer is a
+    stretched approach from within it (a long manoeuvre planned far ahead of its start):
+    solved and published, and its duration is not recorded (the allowance is for the near
+    plans; ff_planner.window.WindowScreen.stretch_starts)."""
+    age_limit = h.node.get_parameter("max_estimate_age_s").value
+    assert all(
+        r.successful for r in h.set_params(chaser_state_source="measured", max_estimate_age_s=15.0, start_delay_s=0.0, capture_window_s=12.0)
+    )
+    recorded = list(h.node._latency.recent_s)
+    try:
+        n = len(h.trajectories)
+        lead = 30.0
+        odom = h.odometry(lead_s=lead)
+        _publish_chaser(h, odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9 + lead)
+        assert h.wait(lambda: h.node._chaser_odometry is not None, 5)
+        time.sleep(0.3)
+        h.requests.publish(h.request("stretched", odom))
+        result = _result_for(h, "stretched")
+        assert result.status == PlanResult.STATUS_SOLVED, result.status_text
+        plan = h.node._warm_plan
+        assert plan is not None and plan.stretched and plan.tf > 15.0, plan and plan.window
+        assert h.wait(lambda: len(h.trajectories) > n, 10)
+        assert list(h.node._latency.recent_s) == recorded
+    finally:
+        h.node._executing = None  # its window waits ~13 s: not for the tests after this one
+        assert all(
+            r.successful
+            for r in h.set_params(chaser_state_source="assumed", max_estimate_age_s=age_limit, start_delay_s=LEAD_S, capture_window_s=120.0)
+        )
+
+
+@pytest.mark.slow
 def test_a_plan_ready_after_its_start_is_late_and_not_published(h: Harness) -> None:
     """No capture window, no start delay and no latency allowance: the plan starts when it is
     begun, so it can never be ready before its start: its solve is stopped at once and it is
