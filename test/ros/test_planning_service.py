@@ -336,22 +336,25 @@ def test_solver_time_limit_gives_timeout(h: Harness) -> None:
 
 @pytest.mark.slow
 def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
-    (res,) = h.set_params(collocation_nodes=24)
-    assert res.successful
+    """The next plan after a structural change rebuilds the NLP (on its own latency path: 15 s
+    in a fresh clone whose NLP cache had evicted the 24-node entry, so the plan starts far
+    enough out for that), and the plan after it rebuilds nothing."""
+    lead = 90.0
+    assert all(r.successful for r in h.set_params(collocation_nodes=24, start_delay_s=lead))
     try:
-        h.requests.publish(h.request("nodes-24"))
-        assert _result_for(h, "nodes-24").status == PlanResult.STATUS_SOLVED
+        h.requests.publish(h.request("nodes-24", h.odometry(lead_s=lead)))
+        assert _result_for(h, "nodes-24", 180).status == PlanResult.STATUS_SOLVED
         service = h.node.service
         assert service is not None and service.settings.nodes == 24
         nlps = dict(service.planner._nlps)
         assert {k.nodes for k in nlps if k.objective == "bolza"} == {24}  # the 30-node NLP was dropped
-        h.requests.publish(h.request("nodes-24-again"))
+        h.requests.publish(h.request("nodes-24-again", h.odometry(lead_s=lead)))
         assert _result_for(h, "nodes-24-again").status == PlanResult.STATUS_SOLVED
         # not rebuilt for an unchanged structure
         assert h.node.service is service and service.planner._nlps.keys() == nlps.keys()
         assert all(service.planner._nlps[k] is v for k, v in nlps.items())
     finally:
-        h.set_params(collocation_nodes=30)
+        h.set_params(collocation_nodes=30, start_delay_s=LEAD_S)
 
 
 @pytest.mark.slow
