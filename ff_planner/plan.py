@@ -356,6 +356,10 @@ class Plan:
     window: dict[str, Any] | None = None
     """The window search that found (or did not find) this plan: earliest start, horizon,
     the screened bands and the attempts (``ff_planner.window``); None when none ran."""
+    solver_iterate: Any = field(default=None, repr=False, compare=False)
+    """A cancelled plan's last step-2 iterate, a tuple (times [s], OCP states nx x K, torques nu x K),
+    not converged and not in the plan file: a warm start for the same capture started a
+    little later (``PlanningService.plan_window``); None otherwise."""
 
     @property
     def solved(self) -> bool:

@@ -40,6 +40,7 @@ from ff_planner.status import PlanStatus
 from ff_planner.transcription import get_transcription
 from ff_planner.verify import Verification, VerifyTolerances, verify_plan
 from ff_planner.window import (
+    CONTINUE_LEAD_S,
     LATE_LEAD_GROWTH,
     MAX_REACH_CHECKS,
     MAX_WINDOW_S,
@@ -47,6 +48,7 @@ from ff_planner.window import (
     REACH_MISS_M,
     RETRY_STEP_S,
     ChaserCoast,
+    continued_guess,
     reach_check_tfs,
     request_at,
     screen_starts,
@@ -257,7 +259,7 @@ class PlanningService:
         *,
         name: str = "request",
         time_limit_s: float | None = None,
-        warm_start: Plan | None = None,
+        warm_start: Plan | Trajectory | None = None,
         tolerances: VerifyTolerances | None = None,
         should_stop: Callable[[], bool] | None = None,
         progress: ProgressSink | None = None,
@@ -273,7 +275,9 @@ class PlanningService:
             name: written into the plan as ``scenario``.
             time_limit_s: wall-time limit of the solver steps (then status ``timeout``).
             warm_start: a previous plan of this chaser to start step 2 from (step 1 is
-                skipped; if step 2 fails from it, the cold pipeline runs).
+                skipped; if step 2 fails from it, the cold pipeline runs), or a solver
+                iterate (``Trajectory``: times from 0, this service's OCP states and torques,
+                e.g. a stopped plan's ``Plan.solver_iterate``).
             tolerances: verify with these instead of the service's.
             should_stop: asked at every solver iteration and between the stages; once true,
                 the plan stops there (as ``cancel`` does): status ``cancelled``, the stopped
@@ -313,7 +317,7 @@ class PlanningService:
             if self._closed:
                 raise ServiceClosed("the planning service is closed")
             clock.stage("prechecks")
-            guess = self._trajectory_of(warm_start, request) if warm_start is not None else None
+            guess = self._trajectory_of(warm_start, request) if isinstance(warm_start, Plan) else warm_start
             check_plane(self.chaser, request)
             for note in plane_projection(self.chaser, request):
                 self._say(note)
@@ -418,7 +422,8 @@ class PlanningService:
         attempts: list[dict[str, object]] = record["attempts"]  # type: ignore[assignment]
         self._say(f"window: starts {first:.1f}-{first + horizon_s:.1f} s screened in {record['screen_s']:.2f} s: {screen.describe()}")
         last_plan: Plan | None = None
-        warm = warm_start
+        warm: Plan | Trajectory | None = warm_start
+        stopped: tuple[float, bool, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None  # a late attempt's (start, stretched, iterate)
         next_allowed = -math.inf
         all_late = True
         passed = 0
@@ -442,7 +447,10 @@ class PlanningService:
                     verdicts[s] = shadow
                 continue
             shadow = None
-            if clock is not None and now() + max(lead, finish_s) > s:
+            # the continuation of an attempt stopped late: its iterate, retimed to this start
+            resumed = None if stopped is None or stopped[1] != stretched else continued_guess(stopped[2], s - stopped[0], request.tf_min_s)
+            needed = CONTINUE_LEAD_S if resumed is not None else lead
+            if clock is not None and now() + max(needed, finish_s) > s:
                 passed += 1  # the clock has passed it: it could not be ready before it
                 continue
             left = None if time_limit_s is None else time_limit_s - (time.monotonic() - begun)
@@ -478,6 +486,10 @@ class PlanningService:
                 return False
 
             kind = ", a stretched approach to the grasp point's next pass" if stretched else ""
+            if resumed is not None:
+                assert stopped is not None
+                warm = Trajectory(*resumed)
+                kind += f", warm from the attempt at {stopped[0]:.2f} s stopped late"
             self._say(f"window: trying the start at {s:.2f} s (t_f guess {at_start.tf_guess_s:.2f} s{kind})")
             attempt_begun, attempt_clock = time.monotonic(), now()
             plan = self.plan(
@@ -504,6 +516,7 @@ class PlanningService:
                     "text": text,
                     "tf_guess_s": at_start.tf_guess_s,
                     "stretched": stretched,
+                    "continued_from_s": stopped[0] if resumed is not None and stopped is not None else None,
                     "duration_s": time.monotonic() - attempt_begun,
                     "clock_begun_s": attempt_clock if clock is not None else None,
                 }
@@ -521,8 +534,11 @@ class PlanningService:
                 lead = max(lead, LATE_LEAD_GROWTH * (now() - attempt_clock) + finish_s)
                 record["lead_s"] = lead
             last_plan = plan
-            # a converged step 2 that did not verify is a good start for the next start
+            # a converged step 2 that did not verify is a good start for the next start; so is
+            # the last iterate of a step 2 stopped late (continued_guess)
             warm = plan if plan.status is PlanStatus.VERIFICATION_FAILED else None
+            iterate = plan.solver_iterate if late.is_set() else None
+            stopped = (s, stretched, iterate) if iterate is not None else None
             next_allowed = s + RETRY_STEP_S
         screen = screen.with_reasons(verdicts)
         record["screen"] = screen.describe()
@@ -617,7 +633,13 @@ class PlanningService:
         where = f"the {step.method} ({step.objective_name}) step" if outcome.cancelled else "verification"
         text = f"cancelled during {where}, {outcome.total_s:.2f} s into the solve"
         self._say(text)
-        return unsolved_plan(self.chaser, request, PlanStatus.CANCELLED, text, [text], name, outcome)
+        plan = unsolved_plan(self.chaser, request, PlanStatus.CANCELLED, text, [text], name, outcome)
+        step2 = outcome.step2
+        if outcome.cancelled and step2 is not None and step2.solution.iterations > 0:
+            sol = step2.solution
+            tau = self._planner.nlp(step2.key).transcription.tau
+            plan.solver_iterate = (np.asarray(tau, dtype=float) * sol.tf, np.array(sol.X), np.array(sol.U))
+        return plan
 
     def _sample_and_verify(self, request: CaptureRequest, outcome: SolveOutcome, tolerances: VerifyTolerances) -> tuple[Samples, Verification]:
         """Sample ``outcome`` and verify it, halving the sample spacing (down to

@@ -83,6 +83,9 @@ __all__ = [
     "REACH_MISS_M",
     "MAX_REACH_CHECKS",
     "LATE_LEAD_GROWTH",
+    "CONTINUE_LEAD_S",
+    "CONTINUE_MAX_SHIFT",
+    "continued_guess",
     "STRETCH_ATTEMPTS",
     "STRETCH_SPACING_S",
     "STRETCH_TF_MARGIN_S",
@@ -134,6 +137,15 @@ plus the finish margin after the clock (``PlanningService.plan_window``). Seen i
 the paper's S/C target with the window 6 s ahead: three attempts in a row, each begun ~3.1 s
 before its start (the 3 s allowance), each stopped after 2.3 s, the window missed and the next
 one 113 s later."""
+CONTINUE_LEAD_S = 2.0
+"""An attempt stopped late in its step 2 leaves its last iterate (``Plan.solver_iterate``): the
+next start of the same kind is warm-started from it, retimed to reach the same contact time
+(``continued_guess``), and is begun if this long is left before it (instead of the grown lead
+of ``LATE_LEAD_GROWTH``), s: a warm step 2 near its solution takes ~10-20 iterations (~1-2 s
+on this machine, ``PlanningService.plan_window``)."""
+CONTINUE_MAX_SHIFT = 0.5
+"""... provided the next start is at most this fraction of the stopped iterate's t_f later
+(farther on, the stopped path is no better a guess than the cold pipeline's)."""
 MAX_REACH_CHECKS = 40
 """A window search runs at most this many reach checks (~0.1 s each), then stops."""
 STRETCH_ATTEMPTS = 2
@@ -287,6 +299,20 @@ def reach_check_tfs(start: StartScreen, tf_min_s: float, tf_max_s: float) -> lis
     ``REACH_CHECK_TF_S``, clipped to the bounds, without repeats, s."""
     guess = start.tf_guess_s(tf_min_s, tf_max_s)
     return list(dict.fromkeys(float(np.clip(guess + d, tf_min_s, tf_max_s)) for d in REACH_CHECK_TF_S))
+
+
+def continued_guess(
+    iterate: tuple[np.ndarray, np.ndarray, np.ndarray], delay_s: float, tf_min_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """A stopped attempt's iterate (times t from 0 to t_f, OCP states, torques) as a guess for
+    a start ``delay_s`` later aiming at the same contact time: the same path in t_f - delay_s
+    (times scaled by (t_f - delay_s) / t_f, states and torques as they are). None where the
+    shift is more than ``CONTINUE_MAX_SHIFT`` t_f or leaves less than ``tf_min_s``."""
+    t, X, U = iterate
+    tf = float(t[-1])
+    if not (delay_s >= 0 and tf > 0 and delay_s <= CONTINUE_MAX_SHIFT * tf and tf - delay_s >= tf_min_s):
+        return None
+    return (np.asarray(t, dtype=float) * ((tf - delay_s) / tf), X, U)
 
 
 def revolution_s(request: CaptureRequest) -> float:

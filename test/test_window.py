@@ -38,6 +38,8 @@ from ff_planner.status import PlanStatus
 from ff_planner.target import TargetMotion, quat_to_matrix
 from ff_planner.window import (
     CONTACT_STEP_S,
+    CONTINUE_LEAD_S,
+    CONTINUE_MAX_SHIFT,
     LATE_LEAD_GROWTH,
     RATE_NEED_MAX,
     REACH_MISS_M,
@@ -47,6 +49,7 @@ from ff_planner.window import (
     STRETCH_TF_MARGIN_S,
     ChaserCoast,
     WindowScreen,
+    continued_guess,
     live_horizon_s,
     reach_check_tfs,
     request_at,
@@ -416,6 +419,46 @@ def test_plan_window_stretches_an_approach_to_a_pass_beyond_the_horizon(service,
     assert REVOLUTION_S - STRETCH_SPACING_S * (STRETCH_ATTEMPTS - 1) - 0.5 <= plan.start_offset_s <= REVOLUTION_S + 1e-9
     assert plan.tf > 3 * max_lead
     assert 100.0 <= plan.start_offset_s + plan.tf <= 110.0  # that pass: contacts 100.8-107.7 s
+    assert plan.verification.passed
+
+
+def test_continued_guess_retimes_the_stopped_path_to_the_same_contact() -> None:
+    t = np.linspace(0.0, 8.0, 5)
+    X, U = np.arange(10.0).reshape(2, 5), np.ones((1, 5))
+    t2, X2, U2 = continued_guess((t, X, U), 2.0, 1.0)
+    assert t2[0] == 0.0 and t2[-1] == pytest.approx(6.0) and np.allclose(np.diff(t2), 1.5)
+    assert X2 is X and U2 is U
+    assert continued_guess((t, X, U), CONTINUE_MAX_SHIFT * 8.0 + 0.01, 1.0) is None  # too far on
+    assert continued_guess((t, X, U), 2.0, 6.5) is None  # t_f - delay below t_f_min
+    assert continued_guess((t, X, U), -0.5, 1.0) is None  # an earlier start is not a continuation
+
+
+def test_an_attempt_stopped_late_in_step_2_is_continued_warm_at_a_near_start(service, d50) -> None:
+    """A live search (a test clock) whose first attempt runs out of time in step 2: the next
+    start only CONTINUE_LEAD_S after the clock is tried from that attempt's last iterate (without
+    the continuation the grown lead, LATE_LEAD_GROWTH x 4.2 s, would put it ~8.4 s later)."""
+    finish = 0.8
+    screen = screen_starts(service.chaser, d50, 0.0, REVOLUTION_S, max_lead_s=default_tf_guess(d50.tf_min_s, d50.tf_max_s))
+    s1 = screen.promising[0].offset_s
+    clock = {"now": s1 - 5.0}
+    seen: list[str] = []
+
+    def progress(p) -> None:
+        seen.append(p.stage)
+        # the first attempt's step 2, 8 iterations in: its start is now too near (late)
+        if p.stage == "step 2" and p.iteration >= 8 and seen.count("prechecks") == 1:
+            clock["now"] = s1 - finish + 0.01
+
+    plan = service.plan_window(
+        d50, earliest_start_s=s1, horizon_s=REVOLUTION_S, clock=lambda: clock["now"], lead_s=5.0, finish_s=finish, progress=progress, stretch=False
+    )
+    assert plan.status is PlanStatus.SOLVED, plan.status_text
+    first, second = plan.window["attempts"][:2]
+    assert first["start_offset_s"] == pytest.approx(s1) and first["status"] == "late"
+    assert second["continued_from_s"] == pytest.approx(s1), plan.window["attempts"]
+    now = s1 - finish + 0.01
+    assert now + CONTINUE_LEAD_S <= second["start_offset_s"] <= now + CONTINUE_LEAD_S + 0.5
+    assert plan.start_offset_s == second["start_offset_s"] and plan.solve.warm_started
     assert plan.verification.passed
 
 
