@@ -458,23 +458,24 @@ class PlanningService:
                 break
             at_start = request_at(request, s, coast.at(s), coast.assumed)
             at_start = dataclasses.replace(at_start, tf_guess_s=cand.tf_guess_s(request.tf_min_s, request.tf_max_s))
-            # the reach check: can the arm put its tool on the grasp point at all from here?
-            checked = time.monotonic()
-            needs = self._planner.reach_needs(at_start, reach_check_tfs(cand, request.tf_min_s, request.tf_max_s))
-            miss_tf, miss, _ = min(needs, key=lambda n: n[1]) if needs else (math.nan, math.inf, math.inf)
-            near = [n for n in needs if n[1] <= REACH_MISS_M]
-            rate = min((n[2] for n in near), default=math.inf)
-            reach_checks.append(
-                {"start_offset_s": s, "miss_m": miss, "tf_s": miss_tf, "rate_need": rate, "duration_s": time.monotonic() - checked}
-            )
-            if not near or not rate <= RATE_NEED_MAX:
-                why = f"needs {rate:.2f} x the joint rate limits"
-                if not near:
-                    why = f"misses the grasp point by {miss * 100:.0f} cm (t_f {miss_tf:.2f} s)"
-                self._say(f"window: the start at {s:.2f} s: the reaching guess {why}")
-                verdicts[s] = shadow = "arm short" if not near else "arm slow"
-                next_allowed = s + RETRY_STEP_S
-                continue
+            if resumed is None:  # a continuation needs none: the stopped attempt's iterate is the evidence
+                # the reach check: can the arm put its tool on the grasp point at all from here?
+                checked = time.monotonic()
+                needs = self._planner.reach_needs(at_start, reach_check_tfs(cand, request.tf_min_s, request.tf_max_s))
+                miss_tf, miss, _ = min(needs, key=lambda n: n[1]) if needs else (math.nan, math.inf, math.inf)
+                near = [n for n in needs if n[1] <= REACH_MISS_M]
+                rate = min((n[2] for n in near), default=math.inf)
+                reach_checks.append(
+                    {"start_offset_s": s, "miss_m": miss, "tf_s": miss_tf, "rate_need": rate, "duration_s": time.monotonic() - checked}
+                )
+                if not near or not rate <= RATE_NEED_MAX:
+                    why = f"needs {rate:.2f} x the joint rate limits"
+                    if not near:
+                        why = f"misses the grasp point by {miss * 100:.0f} cm (t_f {miss_tf:.2f} s)"
+                    self._say(f"window: the start at {s:.2f} s: the reaching guess {why}")
+                    verdicts[s] = shadow = "arm short" if not near else "arm slow"
+                    next_allowed = s + RETRY_STEP_S
+                    continue
             late = threading.Event()
 
             def stop(s: float = s, late: threading.Event = late) -> bool:
@@ -537,7 +538,8 @@ class PlanningService:
             # a converged step 2 that did not verify is a good start for the next start; so is
             # the last iterate of a step 2 stopped late (continued_guess)
             warm = plan if plan.status is PlanStatus.VERIFICATION_FAILED else None
-            iterate = plan.solver_iterate if late.is_set() else None
+            # (once: a continuation stopped late again is not continued, CONTINUE_LEAD_S)
+            iterate = plan.solver_iterate if late.is_set() and resumed is None else None
             stopped = (s, stretched, iterate) if iterate is not None else None
             next_allowed = s + RETRY_STEP_S
         screen = screen.with_reasons(verdicts)

@@ -137,12 +137,16 @@ plus the finish margin after the clock (``PlanningService.plan_window``). Seen i
 the paper's S/C target with the window 6 s ahead: three attempts in a row, each begun ~3.1 s
 before its start (the 3 s allowance), each stopped after 2.3 s, the window missed and the next
 one 113 s later."""
-CONTINUE_LEAD_S = 2.0
+CONTINUE_LEAD_S = 3.0
 """An attempt stopped late in its step 2 leaves its last iterate (``Plan.solver_iterate``): the
 next start of the same kind is warm-started from it, retimed to reach the same contact time
-(``continued_guess``), and is begun if this long is left before it (instead of the grown lead
-of ``LATE_LEAD_GROWTH``), s: a warm step 2 near its solution takes ~10-20 iterations (~1-2 s
-on this machine, ``PlanningService.plan_window``)."""
+(``continued_guess``), without a reach check, and is begun if this long is left before it
+(instead of the grown lead of ``LATE_LEAD_GROWTH``), s. Of it, the prechecks take ~0.4 s and
+the finish margin 0.8 s; a warm step 2 near its solution needs ~10-20 iterations (~0.1 s
+each for the S/C chaser's 30 nodes on this machine). Measured in the node on the streaming
+demo's truth at D = 9 s: with 2 s, two continuations in a row were stopped after 1.0 and 0.8 s;
+with 3 s, after 1.8 and 1.9 s (~18 iterations each, the start 2.4 s on, unconverged): so an
+attempt is continued once, and a continuation stopped late is followed by the grown lead."""
 CONTINUE_MAX_SHIFT = 0.5
 """... provided the next start is at most this fraction of the stopped iterate's t_f later
 (farther on, the stopped path is no better a guess than the cold pipeline's)."""

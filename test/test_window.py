@@ -771,7 +771,13 @@ def test_plan_window_after_a_late_attempt_expects_more_time(service, d50) -> Non
     assert had < 3.0  # it had too little time
     if len(attempts) > 1:
         stopped = attempts[0]["clock_begun_s"] + attempts[0]["duration_s"]
-        assert attempts[1]["start_offset_s"] >= stopped + LATE_LEAD_GROWTH * had + finish - 0.3
+        if attempts[1]["continued_from_s"] is not None:  # stopped in step 2: continued from its iterate
+            assert attempts[1]["continued_from_s"] == attempts[0]["start_offset_s"]
+            assert attempts[1]["start_offset_s"] >= stopped + CONTINUE_LEAD_S - 0.3
+        else:
+            assert attempts[1]["start_offset_s"] >= stopped + LATE_LEAD_GROWTH * had + finish - 0.3
+        for a, b in itertools.pairwise(attempts[1:]):  # a continuation is never continued
+            assert not (a["continued_from_s"] is not None and b["continued_from_s"] is not None)
     assert w["lead_s"] >= LATE_LEAD_GROWTH * had + finish - 0.3
     assert not (plan.solved and plan.start_offset_s <= clock())
 
