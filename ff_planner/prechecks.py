@@ -270,7 +270,9 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
 
     # reach
     r_max = reach_bound(chaser)
-    dist = min(float(np.linalg.norm(motion.grasp(t)[0] - com)) for t in _contact_times(request))
+    contact_times = _contact_times(request)
+    grasp_positions, grasp_velocities, _ = motion.grasps(contact_times)
+    dist = float(np.linalg.norm(grasp_positions - com, axis=1).min())
     if dist > r_max:
         window = "at contact" if request.state_at_tf else f"for every t_f in [{request.tf_min_s:g}, {request.tf_max_s:g}] s"
         out.append(
@@ -283,8 +285,7 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
 
     # grasp speed and angular rate against what the rate limits allow
     v_max, w_max = tool_speed_bounds(chaser, request.limits(chaser).v_limit, float(np.linalg.norm(motion.angular_momentum())))
-    contact_times = _contact_times(request)
-    speed = min(float(np.linalg.norm(motion.grasp(t)[1])) for t in contact_times)
+    speed = float(np.linalg.norm(grasp_velocities, axis=1).min())
     when = "at contact" if request.state_at_tf else "at every admissible contact time"
     if speed > v_max:
         out.append(

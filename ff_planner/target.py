@@ -462,6 +462,17 @@ class TargetMotion:
         return pin.SE3(R, self.com_position(t)) * in_body
 
     # -- the grasp feature --------------------------------------------------------------------
+    def grasps(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``grasp`` at each of ``times`` (s) at once (rotations by ``rotations_and_rates``):
+        positions [m], velocities [m/s] and approach axes, world, each of shape (n, 3)."""
+        times = np.asarray(times, dtype=float).ravel()
+        Rs, ws = self.rotations_and_rates(times)
+        r = Rs @ np.asarray(self.body.grasp_point_body, dtype=float)
+        c0, v = np.asarray(self.state.com_position, dtype=float), np.asarray(self.state.com_velocity, dtype=float)
+        positions = c0 + (times - self.state.t)[:, None] * v + r
+        velocities = v + np.cross(ws, r)
+        return positions, velocities, Rs @ np.asarray(self.body.approach_axis_body, dtype=float)
+
     def grasp(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(position [m], velocity [m/s], approach axis) of the grasp feature at t, world."""
         R, w = self.rotation_and_rate(t)

@@ -73,6 +73,22 @@ def test_grasp_velocity_is_the_derivative_of_its_position(w_deg: list[float]) ->
     assert np.linalg.norm(axis) == pytest.approx(1.0)
 
 
+@pytest.mark.parametrize("w_deg", [[0.0, 0.0, -5.0], [3.0, 1.0, -5.0]], ids=["flat_spin", "tumbling"])
+def test_grasps_at_many_times_are_grasp_at_each(w_deg: list[float]) -> None:
+    """The batched query (prechecks' contact grid) against one ``grasp`` per time, before and
+    after the state's time, unsorted, with a repeat."""
+    m = TargetMotion(_body(np.diag([300.0, 500.0, 800.0])), _state(np.radians(w_deg)))
+    times = np.array([12.0, -7.5, 0.0, 3.25, 12.0, 60.0, -0.01])
+    P, V, A = m.grasps(times)
+    assert P.shape == V.shape == A.shape == (len(times), 3)
+    for k, t in enumerate(times):
+        p, v, a = m.grasp(float(t))
+        np.testing.assert_allclose(P[k], p, atol=1e-12)
+        np.testing.assert_allclose(V[k], v, atol=1e-12)
+        np.testing.assert_allclose(A[k], a, atol=1e-12)
+    assert not np.allclose(P[0], P[1])  # the times are not all answered alike
+
+
 def test_tumbling_stays_on_so3_and_converges_at_fourth_order() -> None:
     inertia = np.diag([300.0, 500.0, 800.0])
     quat = matrix_to_quat(pin.utils.rpyToMatrix(0.3, -0.2, 0.7))

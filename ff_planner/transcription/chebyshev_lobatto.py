@@ -84,14 +84,17 @@ class ChebyshevLobatto(Transcription):
         return 0.5 * tf * (g @ ca.DM(self.weights))
 
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
-        s_query = 2.0 * np.clip(np.asarray(tau_query, dtype=float), 0.0, 1.0) - 1.0
-        W = np.zeros((len(s_query), self.nodes))
-        for i, sq in enumerate(s_query):
-            d = sq - self._s
-            hit = np.flatnonzero(np.abs(d) < 1e-14)
-            if hit.size:
-                W[i, hit[0]] = 1.0
-                continue
-            terms = self._b / d
-            W[i] = terms / terms.sum()
+        # the barycentric formula, row i: (b_j / (s_i - s_j)) / sum_k b_k / (s_i - s_k), and
+        # the unit row of node j where s_i is node j (all rows at once)
+        s_query = 2.0 * np.clip(np.asarray(tau_query, dtype=float).ravel(), 0.0, 1.0) - 1.0
+        d = s_query[:, None] - self._s[None, :]
+        at_node = np.abs(d) < 1e-14
+        on = at_node.any(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            terms = self._b[None, :] / np.where(at_node, 1.0, d)
+            W = terms / terms.sum(axis=1, keepdims=True)
+        if on.any():
+            first = np.argmax(at_node[on], axis=1)
+            W[on] = 0.0
+            W[np.flatnonzero(on), first] = 1.0
         return W
