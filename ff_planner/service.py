@@ -67,6 +67,9 @@ FILE_REPLAY_CHECKS = frozenset(
     {
         "file replay position",
         "file replay velocity",
+        "file replay approach axis",
+        "file replay angular rate",
+        "file replay tool roll",
         "file replay path",
         "joint position limit (file replay)",
         "joint rate limit (file replay)",
@@ -80,6 +83,7 @@ SOLUTION_CHECKS = frozenset(
         "grasp velocity",
         "approach axis",
         "angular rate",
+        "tool roll",
         "joint position limit",
         "joint rate limit",
         "joint torque limit",

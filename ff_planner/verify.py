@@ -10,8 +10,10 @@
    axis) and angular rate (the components of w_tool - w_target perpendicular to that axis).
    A second re-simulation replays what the plan file carries, the torque *samples*
    interpolated linearly, as a user with their own tools would ("file replay"; it runs when
-   the solution's own interpolant is given): its grasp position and velocity at t_f must
-   agree too ("file replay position", "file replay velocity"), and along the whole path its
+   the solution's own interpolant is given): at t_f its grasp frame must meet the feature in
+   the same terms ("file replay position", "file replay velocity", "file replay approach
+   axis", "file replay angular rate", and "file replay tool roll" where the whole pose is
+   matched), and along the whole path its
    grasp frame must stay within ``file_replay_path_m`` (1 mm, CONTRACTS.md) of the
    solution's re-simulation, compared at the same steps ("file replay path": the largest
    distance and its time).
@@ -308,6 +310,50 @@ def _limit_excess(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[f
     return float(rel[k, j]), int(k), int(j)
 
 
+@dataclass(frozen=True)
+class _ContactTarget:
+    """What the grasp frame must meet at t_f (world frame): the grasp point's position (m) and
+    velocity (m/s), the feature's unit approach axis, the target's angular velocity (rad/s),
+    the feature's +x axis (for ``grasp_match: full``) and whether all of SE(3) is matched."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    axis: np.ndarray
+    omega: np.ndarray
+    x_feature: np.ndarray
+    full: bool
+
+
+def _contact_checks(
+    out: Verification, tol: VerifyTolerances, c: _ContactTarget, tool: pin.SE3, twist: pin.Motion, *, prefix: str, detail: str
+) -> None:
+    """The grasp checks at t_f (Eq. 10) of one re-simulation's tool placement and twist
+    (``LOCAL_WORLD_ALIGNED``): position, linear velocity, approach axis (tool +y against the
+    feature's axis, deg), the angular rate w_tool - w_target (its components across the axis,
+    or all three with ``full``, deg/s) and, with ``full``, the tool's roll about the axis (its
+    +x against the feature's, both across the axis, deg). Named ``prefix`` + "grasp position",
+    ..., e.g. "file replay approach axis"."""
+    cos_axis = float(np.clip(tool.rotation[:, TOOL_AXIS] @ c.axis, -1.0, 1.0))
+    dw = twist.angular - c.omega
+    dw_perp = dw - (dw @ c.axis) * c.axis
+    names = ("grasp position", "grasp velocity") if not prefix else ("position", "velocity")
+    out._add(prefix + names[0], float(np.linalg.norm(tool.translation - c.position)), tol.grasp_position_m, "m", detail=detail)
+    out._add(prefix + names[1], float(np.linalg.norm(twist.linear - c.velocity)), tol.grasp_velocity_mps, "m/s", detail=detail)
+    out._add(prefix + "approach axis", math.degrees(math.acos(cos_axis)), tol.approach_axis_deg, "deg", detail=detail)
+    if c.full:
+        x_tool = tool.rotation[:, 0] - (tool.rotation[:, 0] @ c.axis) * c.axis
+        roll = math.degrees(math.atan2(float(np.linalg.norm(np.cross(x_tool, c.x_feature))), float(x_tool @ c.x_feature)))
+        out._add(prefix + "tool roll", roll, tol.approach_axis_deg, "deg", detail=_joined("grasp_match full", detail))
+        rate = math.degrees(float(np.linalg.norm(dw)))
+        out._add(prefix + "angular rate", rate, tol.angular_rate_deg_s, "deg/s", detail=_joined("all three components", detail))
+    else:
+        out._add(prefix + "angular rate", math.degrees(float(np.linalg.norm(dw_perp))), tol.angular_rate_deg_s, "deg/s", detail=detail)
+
+
+def _joined(*parts: str) -> str:
+    return ", ".join(p for p in parts if p)
+
+
 def _tool_position(chaser: Chaser, d: pin.Data, fid: int, q: np.ndarray) -> np.ndarray:
     """The grasp frame's position at configuration ``q``, world, m."""
     pin.framesForwardKinematics(chaser.model, d, q)
@@ -359,34 +405,21 @@ def verify_plan(
         pin.updateFramePlacements(m, d)
         return d.oMf[fid].copy(), pin.getFrameVelocity(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
 
-    # 1. grasp at t_f, as Eq. 10 imposes it
+    # 1. grasp at t_f, as Eq. 10 imposes it, for the solution's re-simulation ...
     tool, twist = tool_at(Q[-1], V[-1])
     out.final_position_error_m = float(np.linalg.norm(tool.translation - g_pos))
     out.final_velocity_error_mps = float(np.linalg.norm(twist.linear - g_vel))
-    axis = g_axis / np.linalg.norm(g_axis)
-    cos_axis = float(np.clip(tool.rotation[:, TOOL_AXIS] @ axis, -1.0, 1.0))
-    dw = twist.angular - w_target
-    dw_perp = dw - (dw @ axis) * axis
-    out._add("grasp position", out.final_position_error_m, tol.grasp_position_m, "m")
-    out._add("grasp velocity", out.final_velocity_error_mps, tol.grasp_velocity_mps, "m/s")
-    out._add("approach axis", math.degrees(math.acos(cos_axis)), tol.approach_axis_deg, "deg")
-    if full:
-        # SE(3): the tool's +x against the feature's, both taken across the approach axis
-        x_feature = R_target @ target.body.grasp_rotation_body()[:, 0]
-        x_tool = tool.rotation[:, 0] - (tool.rotation[:, 0] @ axis) * axis
-        roll = math.degrees(math.atan2(float(np.linalg.norm(np.cross(x_tool, x_feature))), float(x_tool @ x_feature)))
-        out._add("tool roll", roll, tol.approach_axis_deg, "deg", detail="grasp_match full")
-        out._add("angular rate", math.degrees(float(np.linalg.norm(dw))), tol.angular_rate_deg_s, "deg/s", detail="all three components")
-    else:
-        out._add("angular rate", math.degrees(float(np.linalg.norm(dw_perp))), tol.angular_rate_deg_s, "deg/s")
+    x_feature = R_target @ target.body.grasp_rotation_body()[:, 0] if full else np.zeros(3)
+    contact = _ContactTarget(g_pos, g_vel, g_axis / np.linalg.norm(g_axis), w_target, x_feature, full)
+    _contact_checks(out, tol, contact, tool, twist, prefix="", detail="")
     replay: tuple[np.ndarray, np.ndarray] | None = None
     if tau_of_t is not None:
+        # ... and for the plan file's replay: the same five (six) checks, "file replay ..."
         ts_f, Qf, Vf = resimulate(chaser, q0, v0, file_torque, tf, max_step_s=tol.max_step_s, min_steps=steps)
         replay = (Qf, Vf)
         tool_f, twist_f = tool_at(Qf[-1], Vf[-1])
         detail = f"torque samples every {1000 * tf / (len(t) - 1):.3g} ms, linear"
-        out._add("file replay position", float(np.linalg.norm(tool_f.translation - g_pos)), tol.grasp_position_m, "m", detail=detail)
-        out._add("file replay velocity", float(np.linalg.norm(twist_f.linear - g_vel)), tol.grasp_velocity_mps, "m/s", detail=detail)
+        _contact_checks(out, tol, contact, tool_f, twist_f, prefix="file replay ", detail=detail)
         # the whole path: both re-simulations step on the same grid (same tf, same steps)
         assert len(ts_f) == len(ts)
         gap = np.array([np.linalg.norm(_tool_position(chaser, d, fid, Qf[k]) - _tool_position(chaser, d, fid, Q[k])) for k in range(len(ts))])

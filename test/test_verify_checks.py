@@ -89,11 +89,29 @@ def test_coarse_samples_fail_the_file_replay_path(pipeline, solved) -> None:
 def test_the_path_check_catches_what_the_contact_checks_miss(pipeline, solved) -> None:
     # 301 samples (24 ms apart): at t_f the replay is within the 2 mm contact tolerance
     # (measured 0.93 mm) but on its way it strays more than the contract's 1 mm from the
-    # solution (measured 1.23 mm), which only the path check sees
+    # solution (measured 1.23 mm), which only the path check sees (and the tool's angular
+    # rate at contact, measured 0.21 deg/s: the next test)
     v = _verify(solved, samples=_coarse(pipeline, 301))
     assert v.check("file replay position").passed
-    assert _failed(v) == {"file replay path"}
+    assert _failed(v) == {"file replay path", "file replay angular rate"}
     assert v.check("file replay path").value > 1e-3
+
+
+def test_the_file_replay_is_held_to_the_tools_angular_rate_and_axis_at_contact(pipeline, solved) -> None:
+    # 401 samples (18 ms apart): the replay meets the grasp point (0.53 mm, 0.60 mm/s) and
+    # follows the solution's path (0.69 mm), but the tool turns at 0.12 deg/s against the
+    # feature at contact (0.05 allowed), which only the replay's angular-rate check sees;
+    # at 121 samples (60 ms) its approach axis is 0.84 deg off (0.5 allowed) where the
+    # solution's own is on it
+    v = _verify(solved, samples=_coarse(pipeline, 401))
+    assert _failed(v) == {"file replay angular rate"}
+    rate = v.check("file replay angular rate")
+    assert rate.unit == "deg/s" and rate.tolerance == 0.05 and 0.08 < rate.value < 0.2
+    assert "torque samples every" in rate.detail
+    assert v.check("angular rate").passed and v.check("angular rate").value < 0.01
+    v = _verify(solved, samples=_coarse(pipeline, 121))
+    assert {"file replay approach axis", "file replay angular rate"} <= _failed(v)
+    assert v.check("approach axis").passed and 0.6 < v.check("file replay approach axis").value < 1.2
 
 
 def test_a_file_replay_over_a_position_limit(solved) -> None:
@@ -159,7 +177,7 @@ def test_a_wrong_tool_axis(solved) -> None:
     axis = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ body.approach_axis_body
     wrong = dc.replace(outcome.target, body=dc.replace(body, approach_axis_body=axis))
     v = _verify(solved, target=wrong)
-    assert _failed(v) == {"approach axis"}
+    assert _failed(v) == {"approach axis", "file replay approach axis"}
     assert v.check("approach axis").value == pytest.approx(2.0, abs=0.05)
 
 

@@ -344,6 +344,8 @@ def test_3d_chaser_with_a_free_flyer_root_plans_and_verifies() -> None:
     assert plan.summary.eq6_satisfied
     roll, rate = plan.verification.check("tool roll"), plan.verification.check("angular rate")
     assert roll.passed and roll.value < 0.5 and "all three" in rate.detail
+    # the plan file's replay is held to the same SE(3) contact
+    assert plan.verification.check("file replay tool roll").passed and "all three" in plan.verification.check("file replay angular rate").detail
     assert abs(plan.target.grasp(plan.tf)[1][2]) > 0.05  # the feature moves along z at contact
     # issue #12: the Vega body nutating (axisymmetric closed form), its nozzle met axis-only
     # (the roll about it is free); step 1 from the reaching guess (it was infeasible from
@@ -355,6 +357,8 @@ def test_3d_chaser_with_a_free_flyer_root_plans_and_verifies() -> None:
     assert abs(plan.target.grasp(plan.tf)[1][2]) > 0.04  # the nozzle moves 4.6 cm/s along z at contact
     with pytest.raises(KeyError):
         plan.verification.check("tool roll")  # axis-only: the roll is not checked
+    with pytest.raises(KeyError):
+        plan.verification.check("file replay tool roll")
 
 
 def test_nlp_keeps_every_body_but_the_gripper_off_the_grasp_feature(planner, base_input) -> None:
