@@ -9,10 +9,18 @@ kinetic-energy bound, collision margin). See ``config/scenarios/paper_sc_target.
   * ``t0``: the pose at the manoeuvre's start (a live GNC estimate);
   * ``t_f``: the pose at contact (the paper's r_gf: the start is timed so that the grasp
     feature is there at capture).
+
+Every key is checked: an unknown one (a misspelling, a section of another tool) is refused
+naming its dotted path and, where one is close, the field it was probably meant to be
+(``problem.colision_margin_m: unknown field; did you mean 'collision_margin_m'?``), and a
+missing field names a close unknown key beside it. A relative ``chaser.urdf`` is taken from
+the scenario file's folder; if no such file is there, from the bundled files' root
+(``ff_planner.paths.data_root``: the bundled scenarios name ``config/urdf/...``).
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,7 +104,10 @@ class Scenario:
 
 
 class _Reader:
-    """Typed access to a YAML mapping; every failure names ``source`` and the dotted field."""
+    """Typed access to a YAML mapping; every failure names ``source`` and the dotted field.
+
+    The reader remembers every key it was asked for (present or not): ``refuse_unknown``
+    then refuses the keys nobody asked for, with a did-you-mean from the asked ones."""
 
     def __init__(self, source: str, data: Any, prefix: str = "") -> None:
         self.source = source
@@ -104,6 +115,22 @@ class _Reader:
         if not isinstance(data, dict):
             raise ScenarioError(source, prefix or "<top level>", f"must be a mapping, got {type(data).__name__}")
         self.data = data
+        self.asked: set[str] = set()
+
+    def refuse_unknown(self) -> None:
+        """Raise ScenarioError for the first key (in file order) that no read asked for."""
+        for key in self.data:
+            if key in self.asked:
+                continue
+            name = str(key)
+            close = difflib.get_close_matches(name, sorted(self.asked), n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else f" (known here: {', '.join(sorted(self.asked))})"
+            raise self.fail(name, f"unknown field{hint}")
+
+    def _missing(self, key: str) -> ScenarioError:
+        strays = [str(k) for k in self.data if k not in self.asked and str(k) != key]
+        close = difflib.get_close_matches(key, strays, n=1, cutoff=0.6)
+        return self.fail(key, "missing" + (f" (is {close[0]!r} a misspelling of it?)" if close else ""))
 
     def _field(self, key: str) -> str:
         return f"{self.prefix}.{key}" if self.prefix else key
@@ -112,14 +139,16 @@ class _Reader:
         return ScenarioError(self.source, self._field(key), reason)
 
     def section(self, key: str) -> _Reader:
+        self.asked.add(key)
         if key not in self.data:
-            raise self.fail(key, "missing")
+            raise self._missing(key)
         return _Reader(self.source, self.data[key], self._field(key))
 
     def raw(self, key: str, default: Any = ...) -> Any:
+        self.asked.add(key)
         if key not in self.data:
             if default is ...:
-                raise self.fail(key, "missing")
+                raise self._missing(key)
             return default
         return self.data[key]
 
@@ -131,9 +160,7 @@ class _Reader:
             raise self.fail(key, f"must be one of {list(choices)}, got {value!r}")
         return value
 
-    def number(
-        self, key: str, default: Any = ..., *, minimum: float | None = None, positive: bool = False
-    ) -> float:
+    def number(self, key: str, default: Any = ..., *, minimum: float | None = None, positive: bool = False) -> float:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(key, f"must be a number, got {value!r}")
@@ -216,6 +243,7 @@ def _target(r: _Reader) -> TargetSpec:
         angular_velocity=np.radians(r.array("angular_velocity_deg_s", (3,))),
     )
     state_time = cast(StateTime, r.string("state_time", "t0", choices=("t0", "t_f")))
+    r.refuse_unknown()
     return TargetSpec(body=body, state=state, state_time=state_time)
 
 
@@ -231,7 +259,7 @@ def _problem(r: _Reader) -> ProblemSpec:
     guess = None if r.raw("tf_guess_s", None) is None else r.number("tf_guess_s", positive=True)
     if guess is not None and not tf_min <= guess <= tf_max:
         raise r.fail("tf_guess_s", f"must be within [tf_min_s, tf_max_s] = [{tf_min}, {tf_max}], got {guess}")
-    return ProblemSpec(
+    spec = ProblemSpec(
         tf_min_s=tf_min,
         tf_max_s=tf_max,
         nodes=r.integer("nodes", minimum=4),
@@ -244,16 +272,28 @@ def _problem(r: _Reader) -> ProblemSpec:
         sample_period_s=r.number("sample_period_s", 0.01, positive=True),
         tf_guess_s=guess,
     )
+    r.refuse_unknown()
+    return spec
 
 
-def _chaser(r: _Reader) -> ChaserSpec:
-    urdf = resolve_repo_path(r.string("urdf"))
-    if not urdf.is_file():
-        raise r.fail("urdf", f"file {urdf} does not exist")
+def _scenario_path(r: _Reader, key: str, folder: Path | None) -> Path:
+    """The file ``key`` names: absolute as written; relative, from ``folder`` (the scenario
+    file's) if it is there, else from the bundled files' root."""
+    written = Path(r.string(key))
+    candidates = [written] if written.is_absolute() else ([folder / written] if folder is not None else []) + [resolve_repo_path(written)]
+    for path in candidates:
+        if path.is_file():
+            return path
+    tried = " or ".join(str(c) for c in candidates)
+    raise r.fail(key, f"file {tried} does not exist")
+
+
+def _chaser(r: _Reader, folder: Path | None) -> ChaserSpec:
+    urdf = _scenario_path(r, "urdf", folder)
     q_arm0 = r.raw("q_arm0_deg")
     if not isinstance(q_arm0, list) or not q_arm0:
         raise r.fail("q_arm0_deg", f"must be a non-empty list of angles in deg, got {q_arm0!r}")
-    return ChaserSpec(
+    spec = ChaserSpec(
         urdf=urdf,
         root_joint=cast(RootJoint, r.string("root_joint", choices=("planar", "free_flyer"))),
         grasp_frame=r.string("grasp_frame"),
@@ -261,19 +301,25 @@ def _chaser(r: _Reader) -> ChaserSpec:
         base_orientation=r.quaternion("base_orientation", [0.0, 0.0, 0.0, 1.0]),
         q_arm0=np.radians(r.array("q_arm0_deg", (len(q_arm0),))),
     )
+    r.refuse_unknown()
+    return spec
 
 
-def parse_scenario(data: Any, source: str) -> Scenario:
-    """A scenario from already-parsed YAML ``data``; ``source`` names it in errors."""
+def parse_scenario(data: Any, source: str, folder: Path | None = None) -> Scenario:
+    """A scenario from already-parsed YAML ``data``; ``source`` names it in errors, ``folder``
+    is where its relative paths are looked for first (``load_scenario``: the file's folder;
+    None: the bundled files' root only). Unknown keys are refused (the module text)."""
     r = _Reader(source, data)
-    return Scenario(
+    scenario = Scenario(
         name=r.string("name"),
         description=r.string("description", "-"),
         source=source,
-        chaser=_chaser(r.section("chaser")),
+        chaser=_chaser(r.section("chaser"), folder),
         target=_target(r.section("target")),
         problem=_problem(r.section("problem")),
     )
+    r.refuse_unknown()
+    return scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -295,7 +341,7 @@ def load_scenario(path: str | Path) -> Scenario:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         raise ScenarioError(source, "", f"invalid YAML{where}: {getattr(exc, 'problem', exc)}") from exc
-    return parse_scenario(data, source)
+    return parse_scenario(data, source, p.resolve().parent)
 
 
 def request_from_scenario(scenario: Scenario, chaser: Chaser) -> CaptureRequest:
@@ -303,9 +349,7 @@ def request_from_scenario(scenario: Scenario, chaser: Chaser) -> CaptureRequest:
     section); raises ScenarioError if the arm angles do not fit the chaser."""
     c, t, p = scenario.chaser, scenario.target, scenario.problem
     if len(c.q_arm0) != chaser.n_arm:
-        raise ScenarioError(
-            scenario.source, "chaser.q_arm0_deg", f"has {len(c.q_arm0)} angles, the arm has {chaser.n_arm} joints"
-        )
+        raise ScenarioError(scenario.source, "chaser.q_arm0_deg", f"has {len(c.q_arm0)} angles, the arm has {chaser.n_arm} joints")
     request = CaptureRequest(
         target_body=t.body,
         target_state=t.state,

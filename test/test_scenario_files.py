@@ -90,3 +90,54 @@ def test_cli_exit_2_with_one_line(tmp_path: Path, case: str) -> None:
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and str(path) in lines[0] and field in lines[0]
     assert not (tmp_path / "p.json").exists()
+
+
+UNKNOWN = {
+    # issue #24: each of these was silently ignored (the margin stayed 0.05, the match 'axis')
+    "misspelled_margin": (
+        lambda d: d["problem"].__setitem__("colision_margin_m", 0.30),
+        "problem.colision_margin_m",
+        "did you mean 'collision_margin_m'?",
+    ),
+    "misspelled_match": (lambda d: d["target"].__setitem__("grasp_mtch", "full"), "target.grasp_mtch", "did you mean 'grasp_match'?"),
+    "unknown_section": (lambda d: d.__setitem__("solver", {"tol": 1e-8}), "solver", "unknown field"),
+    "chaser_key": (lambda d: d["chaser"].__setitem__("base_orientaton", [0, 0, 0, 1]), "chaser.base_orientaton", "did you mean 'base_orientation'?"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(UNKNOWN))
+def test_an_unknown_key_is_refused_with_its_path_and_a_guess(tmp_path: Path, case: str) -> None:
+    edit, field, reason = UNKNOWN[case]
+    path = _broken(tmp_path, edit)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert err.value.field == field and reason in err.value.reason, str(err.value)
+
+
+def test_a_missing_field_names_the_misspelling_beside_it(tmp_path: Path) -> None:
+    def misspell(d: dict) -> None:
+        d["target"]["mas"] = d["target"].pop("mass")
+
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(_broken(tmp_path, misspell))
+    assert err.value.field == "target.mass" and "missing (is 'mas' a misspelling of it?)" in err.value.reason
+
+
+def test_a_relative_urdf_is_taken_from_the_scenario_folder_first(tmp_path: Path) -> None:
+    # a user's scenario beside their own chaser.urdf (here a copy of the planar chaser's)
+    own = tmp_path / "mine"
+    own.mkdir()
+    (own / "chaser.urdf").write_text((config_dir() / "urdf" / "chaser_planar.urdf").read_text())
+    data = yaml.safe_load(SC.read_text())
+    data["chaser"]["urdf"] = "chaser.urdf"
+    (own / "scenario.yaml").write_text(yaml.safe_dump(data))
+    assert load_scenario(own / "scenario.yaml").chaser.urdf == (own / "chaser.urdf").resolve()
+    # the bundled ones' paths (config/urdf/...) still resolve from the bundled files' root
+    data["chaser"]["urdf"] = "config/urdf/chaser_planar.urdf"
+    (own / "copied.yaml").write_text(yaml.safe_dump(data))
+    assert load_scenario(own / "copied.yaml").chaser.urdf == config_dir() / "urdf" / "chaser_planar.urdf"
+    # a file in neither place is refused naming both
+    data["chaser"]["urdf"] = "elsewhere.urdf"
+    (own / "lost.yaml").write_text(yaml.safe_dump(data))
+    with pytest.raises(ScenarioError, match=r"chaser\.urdf: file .*mine/elsewhere\.urdf or .*elsewhere\.urdf does not exist"):
+        load_scenario(own / "lost.yaml")
