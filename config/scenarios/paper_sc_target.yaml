@@ -1,7 +1,7 @@
 # The paper's first test case (Jankovic & Kirchner, section 5, Table 1, Eq. 13):
 # a generic spacecraft target, like the chaser's base, in a flat spin of -5 deg/s about z.
 #
-# Choices where the paper is silent (also in the README, "Scenario choices"):
+# Choices where the paper is silent (also in docs/reproduction.md, "Where we had to choose"):
 #  - state_time: t_f. The paper gives the grasp point's inertial position r_gf, not the
 #    instant it refers to. We take r_gf as the grasp point AT CONTACT (t_f): the
 #    manoeuvre's start is timed so that the spinning nozzle passes r_gf at capture. The
