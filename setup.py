@@ -34,10 +34,10 @@ setup(
     entry_points={
         "console_scripts": [
             "ff-planner = ff_planner.cli:main",
-            "ff-planner-node = ff_planner.ros.node:main",
+            "ff-planner-node = ff_planner.ros.entry:node_main",
             "ff-planner-sim = ff_planner.sim.ros_node:main",
             # the ROS names (`ros2 run ff_planner ff_planner_node`)
-            "ff_planner_node = ff_planner.ros.node:main",
+            "ff_planner_node = ff_planner.ros.entry:node_main",
             "ff_planner_sim = ff_planner.sim.ros_node:main",
         ],
     },

@@ -113,9 +113,57 @@ def _cmd_model(args: argparse.Namespace) -> int:
     return 0
 
 
+def _preview_scenario(path: str) -> int:
+    """``preview --scenario F``: the scenario's chaser, its pre-load (Eq. 12) and momentum
+    split at t_0, the reach bound against the grasp point's distance, and the prechecks'
+    verdict; no NLP is built."""
+    from ff_planner.model import load_chaser
+    from ff_planner.momentum import momentum_split, preload_base_velocity
+    from ff_planner.prechecks import infeasibility, reach_bound
+    from ff_planner.scenario import load_scenario, request_from_scenario
+
+    sc = load_scenario(path)
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    request = request_from_scenario(sc, chaser)
+    print(f"ff_planner PREVIEW of {path} ({sc.name}): the state at t_0 and the prechecks; nothing is planned (use `ff-planner plan`).\n")
+    _print_model(chaser)
+    motion = request.target_motion
+    L_t = motion.angular_momentum()
+    v0 = preload_base_velocity(chaser, request.q0, L_t)
+    split = momentum_split(chaser, request.q0, v0)
+    data = chaser.model.createData()
+    pin.framesForwardKinematics(chaser.model, data, request.q0)
+    pin.centerOfMass(chaser.model, data, request.q0)
+    tool = data.oMf[chaser.grasp_frame_id()].translation
+    com = np.array(data.com[0])
+    w_b = v0[chaser.base_angular_velocity_indices]
+    when = "at contact (state_time t_f)" if request.state_at_tf else "at t_0 (state_time t0)"
+    grasp, _, _ = motion.grasp(0.0)
+    rate = np.degrees(np.linalg.norm(motion.state.angular_velocity))
+    print(f"\ntarget        : {sc.target.body.shape}, {sc.target.body.mass:g} kg, spinning {rate:.3f} deg/s; its pose is {when}")
+    print(f"  target momentum L_t       : {np.round(L_t, 4).tolist()} N m s (world, about the origin)")
+    print(f"  pre-loaded base rate w_b  : {np.round(np.degrees(w_b), 4).tolist()} deg/s (Eq. 12: L_c = -L_t, P = 0)")
+    parts = " / ".join(str(np.round(x, 4).tolist()) for x in (split.L_b, split.L_bm, split.L_p))
+    print(f"  L_b / L_bm / L_p at t_0   : {parts} N m s")
+    print(f"  grasp frame at t_0        : ({tool[0]:.4f}, {tool[1]:.4f}, {tool[2]:.4f}) m (world)")
+    away = float(np.linalg.norm(grasp - com))
+    print(f"  grasp point of the pose   : ({grasp[0]:.4f}, {grasp[1]:.4f}, {grasp[2]:.4f}) m, {away:.3f} m from the chaser's centre of mass")
+    print(f"  reach bound               : {reach_bound(chaser):.3f} m from the centre of mass (no configuration reaches farther)")
+    findings = infeasibility(chaser, request)
+    if findings:
+        print("prechecks     : surely infeasible as posed:")
+        for f in findings:
+            print(f"  - {f}")
+        return 3
+    print("prechecks     : pass (no bound rules the capture out; only planning says whether it exists)")
+    return 0
+
+
 def _cmd_preview(args: argparse.Namespace) -> int:
     from ff_planner.momentum import momentum_split, preload_base_velocity
 
+    if args.scenario:
+        return _preview_scenario(args.scenario)
     chaser = _load(args)
     print("ff_planner PREVIEW - the paper's initial state only; nothing is planned here (use `ff-planner plan`).")
     print("This loads the chaser, builds its symbolic model, and evaluates the paper's t_0 state.\n")
@@ -353,16 +401,38 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="ff-planner", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="ff-planner",
+        description=__doc__.split("\n")[0],
+        epilog="exit codes: 0 done; 2 invalid input (one line on stderr naming the file and field); 3 no feasible plan or capture\n"
+        "(plan, preview --scenario, simulate). `ff-planner COMMAND --help` for each command's options and an example.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     p_model = sub.add_parser("model", help="print a chaser model and check its bridge functions")
     _add_model_args(p_model)
     p_model.set_defaults(func=_cmd_model)
-    p_prev = sub.add_parser("preview", help="the paper's initial state and its momentum split (no planning)")
+    p_prev = sub.add_parser(
+        "preview",
+        help="a scenario's (or the paper's) initial state, pre-load, momentum split and prechecks (no planning)",
+        epilog="exit codes: 0 shown (with --scenario: the prechecks pass); 2 invalid input; 3 the prechecks rule the capture out\n"
+        "example: ff-planner preview --scenario config/scenarios/paper_vega_rb.yaml",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _add_model_args(p_prev)
-    p_prev.add_argument("--output", help="write the evaluated initial state as JSON here")
+    p_prev.add_argument("--scenario", help="a scenario YAML: its chaser, pre-load, reach bound and prechecks (the chaser options are then unused)")
+    p_prev.add_argument("--output", help="write the evaluated initial state as JSON here (the paper's state only)")
     p_prev.set_defaults(func=_cmd_preview)
-    p_plan = sub.add_parser("plan", help="plan, verify and write a capture approach")
+    p_plan = sub.add_parser(
+        "plan",
+        help="plan, verify and write a capture approach",
+        epilog="exit codes: 0 a plan was found, verified and written; 2 the input is invalid (one line naming the file and field);\n"
+        "3 no feasible plan (the plan file is still written: its status and diagnosis say why)\n"
+        "examples:\n"
+        "  ff-planner plan --scenario config/scenarios/paper_sc_target.yaml --output out/plan.json --plot out/plan.png\n"
+        "  ff-planner plan --scenario my_t0_scenario.yaml --output out/plan.json --window-s 120",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p_plan.add_argument("--scenario", required=True, help="scenario YAML (see config/scenarios/)")
     p_plan.add_argument("--output", required=True, help="plan file to write (JSON)")
     p_plan.add_argument("--plot", help="also draw the plan into this PNG")

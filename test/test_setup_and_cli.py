@@ -61,6 +61,51 @@ def test_preview_reports_the_paper_initial_state(tmp_path: Path) -> None:
     assert record["L_b"] == pytest.approx([0.0, 0.0, 50.552], abs=1e-3)
 
 
+def _run(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(VENV_BIN / args[0]), *args[1:]], env=_clean_env(), capture_output=True, text=True, timeout=timeout)
+
+
+def test_preview_of_a_scenario_gives_its_preload_reach_and_prechecks(tmp_path: Path) -> None:
+    vega = repo_root() / "config" / "scenarios" / "paper_vega_rb.yaml"
+    proc = _run("ff-planner", "preview", "--scenario", str(vega))
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert "nothing is planned" in out and "prechecks     : pass" in out
+    assert "[0.0, 0.0, -107.2042] N m s" in out  # L_t of the Vega stage, -5 deg/s
+    assert "reach bound               : 3.791 m" in out
+    # the same target 8 m further away: refused by the reach bound, exit 3, nothing planned
+    import yaml
+
+    data = yaml.safe_load(vega.read_text())
+    data["target"]["com_position"][1] += 8.0
+    far = tmp_path / "far.yaml"
+    far.write_text(yaml.safe_dump(data))
+    proc = _run("ff-planner", "preview", "--scenario", str(far))
+    assert proc.returncode == 3, proc.stdout + proc.stderr
+    assert "surely infeasible" in proc.stdout and "no configuration reaches farther than 3.791 m" in proc.stdout
+
+
+def test_help_gives_exit_codes_and_an_example() -> None:
+    for args in (("ff-planner", "--help"), ("ff-planner", "plan", "--help"), ("ff-planner", "preview", "--help")):
+        proc = _run(*args)
+        assert proc.returncode == 0 and "exit codes: 0" in proc.stdout, args
+    assert "example" in _run("ff-planner", "plan", "--help").stdout
+
+
+def test_node_help_prints_usage_and_exits_without_starting_a_node() -> None:
+    from ff_planner.ros.params import SPECS
+
+    proc = _run("ff-planner-node", "--help", timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("usage: ff-planner-node")
+    for spec in SPECS:  # every parameter, with its default
+        assert f"  {spec.name} ({spec.kind}, default " in proc.stdout, spec.name
+    assert "exit codes:" in proc.stdout and "target/odometry" in proc.stdout
+    assert "configur" not in proc.stderr  # no node came up (it logs its configure)
+    bad = _run("ff-planner-node", "--frobnicate", timeout=60)
+    assert bad.returncode == 2 and "unknown argument '--frobnicate'" in bad.stderr
+
+
 def test_bad_urdf_is_exit_2_naming_the_file(tmp_path: Path) -> None:
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'/><joint name='j'/></robot>")
