@@ -222,10 +222,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if args.method is not None and args.method not in METHODS:
         raise UsageError(f"--method must be one of {list(METHODS)}, got {args.method!r}")
-    if args.nodes is not None and args.nodes < 4:
-        raise UsageError(f"--nodes must be >= 4, got {args.nodes}")
-    if args.sample_period is not None and not (0 < args.sample_period <= 1.0):
-        raise UsageError(f"--sample-period must be in (0, 1] s, got {args.sample_period}")
+    from ff_planner.request_schema import check as check_field
+
+    for flag, name, value in (("--nodes", "nodes", args.nodes), ("--sample-period", "sample_period_s", args.sample_period)):
+        reason = None if value is None else check_field(name, value)
+        if reason is not None:  # the bounds of the scenario file, the node's parameters and CaptureRequest.checked
+            raise UsageError(f"{flag} {reason}")
     if not (math.isfinite(args.window_s) and 0 <= args.window_s <= MAX_CLI_WINDOW_S):
         raise UsageError(f"--window-s must be in [0, {MAX_CLI_WINDOW_S:g}] s, got {args.window_s}")
     say(f"scenario {scenario.name}: {scenario.description}")

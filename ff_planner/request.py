@@ -16,6 +16,7 @@ from typing import Literal
 
 import numpy as np
 
+from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.target import TargetBody, TargetMotion, TargetState
 
@@ -113,6 +114,42 @@ class CaptureRequest:
     """First t_f guess of the cold pipeline (clipped to the bounds), s; None: the geometric
     mean of ``tf_min_s`` and ``tf_max_s`` (``ff_planner.planner.default_tf_guess``). The
     problem has several local optima, and the guess can pick which one is found."""
+
+    def checked(self) -> CaptureRequest:
+        """This request, if its numbers are within the bounds of ``ff_planner.request_schema``
+        (the scenario reader's, the CLI's and the node's parameters'), t_f_min < t_f_max and
+        the guess within them (it is clipped to them); else RequestError naming the field."""
+        from ff_planner.request_schema import check
+
+        def refuse(name: str, reason: str) -> RequestError:
+            return RequestError(f"request: {name} {reason}")
+
+        for where, name, value in (
+            ("tf_min_s", "tf_min_s", self.tf_min_s),
+            ("tf_max_s", "tf_max_s", self.tf_max_s),
+            ("collision_margin_m", "collision_margin_m", self.collision_margin_m),
+            ("sample_period_s", "sample_period_s", self.sample_period_s),
+            ("target_body.mass", "mass", self.target_body.mass),
+            ("target_body.feature_radius", "feature_radius_m", self.target_body.feature_radius),
+        ):
+            reason = check(name, value)
+            if reason is not None:
+                raise refuse(where, reason)
+        for k, value in enumerate(self.kappa):
+            reason = check("kappa", value)
+            if reason is not None:
+                raise refuse(f"kappa[{k}]", reason)
+        if self.kinetic_energy_max_j is not None:
+            reason = check("kinetic_energy_max_j", self.kinetic_energy_max_j)
+            if reason is not None:
+                raise refuse("kinetic_energy_max_j", reason + " (None: no bound)")
+        if not self.tf_min_s < self.tf_max_s:
+            raise refuse("tf_max_s", f"must be > tf_min_s ({self.tf_min_s:g}), got {self.tf_max_s:g}")
+        if self.tf_guess_s is not None:
+            reason = check("tf_guess_s", self.tf_guess_s)
+            if reason is not None:
+                raise refuse("tf_guess_s", reason)
+        return self
 
     @property
     def target_motion(self) -> TargetMotion:

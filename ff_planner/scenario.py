@@ -34,6 +34,7 @@ from ff_planner.model.robot import Chaser, RootJoint
 from ff_planner.paths import resolve_repo_path
 from ff_planner.prechecks import plane_problems
 from ff_planner.request import CaptureRequest, MayerUnit
+from ff_planner.request_schema import check as check_field
 from ff_planner.target import DEFAULT_FEATURE_RADIUS_M, GRASP_MATCHES, GraspMatch, TargetBody, TargetShape, TargetState, inertia_problem
 
 __all__ = [
@@ -173,6 +174,23 @@ class _Reader:
             raise self.fail(key, f"must be >= {minimum}, got {value}")
         return value
 
+    def bounded(self, key: str, default: Any = ..., *, name: str | None = None) -> float:
+        """A number within the request field's bounds (``ff_planner.request_schema``: the same
+        bounds the CLI, the node's parameters and ``CaptureRequest.checked`` use)."""
+        value = self.number(key, default)
+        reason = check_field(name or key, value)
+        if reason is not None:
+            raise self.fail(key, reason)
+        return value
+
+    def bounded_integer(self, key: str, default: Any = ...) -> int:
+        """An integer within the request field's bounds (as ``bounded``)."""
+        value = self.integer(key, default, minimum=-(2**62))
+        reason = check_field(key, value)
+        if reason is not None:
+            raise self.fail(key, reason)
+        return value
+
     def integer(self, key: str, default: Any = ..., *, minimum: int) -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
@@ -222,13 +240,13 @@ def _target(r: _Reader) -> TargetSpec:
     if np.linalg.norm(axis) < 1e-9:
         raise r.fail("approach_axis_body", "must be a non-zero vector")
     body = TargetBody(
-        mass=r.number("mass", positive=True),
+        mass=r.bounded("mass"),
         inertia=_inertia(r, "inertia"),
         shape=shape,
         size=tuple(float(s) for s in size),
         grasp_point_body=r.array("grasp_point_body", (3,)),
         approach_axis_body=axis / np.linalg.norm(axis),
-        feature_radius=r.number("feature_radius_m", DEFAULT_FEATURE_RADIUS_M, minimum=0.0),
+        feature_radius=r.bounded("feature_radius_m", DEFAULT_FEATURE_RADIUS_M),
         grasp_match=cast(GraspMatch, r.string("grasp_match", "axis", choices=GRASP_MATCHES)),
         grasp_x_axis_body=r.array("grasp_x_axis_body", (3,)) if r.raw("grasp_x_axis_body", None) is not None else None,
     )
@@ -248,28 +266,30 @@ def _target(r: _Reader) -> TargetSpec:
 
 
 def _problem(r: _Reader) -> ProblemSpec:
-    tf_min = r.number("tf_min_s", positive=True)
-    tf_max = r.number("tf_max_s", positive=True)
+    tf_min = r.bounded("tf_min_s")
+    tf_max = r.bounded("tf_max_s")
     if tf_max <= tf_min:
         raise r.fail("tf_max_s", f"must be > tf_min_s ({tf_min}), got {tf_max}")
     kappa = r.array("kappa", (3,))
-    if np.any(kappa < 0):
-        raise r.fail("kappa", f"weights must be >= 0, got {kappa.tolist()}")
+    for k in kappa:
+        reason = check_field("kappa", float(k))
+        if reason is not None:
+            raise r.fail("kappa", f"each weight {reason} (weights {kappa.tolist()})")
     t_max = r.raw("kinetic_energy_max_j", None)
-    guess = None if r.raw("tf_guess_s", None) is None else r.number("tf_guess_s", positive=True)
+    guess = None if r.raw("tf_guess_s", None) is None else r.bounded("tf_guess_s")
     if guess is not None and not tf_min <= guess <= tf_max:
         raise r.fail("tf_guess_s", f"must be within [tf_min_s, tf_max_s] = [{tf_min}, {tf_max}], got {guess}")
     spec = ProblemSpec(
         tf_min_s=tf_min,
         tf_max_s=tf_max,
-        nodes=r.integer("nodes", minimum=4),
-        step1_nodes=r.integer("step1_nodes", 20, minimum=4),
+        nodes=r.bounded_integer("nodes"),
+        step1_nodes=r.bounded_integer("step1_nodes", 20),
         kappa=(float(kappa[0]), float(kappa[1]), float(kappa[2])),
-        kinetic_energy_max_j=None if t_max is None else r.number("kinetic_energy_max_j", positive=True),
-        collision_margin_m=r.number("collision_margin_m", 0.05, minimum=0.0),
+        kinetic_energy_max_j=None if t_max is None else r.bounded("kinetic_energy_max_j"),
+        collision_margin_m=r.bounded("collision_margin_m", 0.05),
         momentum_condition=cast(MomentumCondition, r.string("momentum_condition", "eq6", choices=("eq6", "none"))),
         mayer_omega_unit=cast(MayerUnit, r.string("mayer_omega_unit", "deg/s", choices=("deg/s", "rad/s"))),
-        sample_period_s=r.number("sample_period_s", 0.01, positive=True),
+        sample_period_s=r.bounded("sample_period_s", 0.01),
         tf_guess_s=guess,
     )
     r.refuse_unknown()

@@ -312,11 +312,14 @@ class PlanningService:
         the check: reach, the volume the target sweeps).
 
         Raises:
-            RequestError: the request cannot be posed (e.g. a target the OCP cannot model, a
-                target out of a planar chaser's plane, a warm start of another chaser).
+            RequestError: the request cannot be posed (a number out of the bounds of
+                ``ff_planner.request_schema``, ``CaptureRequest.checked``; a target the OCP
+                cannot model, a target out of a planar chaser's plane, a warm start of another
+                chaser).
             ServiceClosed: after ``close``.
         """
         clock = ProgressClock(progress)
+        request = request.checked()
         with self._lock:
             if self._closed:
                 raise ServiceClosed("the planning service is closed")
@@ -407,6 +410,7 @@ class PlanningService:
             raise RequestError(f"window: horizon_s must be finite and >= 0 s, got {horizon_s}")
         if max_attempts < 1:
             raise RequestError(f"window: max_attempts must be >= 1, got {max_attempts}")
+        request = request.checked()
         now = (lambda: 0.0) if clock is None else clock
         begun = time.monotonic()
         first = max(float(earliest_start_s), now() + lead_s if clock is not None else 0.0, 0.0)

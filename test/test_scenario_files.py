@@ -46,7 +46,7 @@ def _broken(tmp_path: Path, edit) -> Path:
 
 
 BROKEN = {
-    "negative_mass": (lambda d: d["target"].__setitem__("mass", -1.0), "target.mass", "must be > 0"),
+    "negative_mass": (lambda d: d["target"].__setitem__("mass", -1.0), "target.mass", "must be in [0.001, 1e+07] kg, got -1"),
     "nan": (lambda d: d["target"].__setitem__("com_position", [0.0, float("nan"), 0.0]), "target.com_position", "finite"),
     "wrong_type": (lambda d: d["problem"].__setitem__("nodes", "thirty"), "problem.nodes", "integer"),
     "bad_quaternion": (lambda d: d["target"].__setitem__("orientation", [0, 0, 0, 2]), "target.orientation", "unit quaternion"),
@@ -55,7 +55,7 @@ BROKEN = {
     "tf_order": (lambda d: d["problem"].__setitem__("tf_max_s", 0.5), "problem.tf_max_s", "must be > tf_min_s"),
     "shape": (lambda d: d["target"].__setitem__("shape", "sphere"), "target.shape", "one of"),
     "urdf": (lambda d: d["chaser"].__setitem__("urdf", "config/urdf/nope.urdf"), "chaser.urdf", "does not exist"),
-    "sample_period": (lambda d: d["problem"].__setitem__("sample_period_s", -0.01), "problem.sample_period_s", "must be > 0"),
+    "sample_period": (lambda d: d["problem"].__setitem__("sample_period_s", -0.01), "problem.sample_period_s", "must be in [0.001, 0.1] s"),
     "tf_guess_outside": (lambda d: d["problem"].__setitem__("tf_guess_s", 90.0), "problem.tf_guess_s", "must be within [tf_min_s, tf_max_s]"),
     "tf_guess_type": (lambda d: d["problem"].__setitem__("tf_guess_s", "soon"), "problem.tf_guess_s", "must be a number"),
 }

@@ -19,10 +19,26 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 
 from ff_planner.errors import ConfigError
 from ff_planner.paths import config_dir, resolve_repo_path
+from ff_planner.request_schema import REQUEST_FIELDS
+from ff_planner.request_schema import check as check_field
+from ff_planner.request_schema import field as request_field
 from ff_planner.settings import METHODS
 from ff_planner.target import inertia_problem
 
 __all__ = ["SPECS", "ParamSpec", "NodeConfig", "defaults", "validate_changes", "descriptor"]
+
+def _bounds(name: str) -> tuple[float, float]:
+    """(lo, hi) of a request field (``ff_planner.request_schema``: the scenario reader, the CLI
+    and ``CaptureRequest.checked`` refuse the same values)."""
+    f = request_field(name)
+    return f.lo, f.hi
+
+
+_FIELD_OF_PARAM = {"kappa1": "kappa", "kappa2": "kappa", "kappa3": "kappa"} | {
+    f.node_param: f.name for f in REQUEST_FIELDS if f.node_param and f.name != "kappa"
+}
+"""Node parameter -> request field (``ff_planner.request_schema``), whose refusal text it uses."""
+
 
 STRUCTURAL = ("grasp_frame", "collocation_method", "collocation_nodes", "step1_nodes")
 """Parameters that change the NLP's structure: the worker builds the new NLP once."""
@@ -56,17 +72,17 @@ SPECS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("max_chaser_state_age_s", "double", "joint_states and chaser/odometry older than this (node clock) are refused, s", 0.0, 3600.0),
     ParamSpec("arm_initial_positions_deg", "double[]", "assumed chaser: arm joint angles at t_0 (arm at rest), deg, URDF order"),
-    ParamSpec("kappa1", "double", "Eq. 9 weight of |w_b(t_f)|", 0.0, 1e6),
-    ParamSpec("kappa2", "double", "Eq. 9 weight of the integral of dphi^T dphi", 0.0, 1e6),
-    ParamSpec("kappa3", "double", "Eq. 9 weight of the integral of tau^T tau", 0.0, 1e6),
+    ParamSpec("kappa1", "double", "Eq. 9 weight of |w_b(t_f)|", *_bounds("kappa")),
+    ParamSpec("kappa2", "double", "Eq. 9 weight of the integral of dphi^T dphi", *_bounds("kappa")),
+    ParamSpec("kappa3", "double", "Eq. 9 weight of the integral of tau^T tau", *_bounds("kappa")),
     ParamSpec("mayer_omega_unit", "string", "unit of |w_b(t_f)| in the Mayer term", choices=("deg/s", "rad/s")),
     ParamSpec("collocation_method", "string", "step-2 transcription (changing it rebuilds the NLP)", choices=METHODS),
-    ParamSpec("collocation_nodes", "int", "step-2 nodes (changing it rebuilds the NLP)", 4, 200),
-    ParamSpec("step1_nodes", "int", "step-1 trapezoidal nodes (changing it rebuilds the NLP)", 4, 200),
-    ParamSpec("tf_min_s", "double", "lower bound of the manoeuvre time t_f, s", 0.01, 3600.0),
-    ParamSpec("tf_max_s", "double", "upper bound of the manoeuvre time t_f, s", 0.01, 3600.0),
-    ParamSpec("collision_margin_m", "double", "clearance kept between bodies in the NLP, m", 0.0, 1.0),
-    ParamSpec("kinetic_energy_max_j", "double", "bound on the chaser's kinetic energy at t_f, J (0: none)", 0.0, 1e9),
+    ParamSpec("collocation_nodes", "int", "step-2 nodes (changing it rebuilds the NLP)", *_bounds("nodes")),
+    ParamSpec("step1_nodes", "int", "step-1 trapezoidal nodes (changing it rebuilds the NLP)", *_bounds("step1_nodes")),
+    ParamSpec("tf_min_s", "double", "lower bound of the manoeuvre time t_f, s", *_bounds("tf_min_s")),
+    ParamSpec("tf_max_s", "double", "upper bound of the manoeuvre time t_f, s", *_bounds("tf_max_s")),
+    ParamSpec("collision_margin_m", "double", "clearance kept between bodies in the NLP, m", *_bounds("collision_margin_m")),
+    ParamSpec("kinetic_energy_max_j", "double", "bound on the chaser's kinetic energy at t_f, J (0: none)", *_bounds("kinetic_energy_max_j")),
     ParamSpec("solver_time_limit_s", "double", "wall-time limit of both solver steps, s (then TIMEOUT)", 0.1, 3600.0),
     ParamSpec(
         "max_refined_nodes",
@@ -132,7 +148,7 @@ SPECS: tuple[ParamSpec, ...] = (
         "string",
         "if set, each plan is also written there as plan.json and plan.png (relative: to the source tree, or the working directory when installed)",
     ),
-    ParamSpec("sample_period_s", "double", "largest spacing of a plan's samples (plan file, momentum diagnostics), s", 0.001, 0.1),
+    ParamSpec("sample_period_s", "double", "largest spacing of a plan's samples (plan file, momentum diagnostics), s", *_bounds("sample_period_s")),
     ParamSpec(
         "trajectory_include_effort",
         "bool",
@@ -150,7 +166,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("verification.grasp_velocity_mps", "double", "largest re-simulated grasp velocity error at contact, m/s", 1e-12, 1.0),
     ParamSpec("verification.approach_axis_deg", "double", "largest re-simulated approach-axis error at contact, deg", 1e-12, 90.0),
     ParamSpec("verification.angular_rate_deg_s", "double", "largest re-simulated angular-rate error at contact, deg/s", 1e-12, 90.0),
-    ParamSpec("target.mass", "double", "target mass, kg", 1e-3, 1e7),
+    ParamSpec("target.mass", "double", "target mass, kg", *_bounds("mass")),
     ParamSpec("target.inertia", "double[]", "target inertia about its centre of mass, body frame, row-major, kg m^2", length=9),
     ParamSpec("target.grasp_point", "double[]", "grasp point, target body frame, m", length=3),
     ParamSpec("target.approach_axis", "double[]", "approach direction into the target, body frame", length=3),
@@ -166,7 +182,12 @@ SPECS: tuple[ParamSpec, ...] = (
         "for grasp_match full: the tool's +x at contact, body frame, perpendicular to the approach axis",
         length=3,
     ),
-    ParamSpec("target.feature_radius", "double", "grasp feature (nozzle) radius: a cylinder from the grasp point inward, m (0: none)", 0.0, 10.0),
+    ParamSpec(
+        "target.feature_radius",
+        "double",
+        "grasp feature (nozzle) radius: a cylinder from the grasp point inward, m (0: none)",
+        *_bounds("feature_radius_m"),
+    ),
     ParamSpec("target.shape", "string", "target body shape for collisions", choices=("box", "cylinder")),
     ParamSpec("target.size", "double[]", "box edges [x, y, z] or cylinder [radius, length] (axis body y), m"),
 )
@@ -242,6 +263,10 @@ def validate_changes(
             return f"{name} can be changed only while the node is unconfigured (lifecycle cleanup first)"
         if not _has_kind(spec, value):
             return f"{name} must be a {spec.kind}, got {type(value).__name__} {value!r}"
+        if name in _FIELD_OF_PARAM and not (name == "kinetic_energy_max_j" and value == 0):
+            reason = check_field(_FIELD_OF_PARAM[name], value)  # the scenario's and the CLI's words and bounds
+            if reason is not None:
+                return f"{name} {reason}"
         if spec.kind == "double":
             if not math.isfinite(value):
                 return f"{name} must be finite, got {value}"
