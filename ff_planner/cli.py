@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ff_planner.errors import FFPlannerError, UsageError
+from ff_planner.errors import BridgeError, FFPlannerError, UsageError
 from ff_planner.model.robot import Chaser
 from ff_planner.model.symbolic import to_numpy
 from ff_planner.paths import config_dir
@@ -164,6 +164,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
 
     if args.scenario:
         return _preview_scenario(args.scenario)
+    _writable("--output", args.output)
     chaser = _load(args)
     print("ff_planner PREVIEW - the paper's initial state only; nothing is planned here (use `ff-planner plan`).")
     print("This loads the chaser, builds its symbolic model, and evaluates the paper's t_0 state.\n")
@@ -210,6 +211,28 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     return 0
 
 
+def _writable(flag: str, path: str | None) -> None:
+    """Refuse (UsageError, exit 2) an output path that could not be written, before any work:
+    a folder, a file that exists read-only, or a parent folder that cannot be created or
+    written (an unwritable ``--output`` was a traceback after the plan)."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise UsageError(f"{flag} {path}: is a folder, not a file")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise UsageError(f"{flag} {path}: the file exists and is not writable")
+    parent = p.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise UsageError(f"{flag} {path}: cannot create its folder {parent}: a part of that path is a file") from None
+    except OSError as exc:
+        raise UsageError(f"{flag} {path}: cannot create its folder {parent} ({exc.strerror})") from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"{flag} {path}: its folder {parent} is not writable")
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     from ff_planner.model import load_chaser
     from ff_planner.scenario import load_scenario, request_from_scenario
@@ -219,6 +242,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"[ff-planner] {text}", file=sys.stderr, flush=True)
 
+    _writable("--output", args.output)
+    _writable("--plot", args.plot)
     scenario = load_scenario(args.scenario)
     if args.method is not None and args.method not in METHODS:
         raise UsageError(f"--method must be one of {list(METHODS)}, got {args.method!r}")
@@ -325,6 +350,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     if args.seed < 0:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    _writable("--output", args.output)
+    _writable("--plot", args.plot)
     settings = SimSettings(tracking_rate_hz=args.tracking_rate_hz, latency_s=args.latency).checked()
     noise = load_noise(args.noise)
     say(f"setting up {args.scenario} (nominal plan: the truth of the simulation) ...")
@@ -407,7 +434,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ff-planner",
         description=__doc__.split("\n")[0],
         epilog="exit codes: 0 done; 2 invalid input (one line on stderr naming the file and field); 3 no feasible plan or capture\n"
-        "(plan, preview --scenario, simulate). `ff-planner COMMAND --help` for each command's options and an example.",
+        "(plan, preview --scenario, simulate); 4 the environment (the Pinocchio -> CasADi bridge missing or failing: make setup).\n"
+        "`ff-planner COMMAND --help` for each command's options and an example.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True)
@@ -428,8 +456,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_plan = sub.add_parser(
         "plan",
         help="plan, verify and write a capture approach",
-        epilog="exit codes: 0 a plan was found, verified and written; 2 the input is invalid (one line naming the file and field);\n"
-        "3 no feasible plan (the plan file is still written: its status and diagnosis say why)\n"
+        epilog="exit codes: 0 a plan was found, verified and written; 2 the input is invalid (one line naming the file and field,\n"
+        "an unwritable --output too, before any planning); 3 no feasible plan (the plan file is still written: its status and\n"
+        "diagnosis say why); 4 the environment (the bridge missing or failing)\n"
         "examples:\n"
         "  ff-planner plan --scenario config/scenarios/paper_sc_target.yaml --output out/plan.json --plot out/plan.png\n"
         "  ff-planner plan --scenario my_t0_scenario.yaml --output out/plan.json --window-s 120",
@@ -511,13 +540,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_INVALID = 2
+"""The input (a scenario, an option, a file) is invalid: one line on stderr names it."""
+EXIT_NO_PLAN = 3
+"""No feasible plan (or capture); the plan file is still written and says why."""
+EXIT_ENVIRONMENT = 4
+"""The machine, not the input: the Pinocchio -> CasADi bridge is missing or fails."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
+    except BridgeError as exc:
+        print(f"ff-planner {args.command}: environment: {exc} (make setup builds the bridge)", file=sys.stderr)
+        return EXIT_ENVIRONMENT
     except FFPlannerError as exc:
         print(f"ff-planner {args.command}: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_INVALID
 
 
 if __name__ == "__main__":

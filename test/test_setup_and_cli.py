@@ -134,3 +134,16 @@ def test_import_pins_math_threads_unless_the_user_set_them(given: str | None, ex
     code = "import ff_planner, os; print(os.environ['OMP_NUM_THREADS'], os.environ['OPENBLAS_NUM_THREADS'])"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, timeout=60)
     assert out.stdout.split() == [expected, "1"]
+
+
+@pytest.mark.parametrize("where", ["folder", "parent_is_a_file"])
+def test_an_unwritable_output_is_refused_before_planning(tmp_path: Path, where: str) -> None:
+    # an unwritable --output was a traceback after the whole plan; now exit 2 before it
+    scenario = repo_root() / "config" / "scenarios" / "paper_sc_target.yaml"
+    output = tmp_path
+    if where == "parent_is_a_file":
+        (tmp_path / "notes.txt").write_text("a file, not a folder")
+        output = tmp_path / "notes.txt" / "plan.json"
+    proc = _run("ff-planner", "plan", "--scenario", str(scenario), "--output", str(output))
+    assert proc.returncode == 2, proc.stderr
+    assert f"--output {output}" in proc.stderr and "step 1" not in proc.stderr  # nothing was solved
