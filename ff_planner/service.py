@@ -38,7 +38,7 @@ from ff_planner.sampling import Samples, sample_count, sample_solution, solution
 from ff_planner.settings import METHODS, NLPKey, PlannerSettings
 from ff_planner.status import PlanStatus
 from ff_planner.transcription import get_transcription
-from ff_planner.verify import Verification, VerifyTolerances, verify_plan
+from ff_planner.verify import Remedy, Verification, VerifyTolerances, verify_plan
 from ff_planner.window import (
     CONTINUE_LEAD_S,
     LATE_LEAD_GROWTH,
@@ -63,36 +63,14 @@ MAX_REPLAY_HALVINGS = 3
 """At most this many halvings of the sample spacing per densification round (``replay_halvings``)."""
 REPLAY_SAFETY = 1.5
 """``replay_halvings`` aims at 1 / this of each failed file-replay check's bound."""
-FILE_REPLAY_CHECKS = frozenset(
-    {
-        "file replay position",
-        "file replay velocity",
-        "file replay approach axis",
-        "file replay angular rate",
-        "file replay tool roll",
-        "file replay path",
-        "joint position limit (file replay)",
-        "joint rate limit (file replay)",
-    }
-)
-"""Checks of the plan file's replay (its torque samples interpolated linearly): denser
-samples fix them when the solution itself verifies."""
-SOLUTION_CHECKS = frozenset(
-    {
-        "grasp position",
-        "grasp velocity",
-        "approach axis",
-        "angular rate",
-        "tool roll",
-        "joint position limit",
-        "joint rate limit",
-        "joint torque limit",
-        "joint position limit (re-simulated)",
-        "joint rate limit (re-simulated)",
-    }
-)
-"""Checks a finer transcription can fix: the solution's polynomial does not follow the
-dynamics (re-simulation) or overshoots a limit between its nodes."""
+
+
+def _failed(verification: Verification, remedy: Remedy | None = None) -> set[str]:
+    """The names of the failed checks (whose ``Check.remedy`` is ``remedy``, if given): the
+    checks say themselves what mends them (more nodes, denser samples, nothing)."""
+    return {c.name for c in verification.checks if not c.passed and (remedy is None or c.remedy is remedy)}
+
+
 REFINE_FACTOR = 1.5
 MAX_REFINED_NODES = 60
 """Step 2 is re-solved on up to this many nodes when the solution checks fail."""
@@ -295,14 +273,14 @@ class PlanningService:
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
-        ``FILE_REPLAY_CHECKS`` fails), the spacing is halved and the plan verified again, no
+        ``Remedy.SAMPLES`` check fails), the spacing is halved and the plan verified again, no
         finer than ``MIN_SAMPLE_PERIOD_S`` (the re-simulations step with the samples, so the
         solution's own checks are re-run more finely too); the plan says the
         spacing it has (``Plan.sample_period_s``) next to the request's
         (``Plan.requested_sample_period_s``).
 
         Where the solution itself fails verification (it does not re-simulate within the
-        tolerances, or its polynomial overshoots a limit between nodes: ``SOLUTION_CHECKS``),
+        tolerances, or its polynomial overshoots a limit between nodes: ``Remedy.NODES``),
         step 2 is solved again from it on ``REFINE_FACTOR`` times the nodes, up to
         ``max_refined_nodes`` (each refined NLP is built once, then kept), within the same
         time limit; the plan says how many nodes it took (``solve.nodes``).
@@ -628,8 +606,8 @@ class PlanningService:
             if token.is_set():
                 return self._cancelled(request, name, outcome)
             plan = assemble_plan(planner.problem, outcome, samples, verification, name, requested_sample_period_s=request.sample_period_s)
-            failed = {c.name for c in verification.checks if not c.passed}
-            refine = outcome.success and failed & SOLUTION_CHECKS and nodes < max_refined_nodes
+            failed = _failed(verification)
+            refine = outcome.success and bool(_failed(verification, Remedy.NODES)) and nodes < max_refined_nodes
             out_of_time = time_limit_s is not None and time.monotonic() - start >= time_limit_s
             if not refine or token.is_set() or out_of_time:
                 return _with_earlier_rounds(plan, earlier)
@@ -691,16 +669,16 @@ class PlanningService:
             # not an interpolant: when a check of that motion fails as well, denser samples
             # cannot mend it (measured: a perturbed S/C capture whose joint rate bulged over its
             # limit went through three halvings, 1.25 ms and ~10 s, per refinement round).
-            failed = {c.name for c in verification.checks if not c.passed}
-            motion_fails = get_transcription(outcome.final.method, outcome.final.nodes).integrates and bool(failed - FILE_REPLAY_CHECKS)
-            if not outcome.success or not failed & FILE_REPLAY_CHECKS or motion_fails or period / 2 < MIN_SAMPLE_PERIOD_S:
+            replay_fails = _failed(verification, Remedy.SAMPLES)
+            motion_fails = get_transcription(outcome.final.method, outcome.final.nodes).integrates and bool(_failed(verification) - replay_fails)
+            if not outcome.success or not replay_fails or motion_fails or period / 2 < MIN_SAMPLE_PERIOD_S:
                 if outcome.success and verification.passed:
                     self._halvings[memory] = round(math.log2(request.sample_period_s / period))
                 return samples, verification
-            period = _halved(period, replay_halvings(verification, failed & FILE_REPLAY_CHECKS))
+            period = _halved(period, replay_halvings(verification, replay_fails))
             while sample_count(tf, period) == n and period / 2 >= MIN_SAMPLE_PERIOD_S:
                 period /= 2  # a short plan's MIN_SAMPLES are closer than the period: halve on
-            replay = ", ".join(sorted(failed & FILE_REPLAY_CHECKS))
+            replay = ", ".join(sorted(replay_fails))
             self._say(f"the plan file does not replay at this spacing ({replay}): sampling every {1000 * period:.3g} ms")
 
     def _trajectory_of(self, plan: Plan, request: CaptureRequest) -> Trajectory:

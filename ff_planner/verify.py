@@ -34,6 +34,7 @@
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
@@ -49,7 +50,7 @@ from ff_planner.request import JointLimits
 from ff_planner.sampling import Samples
 from ff_planner.target import TargetMotion
 
-__all__ = ["VerifyTolerances", "Check", "Verification", "resimulate", "verify_plan", "linear_interpolant", "TOOL_AXIS"]
+__all__ = ["VerifyTolerances", "Check", "Remedy", "Verification", "resimulate", "verify_plan", "linear_interpolant", "TOOL_AXIS"]
 
 Configuration = tuple[np.ndarray, np.ndarray]
 """(q, v) of the chaser."""
@@ -123,10 +124,23 @@ class VerifyTolerances:
         return cls(**{k: v for k, v in data.items() if k in known})
 
 
+class Remedy(enum.Enum):
+    """What can mend a failed check (``PlanningService.plan`` acts on it)."""
+
+    NODES = "nodes"
+    """The solution itself misses it (it does not re-simulate within the tolerance, or its
+    interpolant overshoots a limit between nodes): step 2 again on more nodes."""
+    SAMPLES = "samples"
+    """Only the plan file's replay misses it (its torque samples interpolated linearly): denser
+    samples of the same solution."""
+    NONE = "none"
+    """Neither (the momentum, the samples' own limits, a collision): the plan is not solved."""
+
+
 @dataclass(frozen=True)
 class Check:
     """One named check: ``value`` must not exceed ``tolerance`` (both in ``unit``), except for
-    ``clearance``, which must not fall below it."""
+    ``clearance``, which must not fall below it. ``remedy``: what can mend it when it fails."""
 
     name: str
     value: float
@@ -134,9 +148,12 @@ class Check:
     unit: str
     passed: bool
     detail: str = ""
+    remedy: Remedy = Remedy.NONE
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        out = asdict(self)
+        out["remedy"] = self.remedy.value
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Check:
@@ -148,6 +165,7 @@ class Check:
             unit=str(data.get("unit", "")),
             passed=bool(data["passed"]),
             detail=str(data.get("detail", "")),
+            remedy=Remedy(data.get("remedy", "none")) if data.get("remedy", "none") in {r.value for r in Remedy} else Remedy.NONE,
         )
 
     def describe(self) -> str:
@@ -181,9 +199,11 @@ class Verification:
                 return c
         raise KeyError(name)
 
-    def _add(self, name: str, value: float, tolerance: float, unit: str, *, detail: str = "", at_least: bool = False) -> None:
+    def _add(
+        self, name: str, value: float, tolerance: float, unit: str, *, detail: str = "", at_least: bool = False, remedy: Remedy = Remedy.NONE
+    ) -> None:
         ok = value >= tolerance if at_least else value <= tolerance
-        c = Check(name, float(value), float(tolerance), unit, bool(ok and math.isfinite(value)), detail)
+        c = Check(name, float(value), float(tolerance), unit, bool(ok and math.isfinite(value)), detail, remedy)
         self.checks.append(c)
         if not c.passed:
             self.failures.append(c.describe())
@@ -333,21 +353,22 @@ def _contact_checks(
     or all three with ``full``, deg/s) and, with ``full``, the tool's roll about the axis (its
     +x against the feature's, both across the axis, deg). Named ``prefix`` + "grasp position",
     ..., e.g. "file replay approach axis"."""
+    fix = Remedy.SAMPLES if prefix else Remedy.NODES
     cos_axis = float(np.clip(tool.rotation[:, TOOL_AXIS] @ c.axis, -1.0, 1.0))
     dw = twist.angular - c.omega
     dw_perp = dw - (dw @ c.axis) * c.axis
     names = ("grasp position", "grasp velocity") if not prefix else ("position", "velocity")
-    out._add(prefix + names[0], float(np.linalg.norm(tool.translation - c.position)), tol.grasp_position_m, "m", detail=detail)
-    out._add(prefix + names[1], float(np.linalg.norm(twist.linear - c.velocity)), tol.grasp_velocity_mps, "m/s", detail=detail)
-    out._add(prefix + "approach axis", math.degrees(math.acos(cos_axis)), tol.approach_axis_deg, "deg", detail=detail)
+    out._add(prefix + names[0], float(np.linalg.norm(tool.translation - c.position)), tol.grasp_position_m, "m", detail=detail, remedy=fix)
+    out._add(prefix + names[1], float(np.linalg.norm(twist.linear - c.velocity)), tol.grasp_velocity_mps, "m/s", detail=detail, remedy=fix)
+    out._add(prefix + "approach axis", math.degrees(math.acos(cos_axis)), tol.approach_axis_deg, "deg", detail=detail, remedy=fix)
     if c.full:
         x_tool = tool.rotation[:, 0] - (tool.rotation[:, 0] @ c.axis) * c.axis
         roll = math.degrees(math.atan2(float(np.linalg.norm(np.cross(x_tool, c.x_feature))), float(x_tool @ c.x_feature)))
-        out._add(prefix + "tool roll", roll, tol.approach_axis_deg, "deg", detail=_joined("grasp_match full", detail))
+        out._add(prefix + "tool roll", roll, tol.approach_axis_deg, "deg", detail=_joined("grasp_match full", detail), remedy=fix)
         rate = math.degrees(float(np.linalg.norm(dw)))
-        out._add(prefix + "angular rate", rate, tol.angular_rate_deg_s, "deg/s", detail=_joined("all three components", detail))
+        out._add(prefix + "angular rate", rate, tol.angular_rate_deg_s, "deg/s", detail=_joined("all three components", detail), remedy=fix)
     else:
-        out._add(prefix + "angular rate", math.degrees(float(np.linalg.norm(dw_perp))), tol.angular_rate_deg_s, "deg/s", detail=detail)
+        out._add(prefix + "angular rate", math.degrees(float(np.linalg.norm(dw_perp))), tol.angular_rate_deg_s, "deg/s", detail=detail, remedy=fix)
 
 
 def _joined(*parts: str) -> str:
@@ -430,6 +451,7 @@ def verify_plan(
             tol.file_replay_path_m,
             "m",
             detail=f"largest at t = {ts[k_max]:.3f} s, against the solution's re-simulation; {detail}",
+            remedy=Remedy.SAMPLES,
         )
 
     # 2. momentum: the pre-load at t_0, then conservation
@@ -469,7 +491,10 @@ def verify_plan(
         out.limit_excess[name] = excess
         kind, paren, where = name.partition(" (")
         label = f"{kind} limit{' (' + where if paren else ''}"  # "joint rate (file replay)" -> "joint rate limit (file replay)"
-        out._add(label, excess, tol.limit_relative, "of the limit", detail=f"{names[j]} at t = {times[k]:.3f} s")
+        # the samples' and the re-simulation's values are the solution's (its interpolant bulges
+        # between the nodes): more nodes; the file replay's: denser samples
+        fix = Remedy.SAMPLES if where.startswith("file replay") else Remedy.NODES
+        out._add(label, excess, tol.limit_relative, "of the limit", detail=f"{names[j]} at t = {times[k]:.3f} s", remedy=fix)
 
     # 4. collisions along the re-simulation
     scene = chaser.geometry.with_target(target.body)

@@ -13,7 +13,7 @@ from ff_planner.paths import config_dir
 from ff_planner.sampling import sample_count, sample_solution, solution_torque
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
-from ff_planner.verify import VerifyTolerances, verify_plan
+from ff_planner.verify import Check, Remedy, VerifyTolerances, verify_plan
 
 
 @pytest.fixture(scope="module")
@@ -213,3 +213,25 @@ def test_a_grasp_feature_reaching_past_the_gripper_is_hit_by_the_arm(solved) -> 
     assert "clearance" in _failed(v)
     detail = v.check("clearance").detail
     assert "target_feature" in detail and "link_3" in detail, detail
+
+
+def test_each_check_says_what_mends_it(solved) -> None:
+    # the service acts on Check.remedy (it matched name strings across two modules before)
+    v = _verify(solved)
+    remedy = {c.name: c.remedy for c in v.checks}
+    assert all(r is Remedy.SAMPLES for n, r in remedy.items() if n.startswith("file replay") or n.endswith("(file replay)"))
+    for n in (
+        "grasp position",
+        "grasp velocity",
+        "approach axis",
+        "angular rate",
+        "joint rate limit",
+        "joint torque limit",
+        "joint rate limit (re-simulated)",
+    ):
+        assert remedy[n] is Remedy.NODES, n
+    for n in ("initial momentum", "momentum drift", "clearance"):
+        assert remedy[n] is Remedy.NONE, n
+    c = v.check("file replay angular rate")
+    assert Check.from_dict(c.to_dict()) == c and c.to_dict()["remedy"] == "samples"
+    assert Check.from_dict({k: w for k, w in c.to_dict().items() if k != "remedy"}).remedy is Remedy.NONE  # older plan files
