@@ -25,7 +25,7 @@ from ff_planner.request_schema import field as request_field
 from ff_planner.settings import METHODS
 from ff_planner.target import inertia_problem
 
-__all__ = ["SPECS", "ParamSpec", "NodeConfig", "defaults", "validate_changes", "descriptor"]
+__all__ = ["SPECS", "ParamSpec", "NodeConfig", "defaults", "validate_changes", "descriptor", "markdown_table", "TABLE_BEGIN", "TABLE_END"]
 
 def _bounds(name: str) -> tuple[float, float]:
     """(lo, hi) of a request field (``ff_planner.request_schema``: the scenario reader, the CLI
@@ -76,7 +76,12 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("kappa2", "double", "Eq. 9 weight of the integral of dphi^T dphi", *_bounds("kappa")),
     ParamSpec("kappa3", "double", "Eq. 9 weight of the integral of tau^T tau", *_bounds("kappa")),
     ParamSpec("mayer_omega_unit", "string", "unit of |w_b(t_f)| in the Mayer term", choices=("deg/s", "rad/s")),
-    ParamSpec("collocation_method", "string", "step-2 transcription (changing it rebuilds the NLP)", choices=METHODS),
+    ParamSpec(
+        "collocation_method",
+        "string",
+        'step-2 method (changing it rebuilds the NLP; shooting: planar chasers, see docs/planning.md, "The shooting method")',
+        choices=METHODS,
+    ),
     ParamSpec("collocation_nodes", "int", "step-2 nodes (changing it rebuilds the NLP)", *_bounds("nodes")),
     ParamSpec("step1_nodes", "int", "step-1 trapezoidal nodes (changing it rebuilds the NLP)", *_bounds("step1_nodes")),
     ParamSpec("tf_min_s", "double", "lower bound of the manoeuvre time t_f, s", *_bounds("tf_min_s")),
@@ -219,6 +224,32 @@ def defaults(path: Path | None = None) -> dict[str, Any]:
         elif spec.kind == "double[]":
             values[spec.name] = [float(x) for x in values[spec.name]]
     return values
+
+
+TABLE_BEGIN = "<!-- the node's parameters: generated from ff_planner.ros.params.SPECS by tools/param_table.py; edit SPECS, not this -->"
+TABLE_END = "<!-- end of the generated parameter table -->"
+
+
+def markdown_table(path: Path | None = None) -> str:
+    """The parameter table of docs/ros.md (between ``TABLE_BEGIN`` and ``TABLE_END``): name,
+    type, default (``defaults(path)``), range or choices (and "only while unconfigured"),
+    description, from ``SPECS``: one source, so the documentation cannot drift from the code."""
+    values = defaults(path)
+    lines = ["| parameter | type | default | range / choices | description |", "|---|---|---|---|---|"]
+    for spec in SPECS:
+        if spec.choices:
+            bounds = ", ".join(spec.choices)
+        elif spec.lo is not None and spec.hi is not None:
+            bounds = f"[{spec.lo:g}, {spec.hi:g}]"
+        elif spec.length:
+            bounds = f"{spec.length} numbers"
+        else:
+            bounds = ""
+        if spec.read_only:
+            bounds = f"{bounds}; only while unconfigured" if bounds else "only while unconfigured"
+        cells = [f"`{spec.name}`", spec.kind, f"`{values.get(spec.name, '')}`", bounds, spec.description.replace("|", "\\|")]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join([TABLE_BEGIN, *lines, TABLE_END])
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
