@@ -25,6 +25,7 @@ import json
 import math
 import os
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -233,6 +234,17 @@ def _writable(flag: str, path: str | None) -> None:
         raise UsageError(f"{flag} {path}: its folder {parent} is not writable")
 
 
+def _process_age_s() -> float | None:
+    """Seconds since this process started (Linux: /proc), None where that cannot be read."""
+    try:
+        ticks = os.sysconf("SC_CLK_TCK")
+        start = float(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19]) / ticks
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+    return max(0.0, uptime - start)
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     from ff_planner.model import load_chaser
     from ff_planner.scenario import load_scenario, request_from_scenario
@@ -256,7 +268,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.window_s) and 0 <= args.window_s <= MAX_CLI_WINDOW_S):
         raise UsageError(f"--window-s must be in [0, {MAX_CLI_WINDOW_S:g}] s, got {args.window_s}")
     say(f"scenario {scenario.name}: {scenario.description}")
+    begun = time.monotonic()
+    started = _process_age_s()
     chaser = load_chaser(scenario.chaser.urdf, scenario.chaser.root_joint, scenario.chaser.grasp_frame)
+    model_s = time.monotonic() - begun
     method = args.method or "chebyshev_lobatto"
     settings = PlannerSettings(
         method=method,  # type: ignore[arg-type]  # checked against METHODS above
@@ -268,6 +283,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     )
     service = PlanningService(chaser, settings, progress=say)
     request = request_from_scenario(scenario, chaser)
+    planning_begun = time.monotonic()
     if args.sample_period is not None:
         request = dataclasses.replace(request, sample_period_s=args.sample_period)
     if args.window_s > 0:
@@ -278,6 +294,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         plan = service.plan_window(request, horizon_s=horizon, name=scenario.name)
     else:
         plan = service.plan(request, name=scenario.name)
+    # the NLPs are built (or loaded) on the way, only if the prechecks let the plan through
+    nlp_s = sum(float(getattr(service.planner.nlp(k), "build_s", 0.0)) for k in service.planner.built)
+    planning_s = time.monotonic() - planning_begun - nlp_s
+    writing_begun = time.monotonic()
     plan.save(args.output)
     say(f"wrote {args.output}")
     if args.plot:
@@ -285,11 +305,27 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         plot_plan(plan, args.plot)
         say(f"wrote {args.plot}")
+    writing_s = time.monotonic() - writing_begun
     e, err, solve, dv = plan.summary, plan.final_errors, plan.solve, plan.delta_v
+
+    def wall_line() -> None:
+        # the whole process, broken down: what came before this command's work (interpreter,
+        # imports), the model, the NLPs, the planning (solve and the rest: prechecks, window
+        # search, sampling, verification), writing
+        before = started or 0.0
+        total = before + (time.monotonic() - begun)
+        solve_s = solve.total_s if len(plan.t) >= 2 else 0.0
+        rest = max(0.0, planning_s - solve_s)
+        print(
+            f"wall time     : {total:.1f} s so far = start-up {before:.1f} + model {model_s:.1f} + NLPs {nlp_s:.1f} + solve {solve_s:.1f}"
+            f" + prechecks, search, sampling and verification {rest:.1f} + writing {writing_s:.1f} s"
+        )
+
     print(f"status        : {plan.status} ({plan.status_text})")
     if len(plan.t) < 2:  # refused before any solve: there is no trajectory to summarise
         for reason in plan.diagnosis:
             print(f"diagnosis     : {reason}")
+        wall_line()
         return 3
     if plan.window is not None:
         print(f"start         : {plan.start_offset_s:.2f} s after the scenario's state time (capture window)")
@@ -297,9 +333,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     print(f"|L_b(t_f)|    : {e.L_b_tf_norm:.3f} N m s = {100 * e.L_b_tf_ratio:.2f} % of |L_t|; Eq. 6 {'holds' if e.eq6_satisfied else 'fails'}")
     print(f"peak torques  : {np.round(e.peak_torque_nm, 2).tolist()} N m")
     print(f"grasp error   : {100 * err.position_m:.3f} cm, {100 * err.velocity_mps:.3f} cm/s (re-simulated)")
-    print(f"solve         : {solve.step1_s:.2f} s + {solve.step2_s:.2f} s, {solve.iterations} iterations, {solve.total_s:.1f} s in all")
+    print(f"solve         : {solve.step1_s:.2f} s + {solve.step2_s:.2f} s, {solve.iterations} iterations, {solve.total_s:.1f} s of solver")
     print(f"delta v       : method {dv.method_mps:.4f} m/s, synchronisation {dv.sync_mps:.4f} m/s (physical model)")
     print(f"                method {dv.paper_model.method_mps:.4f} m/s, synchronisation {dv.paper_model.sync_mps:.4f} m/s (paper model)")
+    wall_line()
     return 0 if plan.solved else 3
 
 

@@ -644,7 +644,11 @@ class PlanningService:
         tf = outcome.final.solution.tf
         memory = (outcome.final.method, outcome.final.nodes, float(request.sample_period_s))
         period = _halved(float(request.sample_period_s), self._halvings.get(memory, 0))
+        begun = time.monotonic()
+        rounds = 0
         while True:
+            round_begun = time.monotonic()
+            rounds += 1
             n = sample_count(tf, period)
             samples = sample_solution(planner.problem, outcome, n)
             verification = verify_plan(
@@ -674,12 +678,16 @@ class PlanningService:
             if not outcome.success or not replay_fails or motion_fails or period / 2 < MIN_SAMPLE_PERIOD_S:
                 if outcome.success and verification.passed:
                     self._halvings[memory] = round(math.log2(request.sample_period_s / period))
+                verdict = "verified" if verification.passed else f"not verified ({', '.join(sorted(_failed(verification)))})"
+                spacing = f"{1000 * tf / (n - 1):.3g} ms"
+                self._say(f"sampled every {spacing} and {verdict} in {time.monotonic() - begun:.2f} s ({rounds} round{'s' if rounds > 1 else ''})")
                 return samples, verification
             period = _halved(period, replay_halvings(verification, replay_fails))
             while sample_count(tf, period) == n and period / 2 >= MIN_SAMPLE_PERIOD_S:
                 period /= 2  # a short plan's MIN_SAMPLES are closer than the period: halve on
             replay = ", ".join(sorted(replay_fails))
-            self._say(f"the plan file does not replay at this spacing ({replay}): sampling every {1000 * period:.3g} ms")
+            took = time.monotonic() - round_begun
+            self._say(f"the plan file does not replay at this spacing ({replay}; {took:.2f} s): sampling every {1000 * period:.3g} ms")
 
     def _trajectory_of(self, plan: Plan, request: CaptureRequest) -> Trajectory:
         """``plan`` as a solver start for ``request``: its samples in the OCP's state, the free

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -317,6 +318,8 @@ def test_cli_plan_writes_plan_and_plot_and_exit_3_when_infeasible(tmp_path: Path
     assert proc.returncode == 3, proc.stderr
     assert json.loads(out.read_text())["status"] == "infeasible"
     assert fig.stat().st_size > 10_000
+    # the last line breaks the wall time down; refused by the prechecks, no NLP was built
+    assert re.search(r"wall time\s+: \d+\.\d s so far = start-up \d+\.\d \+ model \d+\.\d \+ NLPs 0\.0 \+ solve 0\.0", proc.stdout), proc.stdout
 
 
 def test_time_limit_gives_timeout(service, base_input) -> None:
