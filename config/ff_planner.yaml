@@ -7,6 +7,7 @@ ff_planner:
     autostart: true                                          # configure + activate at start-up (false: a lifecycle manager does)
     robot_description_path: config/urdf/chaser_planar.urdf   # only while unconfigured; relative to the repo (or share/ff_planner)
     root_joint: planar                                       # only while unconfigured: planar | free_flyer
+    scenario_file: ""                 # only while unconfigured: a scenario YAML whose target and problem replace the target.* and problem parameters at configure
     grasp_frame: grasp_tool
     inertial_frame: inertial          # estimates must be in this frame; the chaser base is at its origin at t_0
     chaser_state_source: measured     # measured: joint_states + chaser/odometry; assumed: the two lines below and Eq. 12

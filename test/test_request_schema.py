@@ -90,3 +90,13 @@ def test_a_python_request_out_of_bounds_is_refused_by_the_service_before_plannin
     with pytest.raises(RequestError, match=r"request: kappa\[1\] must be in \[0, 1e\+06\]"):
         service.plan(dc.replace(request_, kappa=(1.0, -0.02, 0.001)))
     assert request_.checked() is request_
+
+
+def test_a_scenario_maps_onto_the_node_parameters_it_sets() -> None:
+    from ff_planner.ros.params import scenario_parameters
+
+    vega = load_scenario(config_dir() / "scenarios" / "paper_vega_rb.yaml")
+    values = scenario_parameters(vega)
+    assert values["target.mass"] == 999.6 and values["target.shape"] == "cylinder" and values["kappa2"] == 0.02
+    assert values["kinetic_energy_max_j"] == 0.0  # null in the scenario: no bound, 0 on the node
+    assert validate_changes(defaults(), values, n_arm=None, frames=None, frozen=False) is None

@@ -66,16 +66,17 @@ from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import FFPlannerError, RefusedInput
 from ff_planner.latency import LatencyAllowance
 from ff_planner.model import Chaser, load_chaser
-from ff_planner.paths import source_tree
+from ff_planner.paths import resolve_repo_path, source_tree
 from ff_planner.plan import Plan
 from ff_planner.plots import plot_plan
 from ff_planner.progress import Progress
 from ff_planner.request import TargetEstimate
 from ff_planner.ros import convert
-from ff_planner.ros.params import SPECS, NodeConfig, ParamSpec, defaults, descriptor, validate_changes
+from ff_planner.ros.params import SPECS, NodeConfig, ParamSpec, defaults, descriptor, scenario_parameters, validate_changes
 from ff_planner.ros.status import diagnostic_level
 from ff_planner.ros.throttle import RefusalThrottle
 from ff_planner.ros.validate import check_chaser_state, check_odometry, check_request, goal_changes, goal_has_chaser
+from ff_planner.scenario import load_scenario
 from ff_planner.service import FINISH_MARGIN_S, WINDOW_STEP1_STARTS, PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
@@ -316,14 +317,31 @@ class FFPlannerNode(LifecycleNode):
         frames = {f.name for f in chaser.model.frames} if chaser is not None else None
         return validate_changes(defaults(), cfg.values, n_arm=n_arm, frames=frames, frozen=False)
 
+    def _load_scenario_file(self, path: str) -> str | None:
+        """Set the parameters a scenario file's target and problem give (``scenario_file``;
+        ``params.scenario_parameters``), validated as any change; the reason it failed, or None."""
+        if not path:
+            return None
+        try:
+            values = scenario_parameters(load_scenario(resolve_repo_path(path)))
+        except FFPlannerError as exc:
+            return f"scenario_file: {exc}"
+        # one batch, validated as a whole (a cylinder's 2 sizes would be refused against a box's 3)
+        result = self.set_parameters_atomically([Parameter(name, value=value) for name, value in values.items()])
+        if not result.successful:
+            return f"scenario_file {path}: {result.reason}"
+        self.get_logger().info(f"scenario_file {path}: set {len(values)} parameters (target and problem)")
+        return None
+
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
         """Validate the parameters, load the chaser, build the NLPs. Goals wait meanwhile and
         inputs are counted as dropped; a failure answers a waiting goal with its reason, and
         so does a success not followed by the autostart's activate (the node is inactive)."""
         self._state = "configuring"
         self._toward_active()
+        reason = self._load_scenario_file(self.config()["scenario_file"])
         cfg = self.config()
-        reason = self._startup_problem(cfg, None)
+        reason = reason or self._startup_problem(cfg, None)
         chaser = None
         if reason is None:
             try:

@@ -25,7 +25,18 @@ from ff_planner.request_schema import field as request_field
 from ff_planner.settings import METHODS
 from ff_planner.target import inertia_problem
 
-__all__ = ["SPECS", "ParamSpec", "NodeConfig", "defaults", "validate_changes", "descriptor", "markdown_table", "TABLE_BEGIN", "TABLE_END"]
+__all__ = [
+    "SPECS",
+    "ParamSpec",
+    "NodeConfig",
+    "defaults",
+    "validate_changes",
+    "descriptor",
+    "markdown_table",
+    "scenario_parameters",
+    "TABLE_BEGIN",
+    "TABLE_END",
+]
 
 def _bounds(name: str) -> tuple[float, float]:
     """(lo, hi) of a request field (``ff_planner.request_schema``: the scenario reader, the CLI
@@ -61,6 +72,13 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("autostart", "bool", "configure and activate at start-up (false: wait for a lifecycle manager)", read_only=True),
     ParamSpec("robot_description_path", "string", "chaser URDF file (absolute, or relative to the repository / share/ff_planner)", read_only=True),
     ParamSpec("root_joint", "string", "root joint of the free-floating base", read_only=True, choices=("planar", "free_flyer")),
+    ParamSpec(
+        "scenario_file",
+        "string",
+        "a scenario YAML (as for ff-planner plan) whose target and problem sections replace the target.* and problem "
+        "parameters at configure (empty: none; relative: to the repository / share/ff_planner)",
+        read_only=True,
+    ),
     ParamSpec("grasp_frame", "string", "chaser frame that grasps (changing it rebuilds the NLP)"),
     ParamSpec("inertial_frame", "string", "frame id of the inertial planning frame; the chaser base is at its origin at t_0"),
     ParamSpec(
@@ -226,6 +244,40 @@ def defaults(path: Path | None = None) -> dict[str, Any]:
     return values
 
 
+def scenario_parameters(scenario: Any) -> dict[str, Any]:
+    """The node parameters a scenario's ``target`` and ``problem`` sections set (a
+    ``ff_planner.scenario.Scenario``; the chaser section is the node's own parameters'):
+    the same names a scenario file and the node give one request field, mapped once here."""
+    body, problem = scenario.target.body, scenario.problem
+    if problem.momentum_condition != "eq6":
+        condition = problem.momentum_condition
+        raise ConfigError(f"{scenario.source}: problem.momentum_condition: {condition!r} has no node parameter (the node imposes Eq. 6)")
+    out: dict[str, Any] = {
+        "target.mass": float(body.mass),
+        "target.inertia": [float(v) for v in np.asarray(body.inertia, dtype=float).ravel()],
+        "target.grasp_point": [float(v) for v in body.grasp_point_body],
+        "target.approach_axis": [float(v) for v in body.approach_axis_body],
+        "target.grasp_match": str(body.grasp_match),
+        "target.feature_radius": float(body.feature_radius),
+        "target.shape": str(body.shape),
+        "target.size": [float(v) for v in body.size],
+        "tf_min_s": float(problem.tf_min_s),
+        "tf_max_s": float(problem.tf_max_s),
+        "collocation_nodes": int(problem.nodes),
+        "step1_nodes": int(problem.step1_nodes),
+        "kappa1": float(problem.kappa[0]),
+        "kappa2": float(problem.kappa[1]),
+        "kappa3": float(problem.kappa[2]),
+        "kinetic_energy_max_j": 0.0 if problem.kinetic_energy_max_j is None else float(problem.kinetic_energy_max_j),
+        "collision_margin_m": float(problem.collision_margin_m),
+        "mayer_omega_unit": str(problem.mayer_omega_unit),
+        "sample_period_s": float(problem.sample_period_s),
+    }
+    if body.grasp_x_axis_body is not None:
+        out["target.grasp_x_axis"] = [float(v) for v in body.grasp_x_axis_body]
+    return out
+
+
 TABLE_BEGIN = "<!-- the node's parameters: generated from ff_planner.ros.params.SPECS by tools/param_table.py; edit SPECS, not this -->"
 TABLE_END = "<!-- end of the generated parameter table -->"
 
@@ -313,7 +365,7 @@ def validate_changes(
                 return f"{name} must have {spec.length} numbers, got {arr.size}"
             if not np.all(np.isfinite(arr)):
                 return f"{name} must be finite"
-        if spec.kind == "string" and not spec.choices and not value and name != "output_dir":
+        if spec.kind == "string" and not spec.choices and not value and name not in ("output_dir", "scenario_file"):
             return f"{name} must not be empty"
     if merged["tf_min_s"] >= merged["tf_max_s"]:
         return f"tf_min_s ({merged['tf_min_s']}) must be < tf_max_s ({merged['tf_max_s']})"

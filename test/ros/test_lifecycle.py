@@ -256,3 +256,21 @@ def test_a_double_array_from_the_parameter_service_is_accepted(rig: Rig) -> None
     text = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="x")
     bad = Parameter.from_parameter_msg(ParameterMsg(name="target.grasp_point", value=text))
     assert not rig.node._validate_parameters([bad]).successful
+
+
+@pytest.mark.parametrize("rig", [{"scenario_file": "config/scenarios/paper_vega_rb.yaml"}], indirect=True)
+@pytest.mark.slow
+def test_a_scenario_file_sets_the_target_and_problem_at_configure(rig: Rig) -> None:
+    # issue #24: a scenario that plans offline no longer has to be hand-translated into parameters
+    assert rig.node.get_parameter("target.mass").value == 868.92  # the defaults until configure
+    assert rig.transition(Transition.TRANSITION_CONFIGURE)
+    get = lambda name: rig.node.get_parameter(name).value  # noqa: E731
+    assert get("target.mass") == 999.6 and get("target.shape") == "cylinder"
+    assert list(get("target.inertia"))[8] == pytest.approx(1228.47) and get("collocation_nodes") == 30
+    assert rig.node.config()["target.mass"] == 999.6  # the worker's snapshot too
+
+
+@pytest.mark.parametrize("rig", [{"scenario_file": "/no/such/scenario.yaml"}], indirect=True)
+def test_a_scenario_file_that_does_not_load_fails_configure_with_the_reason(rig: Rig) -> None:
+    assert not rig.transition(Transition.TRANSITION_CONFIGURE)
+    assert "scenario_file: /no/such/scenario.yaml: cannot read" in rig.heartbeat_saying("scenario_file").message
