@@ -2,7 +2,8 @@
 
 One PNG, six panels: (a) joint torques, (b) angular momenta L_b, L_bm, L_p, L_c and L_t
 along the chaser's momentum axis -L_t/|L_t|, (c) joint angles, (d) joint rates, (e) the grasp frame's
-path with the target drawn at three instants (x-y plane of the world), (f) base angular rate.
+path with the target and the arm (joint origins to the grasp frame, by forward kinematics of
+the plan) drawn at three instants (x-y plane of the world), (f) base angular rate.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ff_planner.model.robot import Chaser
 from ff_planner.plan import Plan
 from ff_planner.target import TargetMotion, quat_to_matrix
 
@@ -29,8 +31,22 @@ def _outline(motion: TargetMotion, t: float) -> np.ndarray:
     return motion.com_position(t) + corners @ R.T
 
 
-def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path:
-    """Draw the plan's figure into ``path`` (PNG); returns the path."""
+def _chaser_of(plan: Plan) -> Chaser | None:
+    """The plan's chaser, loaded from its URDF (None if that cannot be done: the arm is then
+    not drawn)."""
+    from ff_planner.errors import FFPlannerError
+    from ff_planner.model import load_chaser
+    from ff_planner.paths import resolve_repo_path
+
+    try:
+        return load_chaser(resolve_repo_path(plan.urdf), plan.root_joint, plan.grasp_frame)  # type: ignore[arg-type]
+    except (FFPlannerError, OSError, ValueError):
+        return None
+
+
+def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None, chaser: Chaser | None = None) -> Path:
+    """Draw the plan's figure into ``path`` (PNG); returns the path. ``chaser``: the plan's
+    (default: loaded from the plan's URDF), for the arm in panel (e)."""
     t = plan.t
     names = plan.joint_names
     L_t = np.asarray(plan.momentum.L_t)
@@ -73,6 +89,12 @@ def plot_plan(plan: Plan, path: str | Path, *, title: str | None = None) -> Path
     a_xy.plot(gp[:, 0], gp[:, 1], "r", alpha=0.4, lw=3, label="grasp point")
     a_xy.plot(plan.grasp_position[:, 0], plan.grasp_position[:, 1], "b", label="grasp frame (plan)")
     a_xy.plot(*plan.grasp_position[-1, :2], "bo")
+    arm = chaser if chaser is not None else (_chaser_of(plan) if len(t) >= 2 else None)
+    if arm is not None:
+        from ff_planner.arm_pose import arm_chains
+
+        for chain, tt, style in zip(arm_chains(arm, plan, np.array([0.0, 0.5 * tf, tf])), (0.0, 0.5 * tf, tf), (":", "--", "-"), strict=True):
+            a_xy.plot(chain[:, 0], chain[:, 1], "g" + style, marker="o", ms=3, lw=1.5, label=f"arm at t = {tt:.1f} s")
     for k, style in ((0, ":"), (-1, "-")):
         R = quat_to_matrix(plan.base_orientation[k])
         c = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0], [-1, -1, 0]]) @ R.T + plan.base_position[k]

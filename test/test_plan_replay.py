@@ -144,3 +144,23 @@ def test_the_joint_trajectory_spline_reproduces_the_grasp(plan_file, service) ->
     q = np.concatenate([q[:4], qa])
     p, _ = _grasp_at_tf(model, q, base_rate(plan.tf, q), plan.grasp_frame)
     assert np.linalg.norm(p - plan_file["target"]["grasp_position_tf"]) <= SPLINE_TOL
+
+
+def test_the_figure_draws_the_arm_where_the_plan_puts_it(plan_file, service, tmp_path) -> None:
+    # the arm's chain (forward kinematics of the file's base pose and arm angles, as the
+    # RViz markers draw it) ends on the plan's grasp frame and starts at its base
+    from ff_planner.arm_pose import arm_chains
+    from ff_planner.plan import Plan
+    from ff_planner.plots import plot_plan
+
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(plan_file))
+    plan = Plan.load(path)
+    times = np.array([0.0, 0.5 * plan.tf, plan.tf])
+    chains = arm_chains(service.chaser, plan, times)
+    for chain, tk in zip(chains, times, strict=True):
+        k = int(np.searchsorted(plan.t, tk))
+        assert chain.shape == (service.chaser.model.njoints, 3)
+        np.testing.assert_allclose(chain[-1], plan.grasp_position[k], atol=1e-9)
+        np.testing.assert_allclose(chain[0], plan.base_position[k], atol=1e-9)
+    assert plot_plan(plan, tmp_path / "plan.png").stat().st_size > 10_000

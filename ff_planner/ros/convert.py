@@ -10,7 +10,6 @@ import dataclasses
 import math
 
 import numpy as np
-import pinocchio as pin
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Quaternion, Transform, Twist, Vector3
@@ -19,6 +18,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ff_planner.arm_pose import arm_chains
 from ff_planner.chaser_state import ChaserState, propagate
 from ff_planner.model.robot import Chaser
 from ff_planner.plan import Plan, uniform_times
@@ -292,18 +292,9 @@ def _delete_all(stamp: Time, frame_id: str) -> Marker:
 
 
 def _arm_chain(chaser: Chaser, plan: Plan, times: np.ndarray) -> list[list[Point]]:
-    """The chaser's joint origins and grasp frame (inertial frame) at ``times``, from the
-    plan's base pose and arm angles (Pinocchio forward kinematics)."""
-    m, d = chaser.model, chaser.model.createData()
-    t = np.asarray(plan.t, dtype=float)
-    chains = []
-    for tk in times:
-        k = int(np.clip(np.searchsorted(t, tk), 0, len(t) - 1))
-        q = chaser.configuration(plan.q_arm[k], plan.base_position[k], plan.base_orientation[k])
-        pin.framesForwardKinematics(m, d, q)
-        pts = [d.oMi[j].translation for j in range(1, m.njoints)] + [d.oMf[chaser.grasp_frame_id()].translation]
-        chains.append([Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in pts])
-    return chains
+    """The chaser's joint origins and grasp frame (inertial frame) at ``times``
+    (``ff_planner.arm_pose.arm_chains``) as marker points."""
+    return [[Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in chain] for chain in arm_chains(chaser, plan, times)]
 
 
 def markers(plan: Plan, stamp: Time, frame_id: str, chaser: Chaser | None = None) -> MarkerArray:

@@ -1117,7 +1117,7 @@ class FFPlannerNode(LifecycleNode):
         if not out.is_absolute():
             out = (source_tree() or Path.cwd()) / out
         plan.save(out / "plan.json")
-        plot_plan(plan, out / "plan.png")
+        plot_plan(plan, out / "plan.png", chaser=self.chaser)
         self.get_logger().info(f"wrote {out / 'plan.json'} and {out / 'plan.png'}")
 
     def _answer(
