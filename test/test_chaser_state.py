@@ -228,6 +228,7 @@ def test_the_initial_momentum_check_catches_a_plan_that_conserves_the_wrong_mome
     assert not initial_momentum().passed  # the Eq. 12 pre-load, which this chaser misses by 3 %
 
 
+@pytest.mark.slow  # its module fixture takes 14-20 s (make check leaves it out)
 def test_the_nlp_bounds_widen_to_a_start_past_the_backed_off_rate_limit(measured_case) -> None:
     """A tracking re-plan can start where the executing plan runs at its rate limit, a hair
     past the 0.5 % back-off (measured: 0.99500011 of the limit): the bounds widen to the start

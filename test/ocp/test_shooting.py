@@ -212,6 +212,7 @@ def test_stagewise_gaps_vanish_on_a_propagated_trajectory_and_only_there(service
     assert lbw.size == ubw.size == sw.nw and lbg.size == ubg.size == sw.ng
 
 
+@pytest.mark.slow  # its module fixture takes 14-20 s (make check leaves it out)
 def test_stagewise_hessian_is_gauss_newton_psd_and_block_diagonal(prep, stagewise) -> None:
     """The objective's generalized Gauss-Newton Hessian at a random point: symmetric, no
     eigenvalue below -1e-9 of its largest, and zero between different stages (HPIPM's form)."""
@@ -244,6 +245,7 @@ def test_stagewise_refuses_bad_options(service) -> None:
         StagewiseNLP(problem, "bolza", intervals=1)
 
 
+@pytest.mark.slow  # its module fixture takes 14-20 s (make check leaves it out)
 def test_step2_by_stagewise_sqp_converges_to_the_shooting_optimum_and_replays(service, prep, stagewise) -> None:
     """The paper's trapezoidal step 1, then step 2 by SQP with HPIPM on the stage-wise form:
     converged in at most 60 iterations (measured 24), t_f within 2 % of the paper's optimum
