@@ -254,6 +254,8 @@ class FFPlannerNode(LifecycleNode):
         self._last = {"status": "none", "message": "no plan yet"}
         self.service: PlanningService | None = None
         self._service_structure: tuple[Any, ...] | None = None
+        self._rebuild_failed: tuple[Any, ...] | None = None
+        """The structure an eager rebuild (``_rebuild_now``) failed for: not tried again."""
         self._warm_plan: Plan | None = None
         """The last solved plan of the current service structure: an estimate's warm start."""
         self._executing: Schedule | None = None
@@ -800,10 +802,14 @@ class FFPlannerNode(LifecycleNode):
             try:
                 with self._wake:
                     job = self._take_job()
-                    if job is None:
+                    stale = job is None and self._structure_stale()
+                    if job is None and not stale:
                         self._wake.wait(timeout=0.2)
                         continue
-                    self._state = "planning"
+                    self._state = "planning" if job is not None else "building the NLPs"
+                if job is None:
+                    self._rebuild_now()  # a structural change: rebuilt while idle, not on the next plan's latency path
+                    continue
                 self._handle(job)
             except Exception as exc:  # noqa: BLE001 - a bug must not take the node (or its goals) down
                 if self._stop.is_set() or not self.context.ok():
@@ -820,6 +826,22 @@ class FFPlannerNode(LifecycleNode):
                     if self._state in _WORKER_STATES:  # a transition meanwhile has set its own state
                         self._state = "idle" if self._active else self.lifecycle_state()
                     self._running_goal = None
+
+    def _structure_stale(self) -> bool:
+        """A structural parameter changed since the planner was built (configured nodes only)."""
+        structure = self.config().structure()
+        return self.service is not None and self.chaser is not None and structure not in (self._service_structure, self._rebuild_failed)
+
+    def _rebuild_now(self) -> None:
+        """Build what a structural change needs (``_ensure_service``) at once, on the worker
+        while no plan waits: measured, the 24-node NLP's build took 15 s on the next plan's
+        latency path when it was left to the plan (a fresh clone's evicted cache entry)."""
+        cfg = self.config()
+        try:
+            self._ensure_service(cfg)
+        except FFPlannerError as exc:
+            self._rebuild_failed = cfg.structure()  # not again for this structure (a plan still tries)
+            self.get_logger().warn(f"the planner was not rebuilt after the parameter change: {exc}")
 
     def _take_job(self) -> _Job | None:
         if not self._active:
@@ -1221,9 +1243,9 @@ class FFPlannerNode(LifecycleNode):
 
     def idle(self) -> bool:
         """True when nothing runs and nothing is due (an estimate held back by the replan
-        period does not count)."""
+        period does not count; a rebuild after a structural change does)."""
         with self._wake:
-            return self._state == "idle" and not self._jobs and not self._estimate_due()
+            return self._state == "idle" and not self._jobs and not self._estimate_due() and not self._structure_stale()
 
 
 def _counts(counts: dict[str, int]) -> str:

@@ -336,12 +336,17 @@ def test_solver_time_limit_gives_timeout(h: Harness) -> None:
 
 @pytest.mark.slow
 def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
-    """The next plan after a structural change rebuilds the NLP (on its own latency path: 15 s
-    in a fresh clone whose NLP cache had evicted the 24-node entry, so the plan starts far
-    enough out for that), and the plan after it rebuilds nothing."""
+    """A structural change is rebuilt at once, while the node is idle, not on the next plan's
+    latency path (which took 15 s in a fresh clone whose NLP cache had evicted the 24-node
+    entry); the plans after it rebuild nothing."""
     lead = 90.0
+    assert h.wait(h.node.idle, 120)
     assert all(r.successful for r in h.set_params(collocation_nodes=24, start_delay_s=lead))
     try:
+        # with no request sent, the worker builds the 24-node NLP and is idle again
+        rebuilt = lambda: h.node.service is not None and h.node.service.settings.nodes == 24 and h.node.idle()  # noqa: E731
+        assert h.wait(rebuilt, 180), "the structural change was not rebuilt while idle"
+        assert any(k.nodes == 24 and k.objective == "bolza" for k in h.node.service.planner.built)
         h.requests.publish(h.request("nodes-24", h.odometry(lead_s=lead)))
         assert _result_for(h, "nodes-24", 180).status == PlanResult.STATUS_SOLVED
         service = h.node.service
@@ -365,13 +370,17 @@ def test_newer_estimate_supersedes_one_not_yet_started(h: Harness) -> None:
     n0 = len(h.results)
     try:
         h.estimates.publish(h.odometry())
-        # it waits behind the period if an estimate was planned before; in a fresh node it is planned now
-        waiting_or_planned = lambda: h.node._latest_estimate is not None or any(r.request_id == "" for r in h.results[n0:])  # noqa: E731
-        assert h.wait(waiting_or_planned, 120), "first estimate neither waiting nor planned"
-        if h.node._latest_estimate is None:
+        # it waits behind the period if an estimate was planned before; in a fresh node it is
+        # planned now. "Held" is decided with the worker idle: an estimate seen waiting a moment
+        # before the worker takes it is not held (that race failed this test once the worker
+        # rebuilt the NLPs of the test before it while idle)
+        held = lambda: h.node._latest_estimate is not None and h.node.idle()  # noqa: E731
+        planned = lambda: any(r.request_id == "" for r in h.results[n0:])  # noqa: E731
+        assert h.wait(lambda: held() or planned(), 120), "first estimate neither held nor planned"
+        if not held():
             assert h.wait(h.node.idle, 60)
             h.estimates.publish(h.odometry())
-            assert h.wait(lambda: h.node._latest_estimate is not None, 10), "estimate not received"
+            assert h.wait(held, 10), "estimate not held by the replan period"
         n0 = len(h.results)
         h.estimates.publish(h.odometry())  # replaces the waiting one, which had not started
         assert h.wait(lambda: any(r.status == PlanResult.STATUS_SUPERSEDED for r in h.results[n0:]), 10)
