@@ -117,7 +117,7 @@ class CaptureRequest:
 
     def checked(self) -> CaptureRequest:
         """This request, if its numbers are within the bounds of ``ff_planner.request_schema``
-        (the scenario reader's, the CLI's and the node's parameters'), t_f_min < t_f_max and
+        (the scenario reader's, the CLI's and the node's parameters'), t_f_min <= t_f_max and
         the guess within them (it is clipped to them); else RequestError naming the field."""
         from ff_planner.request_schema import check
 
@@ -143,8 +143,8 @@ class CaptureRequest:
             reason = check("kinetic_energy_max_j", self.kinetic_energy_max_j)
             if reason is not None:
                 raise refuse("kinetic_energy_max_j", reason + " (None: no bound)")
-        if not self.tf_min_s < self.tf_max_s:
-            raise refuse("tf_max_s", f"must be > tf_min_s ({self.tf_min_s:g}), got {self.tf_max_s:g}")
+        if not self.tf_min_s <= self.tf_max_s:  # equal: a fixed t_f (a tracking re-plan with tf_band_s 0)
+            raise refuse("tf_max_s", f"must be >= tf_min_s ({self.tf_min_s:g}), got {self.tf_max_s:g}")
         if self.tf_guess_s is not None:
             reason = check("tf_guess_s", self.tf_guess_s)
             if reason is not None:

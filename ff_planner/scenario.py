@@ -129,7 +129,8 @@ class _Reader:
             raise self.fail(name, f"unknown field{hint}")
 
     def _missing(self, key: str) -> ScenarioError:
-        strays = [str(k) for k in self.data if k not in self.asked and str(k) != key]
+        # strays: keys that are no field of this section (a valid key read later is none)
+        strays = [str(k) for k in self.data if k not in self.asked and str(k) != key and str(k) not in SECTION_KEYS.get(self.prefix, ())]
         close = difflib.get_close_matches(key, strays, n=1, cutoff=0.6)
         return self.fail(key, "missing" + (f" (is {close[0]!r} a misspelling of it?)" if close else ""))
 
@@ -218,6 +219,42 @@ class _Reader:
             raise self.fail(key, f"must be a unit quaternion [x, y, z, w], norm is {n:.6g}")
         return q / n
 
+
+SECTION_KEYS: dict[str, tuple[str, ...]] = {
+    "": ("name", "description", "chaser", "target", "problem"),
+    "chaser": ("urdf", "root_joint", "grasp_frame", "base_position", "base_orientation", "q_arm0_deg"),
+    "target": (
+        "mass",
+        "inertia",
+        "shape",
+        "size",
+        "state_time",
+        "com_position",
+        "orientation",
+        "angular_velocity_deg_s",
+        "com_velocity",
+        "grasp_point_body",
+        "approach_axis_body",
+        "feature_radius_m",
+        "grasp_match",
+        "grasp_x_axis_body",
+    ),
+    "problem": (
+        "tf_min_s",
+        "tf_max_s",
+        "nodes",
+        "step1_nodes",
+        "kappa",
+        "kinetic_energy_max_j",
+        "collision_margin_m",
+        "momentum_condition",
+        "mayer_omega_unit",
+        "sample_period_s",
+        "tf_guess_s",
+    ),
+}
+"""Every key a scenario section has (a test checks them against what the reader asks for): a
+missing field's hint names only a key that is none of them."""
 
 FieldReader = _Reader
 """Typed, validated access to a YAML mapping (for other YAML inputs, e.g. noise models)."""

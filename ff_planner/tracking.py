@@ -36,7 +36,11 @@ from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.plan import Plan
 from ff_planner.request import CaptureRequest
+from ff_planner.request_schema import field as request_field
 from ff_planner.target import TargetState
+
+TF_BOUNDS = request_field("tf_max_s")
+"""The request's t_f bounds ([0.01, 3600] s): a join's band is kept within them."""
 
 __all__ = ["Executing", "Schedule", "TrackingSettings", "Join", "join_request", "join_jump", "JOIN_TOLERANCE_S"]
 
@@ -181,8 +185,7 @@ def join_request(
     remaining = schedule.end_s - t_join_s
     if remaining < settings.min_horizon_s:
         raise RequestError(
-            f"no re-plan: contact is {remaining:.3f} s after the join at {t_join_s:.3f} s, "
-            f"less than the minimum horizon {settings.min_horizon_s} s"
+            f"no re-plan: contact is {remaining:.3f} s after the join at {t_join_s:.3f} s, less than the minimum horizon {settings.min_horizon_s} s"
         )
     if t_join_s < schedule.latest.start_s:
         raise RequestError(f"join at {t_join_s:.3f} s is before the newest trajectory starts ({schedule.latest.start_s:.3f} s)")
@@ -198,8 +201,9 @@ def join_request(
         state_at_tf=False,
         q0=start.q,
         v0=start.v,
-        tf_min_s=max(0.5 * settings.min_horizon_s, remaining - settings.tf_band_s),
-        tf_max_s=remaining + settings.tf_band_s,
+        # within the request's t_f bounds (``request_schema``), which ``CaptureRequest.checked`` holds
+        tf_min_s=max(0.5 * settings.min_horizon_s, remaining - settings.tf_band_s, TF_BOUNDS.lo),
+        tf_max_s=min(remaining + settings.tf_band_s, TF_BOUNDS.hi),
         tf_guess_s=remaining,
     )
     latest = schedule.latest

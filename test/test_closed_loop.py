@@ -177,6 +177,11 @@ def test_a_join_starts_on_the_executing_arm_with_the_measured_momentum_and_refus
         join_request(chaser, rig.request, executing, measured, t_meas - 0.1, plan.target.state, settings)
     with pytest.raises(FFPlannerError, match="band"):
         TrackingSettings(tf_band_s=-1).checked()
+    # a band of 0 (allowed) fixes t_f: a request the service takes (CaptureRequest.checked
+    # refused t_f_min == t_f_max when it came in, which would have refused every such re-plan)
+    fixed = join_request(chaser, rig.request, executing, measured, t_join, plan.target.state, TrackingSettings(tf_band_s=0.0))
+    assert fixed.request.tf_min_s == fixed.request.tf_max_s == pytest.approx(remaining)
+    assert fixed.request.checked() is fixed.request
 
 
 def test_a_schedule_follows_each_trajectory_from_its_start_and_forgets_the_ones_left(rig) -> None:

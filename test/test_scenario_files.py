@@ -141,3 +141,26 @@ def test_a_relative_urdf_is_taken_from_the_scenario_folder_first(tmp_path: Path)
     (own / "lost.yaml").write_text(yaml.safe_dump(data))
     with pytest.raises(ScenarioError, match=r"chaser\.urdf: file .*mine/elsewhere\.urdf or .*elsewhere\.urdf does not exist"):
         load_scenario(own / "lost.yaml")
+
+
+def test_the_section_keys_are_what_the_reader_asks_for(monkeypatch) -> None:
+    # the missing-field hint leaves out SECTION_KEYS (a valid key read later is no misspelling:
+    # without tf_min_s it said "is 'tf_max_s' a misspelling of it?"); they must be the reader's
+    from ff_planner import scenario as module
+
+    asked: dict[str, set[str]] = {}
+    original = module._Reader.refuse_unknown
+
+    def record(self) -> None:
+        asked[self.prefix] = set(self.asked)
+        original(self)
+
+    monkeypatch.setattr(module._Reader, "refuse_unknown", record)
+    load_scenario(SC)
+    assert {k: set(v) for k, v in module.SECTION_KEYS.items()} == asked
+
+
+def test_a_missing_field_beside_a_valid_one_gets_no_hint(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(_broken(tmp_path, lambda d: d["problem"].pop("tf_min_s")))
+    assert err.value.field == "problem.tf_min_s" and err.value.reason == "missing"

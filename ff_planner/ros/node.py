@@ -394,7 +394,9 @@ class FFPlannerNode(LifecycleNode):
             self._wake.notify()
         if dropped:
             self.get_logger().warn(f"dropped before active: {_counts(dropped)}")
-        self._state = "idle"
+        with self._wake:
+            if self._state not in _WORKER_STATES:  # an eager rebuild under way keeps its state
+                self._state = "idle"
         if self.context.ok():
             self._heartbeat()  # say it now rather than at the next 1 Hz beat: the node is ready
         return TransitionCallbackReturn.SUCCESS
@@ -420,7 +422,7 @@ class FFPlannerNode(LifecycleNode):
         if self._pub_execute is not None:
             self.destroy_publisher(self._pub_execute)
             self._pub_execute = None
-        self.chaser, self.service, self._service_structure = None, None, None
+        self.chaser, self.service, self._service_structure, self._rebuild_failed = None, None, None, None
         self._warm_plan, self._executing = None, None
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:  # noqa: ARG002
@@ -839,9 +841,9 @@ class FFPlannerNode(LifecycleNode):
         cfg = self.config()
         try:
             self._ensure_service(cfg)
-        except FFPlannerError as exc:
-            self._rebuild_failed = cfg.structure()  # not again for this structure (a plan still tries)
-            self.get_logger().warn(f"the planner was not rebuilt after the parameter change: {exc}")
+        except Exception as exc:  # noqa: BLE001 - any failure: not again for this structure (a plan still tries), no busy loop
+            self._rebuild_failed = cfg.structure()
+            self.get_logger().warn(f"the planner was not rebuilt after the parameter change: {exc!r}")
 
     def _take_job(self) -> _Job | None:
         if not self._active:
@@ -892,6 +894,7 @@ class FFPlannerNode(LifecycleNode):
             self._executing = None
             self.service.reconfigure(settings, grasp_frame=cfg["grasp_frame"])
         self._service_structure = cfg.structure()
+        self._rebuild_failed = None
         if self.service is None:
             raise FFPlannerError("the node was cleaned up while the planner was built")
         return self.service

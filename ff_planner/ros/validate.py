@@ -27,6 +27,7 @@ from ff_planner.errors import RefusedInput, RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.prechecks import PLANE_OFFSET_M, PLANE_SPEED_MPS, PLANE_TILT_DEG
 from ff_planner.request import TargetEstimate
+from ff_planner.request_schema import check as check_field
 from ff_planner.sim.sampled import SampledTrajectory
 from ff_planner.target import inertia_problem, quat_to_matrix
 from ff_planner_msgs.msg import PlanRequest
@@ -134,8 +135,10 @@ def check_request(msg: PlanRequest | Any, where: str = "plan_request") -> None:
     if not msg.request_id:
         raise RefusedInput(f"{where}: request_id is empty")
     _finite(f"{where}: target_mass", [msg.target_mass])
-    if msg.target_mass < 0:
-        raise RefusedInput(f"{where}: target_mass must be >= 0 (0: use the parameter), got {msg.target_mass}")
+    if msg.target_mass != 0:  # 0: use the parameter; else the request's bounds, at the door
+        reason = check_field("mass", msg.target_mass)
+        if reason is not None:
+            raise RefusedInput(f"{where}: target_mass {reason} (0: use the parameter)")
     inertia = list(msg.target_inertia)
     _finite(f"{where}: target_inertia", inertia)
     if any(inertia):

@@ -204,6 +204,7 @@ def test_the_newest_goal_wins(c: Client) -> None:
         ({"tf_min_s": float("nan")}, "finite"),
         ({"override_weights": True, "kappa": [-1.0, 0.0, 0.0]}, "kappa1"),
         ({"target_mass": -5.0}, "target_mass"),
+        ({"target_mass": 1e-4}, "target_mass must be in [0.001, 1e+07] kg"),  # the request's bounds, at the door
     ],
 )
 def test_a_bad_goal_is_aborted_with_the_reason(c: Client, fields: dict, reason: str) -> None:
