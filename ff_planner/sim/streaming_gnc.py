@@ -104,6 +104,8 @@ BASE_YAW_TOL_DEG = 0.05
 GRASP_TOL_M = 0.002
 REPLAY_POSITION_TOL_M = 0.002
 REPLAY_VELOCITY_TOL_MPS = 0.002
+REPLAY_FILE_WAIT_S = 30.0
+"""(iii): how long the plan file of the last trajectory is waited for after it arrived, s."""
 CHECKPOINT_S = 1.0
 """The truth chaser is kept every this many seconds of its march (queries propagate from the
 nearest earlier one)."""
@@ -594,9 +596,20 @@ def spin_checking(
         spin_once()
     done = gnc.completed()
     if replay_last and done and done[-1].plan_file is None:
-        until = time.monotonic() + 5.0
-        while time.monotonic() < until and done[-1].plan_file is None:
+        # the node writes the plan file after publishing the trajectory and before its
+        # PlanResult; a long (stretched) plan's file and figure take seconds to write (a 55 s
+        # plan was not matched within the 5 s waited before), so the file is read again until
+        # it holds this plan (same t_f) or REPLAY_FILE_WAIT_S pass
+        last = done[-1]
+        until = time.monotonic() + REPLAY_FILE_WAIT_S
+        next_read = 0.0
+        while time.monotonic() < until and last.plan_file is None:
             spin_once()
+            if last.plan_file is None and time.monotonic() >= next_read:
+                next_read = time.monotonic() + 0.25
+                data = gnc._snapshot(last.tf_s)
+                if data is not None:
+                    last.plan_file = data
     return [gnc.check(r, replay=replay_last and k == len(done) - 1) for k, r in enumerate(done)]
 
 
