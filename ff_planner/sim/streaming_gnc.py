@@ -599,11 +599,16 @@ def spin_checking(
         # the node writes the plan file after publishing the trajectory and before its
         # PlanResult; a long (stretched) plan's file and figure take seconds to write (a 55 s
         # plan was not matched within the 5 s waited before), so the file is read again until
-        # it holds this plan (same t_f) or REPLAY_FILE_WAIT_S pass
+        # it holds this plan (same t_f) or REPLAY_FILE_WAIT_S pass; and the plan's answer (a
+        # solved PlanResult or goal result, which the node sends after the file) is waited for too
         last = done[-1]
         until = time.monotonic() + REPLAY_FILE_WAIT_S
         next_read = 0.0
-        while time.monotonic() < until and last.plan_file is None:
+
+        def answered() -> bool:
+            return any(int(r.status) == PlanResult.STATUS_SOLVED for r in [*gnc.plan_results, *gnc.goal_results])
+
+        while time.monotonic() < until and (last.plan_file is None or not answered()):
             spin_once()
             if last.plan_file is None and time.monotonic() >= next_read:
                 next_read = time.monotonic() + 0.25
