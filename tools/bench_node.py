@@ -36,7 +36,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
 from ff_planner.ros.convert import reports_idle
-from ff_planner.ros.node import LATCHED_QOS
+from ff_planner.ros.qos import LATCHED_QOS
 from ff_planner_msgs.action import PlanCapture
 
 

@@ -1,12 +1,12 @@
-"""Messages <-> core types. No planning and no physics here: only unit-, frame- and
-layout-true copies. Incoming messages are validated and converted to core types by
-``ff_planner.ros.validate``; this module builds the core request from them and the node's
-parameters, and turns Plans back into messages.
+"""Core types -> messages: Plans as trajectories, momentum diagnostics, results, markers and
+diagnostics, with unit-, frame- and layout-true copies (the markers' arm poses come from
+``ff_planner.arm_pose``). Incoming messages are validated and converted to core types by
+``ff_planner.ros.validate``; the core request is built from them and the parameters by
+``ff_planner.online.requests``.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -19,24 +19,17 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJ
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ff_planner.arm_pose import arm_chains
-from ff_planner.chaser_state import ChaserState, propagate
+from ff_planner.chaser_state import ChaserState
 from ff_planner.model.robot import Chaser
 from ff_planner.plan import Plan, uniform_times
-from ff_planner.request import CaptureRequest, TargetEstimate
-from ff_planner.ros.params import NodeConfig
+from ff_planner.request import TargetEstimate
 from ff_planner.ros.status import result_code
 from ff_planner.status import PlanStatus
-from ff_planner.target import TargetBody, matrix_to_quat, quat_to_matrix
-from ff_planner.tracking import TrackingSettings
-from ff_planner.verify import VerifyTolerances
+from ff_planner.target import matrix_to_quat, quat_to_matrix
 from ff_planner_msgs.action import PlanCapture
-from ff_planner_msgs.msg import MomentumDiagnostics, PlanRequest, PlanResult
+from ff_planner_msgs.msg import MomentumDiagnostics, PlanResult
 
 __all__ = [
-    "target_body",
-    "capture_request",
-    "start_time_s",
-    "tracking_settings",
     "joint_trajectory",
     "base_trajectory",
     "momentum_diagnostics",
@@ -74,88 +67,6 @@ def _duration(seconds: float) -> Duration:
 
 def _vec(v: np.ndarray) -> Vector3:
     return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
-
-
-def target_body(cfg: NodeConfig, request: PlanRequest | PlanCapture.Goal | None = None) -> TargetBody:
-    """The target's body: the ``target.*`` parameters, with a validated request's (or goal's) overrides."""
-    mass = cfg["target.mass"]
-    inertia = np.asarray(cfg["target.inertia"], dtype=float).reshape(3, 3)
-    grasp = np.asarray(cfg["target.grasp_point"], dtype=float)
-    if request is not None:
-        if request.target_mass > 0:
-            mass = request.target_mass
-        if any(request.target_inertia):
-            inertia = np.asarray(request.target_inertia, dtype=float).reshape(3, 3)
-        g = request.grasp_point
-        if request.override_grasp_point or any((g.x, g.y, g.z)):
-            grasp = np.array([g.x, g.y, g.z])
-    axis = np.asarray(cfg["target.approach_axis"], dtype=float)
-    return TargetBody(
-        mass=float(mass),
-        inertia=inertia,
-        shape=cfg["target.shape"],
-        size=tuple(float(s) for s in cfg["target.size"]),
-        grasp_point_body=grasp,
-        approach_axis_body=axis / math.hypot(*axis),  # hypot: a huge (validated, finite) axis does not overflow
-        feature_radius=float(cfg["target.feature_radius"]),
-        grasp_match=cfg["target.grasp_match"],
-        grasp_x_axis_body=np.asarray(cfg["target.grasp_x_axis"], dtype=float) if cfg["target.grasp_match"] == "full" else None,
-    )
-
-
-def verify_tolerances(cfg: NodeConfig) -> VerifyTolerances:
-    """The contact tolerances of the ``verification.*`` parameters (the rest: the defaults)."""
-    return dataclasses.replace(
-        VerifyTolerances(),
-        grasp_position_m=cfg["verification.grasp_position_m"],
-        grasp_velocity_mps=cfg["verification.grasp_velocity_mps"],
-        approach_axis_deg=cfg["verification.approach_axis_deg"],
-        angular_rate_deg_s=cfg["verification.angular_rate_deg_s"],
-    )
-
-
-def start_time_s(estimate: TargetEstimate, cfg: NodeConfig, earliest_s: float, measured: ChaserState | None = None) -> float:
-    """The manoeuvre start on the node's clock, s: the latest of the estimate's stamp plus
-    ``start_delay_s``, ``earliest_s`` (the clock when the plan is begun plus the latency
-    allowance, ``ff_planner.latency``) and the measured chaser state's stamp (the chaser is
-    never propagated backwards in time; the target is propagated forward to the start)."""
-    start = max(estimate.stamp_s + float(cfg["start_delay_s"]), float(earliest_s))
-    return max(start, measured.stamp_s) if measured is not None else start
-
-
-def capture_request(
-    cfg: NodeConfig, chaser: Chaser, body: TargetBody, estimate: TargetEstimate, start_s: float, measured: ChaserState | None = None
-) -> CaptureRequest:
-    """A live request starting at clock time ``start_s`` (``start_time_s``): the target
-    propagated there (torque-free), and the chaser either ``measured`` (propagated from its
-    stamp to the start with the arm at its measured rates and the base on momentum
-    conservation, ``ff_planner.chaser_state.propagate``; the plan conserves its momentum) or,
-    if None, as the parameters assume it (the arm at rest, Eq. 12 pre-load)."""
-    t_max = cfg["kinetic_energy_max_j"]
-    if measured is not None:
-        at_start = propagate(chaser, measured, start_s - measured.stamp_s)
-        q0, v0 = at_start.q, at_start.v
-    else:
-        q0, v0 = chaser.configuration(np.radians(cfg["arm_initial_positions_deg"])), None
-    return CaptureRequest(
-        target_body=body,
-        target_state=estimate.state_at_start(body, start_s - estimate.stamp_s),
-        state_at_tf=False,
-        q0=q0,
-        v0=v0,
-        tf_min_s=cfg["tf_min_s"],
-        tf_max_s=cfg["tf_max_s"],
-        kappa=(cfg["kappa1"], cfg["kappa2"], cfg["kappa3"]),
-        kinetic_energy_max_j=t_max if t_max > 0 else None,
-        collision_margin_m=cfg["collision_margin_m"],
-        mayer_omega_unit=cfg["mayer_omega_unit"],
-        sample_period_s=cfg["sample_period_s"],
-    )
-
-
-def tracking_settings(cfg: NodeConfig) -> TrackingSettings:
-    """The ``tracking.*`` parameters."""
-    return TrackingSettings(tf_band_s=cfg["tracking.tf_band_s"], min_horizon_s=cfg["tracking.min_horizon_s"])
 
 
 def joint_trajectory(plan: Plan, stamp: Time, frame_id: str, point_period_s: float = 0.05, include_effort: bool = False) -> JointTrajectory:

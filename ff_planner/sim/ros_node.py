@@ -64,7 +64,7 @@ from ff_planner.momentum import preload_base_velocity
 from ff_planner.paths import resolve_repo_path
 from ff_planner.plan import json_safe
 from ff_planner.ros.convert import chaser_state_messages, reports_idle, target_odometry, to_time
-from ff_planner.ros.node import LATCHED_QOS, RESULT_QOS
+from ff_planner.ros.qos import LATCHED_QOS, RESULT_QOS
 from ff_planner.ros.validate import check_joint_trajectory
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.sim.closed_loop import SCHEMA, Contact, axis_error_deg

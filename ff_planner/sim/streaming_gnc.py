@@ -68,11 +68,12 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from ff_planner.chaser_state import ChaserState, propagate, rewind
 from ff_planner.model import Chaser, load_chaser
 from ff_planner.momentum import preload_base_velocity
+from ff_planner.online.requests import target_body
 from ff_planner.paths import config_dir, data_root
 from ff_planner.request import TargetEstimate
-from ff_planner.ros.convert import chaser_state_messages, reports_idle, status_name, target_body, target_odometry, to_seconds
-from ff_planner.ros.node import LATCHED_QOS, RESULT_QOS
+from ff_planner.ros.convert import chaser_state_messages, reports_idle, status_name, target_odometry, to_seconds
 from ff_planner.ros.params import NodeConfig, defaults
+from ff_planner.ros.qos import LATCHED_QOS, RESULT_QOS
 from ff_planner.target import TargetMotion, TargetState
 from ff_planner_msgs.action import PlanCapture
 from ff_planner_msgs.msg import PlanResult

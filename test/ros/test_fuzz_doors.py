@@ -196,7 +196,7 @@ def test_a_parameter_change_is_refused_with_a_reason_or_valid(name: str, value: 
 
 
 def test_a_huge_approach_axis_is_a_direction_not_a_zero_vector() -> None:
-    from ff_planner.ros.convert import target_body
+    from ff_planner.online.requests import target_body
     from ff_planner.ros.params import NodeConfig
 
     for axis in ([1e200, 0.0, 0.0], [1e160, 1e160, 0.0]):
@@ -206,7 +206,7 @@ def test_a_huge_approach_axis_is_a_direction_not_a_zero_vector() -> None:
 
 
 def test_a_full_grasp_needs_an_x_axis_perpendicular_to_the_approach_axis() -> None:
-    from ff_planner.ros.convert import target_body
+    from ff_planner.online.requests import target_body
     from ff_planner.ros.params import NodeConfig
 
     base = {**defaults(), "target.grasp_match": "full"}
@@ -289,7 +289,7 @@ def test_no_input_raises_out_of_a_callback(live, data: st.DataObject) -> None:
     node._on_request(data.draw(plan_requests()))
     node._on_joint_states(data.draw(joint_states()))
     node._on_chaser_odometry(data.draw(odometry()))
-    job = node._goal_job(_Handle(data.draw(goals())))
+    job = node._goals._job(_Handle(data.draw(goals())))
     assert job.refusal is None or job.refusal
     name = data.draw(st.sampled_from([s.name for s in SPECS if s.kind != "bool"]))
     value = data.draw(_any_value())

@@ -374,7 +374,7 @@ def test_newer_estimate_supersedes_one_not_yet_started(h: Harness) -> None:
         # planned now. "Held" is decided with the worker idle: an estimate seen waiting a moment
         # before the worker takes it is not held (that race failed this test once the worker
         # rebuilt the NLPs of the test before it while idle)
-        held = lambda: h.node._latest_estimate is not None and h.node.idle()  # noqa: E731
+        held = lambda: h.node.queue.estimate_waiting and h.node.idle()  # noqa: E731
         planned = lambda: any(r.request_id == "" for r in h.results[n0:])  # noqa: E731
         assert h.wait(lambda: held() or planned(), 120), "first estimate neither held nor planned"
         if not held():
@@ -387,7 +387,7 @@ def test_newer_estimate_supersedes_one_not_yet_started(h: Harness) -> None:
         superseded = [r for r in h.results[n0:] if r.status == PlanResult.STATUS_SUPERSEDED]
         assert len(superseded) == 1
         assert superseded[0].request_id == "" and "newer estimate" in superseded[0].status_text
-        assert h.node._latest_estimate is not None  # the newer one still waits
+        assert h.node.queue.estimate_waiting  # the newer one still waits
     finally:
         h.set_params(min_replan_period_s=5.0)
     # the newer estimate is then planned as usual
@@ -514,7 +514,7 @@ def test_an_estimate_is_planned_warm_from_the_last_solved_plan(h: Harness) -> No
     # an earlier test's window may still wait: an estimate would then re-plan it, and one
     # that is ~2 s from its start is answered late (measured in a fresh clone: 2.05 and 2.49 s
     # ahead, 28-32 warm iterations, stopped), which is the node's rule, not this test's case
-    h.node._executing = None
+    h.node.live.executing = None
     try:
         for spin_deg_s, warm in ((-5.0, None), (-5.1, "True")):
             n, k = len(h.trajectories), len(warm_flags())
@@ -547,7 +547,7 @@ def test_later_estimates_replan_the_same_window(h: Harness) -> None:
 
     (res,) = h.set_params(min_replan_period_s=0.0)
     assert res.successful
-    h.node._executing = None  # an earlier test's window may still wait
+    h.node.live.executing = None  # an earlier test's window may still wait
     try:
         n, k = len(h.trajectories), len(modes())
         odom = h.odometry()
@@ -556,8 +556,8 @@ def test_later_estimates_replan_the_same_window(h: Harness) -> None:
         assert h.wait(lambda: len(h.trajectories) > n and len(modes()) > k, 120), "no trajectory for the first estimate"
         first = h.trajectories[-1]
         assert modes()[-1] == "window", modes()
-        assert h.node._executing is not None
-        start = h.node._executing.latest.start_s
+        assert h.node.live.executing is not None
+        start = h.node.live.executing.latest.start_s
         n, k = len(h.trajectories), len(modes())
         time.sleep(0.5)
         now = h.node.get_clock().now().nanoseconds * 1e-9
@@ -577,7 +577,7 @@ def test_later_estimates_replan_the_same_window(h: Harness) -> None:
         assert q1.shape == q2.shape and np.max(np.abs(q1 - q2)) < 5e-3
     finally:
         h.set_params(min_replan_period_s=5.0)
-        h.node._executing = None  # the next tests plan fresh windows
+        h.node.live.executing = None  # the next tests plan fresh windows
 
 
 def _publish_chaser(h: Harness, start_s: float, *, age_s: float = 0.0, drop_joint: bool = False) -> np.ndarray:
@@ -680,12 +680,12 @@ def test_a_stretched_approach_teaches_the_latency_allowance_nothing(h: Harness) 
         h.requests.publish(h.request("stretched", odom))
         result = _result_for(h, "stretched")
         assert result.status == PlanResult.STATUS_SOLVED, result.status_text
-        plan = h.node._warm_plan
+        plan = h.node.live.warm_plan
         assert plan is not None and plan.stretched and plan.tf > 15.0, plan and plan.window
         assert h.wait(lambda: len(h.trajectories) > n, 10)
         assert list(h.node._latency.recent_s) == recorded
     finally:
-        h.node._executing = None  # its window waits ~13 s: not for the tests after this one
+        h.node.live.executing = None  # its window waits ~13 s: not for the tests after this one
         assert all(
             r.successful
             for r in h.set_params(chaser_state_source="assumed", max_estimate_age_s=age_limit, start_delay_s=LEAD_S, capture_window_s=120.0)

@@ -31,6 +31,7 @@ from sensor_msgs.msg import JointState
 
 from ff_planner.chaser_state import ChaserState
 from ff_planner.model import load_chaser
+from ff_planner.online.live import LivePlanner
 from ff_planner.paths import config_dir
 from ff_planner.ros.convert import chaser_state_messages
 from ff_planner.ros.node import RESULT_QOS, FFPlannerNode
@@ -104,13 +105,13 @@ def gate(monkeypatch: pytest.MonkeyPatch) -> Iterator[threading.Event]:
     """Configure waits (before it builds the NLPs) until the event is set: a configure as
     slow as the test needs."""
     release = threading.Event()
-    build = FFPlannerNode._ensure_service
+    build = LivePlanner.ensure_service
 
-    def gated(self: FFPlannerNode, cfg: Any) -> Any:
+    def gated(self: LivePlanner, cfg: Any, **kwargs: Any) -> Any:
         assert release.wait(60), "the test never let configure go on"
-        return build(self, cfg)
+        return build(self, cfg, **kwargs)
 
-    monkeypatch.setattr(FFPlannerNode, "_ensure_service", gated)
+    monkeypatch.setattr(LivePlanner, "ensure_service", gated)
     try:
         yield release
     finally:
