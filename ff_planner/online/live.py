@@ -89,6 +89,8 @@ class LivePlanner:
         clock: the node's clock, s (sim time when replaying a bag).
         log: one line of text per plan begun (INFO).
         progress: the service's build and solver lines.
+        latency: the allowance to learn in (kept by the caller across configure / cleanup).
+        make_service: ``PlanningService``'s constructor (a stand-in in tests).
     """
 
     def __init__(
@@ -99,12 +101,14 @@ class LivePlanner:
         log: Callable[[str], None] = lambda _text: None,
         progress: Callable[[str], None] | None = None,
         latency: LatencyAllowance | None = None,
+        make_service: Callable[..., PlanningService] = PlanningService,
     ) -> None:
         self.chaser = chaser
         self._clock = clock
         self._log = log
         self._progress = progress
         self.latency = latency or LatencyAllowance(0.0)
+        self._make_service = make_service
         self.service: PlanningService | None = None
         self._structure: tuple[Any, ...] | None = None
         self.rebuild_failed: tuple[Any, ...] | None = None
@@ -127,7 +131,7 @@ class LivePlanner:
         settings = PlannerSettings(method=cfg["collocation_method"], nodes=cfg["collocation_nodes"], step1_nodes=cfg["step1_nodes"])
         if self.service is None:
             building()
-            service = PlanningService(self.chaser, settings, progress=self._progress)
+            service = self._make_service(self.chaser, settings, progress=self._progress)
             self.service = service
             service.warm_up()
         elif self._structure != cfg.structure():

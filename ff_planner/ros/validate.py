@@ -28,7 +28,7 @@ from ff_planner.model.robot import Chaser
 from ff_planner.prechecks import PLANE_OFFSET_M, PLANE_SPEED_MPS, PLANE_TILT_DEG
 from ff_planner.request import TargetEstimate
 from ff_planner.request_schema import check as check_field
-from ff_planner.sim.sampled import SampledTrajectory
+from ff_planner.sampled_trajectory import SampledTrajectory
 from ff_planner.target import inertia_problem, quat_to_matrix
 from ff_planner_msgs.msg import PlanRequest
 

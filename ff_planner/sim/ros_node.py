@@ -23,7 +23,7 @@
 * **The plant** (``ff_planner.sim.plant``): Pinocchio with the base inertia off by the noise
   model's error, driven at ``controller_rate_hz`` by the joint controller following the
   latest trajectory received on ``/ff_planner/joint_trajectory`` (sampled as
-  joint_trajectory_controller does, ``ff_planner.sim.sampled``). A new trajectory takes over at
+  joint_trajectory_controller does, ``ff_planner.sampled_trajectory``). A new trajectory takes over at
   its ``header.stamp`` (a joining re-plan); until the first one starts the arm is held.
 * **Contact** at the executing trajectory's end: the grasp frame against the true grasp
   feature. The result (``"schema": "ff_planner.sim/1"``: ``contact``, ``replans`` — every
@@ -66,11 +66,11 @@ from ff_planner.plan import json_safe
 from ff_planner.ros.convert import chaser_state_messages, reports_idle, target_odometry, to_time
 from ff_planner.ros.qos import LATCHED_QOS, RESULT_QOS
 from ff_planner.ros.validate import check_joint_trajectory
+from ff_planner.sampled_trajectory import SampledTrajectory
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.sim.closed_loop import SCHEMA, Contact, axis_error_deg
 from ff_planner.sim.noise import Estimator, load_noise
 from ff_planner.sim.plant import ControllerGains, JointTrackingController, Plant
-from ff_planner.sim.sampled import SampledTrajectory
 from ff_planner.target import TargetMotion
 from ff_planner_msgs.msg import PlanResult
 
