@@ -47,12 +47,11 @@ from ff_planner.window import (
     RATE_NEED_MAX,
     REACH_MISS_M,
     RETRY_STEP_S,
-    ChaserCoast,
     continued_guess,
     reach_check_tfs,
     request_at,
-    screen_starts,
 )
+from ff_planner.window_screen import ChaserCoast, screen_starts
 
 __all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "MIN_SAMPLE_PERIOD_S"]
 

@@ -11,9 +11,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from ff_planner.interpolation import uniform_times
 from ff_planner.model import load_chaser
 from ff_planner.paths import config_dir
-from ff_planner.plan import uniform_times
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
 

@@ -47,16 +47,15 @@ from ff_planner.window import (
     STRETCH_ATTEMPTS,
     STRETCH_SPACING_S,
     STRETCH_TF_MARGIN_S,
-    ChaserCoast,
     WindowScreen,
     continued_guess,
     live_horizon_s,
     reach_check_tfs,
     request_at,
-    screen_starts,
     start_grid_step,
     window_horizon_s,
 )
+from ff_planner.window_screen import ChaserCoast, screen_starts
 
 SCENARIO = config_dir() / "scenarios" / "paper_sc_target.yaml"
 PAPER_TF_S = 7.199

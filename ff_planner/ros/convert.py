@@ -20,8 +20,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ff_planner.arm_pose import arm_chains
 from ff_planner.chaser_state import ChaserState
+from ff_planner.interpolation import uniform_times
 from ff_planner.model.robot import Chaser
-from ff_planner.plan import Plan, uniform_times
+from ff_planner.plan import Plan
 from ff_planner.request import TargetEstimate
 from ff_planner.ros.status import result_code
 from ff_planner.status import PlanStatus
