@@ -25,77 +25,41 @@ from dataclasses import dataclass
 import numpy as np
 
 from ff_planner.assemble import assemble_plan, unsolved_plan
-from ff_planner.chaser_state import momentum_of
 from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
 from ff_planner.ocp.nlp_cache import NLPCache
 from ff_planner.plan import Plan
-from ff_planner.planner import Planner, SolveOutcome, StateGuessKind, Trajectory, default_tf_guess
+from ff_planner.planner import Planner, SolveOutcome, StateGuessKind, Trajectory
 from ff_planner.prechecks import check_plane, infeasibility, plane_projection
 from ff_planner.progress import ProgressClock, ProgressSink
+from ff_planner.refinement import (
+    MAX_REFINED_NODES,
+    MIN_SAMPLE_PERIOD_S,
+    REFINE_FACTOR,
+    StopToken,
+    failed_checks,
+    sample_and_verify,
+    with_earlier_rounds,
+)
 from ff_planner.request import CaptureRequest
-from ff_planner.sampling import Samples, sample_count, sample_solution, solution_torque
 from ff_planner.settings import METHODS, NLPKey, PlannerSettings
 from ff_planner.status import PlanStatus
-from ff_planner.transcription import get_transcription
-from ff_planner.verify import Remedy, Verification, VerifyTolerances, verify_plan
+from ff_planner.verify import Remedy, VerifyTolerances
 from ff_planner.window import (
-    CONTINUE_LEAD_S,
-    LATE_LEAD_GROWTH,
-    MAX_REACH_CHECKS,
     MAX_WINDOW_S,
-    RATE_NEED_MAX,
-    REACH_MISS_M,
-    RETRY_STEP_S,
-    continued_guess,
-    reach_check_tfs,
-    request_at,
 )
-from ff_planner.window_screen import ChaserCoast, screen_starts
+from ff_planner.window_search import FINISH_MARGIN_S, MAX_WINDOW_ATTEMPTS, WINDOW_STEP1_STARTS, search_window
 
-__all__ = ["PlanningService", "Reconfiguration", "PlannerSettings", "METHODS", "MIN_SAMPLE_PERIOD_S"]
-
-MIN_SAMPLE_PERIOD_S = 0.001
-"""The service halves a plan's sample spacing no further than this (``PlanningService.plan``),
-s: from the default 10 ms, the finest is 1.25 ms."""
-MAX_REPLAY_HALVINGS = 3
-"""At most this many halvings of the sample spacing per densification round (``replay_halvings``)."""
-REPLAY_SAFETY = 1.5
-"""``replay_halvings`` aims at 1 / this of each failed file-replay check's bound."""
-
-
-def _failed(verification: Verification, remedy: Remedy | None = None) -> set[str]:
-    """The names of the failed checks (whose ``Check.remedy`` is ``remedy``, if given): the
-    checks say themselves what mends them (more nodes, denser samples, nothing)."""
-    return {c.name for c in verification.checks if not c.passed and (remedy is None or c.remedy is remedy)}
-
-
-REFINE_FACTOR = 1.5
-MAX_REFINED_NODES = 60
-"""Step 2 is re-solved on up to this many nodes when the solution checks fail."""
-MAX_WINDOW_ATTEMPTS = 4
-"""A window search solves at most this many starts (``plan_window``). Measured: on the
-paper's S/C case described at D = 5-70 s before its start, the first attempt verified; on
-random planar geometries whose window IPOPT proves infeasible from every start and t_f guess
-(5 starts unbounded, 15-35 s each), every attempt fails, 4-5 s each on a loaded machine."""
-WINDOW_STEP1_STARTS = 2
-"""Step 1's starts per attempted start of a window search: the chaser's own state guess and
-the other one, at the start's t_f guess (a later start is the search's next try)."""
-STEP1_MAX_ITER = 150
-"""IPOPT iterations of one step-1 start of a window attempt: step 1 of a start that solves
-took 20-60 on the paper's S/C target (20 nodes, about 10 ms each); proving a far phase
-infeasible took IPOPT 190-700."""
-WINDOW_STEP1_FIRST_GUESS: StateGuessKind = "reaching"
-"""A window attempt's step 1 starts from the reaching guess, the coasting one second (a plan
-outside a window search starts from the chaser's own, ``ff_planner.planner``). Measured with
-the planar chaser, 20 step-1 nodes, at most 150 iterations per start: on the streaming demo's
-S/C truth, 21 starts of its window (t_f 3.8-7.8 s) took median 43 / max 136 iterations from
-reaching first, 64 / 235 from coasting first (six coasting starts stalled at the budget; the
-node then missed the window); on the perturbed paper family (``tools/window_study.py``), 23
-starts at and after the found ones, 23 / 43 against 20 / 48; every start solved either way."""
-FINISH_MARGIN_S = 0.8
-"""A live plan's solve is stopped this long before its start: sampling, verification and
-sending take about this (``plan_window``), s."""
+__all__ = [
+    "PlanningService",
+    "Reconfiguration",
+    "PlannerSettings",
+    "METHODS",
+    "MIN_SAMPLE_PERIOD_S",
+    "FINISH_MARGIN_S",
+    "MAX_WINDOW_ATTEMPTS",
+    "WINDOW_STEP1_STARTS",
+]
 
 
 @dataclass(frozen=True)
@@ -150,7 +114,7 @@ class PlanningService:
         self._lock = threading.Lock()
         """Held while planning or reconfiguring: one at a time."""
         self._run_lock = threading.Lock()
-        self._running: _StopToken | None = None
+        self._running: StopToken | None = None
         self._closed = False
         self._halvings: dict[tuple[str, int, float], int] = {}
         """(method, nodes, requested sample period) -> how many halvings of that period the
@@ -311,7 +275,7 @@ class PlanningService:
                 self._say(f"not solved: {text}")
                 return unsolved_plan(self.chaser, request, PlanStatus.INFEASIBLE, text, [str(f) for f in findings], name)
             self._build(fallback=False)
-            token = _StopToken(should_stop)
+            token = StopToken(should_stop)
             with self._run_lock:
                 self._running = token
                 if self._closed:  # closed while the NLPs were built
@@ -383,183 +347,25 @@ class PlanningService:
         every attempt ran out of time before its start, else ``infeasible``) whose text and
         diagnosis name the reason per band of screened starts and per attempt.
         """
-        if not (math.isfinite(horizon_s) and horizon_s >= 0):
-            raise RequestError(f"window: horizon_s must be finite and >= 0 s, got {horizon_s}")
-        if max_attempts < 1:
-            raise RequestError(f"window: max_attempts must be >= 1, got {max_attempts}")
-        request = request.checked()
-        now = (lambda: 0.0) if clock is None else clock
-        begun = time.monotonic()
-        first = max(float(earliest_start_s), now() + lead_s if clock is not None else 0.0, 0.0)
-        max_lead = request.tf_guess_s if request.tf_guess_s is not None else default_tf_guess(request.tf_min_s, request.tf_max_s)
-        screen = screen_starts(self.chaser, request, first, horizon_s, max_lead_s=max_lead)
-        coast = ChaserCoast(self.chaser, request)
-        record: dict[str, object] = {
-            "earliest_start_s": first,
-            "lead_s": float(lead_s),
-            "horizon_s": float(horizon_s),
-            "screened_starts": len(screen.starts),
-            "start_step_s": screen.starts[1].offset_s - screen.starts[0].offset_s if len(screen.starts) > 1 else 0.0,
-            "screen": screen.describe(),
-            "screen_s": time.monotonic() - begun,
-            "attempts": [],
-        }
-        attempts: list[dict[str, object]] = record["attempts"]  # type: ignore[assignment]
-        self._say(f"window: starts {first:.1f}-{first + horizon_s:.1f} s screened in {record['screen_s']:.2f} s: {screen.describe()}")
-        last_plan: Plan | None = None
-        warm: Plan | Trajectory | None = warm_start
-        stopped: tuple[float, bool, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None  # a late attempt's (start, stretched, iterate)
-        next_allowed = -math.inf
-        all_late = True
-        passed = 0
-        lead = float(lead_s)  # grows when an attempt is stopped late (see lead_s)
-        reach_checks: list[dict[str, float]] = []
-        record["reach_checks"] = reach_checks
-        verdicts: dict[float, str] = {}  # starts the search itself ruled out ("arm short")
-        shadow: str | None = None  # the verdict on the last start ruled out, for those it skips
-        # the promising starts in start order, then stretched approaches (the module text of
-        # ff_planner.window): the grasp point's next pass beyond the horizon, reached from within it
-        stretches = screen.stretch_starts(request.tf_max_s) if stretch else []
-        record["stretch_starts"] = [c.offset_s for c in stretches]
-        record["stretched"] = False
-        candidates = [(c, False) for c in screen.promising] + [(c, True) for c in stretches]
-        for cand, stretched in candidates:
-            if len(attempts) >= max_attempts or len(reach_checks) >= MAX_REACH_CHECKS or (should_stop is not None and should_stop()):
-                break
-            s = cand.offset_s
-            if not stretched and s < next_allowed:
-                if shadow is not None:
-                    verdicts[s] = shadow
-                continue
-            shadow = None
-            # the continuation of an attempt stopped late: its iterate, retimed to this start
-            resumed = None if stopped is None or stopped[1] != stretched else continued_guess(stopped[2], s - stopped[0], request.tf_min_s)
-            needed = CONTINUE_LEAD_S if resumed is not None else lead
-            if clock is not None and now() + max(needed, finish_s) > s:
-                passed += 1  # the clock has passed it: it could not be ready before it
-                continue
-            left = None if time_limit_s is None else time_limit_s - (time.monotonic() - begun)
-            if left is not None and left <= 0:
-                break
-            at_start = request_at(request, s, coast.at(s), coast.assumed)
-            at_start = dataclasses.replace(at_start, tf_guess_s=cand.tf_guess_s(request.tf_min_s, request.tf_max_s))
-            if resumed is None:  # a continuation needs none: the stopped attempt's iterate is the evidence
-                # the reach check: can the arm put its tool on the grasp point at all from here?
-                checked = time.monotonic()
-                needs = self._planner.reach_needs(at_start, reach_check_tfs(cand, request.tf_min_s, request.tf_max_s))
-                miss_tf, miss, _ = min(needs, key=lambda n: n[1]) if needs else (math.nan, math.inf, math.inf)
-                near = [n for n in needs if n[1] <= REACH_MISS_M]
-                rate = min((n[2] for n in near), default=math.inf)
-                reach_checks.append(
-                    {"start_offset_s": s, "miss_m": miss, "tf_s": miss_tf, "rate_need": rate, "duration_s": time.monotonic() - checked}
-                )
-                if not near or not rate <= RATE_NEED_MAX:
-                    why = f"needs {rate:.2f} x the joint rate limits"
-                    if not near:
-                        why = f"misses the grasp point by {miss * 100:.0f} cm (t_f {miss_tf:.2f} s)"
-                    self._say(f"window: the start at {s:.2f} s: the reaching guess {why}")
-                    verdicts[s] = shadow = "arm short" if not near else "arm slow"
-                    next_allowed = s + RETRY_STEP_S
-                    continue
-            late = threading.Event()
-
-            def stop(s: float = s, late: threading.Event = late) -> bool:
-                if should_stop is not None and should_stop():
-                    return True
-                if clock is not None and now() > s - finish_s:
-                    late.set()
-                    return True
-                return False
-
-            kind = ", a stretched approach to the grasp point's next pass" if stretched else ""
-            if resumed is not None:
-                assert stopped is not None
-                warm = Trajectory(*resumed)
-                kind += f", warm from the attempt at {stopped[0]:.2f} s stopped late"
-            self._say(f"window: trying the start at {s:.2f} s (t_f guess {at_start.tf_guess_s:.2f} s{kind})")
-            attempt_begun, attempt_clock = time.monotonic(), now()
-            plan = self.plan(
-                at_start,
-                name=name,
-                time_limit_s=left,
-                warm_start=warm,
-                tolerances=tolerances,
-                should_stop=stop,
-                progress=progress,
-                max_refined_nodes=max_refined_nodes,
-                max_starts=WINDOW_STEP1_STARTS,
-                step1_max_iter=STEP1_MAX_ITER,
-                step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
-            )
-            if clock is not None and plan.solved and now() > s - finish_s / 2:
-                late.set()  # solved, but too near its start to be sent in time
-            status = PlanStatus.LATE if late.is_set() else plan.status
-            text = f"could no longer be ready before its start ({plan.status_text})" if late.is_set() else plan.status_text
-            attempts.append(
-                {
-                    "start_offset_s": s,
-                    "status": str(status),
-                    "text": text,
-                    "tf_guess_s": at_start.tf_guess_s,
-                    "stretched": stretched,
-                    "continued_from_s": stopped[0] if resumed is not None and stopped is not None else None,
-                    "duration_s": time.monotonic() - attempt_begun,
-                    "clock_begun_s": attempt_clock if clock is not None else None,
-                }
-            )
-            plan = dataclasses.replace(plan, start_offset_s=s, window=record)
-            if plan.solved and not late.is_set():
-                record["screen"] = screen.with_reasons(verdicts).describe()
-                record["stretched"] = stretched
-                self._say(f"window: the start at {s:.2f} s verified (t_f {plan.tf:.2f} s)")
-                return plan
-            if plan.status is PlanStatus.CANCELLED and not late.is_set():
-                return plan  # the caller's stop or cancel: answer at once
-            all_late = all_late and late.is_set()
-            if late.is_set() and clock is not None:
-                lead = max(lead, LATE_LEAD_GROWTH * (now() - attempt_clock) + finish_s)
-                record["lead_s"] = lead
-            last_plan = plan
-            # a converged step 2 that did not verify is a good start for the next start; so is
-            # the last iterate of a step 2 stopped late (continued_guess)
-            warm = plan if plan.status is PlanStatus.VERIFICATION_FAILED else None
-            # (once: a continuation stopped late again is not continued, CONTINUE_LEAD_S)
-            iterate = plan.solver_iterate if late.is_set() and resumed is None else None
-            stopped = (s, stretched, iterate) if iterate is not None else None
-            next_allowed = s + RETRY_STEP_S
-        screen = screen.with_reasons(verdicts)
-        record["screen"] = screen.describe()
-        tried = "; ".join(f"start {a['start_offset_s']:.2f} s{' (stretched)' if a['stretched'] else ''}: {a['status']}" for a in attempts)
-        text = f"no verified capture for starts {first:.1f}-{first + horizon_s:.1f} s: {screen.describe()}" + (
-            f"; attempts: {tried}" if tried else ""
+        return search_window(
+            self,
+            request,
+            earliest_start_s=earliest_start_s,
+            horizon_s=horizon_s,
+            name=name,
+            clock=clock,
+            lead_s=lead_s,
+            finish_s=finish_s,
+            time_limit_s=time_limit_s,
+            max_attempts=max_attempts,
+            warm_start=warm_start,
+            tolerances=tolerances,
+            should_stop=should_stop,
+            progress=progress,
+            max_refined_nodes=max_refined_nodes,
+            stretch=stretch,
+            say=self._say,
         )
-        if passed:
-            text += f"; {passed} of the starts worth solving passed by the clock before they could be tried (too late)"
-        if len(reach_checks) >= MAX_REACH_CHECKS:
-            text += f"; the search stopped after {MAX_REACH_CHECKS} reach checks"
-        record["passed_by_clock"] = passed
-        late_only = (attempts and all_late) or (passed and not attempts)
-        status = PlanStatus.LATE if late_only else PlanStatus.INFEASIBLE
-        # the most telling outcome among the attempts leads the answer: a solution that failed
-        # a check, then the time limit, then lateness; else the screen's and solver's infeasibility
-        for kind in (PlanStatus.VERIFICATION_FAILED, PlanStatus.TIMEOUT):
-            telling = [a for a in attempts if a["status"] == str(kind)]
-            if telling:
-                status = kind
-                text = f"{telling[-1]['text']} (start {telling[-1]['start_offset_s']:.2f} s); {text}"
-                break
-        out_of_time = time_limit_s is not None and time.monotonic() - begun >= time_limit_s
-        if out_of_time and status is PlanStatus.INFEASIBLE:
-            status = PlanStatus.TIMEOUT
-            text = f"solver time limit reached ({time_limit_s:g} s) in the window search; {text}"
-        self._say(f"window: {text}")
-        diagnosis = [f"screen: {screen.describe()}"] + [f"start {a['start_offset_s']:.2f} s: {a['status']}: {a['text']}" for a in attempts]
-        if last_plan is not None:
-            diagnosis += last_plan.diagnosis
-            return dataclasses.replace(last_plan, status=status, status_text=text, diagnosis=diagnosis)
-        at_first = request_at(request, first, coast.at(first), coast.assumed)
-        plan = unsolved_plan(self.chaser, at_first, status, text, diagnosis, name)
-        return dataclasses.replace(plan, start_offset_s=first, window=record)
 
     def _solve_and_verify(
         self,
@@ -568,7 +374,7 @@ class PlanningService:
         time_limit_s: float | None,
         guess: Trajectory | None,
         tolerances: VerifyTolerances,
-        token: _StopToken,
+        token: StopToken,
         clock: ProgressClock,
         max_refined_nodes: int = MAX_REFINED_NODES,
         max_starts: int | None = None,
@@ -599,17 +405,17 @@ class PlanningService:
                 # a refinement round that ran out of time (or was cancelled, or failed): the
                 # answer is the last converged plan, with its verification
                 self._say(f"the refinement on {nodes} nodes did not converge ({outcome.final.solution.status}): keeping {earlier[-1].solve.nodes}")
-                return _with_earlier_rounds(earlier[-1], earlier[:-1])
+                return with_earlier_rounds(earlier[-1], earlier[:-1])
             clock.stage("verifying")
-            samples, verification = self._sample_and_verify(request, outcome, tolerances)
+            samples, verification = sample_and_verify(self._planner, request, outcome, tolerances, self._halvings, self._say)
             if token.is_set():
                 return self._cancelled(request, name, outcome)
             plan = assemble_plan(planner.problem, outcome, samples, verification, name, requested_sample_period_s=request.sample_period_s)
-            failed = _failed(verification)
-            refine = outcome.success and bool(_failed(verification, Remedy.NODES)) and nodes < max_refined_nodes
+            failed = failed_checks(verification)
+            refine = outcome.success and bool(failed_checks(verification, Remedy.NODES)) and nodes < max_refined_nodes
             out_of_time = time_limit_s is not None and time.monotonic() - start >= time_limit_s
             if not refine or token.is_set() or out_of_time:
-                return _with_earlier_rounds(plan, earlier)
+                return with_earlier_rounds(plan, earlier)
             earlier.append(plan)
             nodes = min(max_refined_nodes, math.ceil(REFINE_FACTOR * nodes))
             self._say(f"the solution does not verify ({', '.join(sorted(failed))}): step 2 again on {nodes} nodes")
@@ -627,66 +433,6 @@ class PlanningService:
             tau = self._planner.nlp(step2.key).transcription.tau
             plan.solver_iterate = (np.asarray(tau, dtype=float) * sol.tf, np.array(sol.X), np.array(sol.U))
         return plan
-
-    def _sample_and_verify(self, request: CaptureRequest, outcome: SolveOutcome, tolerances: VerifyTolerances) -> tuple[Samples, Verification]:
-        """Sample ``outcome`` and verify it, halving the sample spacing (down to
-        ``MIN_SAMPLE_PERIOD_S``) while a file-replay check of a converged solution fails.
-
-        The spacing starts as many halvings below the requested period as the last verified
-        plan of the same transcription and requested period needed (``_halvings``): plans of
-        one capture need the same (the S/C case 2.5 ms from 10 ms), and each failed round cost
-        a live plan 0.2-0.4 s before its answer (measured in the node: 10 ms 0.2 s, 5 ms
-        0.4 s, then 2.5 ms verified 0.7 s). It never starts coarser than that, so a file is at
-        most as dense as the last one's; halvings stay powers of two of the request."""
-        planner = self._planner
-        q0 = np.asarray(planner.problem.configuration(outcome.x0, outcome.p_target).full()).ravel()
-        tf = outcome.final.solution.tf
-        memory = (outcome.final.method, outcome.final.nodes, float(request.sample_period_s))
-        period = _halved(float(request.sample_period_s), self._halvings.get(memory, 0))
-        begun = time.monotonic()
-        rounds = 0
-        while True:
-            round_begun = time.monotonic()
-            rounds += 1
-            n = sample_count(tf, period)
-            samples = sample_solution(planner.problem, outcome, n)
-            verification = verify_plan(
-                self.chaser,
-                outcome.target,
-                q0,
-                outcome.v0,
-                samples,
-                tolerances,
-                request.limits(self.chaser),
-                tau_of_t=solution_torque(outcome),
-                momentum0=None if request.v0 is None else momentum_of(self.chaser, q0, outcome.v0),
-            )
-            # Fast torque features (saturated torques, short manoeuvres) need denser samples
-            # for the file to replay under linear interpolation: refine, the spacing stays
-            # uniform and below the requested period. Densified too where a solution check
-            # fails with a file-replay one: the re-simulation's steps are aligned with the
-            # samples, so denser samples integrate the solution's own interpolant more
-            # finely as well (measured: hp_radau, 60 nodes, S/C case: the angular rate at
-            # contact fails, over 0.05 deg/s, on 10 ms steps and passes, 0.02 deg/s, on 5 ms).
-            # A shooting plan's samples are its torques' motion (``sampling.integrated_states``),
-            # not an interpolant: when a check of that motion fails as well, denser samples
-            # cannot mend it (measured: a perturbed S/C capture whose joint rate bulged over its
-            # limit went through three halvings, 1.25 ms and ~10 s, per refinement round).
-            replay_fails = _failed(verification, Remedy.SAMPLES)
-            motion_fails = get_transcription(outcome.final.method, outcome.final.nodes).integrates and bool(_failed(verification) - replay_fails)
-            if not outcome.success or not replay_fails or motion_fails or period / 2 < MIN_SAMPLE_PERIOD_S:
-                if outcome.success and verification.passed:
-                    self._halvings[memory] = round(math.log2(request.sample_period_s / period))
-                verdict = "verified" if verification.passed else f"not verified ({', '.join(sorted(_failed(verification)))})"
-                spacing = f"{1000 * tf / (n - 1):.3g} ms"
-                self._say(f"sampled every {spacing} and {verdict} in {time.monotonic() - begun:.2f} s ({rounds} round{'s' if rounds > 1 else ''})")
-                return samples, verification
-            period = _halved(period, replay_halvings(verification, replay_fails))
-            while sample_count(tf, period) == n and period / 2 >= MIN_SAMPLE_PERIOD_S:
-                period /= 2  # a short plan's MIN_SAMPLES are closer than the period: halve on
-            replay = ", ".join(sorted(replay_fails))
-            took = time.monotonic() - round_begun
-            self._say(f"the plan file does not replay at this spacing ({replay}; {took:.2f} s): sampling every {1000 * period:.3g} ms")
 
     def _trajectory_of(self, plan: Plan, request: CaptureRequest) -> Trajectory:
         """``plan`` as a solver start for ``request``: its samples in the OCP's state, the free
@@ -713,81 +459,3 @@ class PlanningService:
         """Cancel the running plan and refuse every later one (shutdown)."""
         self._closed = True
         self.cancel()
-
-
-def _halved(period_s: float, times: int) -> float:
-    """``period_s`` halved ``times`` times, but never below ``MIN_SAMPLE_PERIOD_S``, s."""
-    for _ in range(times):
-        if period_s / 2 < MIN_SAMPLE_PERIOD_S:
-            break
-        period_s /= 2
-    return period_s
-
-
-def replay_halvings(verification: Verification, failed: set[str]) -> int:
-    """How many halvings of the sample spacing the failed file-replay checks ``failed`` call
-    for, 1 to ``MAX_REPLAY_HALVINGS``: the file replay's deviation from the solution shrinks
-    as h^2 with the spacing h (linear torques; measured 4-10x per halving on the S/C case), so
-    a check over its bound by a ratio r needs log_4(``REPLAY_SAFETY`` r) halvings. The ratio is
-    value / tolerance for the distances; for a limit check along the file replay, its excess
-    over the solution's own re-simulated margin to the limit (the NLP keeps 0.5 % inside:
-    the replay may use that much), (replay - solution) / (tolerance - solution).
-
-    Measured on a short (t_f 3.9 s) plan at the joint rate limit, from 10 ms: path 6.9 mm of
-    1 mm, rate excess 2.5 % over a 0.4 % margin: 2 halvings (was two rounds, 10 and 5 ms,
-    before the 2.5 ms one that verified)."""
-    ratios = []
-    for name in failed:
-        c = verification.check(name)
-        if name.endswith(" (file replay)") and "limit" in name:
-            try:
-                own = verification.check(name.replace(" (file replay)", " (re-simulated)"))
-            except KeyError:
-                ratios.append(4.0)
-                continue
-            margin = c.tolerance - own.value
-            ratios.append((c.value - own.value) / margin if margin > 0 else 4.0)
-        else:
-            ratios.append(c.value / c.tolerance if c.tolerance > 0 else 4.0)
-    worst = max(ratios, default=4.0)
-    if not (math.isfinite(worst) and worst > 1.0):
-        return 1
-    return int(min(MAX_REPLAY_HALVINGS, max(1, math.ceil(math.log(REPLAY_SAFETY * worst, 4)))))
-
-
-class _StopToken:
-    """The running plan's stop flag: set by ``cancel``/``close``, or the caller's
-    ``should_stop`` says so."""
-
-    def __init__(self, should_stop: Callable[[], bool] | None) -> None:
-        self._event = threading.Event()
-        self._should_stop = should_stop
-
-    def set(self) -> None:
-        self._event.set()
-
-    def is_set(self) -> bool:
-        if self._event.is_set():
-            return True
-        if self._should_stop is not None and self._should_stop():
-            self._event.set()
-            return True
-        return False
-
-
-def _with_earlier_rounds(plan: Plan, earlier: list[Plan]) -> Plan:
-    """``plan`` with the solve times and iterations of the refinement rounds before it added
-    to its statistics (and their node counts listed)."""
-    if not earlier:
-        return plan
-    s = plan.solve
-    before = [p.solve for p in earlier]
-    solve = dataclasses.replace(
-        s,
-        step1_s=sum(b.step1_s for b in before if math.isfinite(b.step1_s)) + (s.step1_s if math.isfinite(s.step1_s) else 0.0),
-        step2_s=sum(b.step2_s for b in before) + s.step2_s,
-        total_s=sum(b.total_s for b in before) + s.total_s,
-        iterations=sum(b.iterations for b in before) + s.iterations,
-        refinements=tuple(b.nodes for b in before),
-    )
-    return dataclasses.replace(plan, solve=solve)

@@ -295,7 +295,7 @@ def test_replay_halvings_jump_to_the_spacing_the_failed_checks_call_for() -> Non
     # the file replay's deviation shrinks as h^2: a check r times over its bound needs
     # log_4(1.5 r) halvings (1 to 3); a limit check counts its excess over the solution's own
     # margin to the limit (measured numbers of a short S/C plan at 10 ms: 2 halvings)
-    from ff_planner.service import MAX_REPLAY_HALVINGS, replay_halvings
+    from ff_planner.refinement import MAX_REPLAY_HALVINGS, replay_halvings
     from ff_planner.verify import Check, Verification
 
     def v(*checks: tuple[str, float, float]) -> Verification:

@@ -145,7 +145,7 @@ def test_a_shooting_motion_over_its_limits_is_not_resampled_finer(service, reque
     denser samples)."""
     import dataclasses
 
-    import ff_planner.service as service_module
+    import ff_planner.refinement as refinement_module
     from ff_planner.verify import verify_plan
 
     calls: list[int] = []
@@ -161,12 +161,12 @@ def test_a_shooting_motion_over_its_limits_is_not_resampled_finer(service, reque
 
         return verify
 
-    monkeypatch.setattr(service_module, "verify_plan", failing({"joint rate limit", "joint rate limit (file replay)"}))
+    monkeypatch.setattr(refinement_module, "verify_plan", failing({"joint rate limit", "joint rate limit (file replay)"}))
     plan = service.plan(request_, name="over", max_refined_nodes=21)
     assert plan.status is not PlanStatus.SOLVED
     assert len(calls) == 1
     calls.clear()
-    monkeypatch.setattr(service_module, "verify_plan", failing({"joint rate limit (file replay)"}))
+    monkeypatch.setattr(refinement_module, "verify_plan", failing({"joint rate limit (file replay)"}))
     plan = service.plan(request_, name="resampled", max_refined_nodes=21)
     assert len(calls) == 2 and calls[1] > calls[0]
     assert plan.status is PlanStatus.SOLVED
