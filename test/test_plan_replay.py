@@ -65,10 +65,10 @@ def _model(data: dict) -> pin.Model:
 
 @pytest.mark.slow
 def test_the_plan_file_replays_with_linear_torques(plan_file) -> None:
-    """The file alone, replayed by ``ff_planner.sim.streaming_gnc.replay_plan_file`` (its
+    """The file alone, replayed by ``ff_planner.sim.gnc_truth.replay_plan_file`` (its
     initial state, linear torques, RK4 on the manifold with Pinocchio's ABA: independent of
     ``ff_planner.verify``; the streaming GNC client checks the node's files with it too)."""
-    from ff_planner.sim.streaming_gnc import replay_plan_file
+    from ff_planner.sim.gnc_truth import replay_plan_file
 
     data = plan_file
     t = np.array(data["t"])

@@ -29,7 +29,8 @@ import random
 import sys
 from pathlib import Path
 
-from ff_planner.sim.streaming_gnc import random_phase, run_session
+from ff_planner.sim.gnc_session import run_session
+from ff_planner.sim.gnc_truth import random_phase
 
 REPO = Path(__file__).resolve().parent.parent
 

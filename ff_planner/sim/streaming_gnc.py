@@ -50,7 +50,6 @@ from __future__ import annotations
 import json
 import math
 import threading
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -65,16 +64,21 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from ff_planner.chaser_state import ChaserState, propagate, rewind
-from ff_planner.model import Chaser, load_chaser
-from ff_planner.momentum import preload_base_velocity
-from ff_planner.online.requests import target_body
-from ff_planner.paths import config_dir, data_root
-from ff_planner.request import TargetEstimate
+from ff_planner.chaser_state import ChaserState
 from ff_planner.ros.convert import chaser_state_messages, reports_idle, status_name, target_odometry, to_seconds
-from ff_planner.ros.params import NodeConfig, defaults
 from ff_planner.ros.qos import LATCHED_QOS, RESULT_QOS
-from ff_planner.target import TargetMotion, TargetState
+from ff_planner.sim.gnc_truth import (  # noqa: F401 - re-exported
+    CHECKPOINT_S,
+    PAPER_COM,
+    PAPER_PERIOD_S,
+    SPIN_DEG_S,
+    Truth,
+    paper_truth,
+    random_phase,
+    replay_plan_file,
+    wrap_deg,
+    yaw_of,
+)
 from ff_planner_msgs.action import PlanCapture
 from ff_planner_msgs.msg import PlanResult
 
@@ -91,11 +95,6 @@ __all__ = [
 ]
 
 Mode = Literal["stream", "per_second", "action"]
-SPIN_DEG_S = -5.0
-PAPER_PERIOD_S = 360.0 / abs(SPIN_DEG_S)
-"""One target revolution, s (72 s): the phase is drawn in [0, this)."""
-PAPER_COM = (0.3149, 5.2615, 0.0)
-"""The target's centre of mass at the paper's start, m (its nozzle pointing at the chaser)."""
 FIRST_ESTIMATE_AFTER_S = 0.1
 """The first target estimate goes out this long after t = 0 (the chaser state before it), s."""
 MAX_LEAD_S = 80.0
@@ -107,123 +106,6 @@ REPLAY_POSITION_TOL_M = 0.002
 REPLAY_VELOCITY_TOL_MPS = 0.002
 REPLAY_FILE_WAIT_S = 30.0
 """(iii): how long the plan file of the last trajectory is waited for after it arrived, s."""
-CHECKPOINT_S = 1.0
-"""The truth chaser is kept every this many seconds of its march (queries propagate from the
-nearest earlier one)."""
-
-
-def random_phase(seed: int | None) -> float:
-    """A phase D in [0, 72) s: seeded (reproducible) or, with None, from the OS's entropy."""
-    return float(np.random.default_rng(seed).uniform(0.0, PAPER_PERIOD_S))
-
-
-class Truth:
-    """The noise-free scene at client time t (s; see the module text): the target's motion
-    and the coasting chaser. Thread-safe; ``fork`` gives an independent copy (its own march),
-    so that a long query (a check up to 80 s ahead) does not hold up the streaming."""
-
-    def __init__(self, chaser: Chaser, target: TargetMotion, chaser0: ChaserState, phase_s: float) -> None:
-        self.chaser = chaser
-        self.target = target
-        """Client time t -> the target (``TargetMotion`` with its reference at t = 0)."""
-        self.chaser0 = chaser0
-        """The chaser at t = 0 (stamp 0)."""
-        self.phase_s = phase_s
-        self._lock = threading.Lock()
-        self._checkpoints: list[ChaserState] = [chaser0]
-        self._cursor = chaser0
-
-    def fork(self) -> Truth:
-        return Truth(self.chaser, self.target, self.chaser0, self.phase_s)
-
-    def chaser_at(self, t: float) -> ChaserState:
-        """The chaser at client time t >= 0 (stamp t): coasting rigidly from t = 0, propagated
-        from the latest state kept at or before t (the last answer, or a checkpoint every
-        ``CHECKPOINT_S``): streaming queries step on by 20 ms at a time."""
-        if t < 0:
-            raise ValueError(f"the truth starts at t = 0, asked for t = {t}")
-        with self._lock:
-            k = int(t // CHECKPOINT_S)
-            best = self._checkpoints[min(k, len(self._checkpoints) - 1)]
-            if self._cursor.stamp_s <= t and self._cursor.stamp_s > best.stamp_s:
-                best = self._cursor
-            if t - best.stamp_s > CHECKPOINT_S:
-                while len(self._checkpoints) <= k:
-                    self._checkpoints.append(propagate(self.chaser, self._checkpoints[-1], CHECKPOINT_S))
-                best = self._checkpoints[k]
-            out = propagate(self.chaser, best, t - best.stamp_s) if t > best.stamp_s else best
-            if out.stamp_s > self._cursor.stamp_s:
-                self._cursor = out
-            return out
-
-    def estimate(self, t: float, stamp_s: float) -> TargetEstimate:
-        """The target's true state at client time t as an estimate stamped ``stamp_s``."""
-        st = self.target.state_at(t)
-        return TargetEstimate(stamp_s, st.com_position, st.com_velocity, st.orientation, st.angular_velocity)
-
-
-def paper_truth(phase_s: float, chaser: Chaser | None = None) -> Truth:
-    """The paper's S/C target scene moved back by ``phase_s`` (the module text)."""
-    cfg = NodeConfig(defaults())
-    if chaser is None:
-        chaser = load_chaser(config_dir() / "urdf" / "chaser_planar.urdf", cfg["root_joint"], cfg["grasp_frame"])
-    body = target_body(cfg)
-    at_paper_start = TargetState(
-        0.0, np.array(PAPER_COM), np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.0, 0.0, math.radians(SPIN_DEG_S)])
-    )
-    paper = TargetMotion(body, at_paper_start)
-    target = paper.retimed(-phase_s)
-    q_start = chaser.configuration(np.radians(cfg["arm_initial_positions_deg"]))
-    v_start = preload_base_velocity(chaser, q_start, paper.angular_momentum())
-    chaser0 = rewind(chaser, ChaserState(phase_s, q_start, v_start), phase_s)
-    return Truth(chaser, target, ChaserState(0.0, chaser0.q, chaser0.v), phase_s)
-
-
-# -- the checks ---------------------------------------------------------------------------------
-def _yaw(quat_xyzw: np.ndarray) -> float:
-    x, y, z, w = quat_xyzw
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
-def _wrap_deg(a_rad: float) -> float:
-    return abs(math.degrees(math.atan2(math.sin(a_rad), math.cos(a_rad))))
-
-
-def replay_plan_file(data: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-    """The grasp frame's position and velocity (world) at t_f from the plan file alone: its
-    initial state, its torques linearly interpolated, classical RK4 on the manifold with four
-    steps per sample, Pinocchio's ABA (the method of test/test_plan_replay.py, independent of
-    ``ff_planner.verify``). Planar root joint."""
-    model = pin.buildModelFromUrdf(str(data_root() / data["urdf"]), pin.JointModelPlanar())
-    model.gravity = pin.Motion.Zero()
-    d = model.createData()
-    p0, quat = np.array(data["base_position"][0]), np.array(data["base_orientation"][0])
-    R = pin.Quaternion(quat[3], *quat[:3]).toRotationMatrix()
-    v_lin = R.T @ np.array(data["base_linear_velocity"][0])
-    w = R.T @ np.array(data["base_angular_velocity"][0])
-    q = np.concatenate([p0[:2], [R[0, 0], R[1, 0]], data["q_arm"][0]])
-    v = np.concatenate([v_lin[:2], [w[2]], data["v_arm"][0]])
-    t, tau = np.array(data["t"]), np.array(data["tau"])
-    steps = 4 * (len(t) - 1)
-    h = t[-1] / steps
-    full = np.zeros(model.nv)
-
-    def acc(time_s: float, qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
-        full[3:] = [np.interp(time_s, t, col) for col in tau.T]
-        return np.asarray(pin.aba(model, d, qq, vv, full))
-
-    for k in range(steps):
-        s = k * h
-        a1 = acc(s, q, v)
-        a2 = acc(s + h / 2, pin.integrate(model, q, h / 2 * v), v + h / 2 * a1)
-        a3 = acc(s + h / 2, pin.integrate(model, q, h / 2 * (v + h / 2 * a1)), v + h / 2 * a2)
-        a4 = acc(s + h, pin.integrate(model, q, h * (v + h / 2 * a2)), v + h * a3)
-        q = pin.integrate(model, q, h / 6 * (6 * v + h * (a1 + a2 + a3)))
-        v = v + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-    pin.forwardKinematics(model, d, q, v)
-    pin.updateFramePlacements(model, d)
-    fid = model.getFrameId(data["grasp_frame"])
-    return d.oMf[fid].translation.copy(), pin.getFrameVelocity(model, d, fid, pin.LOCAL_WORLD_ALIGNED).linear.copy()
 
 
 @dataclass
@@ -533,8 +415,8 @@ class StreamingGnc(Node):
         first = rec.base.points[0].transforms[0]
         s = truth.chaser_at(max(start, 0.0))
         base_err = float(np.linalg.norm(np.array([first.translation.x, first.translation.y]) - s.q[:2]))
-        yaw_planned = _yaw(np.array([first.rotation.x, first.rotation.y, first.rotation.z, first.rotation.w]))
-        yaw_err = _wrap_deg(yaw_planned - math.atan2(s.q[3], s.q[2]))
+        yaw_planned = yaw_of(np.array([first.rotation.x, first.rotation.y, first.rotation.z, first.rotation.w]))
+        yaw_err = wrap_deg(yaw_planned - math.atan2(s.q[3], s.q[2]))
         last = rec.base.points[-1]
         lt = last.transforms[0]
         if abs(to_seconds_duration(last.time_from_start) - tf) > 1e-6:
@@ -576,197 +458,3 @@ class StreamingGnc(Node):
         if not done or self.first_estimate_after_idle_s is None:
             return math.nan
         return min(r.arrival_s for r in done) - self.first_estimate_after_idle_s
-
-
-def spin_checking(
-    spin_once: Callable[[], None],
-    gnc: StreamingGnc,
-    *,
-    want: int,
-    timeout_s: float,
-    replay_last: bool = True,
-    alive: Callable[[], bool] = lambda: True,
-) -> list[TrajectoryCheck]:
-    """Spin (``spin_once``) until ``want`` complete trajectories have arrived or ``timeout_s``
-    passed (or ``alive()`` says the planner is gone), then check them all: (i)-(ii) for each,
-    (iii) for the last with ``replay_last`` (its plan file is waited for a few more seconds)."""
-    import time
-
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and len(gnc.completed()) < want and alive():
-        spin_once()
-    done = gnc.completed()
-    if replay_last and done and done[-1].plan_file is None:
-        # the node writes the plan file after publishing the trajectory and before its
-        # PlanResult; a long (stretched) plan's file and figure take seconds to write (a 55 s
-        # plan was not matched within the 5 s waited before), so the file is read again until
-        # it holds this plan (same t_f) or REPLAY_FILE_WAIT_S pass; and the plan's answer (a
-        # solved PlanResult or goal result, which the node sends after the file) is waited for too
-        last = done[-1]
-        until = time.monotonic() + REPLAY_FILE_WAIT_S
-        next_read = 0.0
-
-        def answered() -> bool:
-            return any(int(r.status) == PlanResult.STATUS_SOLVED for r in [*gnc.plan_results, *gnc.goal_results])
-
-        while time.monotonic() < until and (last.plan_file is None or not answered()):
-            spin_once()
-            if last.plan_file is None and time.monotonic() >= next_read:
-                next_read = time.monotonic() + 0.25
-                data = gnc._snapshot(last.tf_s)
-                if data is not None:
-                    last.plan_file = data
-    return [gnc.check(r, replay=replay_last and k == len(done) - 1) for k, r in enumerate(done)]
-
-
-# -- a session against a node in its own process (the demo, the ROS test) -----------------------
-@dataclass
-class Session:
-    """What one client run against a node measured (client times, s)."""
-
-    mode: str
-    phase_s: float
-    staged: bool
-    checks: list[TrajectoryCheck]
-    latency_s: float
-    """First trajectory's arrival minus the first estimate (or accepted goal) sent after the
-    node was seen idle."""
-    idle_seen_s: float | None
-    first_estimate_after_idle_s: float | None
-    trajectories: int
-    estimates_sent: int
-    goals_sent: int
-    goals_rejected: int
-    plan_results: list[tuple[int, str]]
-    """(status, status_text) of the PlanResults (and goal results) received."""
-    node_returncode: int | None
-    node_log: str
-
-    def failures(self, *, want: int, max_latency_s: float, replay_last: bool = True) -> list[str]:
-        """Why the run does not meet the brief: latency, count, (i) for all, (ii) for all
-        (only the last is required, but every one is reported), (iii) for the last."""
-        out = []
-        if not self.latency_s <= max_latency_s:
-            out.append(f"first trajectory {self.latency_s:.2f} s after the first estimate sent once idle (at most {max_latency_s} s)")
-        if self.trajectories < want:
-            out.append(f"{self.trajectories} trajectories, wanted {want}")
-        for k, c in enumerate(self.checks):
-            last = k == len(self.checks) - 1
-            fails = c.failures(replay=replay_last and last)
-            out += [f"trajectory {k + 1}: {f}" for f in fails if last or f.startswith("(i)")]
-        return out
-
-    def summary(self) -> str:
-        def at(t: float | None) -> str:
-            return "-" if t is None else f"{t:.2f}"
-
-        sent = "the accepted goal sent" if self.mode == "action" else "first estimate after it"
-        lines = [
-            f"{self.mode}{' (staged)' if self.staged else ''}: phase D = {self.phase_s:.2f} s; node idle seen at t = "
-            f"{at(self.idle_seen_s)} s, {sent} at t = {at(self.first_estimate_after_idle_s)} s; "
-            f"first trajectory {self.latency_s:.2f} s later; {self.trajectories} trajectories; "
-            f"{self.estimates_sent} estimates, {self.goals_sent} goals ({self.goals_rejected} rejected) sent",
-        ]
-        lines += [f"  {k + 1}. {c.line()}" for k, c in enumerate(self.checks)]
-        statuses: dict[str, int] = {}
-        for status, text in self.plan_results:
-            key = f"{status} ({text[:120]})" if status else "0 (solved)"
-            statuses[key] = statuses.get(key, 0) + 1
-        lines += [f"  plan result {k}: x{n}" for k, n in statuses.items()]
-        return "\n".join(lines)
-
-
-def run_session(
-    mode: Mode,
-    *,
-    phase_s: float,
-    output_dir: Path,
-    node_exe: Path,
-    domain_id: int,
-    want: int,
-    timeout_s: float,
-    staged: bool = False,
-    node_params: dict[str, str] | None = None,
-    node_cwd: Path | None = None,
-    replay_last: bool = True,
-    echo: Callable[[str], None] | None = None,
-    start_on_idle: bool | None = None,
-) -> Session:
-    """Start ``node_exe`` (its default parameters, ``output_dir`` and ``node_params``; with
-    ``staged`` also ``start_delay_s`` = D - ``FIRST_ESTIMATE_AFTER_S`` and the client's clock
-    starting when the node is idle: the old staging, a plan at the paper's instant) on
-    ``domain_id``, run the client in ``mode`` from phase ``phase_s`` until ``want``
-    trajectories (``timeout_s`` after the client starts), check them, stop the node.
-
-    ``start_on_idle`` (default: staged, or a streaming mode): the truth's t = 0 is when the
-    node first reports itself idle, so that the phase is the phase the planner meets (a node
-    start-up of 10-25 s would otherwise move it on); the action mode sends its goal at once,
-    while the node still configures, so its clock starts with the client."""
-    import os
-    import subprocess
-    import tempfile
-
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-
-    output_dir = Path(output_dir).resolve()
-    output_dir.mkdir(parents=True, exist_ok=True)
-    params = {"output_dir": str(output_dir), **(node_params or {})}
-    if staged:
-        params["start_delay_s"] = f"{max(phase_s - FIRST_ESTIMATE_AFTER_S, 0.0):.6f}"
-    args = [str(node_exe), "--ros-args", *[a for k, v in params.items() for a in ("-p", f"{k}:={v}")]]
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    log = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: a full pipe would stall the node
-    proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, text=True, env=env, cwd=node_cwd)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain_id)
-    executor = SingleThreadedExecutor(context=ctx)
-    gnc: StreamingGnc | None = None
-    try:
-        truth = paper_truth(phase_s)
-        on_idle = (staged or mode != "action") if start_on_idle is None else start_on_idle
-        gnc = StreamingGnc(truth, mode=mode, plan_file=output_dir / "plan.json", start_on_idle=on_idle, context=ctx)
-        executor.add_node(gnc)
-        if echo:
-            echo(f"client: {mode}, phase D = {phase_s:.2f} s{' (staged)' if staged else ''}; waiting for the node ...")
-        checks = spin_checking(
-            lambda: executor.spin_once(timeout_sec=0.02), gnc, want=want, timeout_s=timeout_s, replay_last=replay_last,
-            alive=lambda: proc.poll() is None,
-        )
-        results = [(int(r.status), str(r.status_text)) for r in gnc.plan_results]
-        results += [(int(r.status), str(r.status_text)) for r in gnc.goal_results]
-        session = Session(
-            mode=mode,
-            phase_s=phase_s,
-            staged=staged,
-            checks=checks,
-            latency_s=gnc.latency_s(),
-            idle_seen_s=gnc.idle_seen_s,
-            first_estimate_after_idle_s=gnc.first_estimate_after_idle_s,
-            trajectories=len(gnc.completed()),
-            estimates_sent=gnc.estimates_sent,
-            goals_sent=gnc.goals_sent,
-            goals_rejected=gnc.goals_rejected,
-            plan_results=results,
-            node_returncode=None,
-            node_log="",
-        )
-    finally:
-        if gnc is not None:
-            gnc.destroy_node()
-        executor.shutdown()
-        ctx.try_shutdown()
-        if proc.poll() is None:
-            proc.send_signal(2)  # SIGINT: the node stops its worker and exits
-        try:
-            rc: int | None = proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            rc = proc.wait(timeout=10)
-        log.seek(0)
-        text = log.read()
-        log.close()
-    session.node_returncode = rc
-    session.node_log = text
-    return session

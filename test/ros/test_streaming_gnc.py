@@ -27,7 +27,8 @@ from pathlib import Path
 import pytest
 
 from ff_planner.paths import repo_root
-from ff_planner.sim.streaming_gnc import Session, random_phase, run_session
+from ff_planner.sim.gnc_session import Session, run_session
+from ff_planner.sim.gnc_truth import random_phase
 
 BUDGET_S = 120.0
 """The client's budget per run (from its start, the node's NLP build included), s."""
