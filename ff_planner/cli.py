@@ -32,6 +32,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ff_planner import cli_tools
+from ff_planner.cli_tools import writable
 from ff_planner.errors import BridgeError, FFPlannerError, UsageError
 from ff_planner.model.robot import Chaser
 from ff_planner.model.symbolic import to_numpy
@@ -96,9 +98,7 @@ def _print_model(chaser: Chaser) -> None:
     print("bodies        :  name        mass[kg]   Izz[kg m^2] (about the body's centre of mass)")
     for j in range(1, m.njoints):
         inertia = m.inertias[j]
-        body = next(
-            f.name for f in m.frames if f.parentJoint == j and f.type == pin.FrameType.BODY
-        )
+        body = next(f.name for f in m.frames if f.parentJoint == j and f.type == pin.FrameType.BODY)
         print(f"                {body:<10} {inertia.mass:9.2f}   {inertia.inertia[2, 2]:9.4f}")
 
 
@@ -165,7 +165,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
 
     if args.scenario:
         return _preview_scenario(args.scenario)
-    _writable("--output", args.output)
+    writable("--output", args.output)
     chaser = _load(args)
     print("ff_planner PREVIEW - the paper's initial state only; nothing is planned here (use `ff-planner plan`).")
     print("This loads the chaser, builds its symbolic model, and evaluates the paper's t_0 state.\n")
@@ -212,28 +212,6 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     return 0
 
 
-def _writable(flag: str, path: str | None) -> None:
-    """Refuse (UsageError, exit 2) an output path that could not be written, before any work:
-    a folder, a file that exists read-only, or a parent folder that cannot be created or
-    written (an unwritable ``--output`` was a traceback after the plan)."""
-    if path is None:
-        return
-    p = Path(path)
-    if p.is_dir():
-        raise UsageError(f"{flag} {path}: is a folder, not a file")
-    if p.exists() and not os.access(p, os.W_OK):
-        raise UsageError(f"{flag} {path}: the file exists and is not writable")
-    parent = p.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError):
-        raise UsageError(f"{flag} {path}: cannot create its folder {parent}: a part of that path is a file") from None
-    except OSError as exc:
-        raise UsageError(f"{flag} {path}: cannot create its folder {parent} ({exc.strerror})") from None
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"{flag} {path}: its folder {parent} is not writable")
-
-
 def _process_age_s() -> float | None:
     """Seconds since this process started (Linux: /proc), None where that cannot be read."""
     try:
@@ -254,8 +232,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"[ff-planner] {text}", file=sys.stderr, flush=True)
 
-    _writable("--output", args.output)
-    _writable("--plot", args.plot)
+    writable("--output", args.output)
+    writable("--plot", args.plot)
     scenario = load_scenario(args.scenario)
     if args.method is not None and args.method not in METHODS:
         raise UsageError(f"--method must be one of {list(METHODS)}, got {args.method!r}")
@@ -340,132 +318,6 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0 if plan.solved else 3
 
 
-def _cmd_replay(args: argparse.Namespace) -> int:
-    from ff_planner.ros.bags import replay_main
-
-    return replay_main(Path(args.bag), rate=args.rate, clock=not args.no_clock)
-
-
-def _cmd_record(args: argparse.Namespace) -> int:
-    from ff_planner.ros.bags import DEFAULT_RECORD_TOPICS, record_main
-
-    topics = None
-    if args.topic:
-        unknown = [t for t in args.topic if t not in DEFAULT_RECORD_TOPICS]
-        if unknown:
-            raise UsageError(f"--topic: unknown topics {unknown}; known: {sorted(DEFAULT_RECORD_TOPICS)}")
-        topics = {t: DEFAULT_RECORD_TOPICS[t] for t in args.topic}
-    return record_main(Path(args.output), duration_s=args.duration, topics=topics)
-
-
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from ff_planner.bench import BENCH_SCENARIOS, DEFAULT_METHODS, MethodSpec, markdown_table, run_bench, write
-
-    methods = list(DEFAULT_METHODS)
-    if args.method:
-        methods = [MethodSpec.parse(item) for item in args.method]
-    if args.repeat < 1:
-        raise UsageError(f"--repeat must be >= 1, got {args.repeat}")
-    say = (lambda _text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
-    result = run_bench(args.scenario or list(BENCH_SCENARIOS), methods, repeat=args.repeat, slsqp=not args.no_slsqp, say=say)
-    js, md = write(result, Path(args.output))
-    print(markdown_table(result))
-    print(f"wrote {js} and {md}")
-    return 0
-
-
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    import json
-
-    from ff_planner.plan import json_safe
-    from ff_planner.sim import SimSettings, load_noise
-    from ff_planner.sim.study import ScenarioRig
-
-    def say(text: str) -> None:
-        if not args.quiet:
-            print(f"[ff-planner] {text}", file=sys.stderr, flush=True)
-
-    if args.seed < 0:
-        raise UsageError(f"--seed must be >= 0, got {args.seed}")
-    _writable("--output", args.output)
-    _writable("--plot", args.plot)
-    settings = SimSettings(tracking_rate_hz=args.tracking_rate_hz, latency_s=args.latency).checked()
-    noise = load_noise(args.noise)
-    say(f"setting up {args.scenario} (nominal plan: the truth of the simulation) ...")
-    rig = ScenarioRig(args.scenario, progress=say)
-    say(f"run: seed {args.seed}, noise {noise.name}, re-planning at {settings.tracking_rate_hz:g} Hz")
-    result = rig.run(noise, settings, args.seed)
-    out = Path(args.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(json_safe(result.to_dict()), indent=1) + "\n")
-    say(f"wrote {out}")
-    runs = [result]
-    if args.plot:
-        from ff_planner.sim.plots import plot_simulation
-
-        if settings.tracking_rate_hz > 0:
-            say("the same seed open loop, for the figure ...")
-            runs.append(rig.run(noise, dataclasses.replace(settings, tracking_rate_hz=0.0), args.seed))
-        plot_simulation(runs, args.plot)
-        say(f"wrote {args.plot}")
-    for r in runs:
-        mode = f"tracking at {r.settings.tracking_rate_hz:g} Hz" if r.settings.tracking_rate_hz > 0 else "open loop"
-        if r.contact is None:
-            print(f"{mode:<20}: no contact, the first plan failed: {r.failure}")
-            continue
-        c = r.contact
-        used = sum(p.used for p in r.replans)
-        print(
-            f"{mode:<20}: contact at t = {c.time_s:.2f} s, {100 * c.position_error_m:.2f} cm, {100 * c.velocity_error_mps:.2f} cm/s, "
-            f"{c.axis_error_deg:.2f} deg; {used} of {len(r.replans)} plans used"
-        )
-    return 0 if result.contact is not None else 3
-
-
-def _cmd_sweep(args: argparse.Namespace) -> int:
-    from ff_planner.sim import SimSettings, load_noise
-    from ff_planner.sim.sweep import ProgressBar, run_sweep, summarize_sweep, write_sweep
-
-    def say(text: str) -> None:
-        if not args.quiet:
-            print(f"[ff-planner] {text}", file=sys.stderr, flush=True)
-
-    if args.cases < 1:
-        raise UsageError(f"--cases must be >= 1, got {args.cases}")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be >= 0, got {args.seed}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1, got {args.workers}")
-    settings = SimSettings(tracking_rate_hz=args.tracking_rate_hz, latency_s=args.latency).checked()
-    noise = load_noise(args.noise)
-    backend = f"ray ({args.ray})" if args.ray else "local processes"
-    workers = args.workers or min(args.cases, os.cpu_count() or 1)
-    say(f"{args.cases} cases of {args.scenario}, seed {args.seed}, noise {noise.name}, on {workers} {backend} (each worker plans the truth first)")
-    bar = ProgressBar(args.cases) if not args.quiet else None
-    outcomes = run_sweep(
-        args.scenario,
-        args.cases,
-        noise,
-        seed=args.seed,
-        settings=settings,
-        workers=workers,
-        ray_address=args.ray,
-        on_case=(lambda o: bar.update(o.captured)) if bar is not None else None,
-    )
-    summary = summarize_sweep(outcomes, scenario=str(args.scenario), noise=noise, seed=args.seed, settings=settings)
-    for path in write_sweep(summary, outcomes, args.output, backend=backend):
-        say(f"wrote {path}")
-    g, v = summary["grasp_error_m"], summary["grasp_velocity_error_mps"]
-    line = f"{summary['captured']} of {summary['cases']} captured ({100 * summary['success_rate']:.1f} %)"
-    if g["median"] is not None:
-        line += (
-            f"; contact error median / 95 % / max {1000 * g['median']:.2f} / {1000 * g['p95']:.2f} / {1000 * g['max']:.2f} mm, "
-            f"{1000 * v['median']:.2f} / {1000 * v['p95']:.2f} / {1000 * v['max']:.2f} mm/s"
-        )
-    print(line)
-    return 0
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ff-planner",
@@ -510,9 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
         "about 4x faster; its first use compiles the chaser's stage, ~1 min), hp_radau (experimental) or trapezoidal",
     )
     p_plan.add_argument("--nodes", type=int, help="step-2 nodes (default: the scenario's; 21 knots for shooting)")
-    p_plan.add_argument(
-        "--sample-period", type=float, help="largest spacing of the plan file's samples, s (default: the scenario's, 0.01)"
-    )
+    p_plan.add_argument("--sample-period", type=float, help="largest spacing of the plan file's samples, s (default: the scenario's, 0.01)")
     p_plan.add_argument(
         "--window-s",
         type=float,
@@ -528,12 +378,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_rep.add_argument("bag", help="bag folder (MCAP), e.g. test/data/gnc_sc_estimates")
     p_rep.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
     p_rep.add_argument("--no-clock", action="store_true", help="do not publish /clock")
-    p_rep.set_defaults(func=_cmd_replay)
+    p_rep.set_defaults(func=cli_tools.cmd_replay)
     p_rec = sub.add_parser("record", help="record ff_planner's inputs, outputs, /diagnostics and /clock into a rosbag2 (sqlite3, written as it goes)")
     p_rec.add_argument("output", help="bag folder to create")
     p_rec.add_argument("--duration", type=float, default=30.0, help="seconds to record")
     p_rec.add_argument("--topic", action="append", help="topic to record (repeatable; default: all of DEFAULT_RECORD_TOPICS)")
-    p_rec.set_defaults(func=_cmd_record)
+    p_rec.set_defaults(func=cli_tools.cmd_record)
     p_bench = sub.add_parser("bench", help="time and verify the planner's methods side by side (what `make bench` runs)")
     p_bench.add_argument("--scenario", action="append", help="bundled scenario name (repeatable; default: both paper cases and the 3D one)")
     p_bench.add_argument(
@@ -545,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--no-slsqp", action="store_true", help="skip the SLSQP stand-in for fmincon (minutes)")
     p_bench.add_argument("--output", default="out/bench", help="folder for bench.json and bench.md")
     p_bench.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    p_bench.set_defaults(func=_cmd_bench)
+    p_bench.set_defaults(func=cli_tools.cmd_bench)
     p_sim = sub.add_parser("simulate", help="a capture in closed loop: noisy estimates, re-planning, tracking controller, Pinocchio plant")
     p_sim.add_argument("--scenario", required=True, help="scenario YAML (see config/scenarios/)")
     p_sim.add_argument("--noise", default="default", help="noise model: default, none, or a YAML file (see ff_planner.sim.noise)")
@@ -555,7 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_sim.add_argument("--output", required=True, help="result file to write (JSON, schema ff_planner.sim/1)")
     p_sim.add_argument("--plot", help="also draw the errors over time, with and without tracking, into this PNG")
     p_sim.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    p_sim.set_defaults(func=_cmd_simulate)
+    p_sim.set_defaults(func=cli_tools.cmd_simulate)
     p_sw = sub.add_parser("sweep", help="a robustness study: many closed-loop captures, each on drawn estimate errors, on local cores or Ray")
     p_sw.add_argument("--scenario", required=True, help="scenario YAML (see config/scenarios/)")
     p_sw.add_argument("--cases", type=int, required=True, help="number of cases")
@@ -573,7 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_sw.add_argument("--latency", type=float, default=0.3, help="a plan starts this long after its request, s")
     p_sw.add_argument("--output", required=True, help="folder for summary.json, timings.json, errors.png and success.png")
     p_sw.add_argument("--quiet", action="store_true", help="no progress bar or lines on stderr")
-    p_sw.set_defaults(func=_cmd_sweep)
+    p_sw.set_defaults(func=cli_tools.cmd_sweep)
     return parser
 
 

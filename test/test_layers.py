@@ -5,7 +5,7 @@ below it, and nothing below ``ros`` imports ROS.
   dynamics, the problem, the solver pipeline, verification, plans and plots;
 - **online** (``ff_planner/online``): the live planning policy, ROS-free;
 - **ros** (``ff_planner/ros``): the node, its doors and messages;
-- **apps** (``ff_planner/sim``, ``cli.py``, ``bench.py``): simulators, clients, commands.
+- **apps** (``ff_planner/sim``, ``cli.py`` and ``cli_*.py``, ``bench.py``): simulators, clients, commands.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ def _layer(module: str) -> str:
     sub = parts[1] if len(parts) > 1 else ""
     if sub in ("online", "ros"):
         return sub
-    if sub in ("sim", "cli", "bench"):
+    if sub in ("sim", "cli", "bench") or sub.startswith("cli_"):
         return "apps"
     return "core"
 
@@ -99,3 +99,30 @@ def test_the_online_layer_and_the_core_load_no_ros(module: str) -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+MAX_LINES = 500
+"""No Python file of the project is longer (issue #24: small modules with names that say what they hold)."""
+
+
+def long_files(root: Path, max_lines: int = MAX_LINES) -> list[str]:
+    """'path: n lines' of every .py file under ``root``'s ff_planner, test and tools folders longer than ``max_lines``."""
+    out = []
+    for folder in ("ff_planner", "test", "tools"):
+        for path in sorted((root / folder).rglob("*.py")):
+            n = len(path.read_text().splitlines())
+            if n > max_lines:
+                out.append(f"{path.relative_to(root)}: {n} lines")
+    return out
+
+
+def test_no_file_is_over_500_lines() -> None:
+    assert long_files(PACKAGE.parent) == []
+
+
+def test_the_length_check_finds_a_long_file(tmp_path: Path) -> None:
+    (tmp_path / "ff_planner").mkdir()
+    (tmp_path / "test").mkdir()
+    (tmp_path / "ff_planner" / "short.py").write_text("x = 1\n" * MAX_LINES)
+    (tmp_path / "test" / "long.py").write_text("x = 1\n" * (MAX_LINES + 1))
+    assert long_files(tmp_path) == [f"test/long.py: {MAX_LINES + 1} lines"]

@@ -56,7 +56,7 @@ def run_replay(bag: Path, out: Path, rate: float = 0.5) -> dict[str, list]:
         Parameter("latency_allowance_s", value=1.0),
         Parameter("learn_latency_allowance", value=False),
         # the expectations are of plans at the estimate's stamp + 8 s (a fixed start): the
-        # bag regression tests the replay, not the capture-window search (test_window.py,
+        # bag regression tests the replay, not the capture-window search (test/window/,
         # test_planning_service.py, test_streaming_gnc.py do)
         Parameter("capture_window_s", value=0.0),
     ]
