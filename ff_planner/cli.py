@@ -37,6 +37,7 @@ from ff_planner.cli_tools import writable
 from ff_planner.errors import BridgeError, FFPlannerError, UsageError
 from ff_planner.model.robot import Chaser
 from ff_planner.model.symbolic import to_numpy
+from ff_planner.outcomes import EXIT_ENVIRONMENT, EXIT_INVALID, EXIT_NO_PLAN, EXIT_OK, outcome_of  # noqa: F401 - the exit codes, re-exported
 from ff_planner.paths import config_dir
 
 __all__ = ["main"]
@@ -155,7 +156,7 @@ def _preview_scenario(path: str) -> int:
         print("prechecks     : surely infeasible as posed:")
         for f in findings:
             print(f"  - {f}")
-        return 3
+        return EXIT_NO_PLAN
     print("prechecks     : pass (no bound rules the capture out; only planning says whether it exists)")
     return 0
 
@@ -304,7 +305,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         for reason in plan.diagnosis:
             print(f"diagnosis     : {reason}")
         wall_line()
-        return 3
+        return EXIT_NO_PLAN
     if plan.window is not None:
         print(f"start         : {plan.start_offset_s:.2f} s after the scenario's state time (capture window)")
     print(f"t_f           : {plan.tf:.2f} s")
@@ -315,7 +316,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     print(f"delta v       : method {dv.method_mps:.4f} m/s, synchronisation {dv.sync_mps:.4f} m/s (physical model)")
     print(f"                method {dv.paper_model.method_mps:.4f} m/s, synchronisation {dv.paper_model.sync_mps:.4f} m/s (paper model)")
     wall_line()
-    return 0 if plan.solved else 3
+    return EXIT_OK if plan.solved else EXIT_NO_PLAN
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -323,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ff-planner",
         description=__doc__.split("\n")[0],
         epilog="exit codes: 0 done; 2 invalid input (one line on stderr naming the file and field); 3 no feasible plan or capture\n"
-        "(plan, preview --scenario, simulate); 4 the environment (the Pinocchio -> CasADi bridge missing or failing: make setup).\n"
+        "(plan, preview --scenario, simulate); 4 the environment (the Pinocchio -> CasADi bridge: make setup; a compiler, a package).\n"
         "`ff-planner COMMAND --help` for each command's options and an example.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -427,25 +428,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-EXIT_INVALID = 2
-"""The input (a scenario, an option, a file) is invalid: one line on stderr names it."""
-EXIT_NO_PLAN = 3
-"""No feasible plan (or capture); the plan file is still written and says why."""
-EXIT_ENVIRONMENT = 4
-"""The machine, not the input: the Pinocchio -> CasADi bridge is missing or fails."""
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except BridgeError as exc:
-        print(f"ff-planner {args.command}: environment: {exc} (make setup builds the bridge)", file=sys.stderr)
-        return EXIT_ENVIRONMENT
     except FFPlannerError as exc:
-        print(f"ff-planner {args.command}: {exc}", file=sys.stderr)
-        return EXIT_INVALID
-
+        outcome = outcome_of(exc)
+        if outcome.exit_code == EXIT_ENVIRONMENT:
+            hint = " (make setup builds the bridge)" if isinstance(exc, BridgeError) else ""
+            print(f"ff-planner {args.command}: {outcome.kind}: {exc}{hint}", file=sys.stderr)
+        else:
+            print(f"ff-planner {args.command}: {exc}", file=sys.stderr)
+        return outcome.exit_code
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from ff_planner.errors import UsageError
+from ff_planner.outcomes import EXIT_NO_PLAN, EXIT_OK
 
 __all__ = ["writable", "cmd_replay", "cmd_record", "cmd_bench", "cmd_simulate", "cmd_sweep"]
 
@@ -116,7 +117,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"{mode:<20}: contact at t = {c.time_s:.2f} s, {100 * c.position_error_m:.2f} cm, {100 * c.velocity_error_mps:.2f} cm/s, "
             f"{c.axis_error_deg:.2f} deg; {used} of {len(r.replans)} plans used"
         )
-    return 0 if result.contact is not None else 3
+    return EXIT_OK if result.contact is not None else EXIT_NO_PLAN
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:

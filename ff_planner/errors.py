@@ -4,20 +4,26 @@ frame, step).
 The hierarchy::
 
     FFPlannerError
-      BridgeError       the Pinocchio -> CasADi bridge is missing or failed
-      ModelError        a robot model (URDF, root joint, frame) is invalid
-      ScenarioError     a scenario file or one of its fields is invalid
-      RequestError      a planning request cannot be posed (e.g. an unsupported target motion)
-      RefusedInput      an input from outside (message, parameter) is refused before any work
-      UsageError        a command-line option is invalid
-      ConfigError       a bundled configuration file (parameter defaults) is incomplete
-      ServiceClosed     the planning service was closed (shutdown) and plans nothing more
+      EnvironmentFailure  the machine, not the input: a compiler, an optional package, a cluster
+        BridgeError       the Pinocchio -> CasADi bridge is missing or failed
+      ModelError          a robot model (URDF, root joint, frame) is invalid
+      ScenarioError       a scenario file or one of its fields is invalid
+      RequestError        a planning request cannot be posed (e.g. an unsupported target motion)
+      RefusedInput        an input from outside (message, parameter) is refused before any work
+      UsageError          a command-line option is invalid
+      SettingsError       planner or simulation settings are invalid (transcription, nodes, rates)
+      PlanFileError       a plan file is unreadable or not a plan
+      ConfigError         a bundled configuration file (parameter defaults) is incomplete
+      ServiceClosed       the planning service was closed (shutdown) and plans nothing more
+
+``ff_planner.outcomes`` maps each to what the node answers and the CLI's exit code.
 """
 
 from __future__ import annotations
 
 __all__ = [
     "FFPlannerError",
+    "EnvironmentFailure",
     "BridgeError",
     "ModelError",
     "ScenarioError",
@@ -26,6 +32,8 @@ __all__ = [
     "UsageError",
     "ConfigError",
     "ServiceClosed",
+    "SettingsError",
+    "PlanFileError",
 ]
 
 
@@ -33,7 +41,12 @@ class FFPlannerError(Exception):
     """Base class of every error raised on purpose by ff_planner."""
 
 
-class BridgeError(FFPlannerError):
+class EnvironmentFailure(FFPlannerError):
+    """The machine, not the input: a compiler, an optional package or a cluster is missing or
+    failed (``make setup`` or the package named in the text mends it)."""
+
+
+class BridgeError(EnvironmentFailure):
     """The Pinocchio -> CasADi bridge is missing, failed, or wrote something unexpected."""
 
 
@@ -70,3 +83,11 @@ class ConfigError(FFPlannerError):
 
 class ServiceClosed(FFPlannerError):
     """The planning service was closed (shutdown): it plans nothing more."""
+
+
+class SettingsError(FFPlannerError):
+    """Planner or simulation settings are invalid (a transcription, a node count, a rate)."""
+
+
+class PlanFileError(FFPlannerError):
+    """A plan file is unreadable, of another schema, or missing a field (``str()`` names the file)."""

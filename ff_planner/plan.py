@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import PlanFileError, RequestError
 from ff_planner.fuel import DeltaV
 from ff_planner.interpolation import hermite, uniform_times
 from ff_planner.plan_records import (
@@ -160,7 +160,7 @@ class Plan:
         motion is re-timed with it."""
         t = np.asarray(self.t, dtype=float)
         if not (t[0] <= t0 < t[-1]):
-            raise FFPlannerError(f"tail: t0 = {t0} s is outside the plan's [{t[0]}, {t[-1]}) s")
+            raise RequestError(f"tail: t0 = {t0} s is outside the plan's [{t[0]}, {t[-1]}) s")
         keep = t > t0 + 1e-12
         times = np.concatenate([[t0], t[keep]])
 
@@ -227,7 +227,7 @@ class Plan:
     def from_dict(cls, data: dict[str, Any], source: str = "<plan>") -> Plan:
         """A Plan from a plan file's content; raises FFPlannerError naming a missing or bad key."""
         if data.get("schema") != SCHEMA:
-            raise FFPlannerError(f"{source}: schema is {data.get('schema')!r}, expected {SCHEMA!r}")
+            raise PlanFileError(f"{source}: schema is {data.get('schema')!r}, expected {SCHEMA!r}")
         try:
             return cls(
                 status=PlanStatus(data["status"]),
@@ -253,9 +253,9 @@ class Plan:
                 window=dict(data["window"]) if isinstance(data.get("window"), dict) else None,
             )
         except KeyError as exc:
-            raise FFPlannerError(f"{source}: missing key {exc.args[0]!r}") from exc
+            raise PlanFileError(f"{source}: missing key {exc.args[0]!r}") from exc
         except (TypeError, ValueError) as exc:
-            raise FFPlannerError(f"{source}: invalid plan file: {exc}") from exc
+            raise PlanFileError(f"{source}: invalid plan file: {exc}") from exc
 
     def save(self, path: str | Path) -> Path:
         """Write the plan file (creating folders); NaN and inf are written as null."""
@@ -291,8 +291,8 @@ def read_plan(path: str | Path) -> dict[str, Any]:
     try:
         data = json.loads(Path(path).read_text())
     except (OSError, ValueError) as exc:
-        raise FFPlannerError(f"{path}: cannot read the plan file: {exc}") from exc
+        raise PlanFileError(f"{path}: cannot read the plan file: {exc}") from exc
     if not isinstance(data, dict) or data.get("schema") != SCHEMA:
         found = data.get("schema") if isinstance(data, dict) else type(data).__name__
-        raise FFPlannerError(f"{path}: schema is {found!r}, expected {SCHEMA!r}")
+        raise PlanFileError(f"{path}: schema is {found!r}, expected {SCHEMA!r}")
     return data

@@ -32,7 +32,7 @@ from typing import Any
 
 import casadi as ca
 
-from ff_planner.errors import FFPlannerError, UsageError
+from ff_planner.errors import EnvironmentFailure, UsageError
 from ff_planner.ocp.nlp_cache import fingerprint_key, source_version
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage
@@ -97,7 +97,7 @@ def compiled_stage(
     ``shooting.rk4_stage``), compiled (module text)."""
     compiler = shutil.which(os.environ.get("CC", "gcc"))
     if compiler is None:
-        raise FFPlannerError("compiled stage: no C compiler found (set CC or install gcc)")
+        raise EnvironmentFailure("compiled stage: no C compiler found (set CC or install gcc)")
     fingerprint = stage_fingerprint(problem, substeps, inner_rates, compiler)
     key = fingerprint_key(fingerprint)[:20]
     where = directory if directory is not None else cache_dir() / "stages"
@@ -128,7 +128,7 @@ def _build(problem: CaptureProblem, substeps: int, inner_rates: bool, compiler: 
         command = [compiler, *COMPILER_FLAGS, "-o", str(partial), str(source), "-lm"]
         run = subprocess.run(command, capture_output=True, text=True, check=False)
         if run.returncode != 0:
-            raise FFPlannerError(f"compiled stage: {compiler} failed ({run.returncode}): {run.stderr[-2000:]}")
+            raise EnvironmentFailure(f"compiled stage: {compiler} failed ({run.returncode}): {run.stderr[-2000:]}")
         shutil.move(str(partial), lib)  # whole files only: a concurrent reader never sees half a library
         if on_build is not None:
             size = source.stat().st_size / 1e6

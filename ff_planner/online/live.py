@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from ff_planner.chaser_state import ChaserState
-from ff_planner.errors import FFPlannerError, RefusedInput
+from ff_planner.errors import RefusedInput, ServiceClosed
 from ff_planner.latency import LatencyAllowance
 from ff_planner.model import Chaser
 from ff_planner.online import requests
@@ -139,7 +139,7 @@ class LivePlanner:
             self.warm_plan, self.executing = None, None
             self.service.reconfigure(settings, grasp_frame=cfg["grasp_frame"])
         if self.service is None:
-            raise FFPlannerError("the planner was closed while it was built (the node was cleaned up)")
+            raise ServiceClosed("the planner was closed while it was built (the node was cleaned up)")
         self._structure = cfg.structure()
         self.rebuild_failed = None
         return self.service

@@ -44,6 +44,7 @@ from ff_planner.model import Chaser
 from ff_planner.online.jobs import Answer, Job, JobQueue
 from ff_planner.online.live import LivePlanner
 from ff_planner.online.params import SPECS, NodeConfig, ParamSpec, defaults, validate_changes
+from ff_planner.outcomes import outcome_of
 from ff_planner.request import TargetEstimate
 from ff_planner.ros.goals import GoalServer
 from ff_planner.ros.heartbeat import Beat, heartbeat, stale_inputs
@@ -343,7 +344,7 @@ class FFPlannerNode(PlannerLifecycleNode):
         try:
             live.ensure_service(cfg, building=self._building)  # before the chaser's state is checked: a build takes seconds
         except FFPlannerError as exc:
-            self.answer(job, PlanStatus.ERROR, str(exc))
+            self.answer(job, outcome_of(exc).status, str(exc))
             return
         self._state = "planning"
         try:
@@ -358,7 +359,7 @@ class FFPlannerNode(PlannerLifecycleNode):
         try:
             outcome = live.plan(job, cfg, measured, serving=lambda: self._active, feedback=feedback)
         except FFPlannerError as exc:
-            self.answer(job, PlanStatus.REFUSED, str(exc))
+            self.answer(job, outcome_of(exc).status, str(exc))
             return
         messages = self.out.publish(outcome, cfg, job.request_id, self.chaser, self._active)
         self.plans_done += 1

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from ff_planner.chaser_state import ChaserState, propagate
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import FFPlannerError, SettingsError
 from ff_planner.momentum import preload_base_velocity
 from ff_planner.plan import Plan
 from ff_planner.request import CaptureRequest, TargetEstimate
@@ -78,17 +78,17 @@ class SimSettings:
 
     def checked(self) -> SimSettings:
         if not (math.isfinite(self.tracking_rate_hz) and 0 <= self.tracking_rate_hz <= 50):
-            raise FFPlannerError(f"tracking rate must be in [0, 50] Hz, got {self.tracking_rate_hz}")
+            raise SettingsError(f"tracking rate must be in [0, 50] Hz, got {self.tracking_rate_hz}")
         if not (math.isfinite(self.latency_s) and 0 < self.latency_s <= 10):
-            raise FFPlannerError(f"latency must be in (0, 10] s, got {self.latency_s}")
+            raise SettingsError(f"latency must be in (0, 10] s, got {self.latency_s}")
         if self.tracking_rate_hz > 0 and self.latency_s >= 1 / self.tracking_rate_hz:
-            raise FFPlannerError(f"latency {self.latency_s} s must be shorter than the re-plan period {1 / self.tracking_rate_hz:.3g} s")
+            raise SettingsError(f"latency {self.latency_s} s must be shorter than the re-plan period {1 / self.tracking_rate_hz:.3g} s")
         if self.controller_law not in ("inertia_weighted", "diagonal"):
-            raise FFPlannerError(f"controller law must be inertia_weighted or diagonal, got {self.controller_law!r}")
+            raise SettingsError(f"controller law must be inertia_weighted or diagonal, got {self.controller_law!r}")
         if not 0 <= self.torque_headroom < 1:
-            raise FFPlannerError(f"torque headroom must be in [0, 1), got {self.torque_headroom}")
+            raise SettingsError(f"torque headroom must be in [0, 1), got {self.torque_headroom}")
         if not (10 <= self.controller_rate_hz <= 10000):
-            raise FFPlannerError(f"controller rate must be in [10, 10000] Hz, got {self.controller_rate_hz}")
+            raise SettingsError(f"controller rate must be in [10, 10000] Hz, got {self.controller_rate_hz}")
         return self
 
 

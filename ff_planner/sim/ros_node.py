@@ -58,7 +58,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from ff_planner.chaser_state import ChaserState, rewind
-from ff_planner.errors import FFPlannerError, RefusedInput
+from ff_planner.errors import RefusedInput
 from ff_planner.model import load_chaser
 from ff_planner.momentum import preload_base_velocity
 from ff_planner.paths import resolve_repo_path
@@ -121,13 +121,13 @@ class SimNode(Node):
         self.params = p
         for name in ("lead_s", "real_time_factor", "controller_rate_hz", "bandwidth_hz", "state_rate_hz", "clock_rate_hz", "max_time_s"):
             if not (isinstance(p[name], float) and math.isfinite(p[name]) and p[name] > 0):
-                raise FFPlannerError(f"parameter {name} must be a finite number > 0, got {p[name]!r}")
+                raise RefusedInput(f"parameter {name} must be a finite number > 0, got {p[name]!r}")
         if not 10 <= p["controller_rate_hz"] <= 10000:
-            raise FFPlannerError(f"parameter controller_rate_hz must be in [10, 10000] Hz, got {p['controller_rate_hz']}")
+            raise RefusedInput(f"parameter controller_rate_hz must be in [10, 10000] Hz, got {p['controller_rate_hz']}")
         if not (isinstance(p["phase_s"], float) and math.isfinite(p["phase_s"])):
-            raise FFPlannerError(f"parameter phase_s must be a finite number (< 0: lead_s), got {p['phase_s']!r}")
+            raise RefusedInput(f"parameter phase_s must be a finite number (< 0: lead_s), got {p['phase_s']!r}")
         if not (isinstance(p["estimate_rate_hz"], float) and 0 <= p["estimate_rate_hz"] <= 1000):
-            raise FFPlannerError(f"parameter estimate_rate_hz must be in [0, 1000] Hz (0: the noise model's), got {p['estimate_rate_hz']!r}")
+            raise RefusedInput(f"parameter estimate_rate_hz must be in [0, 1000] Hz (0: the noise model's), got {p['estimate_rate_hz']!r}")
         sc = load_scenario(resolve_repo_path(p["scenario"]))
         self.noise = load_noise(p["noise"])
         self.chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)

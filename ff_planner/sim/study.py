@@ -12,7 +12,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import RequestError
 from ff_planner.model import load_chaser
 from ff_planner.plan import Plan
 from ff_planner.scenario import load_scenario, request_from_scenario
@@ -41,7 +41,7 @@ class ScenarioRig:
         self.progress = progress
         self.nominal: Plan = self.service.plan(self.request, name=f"{sc.name} nominal")
         if not self.nominal.solved:
-            raise FFPlannerError(f"{sc.name}: the nominal plan (the truth of the simulation) is {self.nominal.status}: {self.nominal.status_text}")
+            raise RequestError(f"{sc.name}: the nominal plan (the truth of the simulation) is {self.nominal.status}: {self.nominal.status_text}")
 
     def run(self, noise: NoiseModel, settings: SimSettings, seed: int) -> SimResult:
         return simulate(self.service, self.request, self.nominal, noise, settings, seed, name=self.name, progress=self.progress)

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import EnvironmentFailure, SettingsError
 from ff_planner.plan import json_safe
 from ff_planner.sim.closed_loop import SimSettings
 from ff_planner.sim.noise import NoiseModel
@@ -187,7 +187,7 @@ def _run_ray(scenario: str, cases: Sequence[SweepCase], settings: SimSettings, w
     try:
         import ray
     except ImportError as exc:  # pragma: no cover - ray is in the lock
-        raise FFPlannerError(f"--ray needs the ray package (pip install ray): {exc}") from exc
+        raise EnvironmentFailure(f"--ray needs the ray package (pip install ray): {exc}") from exc
     started = not ray.is_initialized()
     if started:
         source = str(Path(__file__).resolve().parents[2])
@@ -198,7 +198,7 @@ def _run_ray(scenario: str, cases: Sequence[SweepCase], settings: SimSettings, w
             else:
                 ray.init(address=address, runtime_env=env, log_to_driver=False)
         except Exception as exc:
-            raise FFPlannerError(f"cannot connect to the Ray cluster at {address!r}: {exc}") from exc
+            raise EnvironmentFailure(f"cannot connect to the Ray cluster at {address!r}: {exc}") from exc
     try:
 
         @ray.remote(num_cpus=1)
@@ -223,7 +223,7 @@ def _run_ray(scenario: str, cases: Sequence[SweepCase], settings: SimSettings, w
             try:
                 yield ray.get(ref)
             except ray.exceptions.RayError as exc:
-                raise FFPlannerError(f"a Ray worker failed: {exc}") from exc
+                raise EnvironmentFailure(f"a Ray worker failed: {exc}") from exc
             if queue:
                 pending[actor.run.remote(queue.pop(0))] = actor
     finally:
@@ -288,13 +288,13 @@ def run_sweep(
         on_case: told each outcome as it arrives (a progress bar).
     """
     if not 1 <= cases <= 100_000:
-        raise FFPlannerError(f"cases must be in [1, 100000], got {cases}")
+        raise SettingsError(f"cases must be in [1, 100000], got {cases}")
     if seed < 0:
-        raise FFPlannerError(f"seed must be >= 0, got {seed}")
+        raise SettingsError(f"seed must be >= 0, got {seed}")
     settings = (settings or SimSettings(tracking_rate_hz=0.0)).checked()
     n = workers if workers is not None else (os.cpu_count() or 1)
     if n < 1:
-        raise FFPlannerError(f"workers must be >= 1, got {n}")
+        raise SettingsError(f"workers must be >= 1, got {n}")
     n = min(n, cases)
     drawn = [draw_case(noise, seed, k) for k in range(cases)]
     path = str(Path(scenario).resolve()) if Path(scenario).exists() else str(scenario)

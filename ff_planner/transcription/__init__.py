@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from typing import Literal, get_args
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import SettingsError
 from ff_planner.transcription.base import Transcription
 from ff_planner.transcription.chebyshev_lobatto import ChebyshevLobatto
 from ff_planner.transcription.hp_radau import HPRadau
@@ -44,5 +44,5 @@ _CLASSES: dict[str, type[Transcription]] = {
 def get_transcription(name: str, nodes: int) -> Transcription:
     """The transcription called ``name`` with ``nodes`` nodes."""
     if name not in _CLASSES:
-        raise FFPlannerError(f"unknown transcription method {name!r}; known: {sorted(_CLASSES)}")
+        raise SettingsError(f"unknown transcription method {name!r}; known: {sorted(_CLASSES)}")
     return _CLASSES[name](nodes)

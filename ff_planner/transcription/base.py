@@ -7,7 +7,7 @@ from abc import ABC, abstractmethod
 import casadi as ca
 import numpy as np
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import SettingsError
 
 __all__ = ["Transcription"]
 
@@ -25,7 +25,7 @@ class Transcription(ABC):
 
     def __init__(self, nodes: int) -> None:
         if nodes < 3:
-            raise FFPlannerError(f"{type(self).__name__}: needs at least 3 nodes, got {nodes}")
+            raise SettingsError(f"{type(self).__name__}: needs at least 3 nodes, got {nodes}")
         self.nodes = nodes
 
     @property

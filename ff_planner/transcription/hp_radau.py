@@ -47,7 +47,7 @@ import casadi as ca
 import numpy as np
 from numpy.polynomial import legendre
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import SettingsError
 from ff_planner.transcription.base import Transcription
 from ff_planner.transcription.chebyshev_lobatto import differentiation_matrix
 
@@ -101,7 +101,7 @@ class HPRadau(Transcription):
     def __init__(self, nodes: int, degree: int = DEFAULT_DEGREE) -> None:
         super().__init__(nodes)
         if degree < 1:
-            raise FFPlannerError(f"hp_radau: points per segment must be at least 1, got {degree}")
+            raise SettingsError(f"hp_radau: points per segment must be at least 1, got {degree}")
         points = nodes - 1
         k = math.ceil(points / degree)
         base, extra = divmod(points, k)

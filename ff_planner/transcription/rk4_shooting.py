@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ff_planner.errors import FFPlannerError
+from ff_planner.errors import SettingsError
 from ff_planner.transcription.trapezoidal import Trapezoidal
 
 __all__ = ["RK4Shooting", "SUBSTEPS"]
@@ -29,7 +29,7 @@ class RK4Shooting(Trapezoidal):
     integrates = True
 
     def defects(self, X: ca.MX, F: ca.MX, tf: ca.MX) -> ca.MX:  # noqa: ARG002 - no defects
-        raise FFPlannerError("the shooting transcription has no collocation defects: its NLP integrates (ff_planner.ocp.stagewise)")
+        raise SettingsError("the shooting transcription has no collocation defects: its NLP integrates (ff_planner.ocp.stagewise)")
 
     def integral(self, g: ca.MX, tf: ca.MX) -> ca.MX:  # noqa: ARG002 - no quadrature
-        raise FFPlannerError("the shooting transcription has no node quadrature: its NLP integrates (ff_planner.ocp.stagewise)")
+        raise SettingsError("the shooting transcription has no node quadrature: its NLP integrates (ff_planner.ocp.stagewise)")
