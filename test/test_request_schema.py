@@ -17,7 +17,7 @@ from ff_planner.errors import RequestError
 from ff_planner.model import load_chaser
 from ff_planner.paths import config_dir
 from ff_planner.request_schema import REQUEST_FIELDS, check
-from ff_planner.ros.params import SPECS, defaults, validate_changes
+from ff_planner.online.params import SPECS, defaults, validate_changes
 from ff_planner.scenario import ScenarioError, load_scenario, request_from_scenario
 
 SC = config_dir() / "scenarios" / "paper_sc_target.yaml"
@@ -93,7 +93,7 @@ def test_a_python_request_out_of_bounds_is_refused_by_the_service_before_plannin
 
 
 def test_a_scenario_maps_onto_the_node_parameters_it_sets() -> None:
-    from ff_planner.ros.params import scenario_parameters
+    from ff_planner.online.params import scenario_parameters
 
     vega = load_scenario(config_dir() / "scenarios" / "paper_vega_rb.yaml")
     values = scenario_parameters(vega)

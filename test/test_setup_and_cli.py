@@ -93,7 +93,7 @@ def test_help_gives_exit_codes_and_an_example() -> None:
 
 
 def test_node_help_prints_usage_and_exits_without_starting_a_node() -> None:
-    from ff_planner.ros.params import SPECS
+    from ff_planner.online.params import SPECS
 
     proc = _run("ff-planner-node", "--help", timeout=60)
     assert proc.returncode == 0, proc.stderr

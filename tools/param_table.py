@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Write the node's parameter table into docs/ros.md from ``ff_planner.ros.params.SPECS``
+"""Write the node's parameter table into docs/ros.md from ``ff_planner.online.params.SPECS``
 (``markdown_table``; ``test/ros/test_param_table.py`` fails when the two differ).
 
     .venv/bin/python tools/param_table.py            # rewrite docs/ros.md's table
@@ -13,7 +13,7 @@ import re
 import sys
 
 from ff_planner.paths import repo_root
-from ff_planner.ros.params import TABLE_BEGIN, TABLE_END, markdown_table
+from ff_planner.online.params import TABLE_BEGIN, TABLE_END, markdown_table
 
 DOC = repo_root() / "docs" / "ros.md"
 

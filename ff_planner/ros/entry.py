@@ -46,7 +46,7 @@ exit: configure fails with the reason (lifecycle state 'unconfigured'), see /dia
 def node_usage() -> str:
     """The usage text: synopsis, topics, every parameter (type, default, range, meaning),
     exit codes and examples."""
-    from ff_planner.ros.params import SPECS, defaults
+    from ff_planner.online.params import SPECS, defaults
 
     values = defaults()
     rows = []
