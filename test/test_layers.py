@@ -126,3 +126,12 @@ def test_the_length_check_finds_a_long_file(tmp_path: Path) -> None:
     (tmp_path / "ff_planner" / "short.py").write_text("x = 1\n" * MAX_LINES)
     (tmp_path / "test" / "long.py").write_text("x = 1\n" * (MAX_LINES + 1))
     assert long_files(tmp_path) == [f"test/long.py: {MAX_LINES + 1} lines"]
+
+
+def test_the_node_is_a_shell() -> None:
+    """``ros/node.py`` holds callbacks -> online -> publish, no policy: at most 450 lines, and
+    it decides no start, window or join itself (those names live in ``online.live``)."""
+    text = (PACKAGE / "ros" / "node.py").read_text()
+    assert len(text.splitlines()) <= 450
+    for policy in ("plan_window(", "join_request(", "capture_request(", "live_horizon_s("):
+        assert policy not in text, policy

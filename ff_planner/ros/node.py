@@ -5,10 +5,8 @@ converts messages at the door (``validate``: core types), queues them in the wor
 ``JobQueue`` (goals first, the newest winning; requests in order; the latest estimate), and
 one worker thread plans each job through ``LivePlanner`` (which picks the start and judges
 the outcome), publishes what it decided, answers, and then writes the plan's files. CasADi
-releases the GIL while IPOPT runs, so subscriptions, parameter services and diagnostics keep
-answering during a solve. Nothing symbolic is built per request: the chaser model and the NLPs
-are built at configure and rebuilt only when a structural parameter changes (at once, while
-idle).
+releases the GIL while IPOPT runs: callbacks keep answering during a solve. Nothing symbolic
+is built per request (the NLPs: at configure, and after a structural change while idle).
 
 Every PlanRequest gets exactly one PlanResult (refusals included); an estimate replaced
 before it was planned is answered ``STATUS_SUPERSEDED`` on ``~/plan_result``. Inputs that come
