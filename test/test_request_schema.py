@@ -15,9 +15,9 @@ import yaml
 
 from ff_planner.errors import RequestError
 from ff_planner.model import load_chaser
+from ff_planner.online.params import SPECS, defaults, validate_changes
 from ff_planner.paths import config_dir
 from ff_planner.request_schema import REQUEST_FIELDS, check
-from ff_planner.online.params import SPECS, defaults, validate_changes
 from ff_planner.scenario import ScenarioError, load_scenario, request_from_scenario
 
 SC = config_dir() / "scenarios" / "paper_sc_target.yaml"

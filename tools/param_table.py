@@ -12,8 +12,8 @@ import argparse
 import re
 import sys
 
-from ff_planner.paths import repo_root
 from ff_planner.online.params import TABLE_BEGIN, TABLE_END, markdown_table
+from ff_planner.paths import repo_root
 
 DOC = repo_root() / "docs" / "ros.md"
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import sys
 
-from ff_planner.paths import repo_root
 from ff_planner.online.params import SPECS, TABLE_BEGIN, TABLE_END, markdown_table
+from ff_planner.paths import repo_root
 
 sys.path.insert(0, str(repo_root() / "tools"))
 import param_table
