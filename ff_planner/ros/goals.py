@@ -197,3 +197,9 @@ class GoalServer:
         for job in list(self._awaiting.values()):
             job.stop.set()
             job.resolve(Answer(PlanStatus.REFUSED, why))
+
+    def destroy(self) -> None:
+        """Destroy the action server now (``Node.destroy_node`` leaves action servers to the
+        garbage collector, which may run it after the context is shut down: a test session hung
+        there in a collection during an unrelated YAML parse)."""
+        self._server.destroy()

@@ -86,9 +86,7 @@ class FFPlannerNode(PlannerLifecycleNode):
         self.queue = JobQueue()
         self._active = False
         self._autostarting = bool(self._cfg["autostart"])
-        self._awaiting_active = self._autostarting
-        """A transition towards active is under way: a goal waits for it instead of being
-        refused (guarded by ``queue.wake``, with ``_active``)."""
+        self._awaiting_active = self._autostarting  # a transition towards active is under way (guarded by queue.wake)
         self._dropped: collections.Counter[str] = collections.Counter()
         """Input topic -> messages dropped because the node was not active (reset on activate)."""
         self._kept_before_active: collections.Counter[str] = collections.Counter()
@@ -303,9 +301,8 @@ class FFPlannerNode(PlannerLifecycleNode):
         self._state = "building the NLPs"
 
     def _rebuild_now(self) -> None:
-        """Build what a structural change needs at once, on the worker while no plan waits:
-        measured, the 24-node NLP's build took 15 s on the next plan's latency path when it
-        was left to the plan (a fresh clone's evicted cache entry)."""
+        """Build what a structural change needs at once, on the worker while no plan waits (a
+        24-node NLP's build took 15 s on the next plan's latency path when left to the plan)."""
         live = self.live
         if live is not None and not self._stop.is_set():
             failed = live.rebuild(self.config(), building=self._building)
@@ -406,6 +403,10 @@ class FFPlannerNode(PlannerLifecycleNode):
         self._worker.join(timeout=timeout_s)
         self.out.close()
         return not self._worker.is_alive()
+
+    def destroy_node(self) -> None:
+        self._goals.destroy()
+        super().destroy_node()
 
     def idle(self) -> bool:
         """True when nothing runs and nothing is due (an estimate held back by the replan
