@@ -13,19 +13,17 @@ ff_planner:
     chaser_state_source: measured     # measured: joint_states + chaser/odometry; assumed: the two lines below and Eq. 12
     max_chaser_state_age_s: 0.5       # a measured chaser state older than this is refused, s
     arm_initial_positions_deg: [-60.0, 45.0, 45.0, -30.0]     # assumed chaser: Eq. 13 (arm at rest at t_0)
-    kappa1: 1.0                       # Eq. 9 weights
-    kappa2: 0.02
-    kappa3: 0.001
+    kappa: [1.0, 0.02, 0.001]         # Eq. 9 weights kappa1..3 (the old names kappa1, kappa2, kappa3 still work until 0.4)
     mayer_omega_unit: deg/s           # unit of |w_b(t_f)| in the Mayer term (see docs/reproduction.md)
     collocation_method: chebyshev_lobatto
-    collocation_nodes: 30
+    nodes: 30                         # step-2 collocation nodes (was collocation_nodes)
     step1_nodes: 20
     tf_min_s: 1.0
     tf_max_s: 60.0
     collision_margin_m: 0.05
     kinetic_energy_max_j: 0.0         # bound on T(t_f); 0 disables it
     solver_time_limit_s: 60.0
-    max_refined_nodes: 60             # a plan that does not verify is re-solved on 1.5 x the nodes up to this; <= collocation_nodes: never
+    max_refined_nodes: 60             # a plan that does not verify is re-solved on 1.5 x the nodes up to this; <= nodes: never
     plan_on_estimate: true
     min_replan_period_s: 5.0
     warm_start: true             # an estimate's plan starts from the last solved one (step 2 only)
@@ -56,10 +54,10 @@ ff_planner:
     target:
       mass: 868.92                    # kg
       inertia: [579.28, 0.0, 0.0, 0.0, 579.28, 0.0, 0.0, 0.0, 579.28]   # kg m^2, body frame, row-major
-      grasp_point: [0.0, -1.6, 0.0]   # m, body frame
-      approach_axis: [0.0, 1.0, 0.0]  # body frame: the tool moves along it into the target
-      grasp_match: axis               # axis: roll about the approach axis free; full: SE(3), tool +x on grasp_x_axis (3D chaser)
-      grasp_x_axis: [1.0, 0.0, 0.0]   # body frame, for grasp_match full: perpendicular to approach_axis
-      feature_radius: 0.05            # the grasp feature (nozzle): a cylinder from the grasp point into the body, m
+      grasp_point_body: [0.0, -1.6, 0.0]   # m, body frame (the names as in a scenario file; the old ones without _body / _m work until 0.4)
+      approach_axis_body: [0.0, 1.0, 0.0]  # body frame: the tool moves along it into the target
+      grasp_match: axis               # axis: roll about the approach axis free; full: SE(3), tool +x on grasp_x_axis_body (3D chaser)
+      grasp_x_axis_body: [1.0, 0.0, 0.0]   # body frame, for grasp_match full: perpendicular to approach_axis_body
+      feature_radius_m: 0.05          # the grasp feature (nozzle): a cylinder from the grasp point into the body, m
       shape: box                      # box | cylinder (axis along body y)
       size: [2.0, 2.0, 2.0]           # box edges, or [radius, length], m

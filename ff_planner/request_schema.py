@@ -38,7 +38,7 @@ REQUEST_FIELDS: tuple[RequestField, ...] = (
     RequestField("tf_min_s", "s", 0.01, 3600.0, "lower bound of the manoeuvre time t_f", node_param="tf_min_s"),
     RequestField("tf_max_s", "s", 0.01, 3600.0, "upper bound of the manoeuvre time t_f", node_param="tf_max_s"),
     RequestField("tf_guess_s", "s", 0.01, 3600.0, "first t_f guess of the cold pipeline (within the t_f bounds)"),
-    RequestField("kappa", "", 0.0, 1e6, "Eq. 9 weights (|w_b(t_f)|, int dphi^T dphi, int tau^T tau), each", node_param="kappa1..kappa3"),
+    RequestField("kappa", "", 0.0, 1e6, "Eq. 9 weights (|w_b(t_f)|, int dphi^T dphi, int tau^T tau), each", node_param="kappa"),
     RequestField(
         "kinetic_energy_max_j",
         "J",
@@ -58,7 +58,7 @@ REQUEST_FIELDS: tuple[RequestField, ...] = (
         node_param="sample_period_s",
         cli_flag="--sample-period",
     ),
-    RequestField("nodes", "", 4, 200, "step-2 nodes", node_param="collocation_nodes", cli_flag="--nodes", integer=True),
+    RequestField("nodes", "", 4, 200, "step-2 nodes", node_param="nodes", cli_flag="--nodes", integer=True),
     RequestField("step1_nodes", "", 4, 200, "step-1 trapezoidal nodes", node_param="step1_nodes", integer=True),
     RequestField("mass", "kg", 1e-3, 1e7, "target mass", node_param="target.mass"),
     RequestField(
@@ -67,7 +67,7 @@ REQUEST_FIELDS: tuple[RequestField, ...] = (
         0.0,
         10.0,
         "grasp feature (nozzle) radius: a cylinder from the grasp point inward (0: none)",
-        node_param="target.feature_radius",
+        node_param="target.feature_radius_m",
     ),
 )
 

@@ -42,9 +42,7 @@ def test_every_node_parameter_of_a_field_has_its_bounds() -> None:
     for f in REQUEST_FIELDS:
         if f.node_param is None:
             continue
-        names = ("kappa1", "kappa2", "kappa3") if f.name == "kappa" else (f.node_param,)
-        for n in names:
-            assert (by_name[n].lo, by_name[n].hi) == (f.lo, f.hi), n
+        assert (by_name[f.node_param].lo, by_name[f.node_param].hi) == (f.lo, f.hi), f.node_param
 
 
 @pytest.mark.parametrize(
@@ -97,6 +95,6 @@ def test_a_scenario_maps_onto_the_node_parameters_it_sets() -> None:
 
     vega = load_scenario(config_dir() / "scenarios" / "paper_vega_rb.yaml")
     values = scenario_parameters(vega)
-    assert values["target.mass"] == 999.6 and values["target.shape"] == "cylinder" and values["kappa2"] == 0.02
+    assert values["target.mass"] == 999.6 and values["target.shape"] == "cylinder" and values["kappa"] == [1.0, 0.02, 0.001]
     assert values["kinetic_energy_max_j"] == 0.0  # null in the scenario: no bound, 0 on the node
     assert validate_changes(defaults(), values, n_arm=None, frames=None, frozen=False) is None

@@ -128,7 +128,7 @@ class LivePlanner:
         """The planning service for ``cfg``: built once (NLPs included), reconfigured when a
         structural parameter changed (only what changed is rebuilt; the warm plan and the
         schedule are dropped). ``building`` is called before a build begins."""
-        settings = PlannerSettings(method=cfg["collocation_method"], nodes=cfg["collocation_nodes"], step1_nodes=cfg["step1_nodes"])
+        settings = PlannerSettings(method=cfg["collocation_method"], nodes=cfg["nodes"], step1_nodes=cfg["step1_nodes"])
         if self.service is None:
             building()
             service = self._make_service(self.chaser, settings, progress=self._progress)

@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from ff_planner.errors import ConfigError
+from ff_planner.online.param_aliases import DEPRECATED, alias_conflict, with_aliases
 from ff_planner.paths import config_dir, resolve_repo_path
 from ff_planner.request_schema import REQUEST_FIELDS
 from ff_planner.request_schema import check as check_field
@@ -27,6 +28,8 @@ from ff_planner.target import inertia_problem
 
 __all__ = [
     "SPECS",
+    "DEPRECATED_SPECS",
+    "ALL_SPECS",
     "ParamSpec",
     "NodeConfig",
     "defaults",
@@ -46,13 +49,13 @@ def _bounds(name: str) -> tuple[float, float]:
     return f.lo, f.hi
 
 
-_FIELD_OF_PARAM = {"kappa1": "kappa", "kappa2": "kappa", "kappa3": "kappa"} | {
-    f.node_param: f.name for f in REQUEST_FIELDS if f.node_param and f.name != "kappa"
-}
-"""Node parameter -> request field (``ff_planner.request_schema``), whose refusal text it uses."""
+_FIELD_OF_PARAM = {f.node_param: f.name for f in REQUEST_FIELDS if f.node_param}
+"""Node parameter -> request field (``ff_planner.request_schema``), whose refusal text it uses
+(an array parameter's, e.g. ``kappa``: each element's)."""
+_FIELD_OF_PARAM |= {a.old: _FIELD_OF_PARAM[a.new] for a in DEPRECATED if a.new in _FIELD_OF_PARAM}
 
 
-STRUCTURAL = ("grasp_frame", "collocation_method", "collocation_nodes", "step1_nodes")
+STRUCTURAL = ("grasp_frame", "collocation_method", "nodes", "step1_nodes")
 """Parameters that change the NLP's structure: the worker builds the new NLP once."""
 
 
@@ -91,9 +94,13 @@ SPECS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("max_chaser_state_age_s", "double", "joint_states and chaser/odometry older than this (node clock) are refused, s", 0.0, 3600.0),
     ParamSpec("arm_initial_positions_deg", "double[]", "assumed chaser: arm joint angles at t_0 (arm at rest), deg, URDF order"),
-    ParamSpec("kappa1", "double", "Eq. 9 weight of |w_b(t_f)|", *_bounds("kappa")),
-    ParamSpec("kappa2", "double", "Eq. 9 weight of the integral of dphi^T dphi", *_bounds("kappa")),
-    ParamSpec("kappa3", "double", "Eq. 9 weight of the integral of tau^T tau", *_bounds("kappa")),
+    ParamSpec(
+        "kappa",
+        "double[]",
+        "Eq. 9 weights [kappa1, kappa2, kappa3] of |w_b(t_f)|, the integral of dphi^T dphi and the integral of tau^T tau",
+        *_bounds("kappa"),
+        length=3,
+    ),
     ParamSpec("mayer_omega_unit", "string", "unit of |w_b(t_f)| in the Mayer term", choices=("deg/s", "rad/s")),
     ParamSpec(
         "collocation_method",
@@ -101,7 +108,7 @@ SPECS: tuple[ParamSpec, ...] = (
         'step-2 method (changing it rebuilds the NLP; shooting: planar chasers, see docs/planning.md, "The shooting method")',
         choices=METHODS,
     ),
-    ParamSpec("collocation_nodes", "int", "step-2 nodes (changing it rebuilds the NLP)", *_bounds("nodes")),
+    ParamSpec("nodes", "int", "step-2 collocation nodes (changing it rebuilds the NLP)", *_bounds("nodes")),
     ParamSpec("step1_nodes", "int", "step-1 trapezoidal nodes (changing it rebuilds the NLP)", *_bounds("step1_nodes")),
     ParamSpec("tf_min_s", "double", "lower bound of the manoeuvre time t_f, s", *_bounds("tf_min_s")),
     ParamSpec("tf_max_s", "double", "upper bound of the manoeuvre time t_f, s", *_bounds("tf_max_s")),
@@ -111,7 +118,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "max_refined_nodes",
         "int",
-        "a solution that does not verify is solved again on 1.5 x the nodes up to this many (at most collocation_nodes: no refinement)",
+        "a solution that does not verify is solved again on 1.5 x the nodes up to this many (at most nodes: no refinement)",
         4,
         200,
     ),
@@ -192,22 +199,22 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("verification.angular_rate_deg_s", "double", "largest re-simulated angular-rate error at contact, deg/s", 1e-12, 90.0),
     ParamSpec("target.mass", "double", "target mass, kg", *_bounds("mass")),
     ParamSpec("target.inertia", "double[]", "target inertia about its centre of mass, body frame, row-major, kg m^2", length=9),
-    ParamSpec("target.grasp_point", "double[]", "grasp point, target body frame, m", length=3),
-    ParamSpec("target.approach_axis", "double[]", "approach direction into the target, body frame", length=3),
+    ParamSpec("target.grasp_point_body", "double[]", "grasp point, target body frame, m", length=3),
+    ParamSpec("target.approach_axis_body", "double[]", "approach direction into the target, body frame", length=3),
     ParamSpec(
         "target.grasp_match",
         "string",
-        "axis: the tool meets the approach axis (roll free); full: also its +x on target.grasp_x_axis (SE(3), 3D chaser only)",
+        "axis: the tool meets the approach axis (roll free); full: also its +x on target.grasp_x_axis_body (SE(3), 3D chaser only)",
         choices=("axis", "full"),
     ),
     ParamSpec(
-        "target.grasp_x_axis",
+        "target.grasp_x_axis_body",
         "double[]",
         "for grasp_match full: the tool's +x at contact, body frame, perpendicular to the approach axis",
         length=3,
     ),
     ParamSpec(
-        "target.feature_radius",
+        "target.feature_radius_m",
         "double",
         "grasp feature (nozzle) radius: a cylinder from the grasp point inward, m (0: none)",
         *_bounds("feature_radius_m"),
@@ -215,7 +222,28 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("target.shape", "string", "target body shape for collisions", choices=("box", "cylinder")),
     ParamSpec("target.size", "double[]", "box edges [x, y, z] or cylinder [radius, length] (axis body y), m"),
 )
-_BY_NAME = {s.name: s for s in SPECS}
+
+
+def _deprecated_spec(old: str, new: str, index: int | None) -> ParamSpec:
+    spec = next(s for s in SPECS if s.name == new)
+    what = new if index is None else f"{new}[{index}]"
+    return ParamSpec(
+        old,
+        spec.kind if index is None else "double",
+        f"deprecated (removed in 0.4): {what}",
+        spec.lo,
+        spec.hi,
+        read_only=spec.read_only,
+        choices=spec.choices,
+        length=spec.length if index is None else None,
+    )
+
+
+DEPRECATED_SPECS: tuple[ParamSpec, ...] = tuple(_deprecated_spec(a.old, a.new, a.index) for a in DEPRECATED)
+"""The old names (``param_aliases``): declared so that a parameter file, ``ros2 param set``
+and ``ros2 param get`` still take them for one release; the planner reads only ``SPECS``."""
+ALL_SPECS = SPECS + DEPRECATED_SPECS
+_BY_NAME = {s.name: s for s in ALL_SPECS}
 
 
 def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -234,7 +262,7 @@ def defaults(path: Path | None = None) -> dict[str, Any]:
     p = path or config_dir() / "ff_planner.yaml"
     tree = yaml.safe_load(p.read_text())["ff_planner"]["ros__parameters"]
     values = _flatten(tree)
-    missing = set(_BY_NAME) - set(values)
+    missing = {s.name for s in SPECS} - set(values)
     if missing:
         raise ConfigError(f"{p}: no default for parameters {sorted(missing)}")
     for spec in SPECS:
@@ -242,7 +270,7 @@ def defaults(path: Path | None = None) -> dict[str, Any]:
             values[spec.name] = float(values[spec.name])
         elif spec.kind == "double[]":
             values[spec.name] = [float(x) for x in values[spec.name]]
-    return values
+    return with_aliases(values, values)  # the deprecated names read as their new ones
 
 
 def scenario_parameters(scenario: Any) -> dict[str, Any]:
@@ -256,26 +284,24 @@ def scenario_parameters(scenario: Any) -> dict[str, Any]:
     out: dict[str, Any] = {
         "target.mass": float(body.mass),
         "target.inertia": [float(v) for v in np.asarray(body.inertia, dtype=float).ravel()],
-        "target.grasp_point": [float(v) for v in body.grasp_point_body],
-        "target.approach_axis": [float(v) for v in body.approach_axis_body],
+        "target.grasp_point_body": [float(v) for v in body.grasp_point_body],
+        "target.approach_axis_body": [float(v) for v in body.approach_axis_body],
         "target.grasp_match": str(body.grasp_match),
-        "target.feature_radius": float(body.feature_radius),
+        "target.feature_radius_m": float(body.feature_radius),
         "target.shape": str(body.shape),
         "target.size": [float(v) for v in body.size],
         "tf_min_s": float(problem.tf_min_s),
         "tf_max_s": float(problem.tf_max_s),
-        "collocation_nodes": int(problem.nodes),
+        "nodes": int(problem.nodes),
         "step1_nodes": int(problem.step1_nodes),
-        "kappa1": float(problem.kappa[0]),
-        "kappa2": float(problem.kappa[1]),
-        "kappa3": float(problem.kappa[2]),
+        "kappa": [float(k) for k in problem.kappa],
         "kinetic_energy_max_j": 0.0 if problem.kinetic_energy_max_j is None else float(problem.kinetic_energy_max_j),
         "collision_margin_m": float(problem.collision_margin_m),
         "mayer_omega_unit": str(problem.mayer_omega_unit),
         "sample_period_s": float(problem.sample_period_s),
     }
     if body.grasp_x_axis_body is not None:
-        out["target.grasp_x_axis"] = [float(v) for v in body.grasp_x_axis_body]
+        out["target.grasp_x_axis_body"] = [float(v) for v in body.grasp_x_axis_body]
     return out
 
 
@@ -293,7 +319,7 @@ def markdown_table(path: Path | None = None) -> str:
         if spec.choices:
             bounds = ", ".join(spec.choices)
         elif spec.lo is not None and spec.hi is not None:
-            bounds = f"[{spec.lo:g}, {spec.hi:g}]"
+            bounds = f"{spec.length} numbers, each in [{spec.lo:g}, {spec.hi:g}]" if spec.length else f"[{spec.lo:g}, {spec.hi:g}]"
         elif spec.length:
             bounds = f"{spec.length} numbers"
         else:
@@ -302,6 +328,14 @@ def markdown_table(path: Path | None = None) -> str:
             bounds = f"{bounds}; only while unconfigured" if bounds else "only while unconfigured"
         cells = [f"`{spec.name}`", spec.kind, f"`{values.get(spec.name, '')}`", bounds, spec.description.replace("|", "\\|")]
         lines.append("| " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Deprecated names, still accepted (with a warning) until release 0.4; setting either name sets both:",
+        "",
+        "| deprecated | use |",
+        "|---|---|",
+        *(f"| `{a.old}` | `{a.target}` |" for a in DEPRECATED),
+    ]
     return "\n".join([TABLE_BEGIN, *lines, TABLE_END])
 
 
@@ -316,6 +350,10 @@ def validate_changes(
     ``frames`` None: the chaser is not loaded, its joints and frames are not checked.
     Start-up values are checked as ``validate_changes(defaults(), values, frozen=False)``.
     """
+    conflict = alias_conflict(changes)
+    if conflict:
+        return conflict
+    changes = with_aliases(changes, current)
     merged = {**current, **changes}
     for name, value in changes.items():
         spec = _BY_NAME.get(name)
@@ -326,9 +364,12 @@ def validate_changes(
         if not _has_kind(spec, value):
             return f"{name} must be a {spec.kind}, got {type(value).__name__} {value!r}"
         if name in _FIELD_OF_PARAM and not (name == "kinetic_energy_max_j" and value == 0):
-            reason = check_field(_FIELD_OF_PARAM[name], value)  # the scenario's and the CLI's words and bounds
-            if reason is not None:
-                return f"{name} {reason}"
+            # the scenario's and the CLI's words and bounds (an array's: each element's)
+            elements = {name: value} if spec.kind != "double[]" else {f"{name}[{i}]": v for i, v in enumerate(value)}
+            for where, v in elements.items():
+                reason = check_field(_FIELD_OF_PARAM[name], v)
+                if reason is not None:
+                    return f"{where} {reason}"
         if spec.kind == "double":
             if not math.isfinite(value):
                 return f"{name} must be finite, got {value}"
@@ -358,18 +399,18 @@ def validate_changes(
     size = merged["target.size"]
     if len(size) != (3 if merged["target.shape"] == "box" else 2) or min(size) <= 0:
         return f"target.size must be {'3 edges' if merged['target.shape'] == 'box' else '[radius, length]'} > 0, got {size}"
-    axis_norm = math.hypot(*(float(a) for a in merged["target.approach_axis"]))  # hypot: no overflow
+    axis_norm = math.hypot(*(float(a) for a in merged["target.approach_axis_body"]))  # hypot: no overflow
     if not 1e-9 <= axis_norm < math.inf:
-        return f"target.approach_axis must be a finite non-zero vector, got {list(merged['target.approach_axis'])}"
+        return f"target.approach_axis_body must be a finite non-zero vector, got {list(merged['target.approach_axis_body'])}"
     if merged["target.grasp_match"] == "full":
-        x = np.asarray(merged["target.grasp_x_axis"], dtype=float)
-        a = np.asarray(merged["target.approach_axis"], dtype=float) / axis_norm
+        x = np.asarray(merged["target.grasp_x_axis_body"], dtype=float)
+        a = np.asarray(merged["target.approach_axis_body"], dtype=float) / axis_norm
         norm = math.hypot(*(float(c) for c in x)) if np.all(np.isfinite(x)) else math.inf  # hypot: no overflow
         if not 1e-9 <= norm < math.inf:
-            return f"target.grasp_x_axis must be a finite non-zero vector, got {list(merged['target.grasp_x_axis'])}"
+            return f"target.grasp_x_axis_body must be a finite non-zero vector, got {list(merged['target.grasp_x_axis_body'])}"
         off = math.degrees(math.asin(min(1.0, abs(float(x @ a)) / norm)))
         if off > 0.5:
-            return f"target.grasp_x_axis must be perpendicular to target.approach_axis (it is {off:.2f} deg off)"
+            return f"target.grasp_x_axis_body must be perpendicular to target.approach_axis_body (it is {off:.2f} deg off)"
     return None
 
 

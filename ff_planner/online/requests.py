@@ -45,7 +45,7 @@ def target_body(cfg: NodeConfig, request: TargetOverrides | None = None) -> Targ
     overrides (a ``PlanRequest`` or ``PlanCapture.Goal``: mass, inertia and grasp point when set)."""
     mass = cfg["target.mass"]
     inertia = np.asarray(cfg["target.inertia"], dtype=float).reshape(3, 3)
-    grasp = np.asarray(cfg["target.grasp_point"], dtype=float)
+    grasp = np.asarray(cfg["target.grasp_point_body"], dtype=float)
     if request is not None:
         if request.target_mass > 0:
             mass = request.target_mass
@@ -54,7 +54,7 @@ def target_body(cfg: NodeConfig, request: TargetOverrides | None = None) -> Targ
         g = request.grasp_point
         if request.override_grasp_point or any((g.x, g.y, g.z)):
             grasp = np.array([g.x, g.y, g.z])
-    axis = np.asarray(cfg["target.approach_axis"], dtype=float)
+    axis = np.asarray(cfg["target.approach_axis_body"], dtype=float)
     return TargetBody(
         mass=float(mass),
         inertia=inertia,
@@ -62,9 +62,9 @@ def target_body(cfg: NodeConfig, request: TargetOverrides | None = None) -> Targ
         size=tuple(float(s) for s in cfg["target.size"]),
         grasp_point_body=grasp,
         approach_axis_body=axis / math.hypot(*axis),  # hypot: a huge (validated, finite) axis does not overflow
-        feature_radius=float(cfg["target.feature_radius"]),
+        feature_radius=float(cfg["target.feature_radius_m"]),
         grasp_match=cfg["target.grasp_match"],
-        grasp_x_axis_body=np.asarray(cfg["target.grasp_x_axis"], dtype=float) if cfg["target.grasp_match"] == "full" else None,
+        grasp_x_axis_body=np.asarray(cfg["target.grasp_x_axis_body"], dtype=float) if cfg["target.grasp_match"] == "full" else None,
     )
 
 
@@ -110,7 +110,7 @@ def capture_request(
         v0=v0,
         tf_min_s=cfg["tf_min_s"],
         tf_max_s=cfg["tf_max_s"],
-        kappa=(cfg["kappa1"], cfg["kappa2"], cfg["kappa3"]),
+        kappa=(float(cfg["kappa"][0]), float(cfg["kappa"][1]), float(cfg["kappa"][2])),
         kinetic_energy_max_j=t_max if t_max > 0 else None,
         collision_margin_m=cfg["collision_margin_m"],
         mayer_omega_unit=cfg["mayer_omega_unit"],

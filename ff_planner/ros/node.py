@@ -29,7 +29,6 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError  # type: ignore[import-not-found]  # compiled, no stubs
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -41,20 +40,21 @@ from ff_planner.latency import LatencyAllowance
 from ff_planner.model import Chaser
 from ff_planner.online.jobs import Answer, Job, JobQueue
 from ff_planner.online.live import LivePlanner
-from ff_planner.online.params import SPECS, NodeConfig, ParamSpec, defaults, validate_changes
+from ff_planner.online.params import ALL_SPECS, NodeConfig, defaults, validate_changes
 from ff_planner.outcomes import outcome_of
 from ff_planner.request import TargetEstimate
 from ff_planner.ros.goals import GoalServer
 from ff_planner.ros.heartbeat import Beat, heartbeat, stale_inputs
 from ff_planner.ros.lifecycle import WORKER_STATES, PlannerLifecycleNode
 from ff_planner.ros.outputs import Outputs
-from ff_planner.ros.params import descriptor
+from ff_planner.ros.params import alias_overrides, declare, with_alias_parameters
 from ff_planner.ros.qos import ESTIMATE_QOS, LATCHED_QOS, RESULT_QOS
 from ff_planner.ros.validate import check_chaser_state, check_odometry, check_request
 from ff_planner.status import PlanStatus
 from ff_planner_msgs.msg import PlanRequest
 
 __all__ = ["FFPlannerNode", "main", "ESTIMATE_QOS", "RESULT_QOS", "LATCHED_QOS"]  # the QoS re-exported from ros.qos
+
 
 class FFPlannerNode(PlannerLifecycleNode):
     """Node ``ff_planner``, a managed (lifecycle) node: target estimates, plan requests and
@@ -67,14 +67,22 @@ class FFPlannerNode(PlannerLifecycleNode):
         self._startup_refusals: dict[str, str] = {}
         """Start-up values rclpy itself refused (wrong type, out of range), by name: configure
         fails on them until the parameter is set to a good value."""
-        for spec in SPECS:
-            self._declare(spec, initial[spec.name])
+        aliased, notes = alias_overrides(self._parameter_overrides, initial)  # deprecated names (param_aliases)
+        self._parameter_overrides.update(aliased)
+        for note in notes:
+            self.get_logger().warn(note)
+            if note.startswith("refused: "):
+                self._startup_refusals["aliases"] = note.removeprefix("refused: ")
+        for spec in ALL_SPECS:  # a refused start-up value: the default is taken, configure fails naming it
+            if (refusal := declare(self, spec, initial[spec.name])) is not None:
+                self._startup_refusals[spec.name] = refusal
         self._cfg_lock = threading.Lock()
-        self._cfg = NodeConfig({s.name: self.get_parameter(s.name).value for s in SPECS})
+        self._cfg = NodeConfig({s.name: self.get_parameter(s.name).value for s in ALL_SPECS})
         self.chaser: Chaser | None = None
         self.live: LivePlanner | None = None
         """The online policy and the planning service (from configure to cleanup)."""
         self._model_error = ""
+        self.add_pre_set_parameters_callback(self._alias_parameters)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -110,22 +118,6 @@ class FFPlannerNode(PlannerLifecycleNode):
         self._worker = threading.Thread(target=self._run, name="ff_planner_worker", daemon=True)
         self._worker.start()
 
-    def _declare(self, spec: ParamSpec, default: Any) -> None:
-        """Declare one parameter. A start-up value of the wrong type or out of range is not
-        taken (the default is, and configure fails naming it); an integer given for a double
-        (``tf_min_s: 1`` in a YAML file) is taken as that double."""
-        override = self._parameter_overrides.get(spec.name)
-        if override is not None and spec.kind == "double" and override.type_ == Parameter.Type.INTEGER:
-            self._parameter_overrides[spec.name] = Parameter(spec.name, value=float(override.value))
-        if override is not None and spec.kind == "double[]" and override.type_ == Parameter.Type.INTEGER_ARRAY:
-            self._parameter_overrides[spec.name] = Parameter(spec.name, value=[float(v) for v in override.value])
-        try:
-            self.declare_parameter(spec.name, default, descriptor(spec))
-        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
-            self.declare_parameter(spec.name, default, descriptor(spec), ignore_override=True)
-            value = self._parameter_overrides[spec.name].value
-            self._startup_refusals[spec.name] = f"{spec.name}: the start-up value {value!r} is refused ({exc})"
-
     @property
     def service(self) -> Any:
         """The planning service (``ff_planner.service.PlanningService``), None unless configured."""
@@ -145,6 +137,12 @@ class FFPlannerNode(PlannerLifecycleNode):
 
     def frames(self) -> set[str] | None:
         return {f.name for f in self.chaser.model.frames} if self.chaser else None
+
+    def _alias_parameters(self, params: list[Parameter]) -> list[Parameter]:
+        batch, notes = with_alias_parameters(params, self.config().values)  # an old name sets its new one, and back
+        for note in notes:
+            self.get_logger().warn(note)
+        return batch
 
     def _validate_parameters(self, params: list) -> SetParametersResult:
         changes = {p.name: p.value for p in params}

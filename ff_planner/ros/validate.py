@@ -167,7 +167,7 @@ def goal_changes(goal: Any) -> dict[str, Any]:
     if goal.override_weights:
         kappa = [float(k) for k in goal.kappa]
         _finite("plan_capture: kappa", kappa)
-        changes.update(kappa1=kappa[0], kappa2=kappa[1], kappa3=kappa[2])
+        changes["kappa"] = kappa
     return changes
 
 

@@ -233,7 +233,7 @@ def test_a_structural_change_rebuilds_and_forgets_the_plans(rig) -> None:
     cfg = _cfg(chaser_state_source="assumed")
     service.answer = FakePlan(PlanStatus.SOLVED, start_offset_s=30.0)
     live.plan(_estimate(100.0), cfg, None)
-    changed = _cfg(chaser_state_source="assumed", collocation_nodes=24)
+    changed = _cfg(chaser_state_source="assumed", nodes=24)
     assert live.structure_stale(changed) and not live.structure_stale(cfg)
     assert live.rebuild(changed) is None
     assert not live.structure_stale(changed) and live.executing is None and live.warm_plan is None

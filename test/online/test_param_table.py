@@ -26,4 +26,4 @@ def test_the_generator_sees_a_drifted_table_and_mends_it() -> None:
     assert param_table.updated(drifted) == text
     table = markdown_table()
     assert all(f"| `{s.name}` | {s.kind} |" in table for s in SPECS)
-    assert "| `collocation_nodes` | int | `30` | [4, 200] |" in table  # the request schema's bounds
+    assert "| `nodes` | int | `30` | [4, 200] |" in table  # the request schema's bounds

@@ -202,7 +202,7 @@ def test_the_newest_goal_wins(c: Client) -> None:
         ({"request_id": ""}, "request_id is empty"),
         ({"tf_min_s": 30.0, "tf_max_s": 10.0}, "tf_min_s"),
         ({"tf_min_s": float("nan")}, "finite"),
-        ({"override_weights": True, "kappa": [-1.0, 0.0, 0.0]}, "kappa1"),
+        ({"override_weights": True, "kappa": [-1.0, 0.0, 0.0]}, "kappa[0] must be in [0, 1e+06]"),
         ({"target_mass": -5.0}, "target_mass"),
         ({"target_mass": 1e-4}, "target_mass must be in [0.001, 1e+07] kg"),  # the request's bounds, at the door
     ],

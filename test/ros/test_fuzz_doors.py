@@ -181,7 +181,7 @@ def test_goal_overrides_are_refused_or_valid(goal: PlanCapture.Goal) -> None:
     if reason is None:
         merged = {**defaults(), **changes}
         assert 0.01 <= merged["tf_min_s"] < merged["tf_max_s"] <= 3600.0
-        assert all(0.0 <= merged[k] <= 1e6 for k in ("kappa1", "kappa2", "kappa3"))
+        assert len(merged["kappa"]) == 3 and all(0.0 <= k <= 1e6 for k in merged["kappa"])
 
 
 @FUZZ
@@ -200,8 +200,8 @@ def test_a_huge_approach_axis_is_a_direction_not_a_zero_vector() -> None:
     from ff_planner.ros.params import NodeConfig
 
     for axis in ([1e200, 0.0, 0.0], [1e160, 1e160, 0.0]):
-        assert validate_changes(defaults(), {"target.approach_axis": axis}, n_arm=4, frames={"grasp_tool"}) is None
-        body = target_body(NodeConfig({**defaults(), "target.approach_axis": axis}))
+        assert validate_changes(defaults(), {"target.approach_axis_body": axis}, n_arm=4, frames={"grasp_tool"}) is None
+        body = target_body(NodeConfig({**defaults(), "target.approach_axis_body": axis}))
         np.testing.assert_allclose(np.linalg.norm(body.approach_axis_body), 1.0, atol=1e-12)
 
 
@@ -217,17 +217,17 @@ def test_a_full_grasp_needs_an_x_axis_perpendicular_to_the_approach_axis() -> No
         ([1e200, 1e200, 0.0], "perpendicular"),  # 45 deg off; its norm would overflow
     )
     for x, needle in bad:
-        reason = validate_changes(base, {"target.grasp_x_axis": x}, n_arm=4, frames={"grasp_tool"})
-        assert reason is not None and needle in reason and "target.grasp_x_axis" in reason, reason
+        reason = validate_changes(base, {"target.grasp_x_axis_body": x}, n_arm=4, frames={"grasp_tool"})
+        assert reason is not None and needle in reason and "target.grasp_x_axis_body" in reason, reason
     # the default approach axis is body +y: body +z and a huge x are perpendicular to it
     for x in ([0.0, 0.0, 1.0], [1e200, 0.0, 0.0]):
-        assert validate_changes(base, {"target.grasp_x_axis": x}, n_arm=4, frames={"grasp_tool"}) is None
-        body = target_body(NodeConfig({**base, "target.grasp_x_axis": x}))
+        assert validate_changes(base, {"target.grasp_x_axis_body": x}, n_arm=4, frames={"grasp_tool"}) is None
+        body = target_body(NodeConfig({**base, "target.grasp_x_axis_body": x}))
         assert body.grasp_match == "full" and body.grasp_frame_problem() is None
         assert dc.replace(body, grasp_x_axis_body=np.array([1e200, 1e200, 0.0])).grasp_frame_problem() is not None
         np.testing.assert_allclose(body.grasp_rotation_body()[:, 0], np.asarray(x) / max(x), atol=1e-12)
     # axis-only ignores the x axis, even one along the approach axis
-    assert validate_changes(defaults(), {"target.grasp_x_axis": [0.0, 1.0, 0.0]}, n_arm=4, frames={"grasp_tool"}) is None
+    assert validate_changes(defaults(), {"target.grasp_x_axis_body": [0.0, 1.0, 0.0]}, n_arm=4, frames={"grasp_tool"}) is None
     assert target_body(NodeConfig(defaults())).grasp_x_axis_body is None
 
 

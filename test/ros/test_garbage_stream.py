@@ -106,7 +106,7 @@ def test_good_estimates_among_garbage_keep_the_node_up_planning_and_finite() -> 
     duration = float(os.environ.get("FF_PLANNER_STREAM_S", "20"))
     domain = 80 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    # max_refined_nodes = collocation_nodes: no refinement. A refined NLP (45, 60 nodes) is
+    # max_refined_nodes = nodes: no refinement. A refined NLP (45, 60 nodes) is
     # loaded once and kept by design, a step of 40-200 MB in RSS that a 20 s floor comparison
     # cannot tell from a leak (the fresh-clone CI of 3786bcc: 632 -> 676 MB floors, 852 MB at
     # the end); the bound on those NLPs is max_refined_nodes, not the message handling this

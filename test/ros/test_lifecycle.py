@@ -161,13 +161,15 @@ def test_a_bad_start_up_value_fails_configure_with_the_reason_and_can_be_fixed(r
     ("rig", "reason"),
     [
         ({"tf_min_s": "soon"}, "tf_min_s: the start-up value 'soon' is refused"),
-        ({"collocation_nodes": 100000}, "collocation_nodes: the start-up value 100000 is refused"),
+        ({"nodes": 100000}, "nodes: the start-up value 100000 is refused"),
+        ({"collocation_nodes": 100000}, "collocation_nodes: the start-up value 100000 is refused"),  # a deprecated name too
+        ({"kappa1": 2.0, "kappa": [1.0, 0.02, 0.001]}, "kappa1 (deprecated: kappa[0]) is 2.0 but kappa[0] is 1.0"),
         ({"grasp_frame": "no_such_frame"}, "grasp frame 'no_such_frame' does not exist"),
         ({"target.inertia": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0]}, "target.inertia"),
         ({"robot_description_path": "/no/such.urdf"}, "model not loaded"),
         ({"robot_description_path": "/bin/ls"}, "model not loaded"),  # not even text: still a reason
         ({"execute_topic": "bad topic!"}, "is not a valid topic name"),
-        ({"target.approach_axis": [1e-12, 0.0, 0.0]}, "finite non-zero vector"),
+        ({"target.approach_axis_body": [1e-12, 0.0, 0.0]}, "finite non-zero vector"),
     ],
     indirect=["rig"],
 )
@@ -249,13 +251,31 @@ def test_a_double_array_from_the_parameter_service_is_accepted(rig: Rig) -> None
     from rcl_interfaces.msg import ParameterType, ParameterValue
 
     value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[0.0, -1.5, 0.0])
-    param = Parameter.from_parameter_msg(ParameterMsg(name="target.grasp_point", value=value))
+    param = Parameter.from_parameter_msg(ParameterMsg(name="target.grasp_point_body", value=value))
     assert type(param.value).__name__ == "array"
     result = rig.node._validate_parameters([param])
     assert result.successful, result.reason
     text = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="x")
-    bad = Parameter.from_parameter_msg(ParameterMsg(name="target.grasp_point", value=text))
+    bad = Parameter.from_parameter_msg(ParameterMsg(name="target.grasp_point_body", value=text))
     assert not rig.node._validate_parameters([bad]).successful
+
+
+@pytest.mark.parametrize("rig", [{"kappa2": 0.05, "collocation_nodes": 24, "target.grasp_point": [0.0, -1.5, 0.0]}], indirect=True)
+def test_deprecated_names_still_set_their_new_ones(rig: Rig) -> None:
+    """Issue #24: the old node names work for one release, at start-up and at run time, and
+    the old and the new name always read alike."""
+    get = lambda name: list(v) if hasattr(v := rig.node.get_parameter(name).value, "__len__") else v  # noqa: E731
+    assert get("kappa") == [1.0, 0.05, 0.001] and get("nodes") == 24 and get("target.grasp_point_body") == [0.0, -1.5, 0.0]
+    assert get("kappa2") == 0.05 and get("kappa1") == 1.0  # the untouched elements read as the new name's
+    assert all(r.successful for r in rig.set(kappa3=0.01))  # an old name at run time sets its new one
+    assert get("kappa") == [1.0, 0.05, 0.01] and rig.node.config()["kappa"] == [1.0, 0.05, 0.01]
+    assert all(r.successful for r in rig.set(nodes=26, kappa=[2.0, 0.0, 0.0]))  # a new name sets the old ones
+    assert get("collocation_nodes") == 26 and (get("kappa1"), get("kappa3")) == (2.0, 0.0)
+    (bad,) = rig.set(kappa1=-3.0)  # refused under the name given (its descriptor's range), nothing changes
+    assert not bad.successful and "kappa1" in bad.reason and get("kappa") == [2.0, 0.0, 0.0]
+    (bad,) = rig.set(kappa2="x")  # a value of the wrong type is not carried over: rclpy's own refusal
+    assert not bad.successful and get("kappa") == [2.0, 0.0, 0.0]
+    assert rig.transition(Transition.TRANSITION_CONFIGURE)
 
 
 @pytest.mark.parametrize("rig", [{"scenario_file": "config/scenarios/paper_vega_rb.yaml"}], indirect=True)
@@ -266,7 +286,7 @@ def test_a_scenario_file_sets_the_target_and_problem_at_configure(rig: Rig) -> N
     assert rig.transition(Transition.TRANSITION_CONFIGURE)
     get = lambda name: rig.node.get_parameter(name).value  # noqa: E731
     assert get("target.mass") == 999.6 and get("target.shape") == "cylinder"
-    assert list(get("target.inertia"))[8] == pytest.approx(1228.47) and get("collocation_nodes") == 30
+    assert list(get("target.inertia"))[8] == pytest.approx(1228.47) and get("nodes") == 30 and list(get("kappa")) == [1.0, 0.02, 0.001]
     assert rig.node.config()["target.mass"] == 999.6  # the worker's snapshot too
 
 

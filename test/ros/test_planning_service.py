@@ -106,7 +106,8 @@ def test_parameter_refusals_and_acceptance(h: Harness) -> None:
         "tf_min_s": 80.0,  # not < tf_max_s
         "collocation_method": "radau",
         "target.inertia": [1.0, 0, 0, 0, 1.0, 0, 0, 0, 5.0],
-        "kappa1": -1.0,
+        "kappa": [-1.0, 0.02, 0.001],
+        "kappa1": -1.0,  # a deprecated name is checked as its new one
         "robot_description_path": "/tmp/other.urdf",
         "grasp_frame": "no_such_frame",
     }
@@ -133,7 +134,7 @@ def test_parameter_service_answers_during_a_solve(h: Harness) -> None:
     h.requests.publish(h.request("long-one"))
     assert h.wait(lambda: h.node._state == "planning", 30)
     assert h.get_client.wait_for_service(timeout_sec=5)
-    future = h.get_client.call_async(GetParameters.Request(names=["kappa1"]))
+    future = h.get_client.call_async(GetParameters.Request(names=["tf_min_s"]))
     assert h.wait(future.done, 5)
     answered_while_planning = h.node._state == "planning" and len(h.results) == n
     assert future.result().values[0].double_value == 1.0
@@ -185,7 +186,7 @@ def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
     entry); the plans after it rebuild nothing."""
     lead = 90.0
     assert h.wait(h.node.idle, 120)
-    assert all(r.successful for r in h.set_params(collocation_nodes=24, start_delay_s=lead))
+    assert all(r.successful for r in h.set_params(nodes=24, start_delay_s=lead))
     try:
         # with no request sent, the worker builds the 24-node NLP and is idle again
         rebuilt = lambda: h.node.service is not None and h.node.service.settings.nodes == 24 and h.node.idle()  # noqa: E731
@@ -203,7 +204,7 @@ def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
         assert h.node.service is service and service.planner._nlps.keys() == nlps.keys()
         assert all(service.planner._nlps[k] is v for k, v in nlps.items())
     finally:
-        h.set_params(collocation_nodes=30, start_delay_s=LEAD_S)
+        h.set_params(nodes=30, start_delay_s=LEAD_S)
 
 
 @pytest.mark.slow

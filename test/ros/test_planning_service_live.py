@@ -44,7 +44,7 @@ def test_a_plan_that_fails_verification_is_answered_so_and_not_published(h: Harn
     and no trajectory goes out for it. max_refined_nodes at the collocation nodes answers it
     without the refinement rounds (45 and 60 nodes: two NLP builds, about 2 min here; the
     core's refinement is tested in test/test_service.py)."""
-    nodes = h.node.get_parameter("collocation_nodes").value
+    nodes = h.node.get_parameter("nodes").value
     (res, res2) = h.set_params(**{"verification.grasp_position_m": 1e-12, "max_refined_nodes": nodes})
     assert res.successful and res2.successful, (res.reason, res2.reason)
     try:
