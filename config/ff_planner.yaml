@@ -20,6 +20,7 @@ ff_planner:
     step1_nodes: 20
     tf_min_s: 1.0
     tf_max_s: 60.0
+    tf_guess_s: 0.0                   # first t_f guess (clipped into the bounds), the screen's "early" lead; 0: sqrt(tf_min_s x tf_max_s) (7.75 s)
     collision_margin_m: 0.05
     kinetic_energy_max_j: 0.0         # bound on T(t_f); 0 disables it
     solver_time_limit_s: 60.0
@@ -35,6 +36,7 @@ ff_planner:
     latency_allowance_s: 5.0          # ... and at least this long after the plan is begun (node clock), s
     learn_latency_allowance: true     # raised to 1.25 x the longest of the last 5 solved plans' durations when longer ...
     max_latency_allowance_s: 10.0     # ... but never above this, s
+    stretch_tf_max_s: 90.0            # a stretched approach (to the grasp point's next pass beyond the window) may take up to this t_f (<= tf_max_s: tf_max_s), s
     capture_window_s: 120.0           # plan the next capture window: the earliest start, up to this far ahead and one target revolution (0: now + allowance only), s
     tracking_rate_hz: 0.0             # > 0: while a trajectory executes, re-plan at this rate joining it (measured chaser)
     tracking:

@@ -37,7 +37,9 @@ class RequestField:
 REQUEST_FIELDS: tuple[RequestField, ...] = (
     RequestField("tf_min_s", "s", 0.01, 3600.0, "lower bound of the manoeuvre time t_f", node_param="tf_min_s"),
     RequestField("tf_max_s", "s", 0.01, 3600.0, "upper bound of the manoeuvre time t_f", node_param="tf_max_s"),
-    RequestField("tf_guess_s", "s", 0.01, 3600.0, "first t_f guess of the cold pipeline (within the t_f bounds)"),
+    RequestField(
+        "tf_guess_s", "s", 0.01, 3600.0, "first t_f guess of the cold pipeline (within the t_f bounds)", node_param="tf_guess_s"
+    ),
     RequestField("kappa", "", 0.0, 1e6, "Eq. 9 weights (|w_b(t_f)|, int dphi^T dphi, int tau^T tau), each", node_param="kappa"),
     RequestField(
         "kinetic_energy_max_j",

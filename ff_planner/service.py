@@ -316,6 +316,7 @@ class PlanningService:
         progress: ProgressSink | None = None,
         max_refined_nodes: int = MAX_REFINED_NODES,
         stretch: bool = True,
+        stretch_tf_max_s: float | None = None,
     ) -> Plan:
         """Plan the capture with the earliest start in a window (``ff_planner.window``).
 
@@ -342,6 +343,12 @@ class PlanningService:
             stretch: when no promising start verifies, try stretched approaches
                 (``WindowScreen.stretch_starts``: from within the horizon to a pass of the
                 grasp point beyond it; ``window["stretched"]`` says the plan is one).
+            stretch_tf_max_s: the t_f bound of a stretched approach, s (None, or below the
+                request's ``tf_max_s``: that bound). The next pass can lie farther ahead than
+                the request's bound allows a short approach: on the paper's S/C case it comes
+                back every ~144 s, so from some phases only a ~70 s approach started within a
+                one-revolution horizon reaches it. The short approaches keep the request's
+                bounds.
 
         Returns a solved plan, or (no start verified) the last attempt's plan (``late`` if
         every attempt ran out of time before its start, else ``infeasible``) whose text and
@@ -364,6 +371,7 @@ class PlanningService:
             progress=progress,
             max_refined_nodes=max_refined_nodes,
             stretch=stretch,
+            stretch_tf_max_s=stretch_tf_max_s,
             say=self._say,
         )
 

@@ -31,6 +31,7 @@ from ff_planner.window import (
     RATE_NEED_MAX,
     REACH_MISS_M,
     RETRY_STEP_S,
+    StartScreen,
     continued_guess,
     reach_check_tfs,
     request_at,
@@ -86,6 +87,7 @@ def search_window(
     max_refined_nodes: int,
     stretch: bool,
     say: Callable[[str], None],
+    stretch_tf_max_s: float | None = None,
 ) -> Plan:
     """``PlanningService.plan_window`` on ``service`` (see there); ``say`` gets its progress lines."""
     if not (math.isfinite(horizon_s) and horizon_s >= 0):
@@ -124,7 +126,16 @@ def search_window(
     shadow: str | None = None  # the verdict on the last start ruled out, for those it skips
     # the promising starts in start order, then stretched approaches (the module text of
     # ff_planner.window): the grasp point's next pass beyond the horizon, reached from within it
-    stretches = screen.stretch_starts(request.tf_max_s) if stretch else []
+    long_max = request.tf_max_s if stretch_tf_max_s is None else max(request.tf_max_s, float(stretch_tf_max_s))
+    stretches: list[StartScreen] = []
+    if stretch:  # screened again with the stretched bound: a pass beyond the request's bound makes starts "early"
+        long_screen = (
+            screen
+            if long_max <= request.tf_max_s
+            else screen_starts(service.chaser, dataclasses.replace(request, tf_max_s=long_max), first, horizon_s, max_lead_s=max_lead)
+        )
+        stretches = long_screen.stretch_starts(long_max)
+    record["stretch_tf_max_s"] = long_max
     record["stretch_starts"] = [c.offset_s for c in stretches]
     record["stretched"] = False
     candidates = [(c, False) for c in screen.promising] + [(c, True) for c in stretches]
@@ -146,12 +157,13 @@ def search_window(
         left = None if time_limit_s is None else time_limit_s - (time.monotonic() - begun)
         if left is not None and left <= 0:
             break
+        tf_max = long_max if stretched else request.tf_max_s
         at_start = request_at(request, s, coast.at(s), coast.assumed)
-        at_start = dataclasses.replace(at_start, tf_guess_s=cand.tf_guess_s(request.tf_min_s, request.tf_max_s))
+        at_start = dataclasses.replace(at_start, tf_max_s=tf_max, tf_guess_s=cand.tf_guess_s(request.tf_min_s, tf_max))
         if resumed is None:  # a continuation needs none: the stopped attempt's iterate is the evidence
             # the reach check: can the arm put its tool on the grasp point at all from here?
             checked = time.monotonic()
-            needs = service.planner.reach_needs(at_start, reach_check_tfs(cand, request.tf_min_s, request.tf_max_s))
+            needs = service.planner.reach_needs(at_start, reach_check_tfs(cand, request.tf_min_s, tf_max))
             miss_tf, miss, _ = min(needs, key=lambda n: n[1]) if needs else (math.nan, math.inf, math.inf)
             near = [n for n in needs if n[1] <= REACH_MISS_M]
             rate = min((n[2] for n in near), default=math.inf)
@@ -181,19 +193,26 @@ def search_window(
             kind += f", warm from the attempt at {stopped[0]:.2f} s stopped late"
         say(f"window: trying the start at {s:.2f} s (t_f guess {at_start.tf_guess_s:.2f} s{kind})")
         attempt_begun, attempt_clock = time.monotonic(), now()
-        plan = service.plan(
-            at_start,
-            name=name,
-            time_limit_s=left,
-            warm_start=warm,
-            tolerances=tolerances,
-            should_stop=stop,
-            progress=progress,
-            max_refined_nodes=max_refined_nodes,
-            max_starts=WINDOW_STEP1_STARTS,
-            step1_max_iter=STEP1_MAX_ITER,
-            step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
-        )
+        try:
+            plan = service.plan(
+                at_start,
+                name=name,
+                time_limit_s=left,
+                warm_start=warm,
+                tolerances=tolerances,
+                should_stop=stop,
+                progress=progress,
+                max_refined_nodes=max_refined_nodes,
+                max_starts=WINDOW_STEP1_STARTS,
+                step1_max_iter=STEP1_MAX_ITER,
+                step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
+            )
+        except RequestError as exc:
+            if not stretched:
+                raise
+            # the stretched bound only: e.g. a tumbling target not fitted over its longer window
+            say(f"window: the stretched approach from {s:.2f} s cannot be posed: {exc}")
+            continue
         if clock is not None and plan.solved and now() > s - finish_s / 2:
             late.set()  # solved, but too near its start to be sent in time
         status = PlanStatus.LATE if late.is_set() else plan.status

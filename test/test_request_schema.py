@@ -15,7 +15,7 @@ import yaml
 
 from ff_planner.errors import RequestError
 from ff_planner.model import load_chaser
-from ff_planner.online.params import SPECS, defaults, validate_changes
+from ff_planner.online.params import SPECS, ZERO_IS_UNSET, defaults, validate_changes
 from ff_planner.paths import config_dir
 from ff_planner.request_schema import REQUEST_FIELDS, check
 from ff_planner.scenario import ScenarioError, load_scenario, request_from_scenario
@@ -42,7 +42,8 @@ def test_every_node_parameter_of_a_field_has_its_bounds() -> None:
     for f in REQUEST_FIELDS:
         if f.node_param is None:
             continue
-        assert (by_name[f.node_param].lo, by_name[f.node_param].hi) == (f.lo, f.hi), f.node_param
+        lo = 0.0 if f.node_param in ZERO_IS_UNSET else f.lo  # 0 on the node: the field's None
+        assert (by_name[f.node_param].lo, by_name[f.node_param].hi) == (lo, f.hi), f.node_param
 
 
 @pytest.mark.parametrize(

@@ -261,12 +261,16 @@ class LivePlanner:
             mode = "same window"
             start_s = pending.start_s
             request = requests.capture_request(cfg, service.chaser, body, estimate, start_s, measured)
+            if pending.plan.stretched:  # its own t_f bound (plan_window's stretch_tf_max_s)
+                request = dataclasses.replace(request, tf_max_s=max(request.tf_max_s, float(cfg["stretch_tf_max_s"])))
             if measured is None and pending.plan.chaser_start is not None:
                 # the assumed chaser coasted to this start in the window's plan: the same here
                 request = dataclasses.replace(request, q0=np.asarray(pending.plan.chaser_start.q0, dtype=float))
             self._say_planning(job, start_s, begun, ", the published window again")
             warm = pending.plan if cfg["warm_start"] else None
             plan = service.plan(request, warm_start=warm, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, **common)
+            if pending.plan.stretched and plan.window is None:  # still a stretched approach (its bound, no allowance learnt)
+                plan = dataclasses.replace(plan, window={"stretched": True, "same_window": True})
         elif cfg["capture_window_s"] > 0:
             mode = "window"
             # the search's time base: now for the measured chaser (propagated from its stamp);
@@ -289,6 +293,7 @@ class LivePlanner:
                 finish_s=finish_margin(allowance),
                 warm_start=self.warm_plan if warm_ok else None,
                 should_stop=job.stop.is_set if job.kind == "goal" else None,
+                stretch_tf_max_s=float(cfg["stretch_tf_max_s"]),
                 **common,
             )
             start_s = t_ref + plan.start_offset_s
@@ -307,8 +312,7 @@ class LivePlanner:
                 f"stopped {ready - begun:.2f} s after it was begun: it could no longer be ready before its start "
                 f"at {start_s:.3f} s (latency allowance {allowance:.2f} s)",
             )
-        stretched = plan.stretched or (mode == "same window" and pending is not None and pending.plan.stretched)
-        if plan.solved and not stretched:
+        if plan.solved and not plan.stretched:
             attempts = (plan.window or {}).get("attempts") or []
             attempt_begun = attempts[-1].get("clock_begun_s") if attempts else None
             self.latency.record(ready - (t_ref + float(attempt_begun)) if attempt_begun is not None else ready - begun)

@@ -36,6 +36,7 @@ __all__ = [
     "validate_changes",
     "markdown_table",
     "STRUCTURAL",
+    "ZERO_IS_UNSET",
     "scenario_parameters",
     "TABLE_BEGIN",
     "TABLE_END",
@@ -54,6 +55,10 @@ _FIELD_OF_PARAM = {f.node_param: f.name for f in REQUEST_FIELDS if f.node_param}
 (an array parameter's, e.g. ``kappa``: each element's)."""
 _FIELD_OF_PARAM |= {a.old: _FIELD_OF_PARAM[a.new] for a in DEPRECATED if a.new in _FIELD_OF_PARAM}
 
+
+ZERO_IS_UNSET = ("kinetic_energy_max_j", "tf_guess_s")
+"""Parameters whose 0 stands for the request field's None (no bound; the default guess): a
+parameter cannot be null."""
 
 STRUCTURAL = ("grasp_frame", "collocation_method", "nodes", "step1_nodes")
 """Parameters that change the NLP's structure: the worker builds the new NLP once."""
@@ -112,6 +117,14 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("step1_nodes", "int", "step-1 trapezoidal nodes (changing it rebuilds the NLP)", *_bounds("step1_nodes")),
     ParamSpec("tf_min_s", "double", "lower bound of the manoeuvre time t_f, s", *_bounds("tf_min_s")),
     ParamSpec("tf_max_s", "double", "upper bound of the manoeuvre time t_f, s", *_bounds("tf_max_s")),
+    ParamSpec(
+        "tf_guess_s",
+        "double",
+        "the cold pipeline's first t_f guess, clipped into the t_f bounds, and the t_f beyond which the window screen calls a "
+        'start "early", s (0: sqrt(tf_min_s x tf_max_s))',
+        0.0,
+        3600.0,
+    ),
     ParamSpec("collision_margin_m", "double", "clearance kept between bodies in the NLP, m", *_bounds("collision_margin_m")),
     ParamSpec("kinetic_energy_max_j", "double", "bound on the chaser's kinetic energy at t_f, J (0: none)", *_bounds("kinetic_energy_max_j")),
     ParamSpec("solver_time_limit_s", "double", "wall-time limit of both solver steps, s (then TIMEOUT)", 0.1, 3600.0),
@@ -164,6 +177,14 @@ SPECS: tuple[ParamSpec, ...] = (
         "revolution after its estimate); 0: plan for that start only, s",
         0.0,
         600.0,
+    ),
+    ParamSpec(
+        "stretch_tf_max_s",
+        "double",
+        "the t_f bound of a stretched approach: when the grasp point's next pass lies beyond the capture window, an approach "
+        "started within it may take this long to reach it (at most tf_max_s: the short approaches' bound), s",
+        0.0,
+        3600.0,
     ),
     ParamSpec(
         "tracking_rate_hz",
@@ -292,6 +313,7 @@ def scenario_parameters(scenario: Any) -> dict[str, Any]:
         "target.size": [float(v) for v in body.size],
         "tf_min_s": float(problem.tf_min_s),
         "tf_max_s": float(problem.tf_max_s),
+        "tf_guess_s": 0.0 if problem.tf_guess_s is None else float(problem.tf_guess_s),
         "nodes": int(problem.nodes),
         "step1_nodes": int(problem.step1_nodes),
         "kappa": [float(k) for k in problem.kappa],
@@ -363,7 +385,7 @@ def validate_changes(
             return f"{name} can be changed only while the node is unconfigured (lifecycle cleanup first)"
         if not _has_kind(spec, value):
             return f"{name} must be a {spec.kind}, got {type(value).__name__} {value!r}"
-        if name in _FIELD_OF_PARAM and not (name == "kinetic_energy_max_j" and value == 0):
+        if name in _FIELD_OF_PARAM and not (name in ZERO_IS_UNSET and value == 0):
             # the scenario's and the CLI's words and bounds (an array's: each element's)
             elements = {name: value} if spec.kind != "double[]" else {f"{name}[{i}]": v for i, v in enumerate(value)}
             for where, v in elements.items():

@@ -110,6 +110,7 @@ def capture_request(
         v0=v0,
         tf_min_s=cfg["tf_min_s"],
         tf_max_s=cfg["tf_max_s"],
+        tf_guess_s=float(np.clip(cfg["tf_guess_s"], cfg["tf_min_s"], cfg["tf_max_s"])) if cfg["tf_guess_s"] > 0 else None,
         kappa=(float(cfg["kappa"][0]), float(cfg["kappa"][1]), float(cfg["kappa"][2])),
         kinetic_energy_max_j=t_max if t_max > 0 else None,
         collision_margin_m=cfg["collision_margin_m"],

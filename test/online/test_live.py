@@ -143,6 +143,22 @@ def test_a_newer_estimate_plans_the_published_window_again_warm(rig) -> None:
     assert live.holding(cfg, clock.now) and not live.holding(cfg, 130.0)
 
 
+def test_a_stretched_window_is_planned_again_with_its_own_bound_and_stays_stretched(rig) -> None:
+    live, service, clock = rig
+    cfg = _cfg(chaser_state_source="assumed", latency_allowance_s=2.0, learn_latency_allowance=True, stretch_tf_max_s=90.0)
+    service.answer = FakePlan(PlanStatus.SOLVED, tf=70.0, start_offset_s=70.0, window={"stretched": True})
+    first = live.plan(_estimate(100.0), cfg, None)
+    assert service.calls[-1][2]["stretch_tf_max_s"] == 90.0 and service.calls[-1][1].tf_max_s == 60.0  # short ones: 60 s
+    service.answer = FakePlan(PlanStatus.SOLVED, tf=70.0)  # a plain re-plan, as service.plan returns it
+    for now in (105.0, 110.0):  # a re-plan of a re-plan too
+        clock.now = now
+        again = live.plan(_estimate(now), cfg, None)
+        kind, request, _ = service.calls[-1]
+        assert kind == "plan" and again.mode == "same window" and again.start_s == first.start_s
+        assert request.tf_max_s == 90.0 and again.plan.stretched  # its bound, and still no latency to learn
+    assert live.latency.recent_s == ()
+
+
 def test_a_plan_ready_after_its_start_is_late_and_not_published(rig) -> None:
     live, service, clock = rig
     cfg = _cfg(chaser_state_source="assumed", capture_window_s=0.0, latency_allowance_s=2.0, learn_latency_allowance=False)

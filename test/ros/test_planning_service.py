@@ -125,7 +125,7 @@ def test_parameter_refusals_and_acceptance(h: Harness) -> None:
         assert result.status == PlanResult.STATUS_SOLVED, result.status_text
         assert result.final_time_s == pytest.approx(3.3, abs=1e-6)
     finally:
-        (res,) = h.set_params(tf_max_s=60.0)
+        (res,) = h.set_params(tf_max_s=defaults()["tf_max_s"])
         assert res.successful
 
 

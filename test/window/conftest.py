@@ -113,6 +113,13 @@ def d100(chaser, paper_request, motion0) -> CaptureRequest:
 
 
 @pytest.fixture(scope="session")
+def d141(chaser, paper_request, motion0) -> CaptureRequest:
+    """141 s before the paper's start (the streaming demo's D = 3 s a pass later): the pass is
+    reached from within a one-revolution horizon only by an approach longer than t_f_max."""
+    return _earlier(chaser, paper_request, motion0, 141.0)
+
+
+@pytest.fixture(scope="session")
 def box_request(tmp_path_factory, chaser) -> CaptureRequest:
     path = tmp_path_factory.mktemp("box") / "box.yaml"
     path.write_text(yaml.safe_dump(BOX_SCENARIO))

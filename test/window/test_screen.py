@@ -239,6 +239,35 @@ def test_plan_window_stretches_an_approach_to_a_pass_beyond_the_horizon(service,
     assert plan.verification.passed
 
 
+D141_FIRST_S = 12.0
+"""After the pass that the D = 141 s request's first starts reach (it recedes out of reach
+from ~10.4 s): the one after it is the paper's, at 141 s."""
+
+
+def test_a_pass_beyond_tf_max_gives_stretch_starts_only_with_a_longer_stretch_bound(chaser, d141, max_lead) -> None:
+    screen = screen_starts(chaser, d141, D141_FIRST_S, REVOLUTION_S, max_lead_s=max_lead)
+    assert screen.stretch_starts(d141.tf_max_s) == []  # the pass is more than t_f_max - the margin from every start
+    long = screen_starts(chaser, dataclasses.replace(d141, tf_max_s=90.0), D141_FIRST_S, REVOLUTION_S, max_lead_s=max_lead)
+    stretch = long.stretch_starts(90.0)
+    assert long.bands()[-1][0] == "early" and stretch and stretch[0].offset_s == pytest.approx(D141_FIRST_S + REVOLUTION_S, abs=0.21)
+    for s in stretch:
+        assert d141.tf_max_s < s.lead_s <= 90.0 - STRETCH_TF_MARGIN_S
+        assert 141.0 <= s.offset_s + s.first_contact_s <= 150.0  # the paper's pass
+
+
+@pytest.mark.slow
+def test_plan_window_stretches_beyond_tf_max_with_the_stretch_bound(service, d141) -> None:
+    """The node's case at D = 3 s: only a ~65 s approach from within the horizon reaches the
+    next pass; the short approaches keep the request's 60 s bound, the stretched one takes 90."""
+    off = service.plan_window(d141, earliest_start_s=D141_FIRST_S, horizon_s=REVOLUTION_S)
+    assert off.status is PlanStatus.INFEASIBLE and off.window is not None and off.window["stretch_starts"] == []
+    plan = service.plan_window(d141, earliest_start_s=D141_FIRST_S, horizon_s=REVOLUTION_S, stretch_tf_max_s=90.0)
+    assert plan.status is PlanStatus.SOLVED, plan.status_text
+    assert plan.stretched and plan.window is not None and plan.window["stretch_tf_max_s"] == 90.0
+    assert d141.tf_max_s < plan.tf <= 90.0 and 141.0 <= plan.start_offset_s + plan.tf <= 152.0
+    assert plan.verification.passed
+
+
 def test_continued_guess_retimes_the_stopped_path_to_the_same_contact() -> None:
     t = np.linspace(0.0, 8.0, 5)
     X, U = np.arange(10.0).reshape(2, 5), np.ones((1, 5))
