@@ -149,8 +149,12 @@ def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_i
     # the estimate's own age is not under test here (the chaser state's is): the good request's
     # estimate is made before the chaser is rewound and published, which takes seconds of RK4 on
     # a loaded machine, so its age limit is widened (well inside LEAD_S) for this test only
+    # the chaser state's age limit is widened to 3 s: the first message on a new publisher took
+    # ~0.5 s to reach the node here (DDS matching), the 0.5 s default then refused a fresh state;
+    # the stale state below is 5 s old
     age_limit = h.node.get_parameter("max_estimate_age_s").value
-    assert all(r.successful for r in h.set_params(chaser_state_source="measured", max_estimate_age_s=15.0))
+    chaser_age_limit = h.node.get_parameter("max_chaser_state_age_s").value
+    assert all(r.successful for r in h.set_params(chaser_state_source="measured", max_estimate_age_s=15.0, max_chaser_state_age_s=3.0))
     try:
         # nothing received yet
         h.requests.publish(h.request("measured-none"))
@@ -195,7 +199,9 @@ def test_the_measured_chaser_is_planned_from_and_refused_when_missing_stale_or_i
         L = np.array([m.l_b[0].z + m.l_bm[0].z + m.l_p[0].z])
         assert L[0] == pytest.approx(-579.28 * math.radians(-5.0), rel=1e-6)
     finally:
-        assert all(r.successful for r in h.set_params(chaser_state_source="assumed", max_estimate_age_s=age_limit))
+        assert all(
+            r.successful for r in h.set_params(chaser_state_source="assumed", max_estimate_age_s=age_limit, max_chaser_state_age_s=chaser_age_limit)
+        )
 
 
 @pytest.mark.slow
@@ -206,7 +212,13 @@ def test_a_stretched_approach_teaches_the_latency_allowance_nothing(h: Harness) 
     solved and published, and its duration is not recorded (the allowance is for the near
     plans; ff_planner.window.WindowScreen.stretch_starts)."""
     age_limit = h.node.get_parameter("max_estimate_age_s").value
-    assert all(r.successful for r in h.set_params(chaser_state_source="measured", max_estimate_age_s=15.0, start_delay_s=0.0, capture_window_s=12.0))
+    chaser_age_limit = h.node.get_parameter("max_chaser_state_age_s").value  # widened: see the measured-chaser test
+    assert all(
+        r.successful
+        for r in h.set_params(
+            chaser_state_source="measured", max_estimate_age_s=15.0, max_chaser_state_age_s=3.0, start_delay_s=0.0, capture_window_s=12.0
+        )
+    )
     recorded = list(h.node._latency.recent_s)
     try:
         n = len(h.trajectories)
@@ -226,7 +238,13 @@ def test_a_stretched_approach_teaches_the_latency_allowance_nothing(h: Harness) 
         h.node.live.executing = None  # its window waits ~13 s: not for the tests after this one
         assert all(
             r.successful
-            for r in h.set_params(chaser_state_source="assumed", max_estimate_age_s=age_limit, start_delay_s=LEAD_S, capture_window_s=120.0)
+            for r in h.set_params(
+                chaser_state_source="assumed",
+                max_estimate_age_s=age_limit,
+                max_chaser_state_age_s=chaser_age_limit,
+                start_delay_s=LEAD_S,
+                capture_window_s=120.0,
+            )
         )
 
 
