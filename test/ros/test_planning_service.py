@@ -193,7 +193,8 @@ def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
         assert h.wait(rebuilt, 180), "the structural change was not rebuilt while idle"
         assert any(k.nodes == 24 and k.objective == "bolza" for k in h.node.service.planner.built)
         h.requests.publish(h.request("nodes-24", h.odometry(lead_s=lead)))
-        assert _result_for(h, "nodes-24", 180).status == PlanResult.STATUS_SOLVED
+        first = _result_for(h, "nodes-24", 180)
+        assert first.status == PlanResult.STATUS_SOLVED, first.status_text
         service = h.node.service
         assert service is not None and service.settings.nodes == 24
         nlps = dict(service.planner._nlps)

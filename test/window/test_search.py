@@ -272,14 +272,15 @@ def test_plan_window_with_a_fast_clock_stops_late_attempts(service, d50) -> None
 
 @pytest.mark.slow
 def test_plan_window_after_a_late_attempt_expects_more_time(service, d50) -> None:
-    """A live clock (wall time) 2.5 s before the window (starts 50.0-61.6 s) and a lead of
-    0.5 s: the first attempt has ~1.5 s, less than a plan takes, and is stopped late; the next
+    """A live clock (wall time) 1.3 s before the window (starts 50.0-61.6 s) and a lead of
+    0.5 s: the first attempt has ~0.5 s, less than a plan takes, and is stopped late (with
+    1.7 s it solved in a fresh clone on a quiet machine, 2026-12-24); the next
     attempted start is then at least LATE_LEAD_GROWTH x what the first had + the finish margin
     after the clock, not the next start on the grid (which would be as late again)."""
     begun = time.monotonic()
 
     def clock() -> float:
-        return 47.5 + (time.monotonic() - begun)
+        return 48.7 + (time.monotonic() - begun)
 
     finish = 0.8
     plan = service.plan_window(d50, horizon_s=20.0, clock=clock, lead_s=0.5, finish_s=finish)
