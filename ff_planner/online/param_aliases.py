@@ -17,7 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Alias", "DEPRECATED", "DEPRECATED_BY_OLD", "with_aliases", "alias_conflict", "deprecation_notice"]
+__all__ = ["Alias", "DEPRECATED", "DEPRECATED_BY_OLD", "REMOVED_IN", "with_aliases", "alias_conflict", "deprecation_notice"]
 
 REMOVED_IN = "0.4"
 """The release that will no longer accept the old names."""

@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from ff_planner.errors import ConfigError
-from ff_planner.online.param_aliases import DEPRECATED, alias_conflict, with_aliases
+from ff_planner.online.param_aliases import DEPRECATED, REMOVED_IN, Alias, alias_conflict, with_aliases
 from ff_planner.paths import config_dir, resolve_repo_path
 from ff_planner.request_schema import REQUEST_FIELDS
 from ff_planner.request_schema import check as check_field
@@ -245,22 +245,22 @@ SPECS: tuple[ParamSpec, ...] = (
 )
 
 
-def _deprecated_spec(old: str, new: str, index: int | None) -> ParamSpec:
-    spec = next(s for s in SPECS if s.name == new)
-    what = new if index is None else f"{new}[{index}]"
+def _deprecated_spec(alias: Alias) -> ParamSpec:
+    spec = next(s for s in SPECS if s.name == alias.new)
+    whole = alias.index is None
     return ParamSpec(
-        old,
-        spec.kind if index is None else "double",
-        f"deprecated (removed in 0.4): {what}",
+        alias.old,
+        spec.kind if whole else "double",
+        f"deprecated (removed in {REMOVED_IN}): {alias.target}",
         spec.lo,
         spec.hi,
         read_only=spec.read_only,
         choices=spec.choices,
-        length=spec.length if index is None else None,
+        length=spec.length if whole else None,
     )
 
 
-DEPRECATED_SPECS: tuple[ParamSpec, ...] = tuple(_deprecated_spec(a.old, a.new, a.index) for a in DEPRECATED)
+DEPRECATED_SPECS: tuple[ParamSpec, ...] = tuple(_deprecated_spec(a) for a in DEPRECATED)
 """The old names (``param_aliases``): declared so that a parameter file, ``ros2 param set``
 and ``ros2 param get`` still take them for one release; the planner reads only ``SPECS``."""
 ALL_SPECS = SPECS + DEPRECATED_SPECS
@@ -352,7 +352,7 @@ def markdown_table(path: Path | None = None) -> str:
         lines.append("| " + " | ".join(cells) + " |")
     lines += [
         "",
-        "Deprecated names, still accepted (with a warning) until release 0.4; setting either name sets both:",
+        f"Deprecated names, still accepted (with a warning) until release {REMOVED_IN}; setting either name sets both:",
         "",
         "| deprecated | use |",
         "|---|---|",

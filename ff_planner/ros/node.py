@@ -67,12 +67,13 @@ class FFPlannerNode(PlannerLifecycleNode):
         self._startup_refusals: dict[str, str] = {}
         """Start-up values rclpy itself refused (wrong type, out of range), by name: configure
         fails on them until the parameter is set to a good value."""
-        aliased, notes = alias_overrides(self._parameter_overrides, initial)  # deprecated names (param_aliases)
+        aliased, notes, conflict = alias_overrides(self._parameter_overrides, initial)  # deprecated names (param_aliases)
         self._parameter_overrides.update(aliased)
         for note in notes:
             self.get_logger().warn(note)
-            if note.startswith("refused: "):
-                self._startup_refusals["aliases"] = note.removeprefix("refused: ")
+        if conflict is not None:
+            self.get_logger().warn(f"refused: {conflict}")
+            self._startup_refusals["aliases"] = conflict
         for spec in ALL_SPECS:  # a refused start-up value: the default is taken, configure fails naming it
             if (refusal := declare(self, spec, initial[spec.name])) is not None:
                 self._startup_refusals[spec.name] = refusal

@@ -65,15 +65,13 @@ def with_alias_parameters(params: list[Parameter], current: dict[str, Any]) -> t
     return [*params, *added], warnings
 
 
-def alias_overrides(overrides: dict[str, Parameter], initial: dict[str, Any]) -> tuple[dict[str, Parameter], list[str]]:
+def alias_overrides(overrides: dict[str, Parameter], initial: dict[str, Any]) -> tuple[dict[str, Parameter], list[str], str | None]:
     """The start-up overrides (a parameter file, ``-p``) with the deprecated names' partners
-    added, and the warnings: a deprecation for each old name given, and why the start-up
-    values must be refused if an old name and its new one disagree (then "refused: ...")."""
+    added, a deprecation warning for each old name given, and why the start-up values must be
+    refused if an old name and its new one disagree (``alias_conflict``; None: they agree)."""
     batch, warnings = with_alias_parameters(list(overrides.values()), initial)
     conflict = alias_conflict({p.name: p.value for p in overrides.values()})
-    if conflict:
-        warnings.append(f"refused: {conflict}")
-    return {p.name: p for p in batch}, warnings
+    return {p.name: p for p in batch}, warnings, conflict
 
 
 def declare(node: Any, spec: ParamSpec, default: Any) -> str | None:
