@@ -62,6 +62,7 @@ from ff_planner.errors import RequestError
 from ff_planner.request import CaptureRequest
 
 __all__ = [
+    "stretch_bound",
     "StartScreen",
     "WindowScreen",
     "request_at",
@@ -333,6 +334,12 @@ def window_horizon_s(request: CaptureRequest, window_s: float) -> float:
     still = request.v0 is not None and not np.any(np.asarray(request.v0, dtype=float))
     steady = not np.any(np.asarray(request.target_state.com_velocity, dtype=float))
     return float(min(window_s, revolution_s(request))) if still and steady else float(window_s)
+
+
+def stretch_bound(tf_max_s: float, stretch_tf_max_s: float | None) -> float:
+    """The t_f bound of a stretched approach, s: ``stretch_tf_max_s`` (``plan_window``'s, the
+    node's parameter), never below the request's own ``tf_max_s`` (None: that bound)."""
+    return float(tf_max_s) if stretch_tf_max_s is None else max(float(tf_max_s), float(stretch_tf_max_s))
 
 
 def live_horizon_s(request: CaptureRequest, window_s: float) -> float:

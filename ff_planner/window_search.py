@@ -35,6 +35,7 @@ from ff_planner.window import (
     continued_guess,
     reach_check_tfs,
     request_at,
+    stretch_bound,
 )
 from ff_planner.window_screen import ChaserCoast, screen_starts
 
@@ -126,7 +127,7 @@ def search_window(
     shadow: str | None = None  # the verdict on the last start ruled out, for those it skips
     # the promising starts in start order, then stretched approaches (the module text of
     # ff_planner.window): the grasp point's next pass beyond the horizon, reached from within it
-    long_max = request.tf_max_s if stretch_tf_max_s is None else max(request.tf_max_s, float(stretch_tf_max_s))
+    long_max = stretch_bound(request.tf_max_s, stretch_tf_max_s)
     stretches: list[StartScreen] = []
     if stretch:  # screened again with the stretched bound: a pass beyond the request's bound makes starts "early"
         long_screen = (
@@ -208,7 +209,7 @@ def search_window(
                 step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
             )
         except RequestError as exc:
-            if not stretched:
+            if not stretched or long_max <= request.tf_max_s:
                 raise
             # the stretched bound only: e.g. a tumbling target not fitted over its longer window
             say(f"window: the stretched approach from {s:.2f} s cannot be posed: {exc}")

@@ -44,7 +44,7 @@ from ff_planner.progress import Progress
 from ff_planner.service import FINISH_MARGIN_S, WINDOW_STEP1_STARTS, PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
-from ff_planner.window import live_horizon_s
+from ff_planner.window import live_horizon_s, stretch_bound
 
 __all__ = ["LivePlanner", "Outcome", "finish_margin", "JOIN_JUMP_RAD", "JOIN_JUMP_RAD_S"]
 
@@ -262,7 +262,7 @@ class LivePlanner:
             start_s = pending.start_s
             request = requests.capture_request(cfg, service.chaser, body, estimate, start_s, measured)
             if pending.plan.stretched:  # its own t_f bound (plan_window's stretch_tf_max_s)
-                request = dataclasses.replace(request, tf_max_s=max(request.tf_max_s, float(cfg["stretch_tf_max_s"])))
+                request = dataclasses.replace(request, tf_max_s=stretch_bound(request.tf_max_s, cfg["stretch_tf_max_s"]))
             if measured is None and pending.plan.chaser_start is not None:
                 # the assumed chaser coasted to this start in the window's plan: the same here
                 request = dataclasses.replace(request, q0=np.asarray(pending.plan.chaser_start.q0, dtype=float))
