@@ -10,18 +10,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ff_planner.sim.gnc_truth import (  # noqa: F401 - re-exported
-    CHECKPOINT_S,
-    PAPER_COM,
-    PAPER_PERIOD_S,
-    SPIN_DEG_S,
-    Truth,
-    paper_truth,
-    random_phase,
-    replay_plan_file,
-    wrap_deg,
-    yaw_of,
-)
+from ff_planner.sim.gnc_truth import paper_truth
 from ff_planner.sim.streaming_gnc import FIRST_ESTIMATE_AFTER_S, REPLAY_FILE_WAIT_S, Mode, StreamingGnc, TrajectoryCheck
 from ff_planner_msgs.msg import PlanResult
 
