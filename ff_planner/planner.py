@@ -36,7 +36,7 @@ from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.ocp.first_guess import coasting_states, reaching_states
-from ff_planner.ocp.nlp import STOPPED, NLPBounds, TranscribedNLP
+from ff_planner.ocp.nlp import STOPPED, Barrier, NLPBounds, TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
 from ff_planner.ocp.stagewise import StagewiseNLP
@@ -303,6 +303,7 @@ class Planner:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
+        step2_barrier: Barrier = "adaptive",
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -329,6 +330,9 @@ class Planner:
             step1_first_guess: the state guess of step 1's first start, "coasting" or
                 "reaching" (default: the chaser's own, the module text); the other one is
                 the second start.
+            step2_barrier: IPOPT's barrier rule in step 2, cold or warm
+                (``ff_planner.ocp.nlp.Barrier``; an NLP without it, the stagewise one, keeps
+                the adaptive rule).
         """
         if step1_first_guess not in (None, "coasting", "reaching"):
             raise RequestError(f"step1_first_guess must be 'coasting' or 'reaching', got {step1_first_guess!r}")
@@ -346,6 +350,7 @@ class Planner:
                 max_starts,
                 step1_max_iter,
                 step1_first_guess,
+                step2_barrier,
             )
 
     def _solve(
@@ -360,6 +365,7 @@ class Planner:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
+        step2_barrier: Barrier = "adaptive",
     ) -> SolveOutcome:
         settings = self.settings
         key2 = settings.step2_key if step2_nodes is None else settings.step2_key._replace(nodes=step2_nodes)
@@ -386,8 +392,11 @@ class Planner:
             label: str,
             max_iter: int | None = None,
             budget_status: str = STEP1_BUDGET,
+            barrier: Barrier = "adaptive",
         ) -> StepResult:
-            self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
+            barrier = barrier if barrier in nlp.barriers else "adaptive"
+            rule = "" if barrier == "adaptive" else f", {barrier} barrier"
+            self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes{rule} ...")
             progress.stage(label.split(" (t_f")[0])
             count = [0]
 
@@ -398,11 +407,11 @@ class Planner:
             def step_stop() -> bool:
                 return stop() or (max_iter is not None and count[0] >= max_iter)
 
-            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration)
+            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration, barrier=barrier)
             if max_iter is not None and sol.status == STOPPED and not stop():
                 sol = dataclasses.replace(sol, status=budget_status)
             self._say(f"  {sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
-            return StepResult(key, sol, nlp.build_s)
+            return StepResult(key, sol, nlp.build_s, barrier=barrier)
 
         step1: StepResult | None = None
         step2: StepResult | None = None
@@ -412,7 +421,7 @@ class Planner:
             # a shooting warm start that has not converged in a few full SQP steps will not: the
             # cold pipeline is then cheaper (0.6-1.4 s) than the line search (measured 10 s)
             budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else WARM_MAX_ITER
-            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET)
+            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET, step2_barrier)
             if not step2.solution.success and not stop():
                 self._say("  the warm start did not converge: solving cold")
                 step2 = None
@@ -446,7 +455,7 @@ class Planner:
                     tau2 = nlp.transcription.tau
                     W = nlp1.transcription.interpolation_matrix(tau2)
                     Wu = nlp1.transcription.control_interpolation_matrix(tau2)
-                    return run(nlp, key, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, label)
+                    return run(nlp, key, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, label, barrier=step2_barrier)
 
                 step2 = from_step1(nlp2, key2, "step 2")
                 fallback = settings.fallback_key(key2.nodes)

@@ -44,7 +44,7 @@ from ff_planner.progress import Progress
 from ff_planner.service import FINISH_MARGIN_S, WINDOW_STEP1_STARTS, PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
-from ff_planner.window import live_horizon_s, stretch_bound
+from ff_planner.window import STRETCH_BARRIER, live_horizon_s, stretch_bound
 
 __all__ = ["LivePlanner", "Outcome", "finish_margin", "JOIN_JUMP_RAD", "JOIN_JUMP_RAD_S"]
 
@@ -268,7 +268,10 @@ class LivePlanner:
                 request = dataclasses.replace(request, q0=np.asarray(pending.plan.chaser_start.q0, dtype=float))
             self._say_planning(job, start_s, begun, ", the published window again")
             warm = pending.plan if cfg["warm_start"] else None
-            plan = service.plan(request, warm_start=warm, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, **common)
+            barrier = STRETCH_BARRIER if pending.plan.stretched else "adaptive"
+            plan = service.plan(
+                request, warm_start=warm, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, step2_barrier=barrier, **common
+            )
             if pending.plan.stretched and plan.window is None:  # still a stretched approach (its bound, no allowance learnt)
                 plan = dataclasses.replace(plan, window={"stretched": True, "same_window": True})
         elif cfg["capture_window_s"] > 0:
