@@ -45,6 +45,7 @@ from ff_planner.service import FINISH_MARGIN_S, WINDOW_STEP1_STARTS, PlannerSett
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
 from ff_planner.window import STRETCH_BARRIER, live_horizon_s, stretch_bound
+from ff_planner.window_search import STEP1_MAX_ITER, WINDOW_STEP1_FIRST_GUESS
 
 __all__ = ["LivePlanner", "Outcome", "finish_margin", "JOIN_JUMP_RAD", "JOIN_JUMP_RAD_S"]
 
@@ -268,9 +269,17 @@ class LivePlanner:
                 request = dataclasses.replace(request, q0=np.asarray(pending.plan.chaser_start.q0, dtype=float))
             self._say_planning(job, start_s, begun, ", the published window again")
             warm = pending.plan if cfg["warm_start"] else None
-            barrier = STRETCH_BARRIER if pending.plan.stretched else "adaptive"
+            # the window search's solver settings for its start (when the warm start fails, the
+            # cold pipeline ran up to 692 step-1 iterations from the coasting guess, 5.5 s)
             plan = service.plan(
-                request, warm_start=warm, should_stop=stop_at(start_s), max_starts=WINDOW_STEP1_STARTS, step2_barrier=barrier, **common
+                request,
+                warm_start=warm,
+                should_stop=stop_at(start_s),
+                max_starts=WINDOW_STEP1_STARTS,
+                step1_max_iter=STEP1_MAX_ITER,
+                step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
+                step2_barrier=STRETCH_BARRIER if pending.plan.stretched else "adaptive",
+                **common,
             )
             if pending.plan.stretched and plan.window is None:  # still a stretched approach (its bound, no allowance learnt)
                 plan = dataclasses.replace(plan, window={"stretched": True, "same_window": True})

@@ -21,6 +21,7 @@ from ff_planner.online.params import NodeConfig, defaults
 from ff_planner.request import CaptureRequest, TargetEstimate
 from ff_planner.service import FINISH_MARGIN_S
 from ff_planner.status import PlanStatus
+from ff_planner.window_search import STEP1_MAX_ITER
 
 
 @dataclass
@@ -135,6 +136,8 @@ def test_a_newer_estimate_plans_the_published_window_again_warm(rig) -> None:
     kind, request, kwargs = service.calls[-1]
     assert kind == "plan" and second.mode == "same window" and second.start_s == first.start_s == pytest.approx(120.0)
     assert kwargs["warm_start"] is first.plan and kwargs["step2_barrier"] == "adaptive"  # not stretched
+    # the window search's step-1 settings, should the warm start fail
+    assert kwargs["step1_max_iter"] == STEP1_MAX_ITER and kwargs["step1_first_guess"] == "reaching"
     # its stop: a plan that can no longer be ready before the window's start
     clock.now = 120.0 - finish_margin(2.0) + 1e-3
     assert kwargs["should_stop"]()
