@@ -330,9 +330,12 @@ class Planner:
             step1_first_guess: the state guess of step 1's first start, "coasting" or
                 "reaching" (default: the chaser's own, the module text); the other one is
                 the second start.
-            step2_barrier: IPOPT's barrier rule in step 2, cold or warm
+            step2_barrier: IPOPT's barrier rule in the cold pipeline's step 2
                 (``ff_planner.ocp.nlp.Barrier``; an NLP without it, the stagewise one, keeps
-                the adaptive rule).
+                the adaptive rule). A warm start always has the adaptive rule: the monotone
+                one begins at mu = 1e-2, which moves a converged guess off its optimum (a
+                stretched 72 s approach re-planned from its own plan: adaptive 9 iterations,
+                monotone not converged in the 60 of ``WARM_MAX_ITER``).
         """
         if step1_first_guess not in (None, "coasting", "reaching"):
             raise RequestError(f"step1_first_guess must be 'coasting' or 'reaching', got {step1_first_guess!r}")
@@ -421,7 +424,7 @@ class Planner:
             # a shooting warm start that has not converged in a few full SQP steps will not: the
             # cold pipeline is then cheaper (0.6-1.4 s) than the line search (measured 10 s)
             budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else WARM_MAX_ITER
-            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET, step2_barrier)
+            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET)  # adaptive: step2_barrier
             if not step2.solution.success and not stop():
                 self._say("  the warm start did not converge: solving cold")
                 step2 = None

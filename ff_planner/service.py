@@ -460,7 +460,8 @@ class PlanningService:
             )
         layout = self._planner.problem.layout
         ref = layout.reference_of(request.q0)
-        X = layout.x_of_samples(plan.base_position, plan.base_orientation, plan.q_arm, plan.v_arm, ref)
+        start = layout.s_of_q(request.q0, ref)
+        X = layout.x_of_samples(plan.base_position, plan.base_orientation, plan.q_arm, plan.v_arm, ref, start)
         return Trajectory(np.asarray(plan.t, dtype=float), X, np.asarray(plan.tau, dtype=float).T)
 
     def cancel(self) -> None:

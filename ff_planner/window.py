@@ -163,8 +163,9 @@ aim beyond it) step 1 stopped at its 150-iteration budget twice (7 s for nothing
 53.4 and 55.4 s it solved."""
 
 STRETCH_BARRIER: Barrier = "monotone"
-"""IPOPT's barrier rule in the step 2 of a stretched approach, cold or warm (the node's
-same-window re-plans of one too). Their Bolza objective is nearly flat along the slow path, and
+"""IPOPT's barrier rule in the cold step 2 of a stretched approach (the node's same-window
+re-plans of one too, when their warm start fails; a warm start keeps the adaptive rule,
+``Planner.solve``). Their Bolza objective is nearly flat along the slow path, and
 the adaptive rule's iterations there varied threefold between neighbouring phases. Measured on
 the S/C truth's 14 stretched approaches from D = 126-139 s before the paper's start (first
 start 5 s, t_f 55-68 s, ``plan_window`` with the 90 s bound, nothing else running): adaptive

@@ -117,6 +117,18 @@ def test_a_broken_plan_file_is_refused_naming_the_key(cold_plan, tmp_path: Path)
         Plan.load(tmp_path / "other.json")
 
 
+def test_a_warm_start_does_not_depend_on_the_sign_of_the_plans_quaternions(service, request_, cold_plan) -> None:
+    """The same attitudes written as the negated quaternions (a plan file from another tool may)
+    give the planar yaw 2 pi away; the warm start is measured from the request's start, so both
+    plans start step 2 from the same point (same iterations, warm)."""
+    flipped = dc.replace(cold_plan, base_orientation=-np.asarray(cold_plan.base_orientation))
+    plain = service.plan(request_, warm_start=cold_plan)
+    again = service.plan(request_, warm_start=flipped)
+    assert plain.solve.warm_started and again.solve.warm_started, again.status_text
+    assert again.solve.step2_iterations == plain.solve.step2_iterations
+    assert again.tf == pytest.approx(plain.tf, abs=1e-9)
+
+
 @pytest.mark.slow
 def test_warm_start_from_a_previous_plan(service, request_, cold_plan) -> None:
     faster = dc.replace(

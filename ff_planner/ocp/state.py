@@ -142,15 +142,28 @@ class StateLayout:
         return np.concatenate([pin.difference(model, q_ref, q)[0:6], q[7:]])
 
     def x_of_samples(
-        self, base_position: np.ndarray, base_orientation: np.ndarray, q_arm: np.ndarray, v_arm: np.ndarray, ref: np.ndarray
+        self,
+        base_position: np.ndarray,
+        base_orientation: np.ndarray,
+        q_arm: np.ndarray,
+        v_arm: np.ndarray,
+        ref: np.ndarray,
+        start: np.ndarray | None = None,
     ) -> np.ndarray:
         """OCP states x = (s, dphi) (nx x n) of sampled base poses (world; quaternions
         (x, y, z, w)) and arm positions and rates (rows = samples) about the reference base
-        pose ``ref``: the inverse of sampling. The planar yaw is unwrapped; free-flyer poses
-        map to their tangent increment from ``ref`` (principal logarithm)."""
+        pose ``ref``: the inverse of sampling. The planar yaw is unwrapped and, given
+        ``start`` (the position coordinates s of the request's start, ``s_of_q``), moved by
+        whole turns to the one nearest the start's yaw: a quaternion and its negative are the
+        same attitude but give yaws 2 pi apart, and a warm start 2 pi off its own initial
+        state is a defect IPOPT does not recover from in its warm budget (measured: the
+        node's re-plans of a 72 s approach began 1.8e3 from feasibility). Free-flyer poses map
+        to their tangent increment from ``ref`` (principal logarithm)."""
         n = len(q_arm)
         if self.planar:
             yaw = np.unwrap(2.0 * np.arctan2(base_orientation[:, 2], base_orientation[:, 3]))
+            if start is not None and n:
+                yaw = yaw + 2.0 * np.pi * np.round((float(start[2]) - yaw[0]) / (2.0 * np.pi))
             base = np.column_stack([base_position[:, 0], base_position[:, 1], yaw])
         else:
             base = np.array(

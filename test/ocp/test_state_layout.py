@@ -109,3 +109,21 @@ def test_the_planar_state_is_unchanged_by_the_reference() -> None:
     q = lay.chaser.configuration(np.radians([-60.0, 45.0, 45.0, -30.0]), (1.0, 2.0, 0.0), (0.0, 0.0, np.sin(0.3), np.cos(0.3)))
     s = lay.s_of_q(q, lay.reference_of(q))
     np.testing.assert_allclose(s[:3], [1.0, 2.0, 0.6], atol=1e-12)
+
+
+def test_a_planar_warm_start_keeps_the_yaw_of_its_start_whatever_the_quaternion_sign() -> None:
+    """A yaw past pi: the samples' quaternions (negated: the same attitudes) give yaws 2 pi above
+    the start's; ``start`` brings them back to it, still unwrapped along the samples."""
+    from ff_planner.model import load_chaser
+    from ff_planner.paths import config_dir
+
+    lay = StateLayout(load_chaser(config_dir() / "urdf" / "chaser_planar.urdf", "planar", "grasp_tool"))
+    yaws = np.linspace(-3.035, -3.035 + 2.85, 30)  # the node's 72 s approach: its base turned 2.85 rad
+    quats = -np.column_stack([np.zeros((30, 2)), np.sin(yaws / 2), np.cos(yaws / 2)])
+    pos, arm = np.zeros((30, 3)), np.zeros((30, lay.chaser.n_arm))
+    q0 = lay.chaser.configuration(np.zeros(lay.chaser.n_arm), (0.0, 0.0, 0.0), tuple(quats[0]))
+    ref = lay.reference_of(q0)
+    start = lay.s_of_q(q0, ref)
+    assert start[2] == pytest.approx(-3.035, abs=1e-9)
+    assert lay.x_of_samples(pos, quats, arm, arm, ref)[2, 0] == pytest.approx(-3.035 + 2 * np.pi, abs=1e-9)  # without it
+    np.testing.assert_allclose(lay.x_of_samples(pos, quats, arm, arm, ref, start)[2], yaws, atol=1e-9)
