@@ -135,7 +135,6 @@ def _solve_stats(outcome: SolveOutcome) -> SolveStats:
         clearance_hessian=final.key.clearance_hessian,
         clearance_rows=final.key.clearance_rows,
         step1_clearance_rows=s1.key.clearance_rows if s1 else "",
-        step2_barrier=s2.barrier if s2 else "adaptive",
     )
 
 

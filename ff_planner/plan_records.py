@@ -67,9 +67,6 @@ class SolveStats:
     step1_clearance_rows: str = "pairs"
     """``PlannerSettings.step1_clearance_rows`` (files written before it existed: ``pairs``,
     what step 1 then used; empty after a warm start)."""
-    step2_barrier: str = "adaptive"
-    """IPOPT's barrier rule in step 2 (``ff_planner.ocp.nlp.Barrier``): ``monotone`` for
-    stretched approaches (files written before it existed: ``adaptive``)."""
 
     @property
     def solve_s(self) -> float:
@@ -104,7 +101,6 @@ class SolveStats:
             clearance_hessian=str(data.get("clearance_hessian", "exact")),
             clearance_rows=str(data.get("clearance_rows", "pairs")),
             step1_clearance_rows=str(data.get("step1_clearance_rows", "pairs")),
-            step2_barrier=str(data.get("step2_barrier", "adaptive")),
         )
 
 

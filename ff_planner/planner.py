@@ -36,7 +36,7 @@ from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split, preload_base_velocity
 from ff_planner.ocp.first_guess import coasting_states, reaching_states
-from ff_planner.ocp.nlp import STOPPED, Barrier, NLPBounds, TranscribedNLP
+from ff_planner.ocp.nlp import STOPPED, NLPBounds, TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
 from ff_planner.ocp.stagewise import StagewiseNLP
@@ -303,7 +303,6 @@ class Planner:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
-        step2_barrier: Barrier = "adaptive",
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -330,12 +329,6 @@ class Planner:
             step1_first_guess: the state guess of step 1's first start, "coasting" or
                 "reaching" (default: the chaser's own, the module text); the other one is
                 the second start.
-            step2_barrier: IPOPT's barrier rule in the cold pipeline's step 2
-                (``ff_planner.ocp.nlp.Barrier``; an NLP without it, the stagewise one, keeps
-                the adaptive rule). A warm start always has the adaptive rule: the monotone
-                one begins at mu = 1e-2, which moves a converged guess off its optimum (a
-                stretched 72 s approach re-planned from its own plan: adaptive 9 iterations,
-                monotone not converged in the 60 of ``WARM_MAX_ITER``).
         """
         if step1_first_guess not in (None, "coasting", "reaching"):
             raise RequestError(f"step1_first_guess must be 'coasting' or 'reaching', got {step1_first_guess!r}")
@@ -353,7 +346,6 @@ class Planner:
                 max_starts,
                 step1_max_iter,
                 step1_first_guess,
-                step2_barrier,
             )
 
     def _solve(
@@ -368,7 +360,6 @@ class Planner:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
-        step2_barrier: Barrier = "adaptive",
     ) -> SolveOutcome:
         settings = self.settings
         key2 = settings.step2_key if step2_nodes is None else settings.step2_key._replace(nodes=step2_nodes)
@@ -395,11 +386,8 @@ class Planner:
             label: str,
             max_iter: int | None = None,
             budget_status: str = STEP1_BUDGET,
-            barrier: Barrier = "adaptive",
         ) -> StepResult:
-            barrier = barrier if barrier in nlp.barriers else "adaptive"
-            rule = "" if barrier == "adaptive" else f", {barrier} barrier"
-            self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes{rule} ...")
+            self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
             progress.stage(label.split(" (t_f")[0])
             count = [0]
 
@@ -410,11 +398,11 @@ class Planner:
             def step_stop() -> bool:
                 return stop() or (max_iter is not None and count[0] >= max_iter)
 
-            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration, barrier=barrier)
+            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration)
             if max_iter is not None and sol.status == STOPPED and not stop():
                 sol = dataclasses.replace(sol, status=budget_status)
             self._say(f"  {sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
-            return StepResult(key, sol, nlp.build_s, barrier=barrier)
+            return StepResult(key, sol, nlp.build_s)
 
         step1: StepResult | None = None
         step2: StepResult | None = None
@@ -424,7 +412,7 @@ class Planner:
             # a shooting warm start that has not converged in a few full SQP steps will not: the
             # cold pipeline is then cheaper (0.6-1.4 s) than the line search (measured 10 s)
             budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else WARM_MAX_ITER
-            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET)  # adaptive: step2_barrier
+            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET)
             if not step2.solution.success and not stop():
                 self._say("  the warm start did not converge: solving cold")
                 step2 = None
@@ -458,7 +446,7 @@ class Planner:
                     tau2 = nlp.transcription.tau
                     W = nlp1.transcription.interpolation_matrix(tau2)
                     Wu = nlp1.transcription.control_interpolation_matrix(tau2)
-                    return run(nlp, key, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, label, barrier=step2_barrier)
+                    return run(nlp, key, sol1.X @ W.T, sol1.U @ Wu.T, sol1.tf, label)
 
                 step2 = from_step1(nlp2, key2, "step 2")
                 fallback = settings.fallback_key(key2.nodes)

@@ -27,7 +27,6 @@ import numpy as np
 from ff_planner.assemble import assemble_plan, unsolved_plan
 from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
-from ff_planner.ocp.nlp import Barrier
 from ff_planner.ocp.nlp_cache import NLPCache
 from ff_planner.plan import Plan
 from ff_planner.planner import Planner, SolveOutcome, StateGuessKind, Trajectory
@@ -213,7 +212,6 @@ class PlanningService:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
-        step2_barrier: Barrier = "adaptive",
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -235,8 +233,6 @@ class PlanningService:
             max_starts: bounds step 1's multi-start (``Planner.solve``).
             step1_max_iter: IPOPT iterations of each step-1 start (``Planner.solve``).
             step1_first_guess: step 1's first state guess (``Planner.solve``).
-            step2_barrier: IPOPT's barrier rule in step 2 (``Planner.solve``; ``plan_window``
-                solves stretched approaches with the monotone one).
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -297,7 +293,6 @@ class PlanningService:
                     max_starts,
                     step1_max_iter,
                     step1_first_guess,
-                    step2_barrier,
                 )
             finally:
                 with self._run_lock:
@@ -393,7 +388,6 @@ class PlanningService:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
-        step2_barrier: Barrier = "adaptive",
     ) -> Plan:
         planner = self._planner
         start = time.monotonic()
@@ -411,7 +405,6 @@ class PlanningService:
                 max_starts=max_starts,
                 step1_max_iter=step1_max_iter,
                 step1_first_guess=step1_first_guess,
-                step2_barrier=step2_barrier,
             )
             if token.is_set():
                 # cancelled: answer at once, without sampling or verifying what was stopped

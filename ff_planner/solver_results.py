@@ -27,8 +27,6 @@ class StepResult:
     starts: int = 1
     """Solves from different t_f guesses this step took (multi-start)."""
     tf_guesses: tuple[float, ...] = ()
-    barrier: str = "adaptive"
-    """IPOPT's barrier rule in this step (``ff_planner.ocp.nlp.Barrier``)."""
 
     @property
     def method(self) -> str:

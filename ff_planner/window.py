@@ -54,7 +54,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -62,12 +61,8 @@ from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import RequestError
 from ff_planner.request import CaptureRequest
 
-if TYPE_CHECKING:
-    from ff_planner.ocp.nlp import Barrier
-
 __all__ = [
     "stretch_bound",
-    "STRETCH_BARRIER",
     "StartScreen",
     "WindowScreen",
     "request_at",
@@ -161,19 +156,6 @@ STRETCH_TF_MARGIN_S = 5.0
 Measured on the streaming demo's S/C truth: from t_f guesses clipped to the 60 s bound (the
 aim beyond it) step 1 stopped at its 150-iteration budget twice (7 s for nothing); from 50.9,
 53.4 and 55.4 s it solved."""
-
-STRETCH_BARRIER: Barrier = "monotone"
-"""IPOPT's barrier rule in the cold step 2 of a stretched approach (the node's same-window
-re-plans of one too, when their warm start fails; a warm start keeps the adaptive rule,
-``Planner.solve``). Their Bolza objective is nearly flat along the slow path, and
-the adaptive rule's iterations there varied threefold between neighbouring phases. Measured on
-the S/C truth's 14 stretched approaches from D = 126-139 s before the paper's start (first
-start 5 s, t_f 55-68 s, ``plan_window`` with the 90 s bound, nothing else running): adaptive
-43-159 step-2 iterations (median 64), the whole search 3.8-16.2 s (median 6.3 s); monotone
-57-114 (median 70), 3.4-6.2 s (median 4.4 s); the same contact (t_f within 0.12 s), every plan
-verified. The short approaches keep the adaptive rule: on two of them (the paper's start,
-D = 160 s) the monotone rule converged to a neighbouring local optimum (t_f 7.249 s instead of
-7.199 s; 11.37 s instead of 10.40 s)."""
 
 ReasonName = str
 """One of: "ok", "out of reach", "grasp speed", "grasp rate", "arm turned away", "early",

@@ -31,7 +31,6 @@ from ff_planner.window import (
     RATE_NEED_MAX,
     REACH_MISS_M,
     RETRY_STEP_S,
-    STRETCH_BARRIER,
     StartScreen,
     continued_guess,
     reach_check_tfs,
@@ -208,7 +207,6 @@ def search_window(
                 max_starts=WINDOW_STEP1_STARTS,
                 step1_max_iter=STEP1_MAX_ITER,
                 step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
-                step2_barrier=STRETCH_BARRIER if stretched else "adaptive",
             )
         except RequestError as exc:
             if not stretched or long_max <= request.tf_max_s:

@@ -33,9 +33,6 @@ __all__ = [
     "ClearanceRows",
     "CLEARANCE_ROWS",
     "STOPPED",
-    "Barrier",
-    "BARRIERS",
-    "BARRIER_OPTIONS",
 ]
 
 Objective = Literal["min_torque", "bolza"]
@@ -55,19 +52,6 @@ the NLP's rows (and of IPOPT's KKT system); one row per node keeps the same pair
 CLEARANCE_ROWS: tuple[str, ...] = get_args(ClearanceRows)
 STOPPED = IPOPT_STOPPED
 """IPOPT's status when the stop callback stopped it."""
-Barrier = Literal["adaptive", "monotone"]
-"""How IPOPT drives its barrier parameter mu: ``adaptive`` (its mu oracle, every NLP's
-default) or ``monotone`` (Fiacco-McCormick: mu decreased only once each barrier problem is
-solved, from ``mu_init`` 1e-2). Both stop on the same tolerances; from the same guess they
-can reach different local optima (the paper's S/C case: t_f 7.199 s adaptive, 7.249 s
-monotone). Stretched approaches are solved with the monotone rule
-(``ff_planner.window.STRETCH_BARRIER``, where it is measured)."""
-BARRIERS: tuple[str, ...] = get_args(Barrier)
-BARRIER_OPTIONS: dict[str, dict[str, Any]] = {
-    "adaptive": {"ipopt.mu_strategy": "adaptive"},
-    "monotone": {"ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-2},
-}
-"""The IPOPT options of each ``Barrier``."""
 
 
 class _StopCheck(ca.Callback):
@@ -172,9 +156,6 @@ class NLPSolution:
 class TranscribedNLP:
     """One transcription of the problem with one objective, as a CasADi ``nlpsol``."""
 
-    barriers: tuple[str, ...] = BARRIERS
-    """The barrier rules ``solve`` takes."""
-
     def __init__(
         self,
         problem: CaptureProblem,
@@ -274,7 +255,7 @@ class TranscribedNLP:
             "ipopt.constr_viol_tol": tol,
             "ipopt.max_iter": max_iter,
             "ipopt.linear_solver": "mumps",
-            **BARRIER_OPTIONS["adaptive"],
+            "ipopt.mu_strategy": "adaptive",
             # the parameters' multipliers are never used: their function (a second Lagrangian
             # gradient, with respect to p) is neither built nor cached
             "calc_lam_p": False,
@@ -305,24 +286,10 @@ class TranscribedNLP:
                 if stored is not None:
                     self.source = "built+stored"
         self.build_s = time.perf_counter() - t0
-        self._name, self._opts, self._nw, self._np = name, opts, w.numel(), params.numel()
-        self._solvers: dict[str, ca.Function] = {"adaptive": self.solver}
         arm = problem.chaser.arm_joint_names
         base = ["base x", "base y", "base yaw"] if layout.planar else [f"base xi_{c}" for c in ("x", "y", "z", "rx", "ry", "rz")]
         self._joint_names = arm
         self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
-
-    def solver_for(self, barrier: Barrier) -> ca.Function:
-        """IPOPT with ``barrier``'s options (``BARRIER_OPTIONS``) on this NLP. The adaptive one
-        is ``self.solver``; another is made on first use from the same functions (its f, g and
-        derivatives: nothing is derived or loaded again, a few milliseconds)."""
-        if barrier not in BARRIERS:
-            raise RequestError(f"barrier must be one of {list(BARRIERS)}, got {barrier!r}")
-        if barrier not in self._solvers:
-            functions = {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}
-            opts = {**self._opts, **BARRIER_OPTIONS[barrier]}
-            self._solvers[barrier] = self._solver_from(f"{self._name}_{barrier}", functions, self._nw, self._np, opts)
-        return self._solvers[barrier]
 
     @staticmethod
     def _solver_from(name: str, functions: Mapping[str, ca.Function], nx: int, n_p: int, opts: dict[str, Any]) -> ca.Function:
@@ -424,18 +391,16 @@ class TranscribedNLP:
         *,
         should_stop: Callable[[], bool] | None = None,
         on_iteration: Callable[[float], None] | None = None,
-        barrier: Barrier = "adaptive",
     ) -> NLPSolution:
         """Solve from the guess (X0, U0, tf0); ``should_stop()``, asked at every iteration,
         stops IPOPT with status ``STOPPED`` when true; ``on_iteration(f)`` is told each
-        iteration's objective (an observer that raises is dropped, the solve goes on);
-        ``barrier``: IPOPT's barrier rule (``Barrier``). Not re-entrant: one solve at a time."""
-        solver = self.solver_for(barrier)
+        iteration's objective (an observer that raises is dropped, the solve goes on). Not
+        re-entrant: one solve at a time."""
         arrays = self._bounds(bounds)
         lbg, ubg = arrays[2], arrays[3]
         params = np.concatenate([p_target, kappa, [margin]])
         w0 = self.decision_vector(X0, U0, tf0)
-        res, stats, solve_s = solve_once(solver, self._stop_check, w0, arrays, params, should_stop, on_iteration)
+        res, stats, solve_s = solve_once(self.solver, self._stop_check, w0, arrays, params, should_stop, on_iteration)
         w = res["x"].full().ravel()
         nX = self.nx * self.N
         X = w[:nX].reshape((self.nx, self.N), order="F")

@@ -51,7 +51,7 @@ import numpy as np
 
 from ff_planner.errors import RequestError
 from ff_planner.ocp.compiled import compiled_stage
-from ff_planner.ocp.nlp import Barrier, NLPBounds, NLPSolution, Objective, _StopCheck, max_violation, solve_once
+from ff_planner.ocp.nlp import NLPBounds, NLPSolution, Objective, _StopCheck, max_violation, solve_once
 from ff_planner.ocp.problem import EQ6_EPS, OMEGA_EPS, CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage, time_split
 from ff_planner.transcription.rk4_shooting import RK4Shooting
@@ -77,9 +77,6 @@ class StagewiseNLP:
 
     ``solve`` takes and returns the states and torques at the N + 1 knots as
     ``ff_planner.ocp.shooting.ShootingNLP`` does."""
-
-    barriers: tuple[str, ...] = ("adaptive",)
-    """The barrier rules ``solve`` takes (``ff_planner.ocp.nlp.Barrier``)."""
 
     def __init__(
         self,
@@ -347,12 +344,7 @@ class StagewiseNLP:
         *,
         should_stop: Callable[[], bool] | None = None,
         on_iteration: Callable[[float], None] | None = None,
-        barrier: Barrier = "adaptive",
     ) -> NLPSolution:
-        """As ``TranscribedNLP.solve``; ``barrier`` must be one of ``self.barriers`` (the SQP
-        has none, its IPOPT fallback and the IPOPT solver the adaptive rule only)."""
-        if barrier not in self.barriers:
-            raise RequestError(f"the stagewise NLP has the barrier rules {list(self.barriers)} only, got {barrier!r}")
         arrays = self.bounds_arrays(bounds)
         params = np.concatenate([p_target, kappa, [margin]])
         w0 = self.decision_vector(X0, U0, tf0)

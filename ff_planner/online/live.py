@@ -44,7 +44,7 @@ from ff_planner.progress import Progress
 from ff_planner.service import FINISH_MARGIN_S, WINDOW_STEP1_STARTS, PlannerSettings, PlanningService
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
-from ff_planner.window import STRETCH_BARRIER, live_horizon_s, stretch_bound
+from ff_planner.window import live_horizon_s, stretch_bound
 from ff_planner.window_search import STEP1_MAX_ITER, WINDOW_STEP1_FIRST_GUESS
 
 __all__ = ["LivePlanner", "Outcome", "finish_margin", "JOIN_JUMP_RAD", "JOIN_JUMP_RAD_S"]
@@ -278,7 +278,6 @@ class LivePlanner:
                 max_starts=WINDOW_STEP1_STARTS,
                 step1_max_iter=STEP1_MAX_ITER,
                 step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
-                step2_barrier=STRETCH_BARRIER if pending.plan.stretched else "adaptive",
                 **common,
             )
             if pending.plan.stretched and plan.window is None:  # still a stretched approach (its bound, no allowance learnt)

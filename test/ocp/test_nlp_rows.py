@@ -227,23 +227,3 @@ def test_smooth_min_clearance_plans_verify_on_the_vega_case() -> None:
     _assert_verified(plan)
     assert plan.solve.clearance_rows == "smooth_min" and plan.solve.nodes == 60
     assert plan.verification.check("clearance").value >= sc.problem.collision_margin_m
-
-
-def test_the_monotone_barrier_is_a_second_solver_on_the_same_functions(service, planner, base_input, sc_plan) -> None:
-    """``solver_for("monotone")``: made once from the step-2 NLP's own functions, IPOPT with
-    the monotone rule (another iteration path), which verifies on the paper's S/C case."""
-    from ff_planner.errors import RequestError
-
-    nlp = planner.nlp(planner.settings.step2_key)
-    monotone = nlp.solver_for("monotone")
-    assert monotone is not nlp.solver and nlp.solver_for("monotone") is monotone and nlp.solver_for("adaptive") is nlp.solver
-    with pytest.raises(RequestError, match=r"barrier must be one of \['adaptive', 'monotone'\], got 'fast'"):
-        nlp.solver_for("fast")  # type: ignore[arg-type]
-    plan = service.plan(base_input, name="paper_sc_target", step2_barrier="monotone")
-    assert plan.solved and plan.verification.passed, plan.status_text
-    assert plan.solve.step2_barrier == "monotone" and sc_plan.solve.step2_barrier == "adaptive"
-    assert plan.solve.step2_iterations != sc_plan.solve.step2_iterations  # the rule took effect ...
-    # ... to the paper case's other local optimum (t_f 7.249 s, beside the adaptive rule's 7.199 s,
-    # the verifier tests' plan): why only the stretched approaches take the monotone rule
-    assert sc_plan.tf == pytest.approx(7.199, abs=0.005) and plan.tf == pytest.approx(7.249, abs=0.005)
-    assert type(plan.solve).from_dict(plan.solve.to_dict()).step2_barrier == "monotone"  # the plan file keeps it

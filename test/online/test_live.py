@@ -135,7 +135,7 @@ def test_a_newer_estimate_plans_the_published_window_again_warm(rig) -> None:
     second = live.plan(_estimate(105.0), cfg, None)
     kind, request, kwargs = service.calls[-1]
     assert kind == "plan" and second.mode == "same window" and second.start_s == first.start_s == pytest.approx(120.0)
-    assert kwargs["warm_start"] is first.plan and kwargs["step2_barrier"] == "adaptive"  # not stretched
+    assert kwargs["warm_start"] is first.plan
     # the window search's step-1 settings, should the warm start fail
     assert kwargs["step1_max_iter"] == STEP1_MAX_ITER and kwargs["step1_first_guess"] == "reaching"
     # its stop: a plan that can no longer be ready before the window's start
@@ -156,10 +156,9 @@ def test_a_stretched_window_is_planned_again_with_its_own_bound_and_stays_stretc
     for now in (105.0, 110.0):  # a re-plan of a re-plan too
         clock.now = now
         again = live.plan(_estimate(now), cfg, None)
-        kind, request, kwargs = service.calls[-1]
+        kind, request, _ = service.calls[-1]
         assert kind == "plan" and again.mode == "same window" and again.start_s == first.start_s
         assert request.tf_max_s == 90.0 and again.plan.stretched  # its bound, and still no latency to learn
-        assert kwargs["step2_barrier"] == "monotone"  # and the stretched approaches' barrier rule
     assert live.latency.recent_s == ()
 
 
