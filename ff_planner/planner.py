@@ -42,7 +42,7 @@ from ff_planner.ocp.problem import CaptureProblem, TargetParameters
 from ff_planner.ocp.stagewise import StagewiseNLP
 from ff_planner.progress import ProgressClock
 from ff_planner.request import CaptureRequest
-from ff_planner.settings import NLPKey, PlannerSettings
+from ff_planner.settings import ClearanceRows, NLPKey, PlannerSettings
 from ff_planner.solver_results import PreparedRequest, SolveOutcome, StepResult, Trajectory, default_tf_guess
 from ff_planner.status import IPOPT_INFEASIBLE
 from ff_planner.target import TargetMotion
@@ -159,9 +159,10 @@ class Planner:
         self._say(f"  built in {nlp.build_s:.1f} s")
         return nlp
 
-    def drop_unused(self) -> list[NLPKey]:
-        """Forget NLPs the current settings do not use; returns their keys."""
-        keep = set(self.settings.keys)
+    def drop_unused(self, also: tuple[NLPKey, ...] = ()) -> list[NLPKey]:
+        """Forget NLPs the current settings do not use (``also``: keep these too); returns
+        their keys."""
+        keep = set(self.settings.keys) | set(also)
         dropped = [k for k in self._nlps if k not in keep]
         for k in dropped:
             del self._nlps[k]
@@ -303,6 +304,7 @@ class Planner:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
+        step2_clearance_rows: ClearanceRows | None = None,
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -329,6 +331,9 @@ class Planner:
             step1_first_guess: the state guess of step 1's first start, "coasting" or
                 "reaching" (default: the chaser's own, the module text); the other one is
                 the second start.
+            step2_clearance_rows: step 2's clearance rows instead of the settings' (its NLP
+                is built once and kept; ``PlannerSettings.step2_key_for``): a stretched
+                approach's ``STRETCH_CLEARANCE_ROWS``.
         """
         if step1_first_guess not in (None, "coasting", "reaching"):
             raise RequestError(f"step1_first_guess must be 'coasting' or 'reaching', got {step1_first_guess!r}")
@@ -346,6 +351,7 @@ class Planner:
                 max_starts,
                 step1_max_iter,
                 step1_first_guess,
+                step2_clearance_rows,
             )
 
     def _solve(
@@ -360,9 +366,10 @@ class Planner:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
+        step2_clearance_rows: ClearanceRows | None = None,
     ) -> SolveOutcome:
         settings = self.settings
-        key2 = settings.step2_key if step2_nodes is None else settings.step2_key._replace(nodes=step2_nodes)
+        key2 = settings.step2_key_for(step2_nodes, step2_clearance_rows)
         nlp1 = self.nlp(settings.step1_key)
         nlp2 = self.nlp(key2)
         start = time.perf_counter()

@@ -42,7 +42,7 @@ from ff_planner.refinement import (
     with_earlier_rounds,
 )
 from ff_planner.request import CaptureRequest
-from ff_planner.settings import METHODS, NLPKey, PlannerSettings
+from ff_planner.settings import METHODS, ClearanceRows, NLPKey, PlannerSettings
 from ff_planner.status import PlanStatus
 from ff_planner.verify import Remedy, VerifyTolerances
 from ff_planner.window import (
@@ -111,6 +111,8 @@ class PlanningService:
         self._progress = progress
         self._planner = Planner(chaser, settings or PlannerSettings(), progress=progress, nlp_cache=nlp_cache)
         self.tolerances = tolerances or VerifyTolerances()
+        self._warm_stretch = False
+        """``warm_up(stretch=True)`` was asked: the stretched step 2 is built with the others."""
         self._lock = threading.Lock()
         """Held while planning or reconfiguring: one at a time."""
         self._run_lock = threading.Lock()
@@ -152,10 +154,13 @@ class PlanningService:
             self._progress(text)
 
     # -- building -----------------------------------------------------------------------------
-    def warm_up(self) -> float:
+    def warm_up(self, stretch: bool = False) -> float:
         """Build the NLPs of the current settings, step 2's fallback included (a no-op once
-        built); returns the seconds spent building."""
+        built); returns the seconds spent building. ``stretch``: also the step 2 of stretched
+        approaches (``PlannerSettings.stretch_key``: ``plan_window`` plans them with it), then
+        and after every ``reconfigure``."""
         with self._lock:
+            self._warm_stretch = self._warm_stretch or stretch
             return self._build()[1]
 
     def _build(self, fallback: bool = True) -> tuple[tuple[NLPKey, ...], float]:
@@ -164,6 +169,8 @@ class PlanningService:
         converging shooting step 2 does not spend)."""
         planner = self._planner
         keys = self.settings.keys if fallback else (self.settings.step1_key, self.settings.step2_key)
+        if fallback and self._warm_stretch and self.settings.stretch_key not in keys:
+            keys = keys + (self.settings.stretch_key,)
         todo = [k for k in keys if k not in planner.built]
         start = time.perf_counter()
         for key in todo:
@@ -191,7 +198,7 @@ class PlanningService:
                 changed.append("grasp_frame")
             else:
                 self._planner.settings = new
-                self._planner.drop_unused()
+                self._planner.drop_unused(also=(new.stretch_key,) if self._warm_stretch else ())
             rebuilt, build_s = self._build()
             result = Reconfiguration(tuple(changed), rebuilt, build_s)
             self._say(f"reconfigured: {result}")
@@ -212,6 +219,7 @@ class PlanningService:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
+        step2_clearance_rows: ClearanceRows | None = None,
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -233,6 +241,8 @@ class PlanningService:
             max_starts: bounds step 1's multi-start (``Planner.solve``).
             step1_max_iter: IPOPT iterations of each step-1 start (``Planner.solve``).
             step1_first_guess: step 1's first state guess (``Planner.solve``).
+            step2_clearance_rows: step 2's clearance rows (``Planner.solve``; ``plan_window``
+                gives stretched approaches ``STRETCH_CLEARANCE_ROWS``).
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -293,6 +303,7 @@ class PlanningService:
                     max_starts,
                     step1_max_iter,
                     step1_first_guess,
+                    step2_clearance_rows,
                 )
             finally:
                 with self._run_lock:
@@ -388,6 +399,7 @@ class PlanningService:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
+        step2_clearance_rows: ClearanceRows | None = None,
     ) -> Plan:
         planner = self._planner
         start = time.monotonic()
@@ -405,6 +417,7 @@ class PlanningService:
                 max_starts=max_starts,
                 step1_max_iter=step1_max_iter,
                 step1_first_guess=step1_first_guess,
+                step2_clearance_rows=step2_clearance_rows,
             )
             if token.is_set():
                 # cancelled: answer at once, without sampling or verifying what was stopped

@@ -23,12 +23,21 @@ __all__ = [
     "CLEARANCE_HESSIANS",
     "ClearanceRows",
     "CLEARANCE_ROWS",
+    "STRETCH_CLEARANCE_ROWS",
 ]
 
 MIN_NODES = 4
 SHOOTING_FALLBACK_NODES = 30
 """Nodes of the paper's Chebyshev-Lobatto step 2 that takes over when the shooting method's SQP
 does not converge (``PlannerSettings.fallback_key``)."""
+STRETCH_CLEARANCE_ROWS: ClearanceRows = "smooth_min"
+"""The clearance rows of a stretched approach's step 2 (``ff_planner.window``: a 55-72 s
+approach to the grasp point's next pass): one smooth minimum per node instead of one row per
+sphere pair. Measured on the node's own 8 stretched cases (its plan files, measured chaser,
+t_f 55-72 s, re-planned cold): 27-79 step-2 iterations, 2.4-4.9 s for the whole plan (median
+4.4 s), against 46-167 and 3.6-9.8 s (median 6.7 s) with the pair rows; the same contact
+(t_f equal to 1 ms), the same peak torques, every plan verified by coal's pair distances. Short
+approaches keep the pair rows (``PlannerSettings.clearance_rows``: the paper's constraints)."""
 
 
 class NLPKey(NamedTuple):
@@ -139,6 +148,20 @@ class PlannerSettings:
             return None
         n = max(SHOOTING_FALLBACK_NODES, nodes or 0)
         return self.step2_key._replace(method="chebyshev_lobatto", nodes=n, clearance_rows="pairs")
+
+    def step2_key_for(self, nodes: int | None = None, clearance_rows: ClearanceRows | None = None) -> NLPKey:
+        """Step 2's key on ``nodes`` nodes and with ``clearance_rows`` instead of the settings'
+        (None: theirs). The shooting method keeps its own rows (one smooth minimum per knot)."""
+        key = self.step2_key if nodes is None else self.step2_key._replace(nodes=nodes)
+        if clearance_rows is not None and self.method != "shooting":
+            key = key._replace(clearance_rows=clearance_rows)
+        return key
+
+    @property
+    def stretch_key(self) -> NLPKey:
+        """Step 2 of a stretched approach (``ff_planner.window``): one smooth-minimum clearance
+        row per node (``STRETCH_CLEARANCE_ROWS``)."""
+        return self.step2_key_for(clearance_rows=STRETCH_CLEARANCE_ROWS)
 
     @property
     def keys(self) -> tuple[NLPKey, ...]:

@@ -22,6 +22,7 @@ from ff_planner.plan import Plan
 from ff_planner.planner import StateGuessKind, Trajectory, default_tf_guess
 from ff_planner.progress import ProgressSink
 from ff_planner.request import CaptureRequest
+from ff_planner.settings import STRETCH_CLEARANCE_ROWS
 from ff_planner.status import PlanStatus
 from ff_planner.verify import VerifyTolerances
 from ff_planner.window import (
@@ -207,6 +208,7 @@ def search_window(
                 max_starts=WINDOW_STEP1_STARTS,
                 step1_max_iter=STEP1_MAX_ITER,
                 step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
+                step2_clearance_rows=STRETCH_CLEARANCE_ROWS if stretched else None,
             )
         except RequestError as exc:
             if not stretched or long_max <= request.tf_max_s:

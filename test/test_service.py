@@ -326,3 +326,24 @@ def test_replay_halvings_jump_to_the_spacing_the_failed_checks_call_for() -> Non
     assert replay_halvings(v((rate, 0.0253, 1e-6)), {rate}) == 2  # no re-simulated check: one more than halving once
     # the worst failed check decides
     assert replay_halvings(v((path, 0.0012, 0.001), (rate, 0.0253, 1e-6), inside), {path, rate}) == 2
+
+
+def test_the_stretched_step_2_has_smooth_minimum_rows_and_survives_a_reconfigure(chaser) -> None:
+    """``stretch_key``: step 2 with ``STRETCH_CLEARANCE_ROWS``; the shooting method keeps its
+    own. ``warm_up(stretch=True)`` builds it with the others, and a reconfigure keeps it."""
+    from ff_planner.settings import STRETCH_CLEARANCE_ROWS
+
+    settings = PlannerSettings()
+    assert settings.stretch_key == settings.step2_key._replace(clearance_rows="smooth_min")
+    assert settings.stretch_key == settings.step2_key_for(clearance_rows=STRETCH_CLEARANCE_ROWS)
+    assert settings.step2_key_for(nodes=45).nodes == 45 and settings.step2_key_for(nodes=45).clearance_rows == "pairs"
+    shooting = PlannerSettings(method="shooting")
+    assert shooting.stretch_key == shooting.step2_key
+    svc = PlanningService(chaser, settings)
+    svc.warm_up()
+    assert settings.stretch_key not in svc.planner.built  # not unless asked
+    svc.warm_up(stretch=True)
+    assert set(svc.planner.built) == {settings.step1_key, settings.step2_key, settings.stretch_key}
+    same = svc.reconfigure(settings)
+    assert same.rebuilt == () and settings.stretch_key in svc.planner.built
+    svc.close()

@@ -42,6 +42,7 @@ from ff_planner.online.params import NodeConfig
 from ff_planner.plan import Plan
 from ff_planner.progress import Progress
 from ff_planner.service import FINISH_MARGIN_S, WINDOW_STEP1_STARTS, PlannerSettings, PlanningService
+from ff_planner.settings import STRETCH_CLEARANCE_ROWS
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
 from ff_planner.window import live_horizon_s, stretch_bound
@@ -134,7 +135,9 @@ class LivePlanner:
             building()
             service = self._make_service(self.chaser, settings, progress=self._progress)
             self.service = service
-            service.warm_up()
+            # a window search's stretched approaches have their own step 2 (load it now, not
+            # during the first of them: 2.3 s from the cache)
+            service.warm_up(stretch=float(cfg["capture_window_s"]) > 0)
         elif self._structure != cfg.structure():
             building()
             self.warm_plan, self.executing = None, None
@@ -278,6 +281,7 @@ class LivePlanner:
                 max_starts=WINDOW_STEP1_STARTS,
                 step1_max_iter=STEP1_MAX_ITER,
                 step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
+                step2_clearance_rows=STRETCH_CLEARANCE_ROWS if pending.plan.stretched else None,
                 **common,
             )
             if pending.plan.stretched and plan.window is None:  # still a stretched approach (its bound, no allowance learnt)

@@ -59,7 +59,8 @@ class FakeService:
     calls: list[tuple[str, CaptureRequest, dict[str, Any]]] = field(default_factory=list)
     during: Callable[[dict[str, Any]], None] | None = None
 
-    def warm_up(self) -> float:
+    def warm_up(self, stretch: bool = False) -> float:
+        self.warmed_stretch = stretch
         return 0.0
 
     def reconfigure(self, *_: Any, **__: Any) -> None:
@@ -135,7 +136,8 @@ def test_a_newer_estimate_plans_the_published_window_again_warm(rig) -> None:
     second = live.plan(_estimate(105.0), cfg, None)
     kind, request, kwargs = service.calls[-1]
     assert kind == "plan" and second.mode == "same window" and second.start_s == first.start_s == pytest.approx(120.0)
-    assert kwargs["warm_start"] is first.plan
+    assert kwargs["warm_start"] is first.plan and kwargs["step2_clearance_rows"] is None  # not stretched: the settings' rows
+    assert service.warmed_stretch  # the node's service loads the stretched step 2 with the others
     # the window search's step-1 settings, should the warm start fail
     assert kwargs["step1_max_iter"] == STEP1_MAX_ITER and kwargs["step1_first_guess"] == "reaching"
     # its stop: a plan that can no longer be ready before the window's start
@@ -156,9 +158,10 @@ def test_a_stretched_window_is_planned_again_with_its_own_bound_and_stays_stretc
     for now in (105.0, 110.0):  # a re-plan of a re-plan too
         clock.now = now
         again = live.plan(_estimate(now), cfg, None)
-        kind, request, _ = service.calls[-1]
+        kind, request, kwargs = service.calls[-1]
         assert kind == "plan" and again.mode == "same window" and again.start_s == first.start_s
         assert request.tf_max_s == 90.0 and again.plan.stretched  # its bound, and still no latency to learn
+        assert kwargs["step2_clearance_rows"] == "smooth_min"  # and its step 2 (settings.STRETCH_CLEARANCE_ROWS)
     assert live.latency.recent_s == ()
 
 

@@ -266,6 +266,7 @@ def test_plan_window_stretches_beyond_tf_max_with_the_stretch_bound(service, d14
     assert plan.stretched and plan.window is not None and plan.window["stretch_tf_max_s"] == 90.0
     assert d141.tf_max_s < plan.tf <= 90.0 and 141.0 <= plan.start_offset_s + plan.tf <= 152.0
     assert plan.verification.passed
+    assert plan.solve.clearance_rows == "smooth_min"  # settings.STRETCH_CLEARANCE_ROWS
 
 
 def test_continued_guess_retimes_the_stopped_path_to_the_same_contact() -> None:

@@ -82,6 +82,7 @@ def test_an_attempt_stopped_late_in_step_2_is_continued_warm_at_a_near_start(ser
 def test_plan_window_finds_the_papers_start(plan50, d50) -> None:
     assert plan50.status is PlanStatus.SOLVED, plan50.status_text
     assert not plan50.stretched and plan50.window is not None and plan50.window["stretch_starts"] == []
+    assert plan50.solve.clearance_rows == "pairs"  # a short approach: the paper's rows
     assert plan50.start_offset_s == pytest.approx(50.0, abs=0.5)
     w = plan50.window
     assert w is not None
