@@ -74,7 +74,8 @@ class PlannerSettings:
         clearance_hessian: ``CLEARANCE_HESSIANS``; both steps.
         clearance_rows: step 2's ``CLEARANCE_ROWS``: one NLP row per sphere pair (the default),
             or one per node, their smooth minimum (conservative: it keeps the same pairs apart
-            with up to ln(n) / beta to spare).
+            with up to ln(n) / beta to spare). A stretched approach's step 2 has
+            ``STRETCH_CLEARANCE_ROWS`` whatever this says (``stretch_key``).
         step1_clearance_rows: step 1's. The smooth minimum by default: step 1 is only step 2's
             starting guess, and with one clearance row per node instead of 85 its iterations
             are several times cheaper (measured: 16 ms against 109 ms on a 20-node step 1);
