@@ -39,6 +39,7 @@ from ff_planner.model.robot import Chaser
 from ff_planner.model.symbolic import to_numpy
 from ff_planner.outcomes import EXIT_ENVIRONMENT, EXIT_INVALID, EXIT_NO_PLAN, EXIT_OK, outcome_of  # noqa: F401 - the exit codes, re-exported
 from ff_planner.paths import config_dir
+from ff_planner.window import DEFAULT_STRETCH_TF_MAX_S
 
 __all__ = ["main"]
 
@@ -50,6 +51,8 @@ PAPER_TARGET_RATE_DEG_S = -5.0
 SHOOTING_KNOTS = 21
 """Knots of ``--method shooting`` unless ``--nodes`` says otherwise (20 intervals x 4 RK4 steps)."""
 MAX_CLI_WINDOW_S = 3600.0
+MAX_CLI_STRETCH_TF_S = 3600.0
+"""Largest ``plan --stretch-tf-max``, s (the node's ``stretch_tf_max_s`` has the same bound)."""
 """Largest ``plan --window-s``, s (``window.window_horizon_s``: one target revolution at most
 only for a chaser at rest)."""
 
@@ -246,6 +249,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             raise UsageError(f"{flag} {reason}")
     if not (math.isfinite(args.window_s) and 0 <= args.window_s <= MAX_CLI_WINDOW_S):
         raise UsageError(f"--window-s must be in [0, {MAX_CLI_WINDOW_S:g}] s, got {args.window_s}")
+    if not (math.isfinite(args.stretch_tf_max) and 0 <= args.stretch_tf_max <= MAX_CLI_STRETCH_TF_S):
+        raise UsageError(f"--stretch-tf-max must be in [0, {MAX_CLI_STRETCH_TF_S:g}] s, got {args.stretch_tf_max}")
     say(f"scenario {scenario.name}: {scenario.description}")
     begun = time.monotonic()
     started = _process_age_s()
@@ -270,7 +275,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         horizon = window_horizon_s(request, args.window_s)
         say(f"capture window: the earliest start within {horizon:.1f} s of the scenario's state time (--window-s {args.window_s:g})")
-        plan = service.plan_window(request, horizon_s=horizon, name=scenario.name)
+        plan = service.plan_window(request, horizon_s=horizon, name=scenario.name, stretch_tf_max_s=args.stretch_tf_max)
     else:
         plan = service.plan(request, name=scenario.name)
     # the NLPs are built (or loaded) on the way, only if the prechecks let the plan through
@@ -371,6 +376,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="search the earliest capture start within this many seconds of the scenario's state time (a pre-loaded chaser "
         "turns, so the scene does not repeat after one target revolution; needs target.state_time: t0); "
         "0: plan the given start only (default)",
+    )
+    p_plan.add_argument(
+        "--stretch-tf-max",
+        type=float,
+        default=DEFAULT_STRETCH_TF_MAX_S,
+        help="with --window-s: the t_f bound of a stretched approach (a start within the window reaching the grasp point's "
+        f"next pass beyond it), as the node's stretch_tf_max_s; at most the scenario's tf_max_s: that bound "
+        f"(default {DEFAULT_STRETCH_TF_MAX_S:g} s)",
     )
     p_plan.add_argument("--verbose", action="store_true", help="show IPOPT's iteration log")
     p_plan.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

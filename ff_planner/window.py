@@ -63,6 +63,7 @@ from ff_planner.request import CaptureRequest
 
 __all__ = [
     "stretch_bound",
+    "DEFAULT_STRETCH_TF_MAX_S",
     "StartScreen",
     "WindowScreen",
     "request_at",
@@ -106,6 +107,9 @@ SHOULDER_STEP_S = 0.25
 """The RK4 step of the shoulder's track for the screen, s."""
 LOOK_BACK_S = 30.0
 """The contact grid starts this long before the first admissible contact, s."""
+DEFAULT_STRETCH_TF_MAX_S = 90.0
+"""The t_f bound of a stretched approach by default, s: the node's ``stretch_tf_max_s``
+(config/ff_planner.yaml) and ``ff-planner plan --stretch-tf-max``."""
 RETRY_STEP_S = 1.0
 """After a failed attempt, the next attempted start is at least this much later, s."""
 MAX_WINDOW_S = 120.0

@@ -60,3 +60,36 @@ def test_cli_window_refuses_a_state_at_contact(tmp_path: Path, capsys) -> None:
     assert rc == 2
     assert "state_time" in capsys.readouterr().err
     assert not (tmp_path / "p.json").exists()
+
+
+@pytest.mark.slow
+def test_cli_window_stretches_to_the_next_pass_with_the_nodes_bound(tmp_path: Path, chaser, paper_request, motion0, capsys) -> None:
+    """130 s before the paper's start the next pass of the grasp point is reached from a start
+    within 72 s only by a ~64 s approach: the CLI plans it with the node's default bound
+    (``--stretch-tf-max`` 90 s) and, held to the scenario's 60 s, answers infeasible (exit 3)."""
+    f = _t0_scenario(tmp_path, chaser, paper_request, motion0, 130.0, "d130")
+    out = tmp_path / "plan.json"
+    rc = cli_main(["plan", "--scenario", str(f), "--output", str(out), "--window-s", "72", "--quiet"])
+    assert rc == 0, capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert data["status"] == "solved" and data["window"]["stretched"] and data["window"]["stretch_tf_max_s"] == 90.0
+    assert 60.0 < data["t"][-1] <= 90.0 and data["solve"]["clearance_rows"] == "smooth_min"
+    out.unlink()
+    rc = cli_main(["plan", "--scenario", str(f), "--output", str(out), "--window-s", "72", "--stretch-tf-max", "0", "--quiet"])
+    assert rc == 3 and json.loads(out.read_text())["status"] == "infeasible"
+
+
+@pytest.mark.parametrize("value", ["-1", "nan", "1e9"])
+def test_cli_window_refuses_a_bad_stretch_bound(tmp_path: Path, chaser, paper_request, motion0, capsys, value: str) -> None:
+    f = _t0_scenario(tmp_path, chaser, paper_request, motion0, 40.0, "bad")
+    rc = cli_main(["plan", "--scenario", str(f), "--output", str(tmp_path / "p.json"), "--window-s", "72", "--stretch-tf-max", value, "--quiet"])
+    assert rc == 2
+    assert "--stretch-tf-max must be in [0, 3600] s" in capsys.readouterr().err
+    assert not (tmp_path / "p.json").exists()
+
+
+def test_the_cli_and_the_node_default_to_the_same_stretch_bound() -> None:
+    from ff_planner.online.params import defaults
+    from ff_planner.window import DEFAULT_STRETCH_TF_MAX_S
+
+    assert defaults()["stretch_tf_max_s"] == DEFAULT_STRETCH_TF_MAX_S
