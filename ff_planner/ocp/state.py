@@ -17,9 +17,9 @@ non-holonomic constraint, Eq. 4-5). v = (v_b, dphi) is Pinocchio's generalized v
     (a quaternion state has four numbers for three rotations). Its kinematics,
         dxi/dt = d/de [M_ref (-) (M_base(s) (+) e)] at e = 0, applied to v_b
     (the bridge's ``difference`` after ``integrate``; CasADi differentiates it: the inverse of
-    exp6's right Jacobian), hold while the base turns less than 2 pi from M_ref; the
-    principal logarithm that maps a sampled pose back (``x_of_samples``) is continuous while
-    it turns less than pi.
+    exp6's right Jacobian), hold while the base turns less than 2 pi from M_ref; a sampled
+    pose is mapped back (``x_of_samples``) by the principal logarithm, continued along the
+    samples past pi (up to 2 pi).
 Control u = tau: the arm joint torques (the base is unactuated: free floating).
 """
 
@@ -158,7 +158,10 @@ class StateLayout:
         same attitude but give yaws 2 pi apart, and a warm start 2 pi off its own initial
         state is a defect IPOPT does not recover from in its warm budget (measured: the
         node's re-plans of a 72 s approach began 1.8e3 from feasibility). Free-flyer poses map
-        to their tangent increment from ``ref`` (principal logarithm)."""
+        to their tangent increment xi = (v, w) from ``ref``: the principal logarithm, then
+        along the samples the same pose's increment nearest the previous one (``_continued``),
+        so that a base turning more than pi from ``ref`` (the OCP's increments hold to 2 pi)
+        does not jump by a turn."""
         n = len(q_arm)
         if self.planar:
             yaw = np.unwrap(2.0 * np.arctan2(base_orientation[:, 2], base_orientation[:, 3]))
@@ -169,4 +172,23 @@ class StateLayout:
             base = np.array(
                 [self.s_of_q(np.concatenate([base_position[k], base_orientation[k], q_arm[k]]), ref)[0:6] for k in range(n)]
             ).reshape(n, 6)
+            for k in range(1, n):
+                base[k] = _continued(base[k], base[k - 1])
         return np.column_stack([base, q_arm, v_arm]).T
+
+
+def _continued(xi: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """The increment (v, w) of the pose exp6(xi) whose rotation vector is nearest the previous
+    sample's: w scaled to the angle |w| - 2 pi (the same rotation about the flipped axis) when
+    that is nearer, with v = J_l(w')^-1 p for the pose's translation p = J_l(w) v
+    (J_l(w) = ``pin.Jexp3(-w)``, the left Jacobian of SO(3)), so exp6 of either is the same pose."""
+    v, w = xi[:3], xi[3:]
+    theta = float(np.linalg.norm(w))
+    if theta < 1e-9:
+        return xi
+    flipped = w * (theta - 2.0 * np.pi) / theta
+    if np.linalg.norm(flipped - previous[3:]) >= np.linalg.norm(w - previous[3:]):
+        return xi
+    p = pin.Jexp3(-w) @ v
+    return np.concatenate([np.linalg.solve(pin.Jexp3(-flipped), p), flipped])
+

@@ -100,6 +100,22 @@ def test_sampled_poses_map_back_to_the_state(layout_3d, maps) -> None:
     np.testing.assert_allclose(X[layout_3d.ns :].T, V)
 
 
+def test_sampled_poses_map_back_beyond_half_a_turn(layout_3d, maps) -> None:
+    """A base turning 4.4 rad from the reference (past pi, where the principal logarithm jumps
+    to the flipped axis): x_of_samples gives back the path's own increments, continuous."""
+    q_of, _ = maps
+    rng = np.random.default_rng(12)
+    ref = _reference()
+    xi_end = XIS["large rotation"] * (4.4 / np.linalg.norm(XIS["large rotation"][3:]))
+    S = np.array([_state(layout_3d, rng, a * xi_end) for a in np.linspace(0.0, 1.0, 21)])
+    Q = np.array([np.asarray(q_of(s, ref)).ravel() for s in S])
+    V = np.zeros((len(S), layout_3d.chaser.n_arm))
+    X = layout_3d.x_of_samples(Q[:, :3], Q[:, 3:7], Q[:, 7:], V, ref)
+    np.testing.assert_allclose(X[: layout_3d.ns].T, S, atol=1e-9)
+    principal = np.array([layout_3d.s_of_q(q, ref) for q in Q])  # what the samples gave before
+    assert np.max(np.abs(principal[:, :6] - S[:, :6])) > 1.0
+
+
 def test_the_planar_state_is_unchanged_by_the_reference() -> None:
     from ff_planner.model import load_chaser
     from ff_planner.paths import config_dir
