@@ -51,10 +51,10 @@ PAPER_TARGET_RATE_DEG_S = -5.0
 SHOOTING_KNOTS = 21
 """Knots of ``--method shooting`` unless ``--nodes`` says otherwise (20 intervals x 4 RK4 steps)."""
 MAX_CLI_WINDOW_S = 3600.0
-MAX_CLI_STRETCH_TF_S = 3600.0
-"""Largest ``plan --stretch-tf-max``, s (the node's ``stretch_tf_max_s`` has the same bound)."""
 """Largest ``plan --window-s``, s (``window.window_horizon_s``: one target revolution at most
 only for a chaser at rest)."""
+MAX_CLI_STRETCH_TF_S = 3600.0
+"""Largest ``plan --stretch-tf-max``, s (the node's ``stretch_tf_max_s`` has the same bound)."""
 
 
 def _add_model_args(p: argparse.ArgumentParser) -> None:

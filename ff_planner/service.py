@@ -163,14 +163,21 @@ class PlanningService:
             self._warm_stretch = self._warm_stretch or stretch
             return self._build()[1]
 
+    def _stretch_keys(self, settings: PlannerSettings) -> tuple[NLPKey, ...]:
+        """The stretched step 2's key when ``warm_up(stretch=True)`` asked for it (and it is not
+        the settings' own step 2), else none."""
+        wanted = self._warm_stretch and settings.stretch_key not in settings.keys
+        return (settings.stretch_key,) if wanted else ()
+
     def _build(self, fallback: bool = True) -> tuple[tuple[NLPKey, ...], float]:
         """Build what ``warm_up`` does; without ``fallback``, only the two steps (a plan with
         no warm-up loads step 2's fallback only if it needs it: 2.8 s that one CLI plan of a
         converging shooting step 2 does not spend)."""
         planner = self._planner
-        keys = self.settings.keys if fallback else (self.settings.step1_key, self.settings.step2_key)
-        if fallback and self._warm_stretch and self.settings.stretch_key not in keys:
-            keys = keys + (self.settings.stretch_key,)
+        if fallback:
+            keys = self.settings.keys + self._stretch_keys(self.settings)
+        else:
+            keys = (self.settings.step1_key, self.settings.step2_key)
         todo = [k for k in keys if k not in planner.built]
         start = time.perf_counter()
         for key in todo:
@@ -198,7 +205,7 @@ class PlanningService:
                 changed.append("grasp_frame")
             else:
                 self._planner.settings = new
-                self._planner.drop_unused(also=(new.stretch_key,) if self._warm_stretch else ())
+                self._planner.drop_unused(also=self._stretch_keys(new))
             rebuilt, build_s = self._build()
             result = Reconfiguration(tuple(changed), rebuilt, build_s)
             self._say(f"reconfigured: {result}")

@@ -152,7 +152,8 @@ class PlannerSettings:
 
     def step2_key_for(self, nodes: int | None = None, clearance_rows: ClearanceRows | None = None) -> NLPKey:
         """Step 2's key on ``nodes`` nodes and with ``clearance_rows`` instead of the settings'
-        (None: theirs). The shooting method keeps its own rows (one smooth minimum per knot)."""
+        (None: theirs). The shooting method keeps the settings' rows: its NLP compiles a stage
+        per key (about a minute), and the CLI already gives it one smooth minimum per knot."""
         key = self.step2_key if nodes is None else self.step2_key._replace(nodes=nodes)
         if clearance_rows is not None and self.method != "shooting":
             key = key._replace(clearance_rows=clearance_rows)

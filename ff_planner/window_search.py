@@ -12,7 +12,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -43,7 +43,15 @@ from ff_planner.window_screen import ChaserCoast, screen_starts
 if TYPE_CHECKING:
     from ff_planner.service import PlanningService
 
-__all__ = ["search_window", "MAX_WINDOW_ATTEMPTS", "WINDOW_STEP1_STARTS", "STEP1_MAX_ITER", "WINDOW_STEP1_FIRST_GUESS", "FINISH_MARGIN_S"]
+__all__ = [
+    "search_window",
+    "attempt_options",
+    "MAX_WINDOW_ATTEMPTS",
+    "WINDOW_STEP1_STARTS",
+    "STEP1_MAX_ITER",
+    "WINDOW_STEP1_FIRST_GUESS",
+    "FINISH_MARGIN_S",
+]
 
 MAX_WINDOW_ATTEMPTS = 4
 """A window search solves at most this many starts (``plan_window``). Measured: on the
@@ -68,6 +76,18 @@ starts at and after the found ones, 23 / 43 against 20 / 48; every start solved 
 FINISH_MARGIN_S = 0.8
 """A live plan's solve is stopped this long before its start: sampling, verification and
 sending take about this (``plan_window``), s."""
+
+
+def attempt_options(stretched: bool) -> dict[str, Any]:
+    """The solver options of a window attempt (``PlanningService.plan`` keywords), for the
+    search and for the node's re-plan of a window it found: bounded step-1 starts, the
+    reaching guess first, and a stretched approach's step-2 clearance rows."""
+    return {
+        "max_starts": WINDOW_STEP1_STARTS,
+        "step1_max_iter": STEP1_MAX_ITER,
+        "step1_first_guess": WINDOW_STEP1_FIRST_GUESS,
+        "step2_clearance_rows": STRETCH_CLEARANCE_ROWS if stretched else None,
+    }
 
 
 def search_window(
@@ -205,10 +225,7 @@ def search_window(
                 should_stop=stop,
                 progress=progress,
                 max_refined_nodes=max_refined_nodes,
-                max_starts=WINDOW_STEP1_STARTS,
-                step1_max_iter=STEP1_MAX_ITER,
-                step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
-                step2_clearance_rows=STRETCH_CLEARANCE_ROWS if stretched else None,
+                **attempt_options(stretched),
             )
         except RequestError as exc:
             if not stretched or long_max <= request.tf_max_s:

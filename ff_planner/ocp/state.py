@@ -191,4 +191,3 @@ def _continued(xi: np.ndarray, previous: np.ndarray) -> np.ndarray:
         return xi
     p = pin.Jexp3(-w) @ v
     return np.concatenate([np.linalg.solve(pin.Jexp3(-flipped), p), flipped])
-

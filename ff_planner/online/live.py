@@ -42,11 +42,10 @@ from ff_planner.online.params import NodeConfig
 from ff_planner.plan import Plan
 from ff_planner.progress import Progress
 from ff_planner.service import FINISH_MARGIN_S, WINDOW_STEP1_STARTS, PlannerSettings, PlanningService
-from ff_planner.settings import STRETCH_CLEARANCE_ROWS
 from ff_planner.status import PlanStatus
 from ff_planner.tracking import Executing, Schedule, join_jump, join_request
 from ff_planner.window import live_horizon_s, stretch_bound
-from ff_planner.window_search import STEP1_MAX_ITER, WINDOW_STEP1_FIRST_GUESS
+from ff_planner.window_search import attempt_options
 
 __all__ = ["LivePlanner", "Outcome", "finish_margin", "JOIN_JUMP_RAD", "JOIN_JUMP_RAD_S"]
 
@@ -274,16 +273,7 @@ class LivePlanner:
             warm = pending.plan if cfg["warm_start"] else None
             # the window search's solver settings for its start (when the warm start fails, the
             # cold pipeline ran up to 692 step-1 iterations from the coasting guess, 5.5 s)
-            plan = service.plan(
-                request,
-                warm_start=warm,
-                should_stop=stop_at(start_s),
-                max_starts=WINDOW_STEP1_STARTS,
-                step1_max_iter=STEP1_MAX_ITER,
-                step1_first_guess=WINDOW_STEP1_FIRST_GUESS,
-                step2_clearance_rows=STRETCH_CLEARANCE_ROWS if pending.plan.stretched else None,
-                **common,
-            )
+            plan = service.plan(request, warm_start=warm, should_stop=stop_at(start_s), **attempt_options(pending.plan.stretched), **common)
             if pending.plan.stretched and plan.window is None:  # still a stretched approach (its bound, no allowance learnt)
                 plan = dataclasses.replace(plan, window={"stretched": True, "same_window": True})
         elif cfg["capture_window_s"] > 0:

@@ -58,6 +58,7 @@ class FakeService:
     takes_s: float = 1.0
     calls: list[tuple[str, CaptureRequest, dict[str, Any]]] = field(default_factory=list)
     during: Callable[[dict[str, Any]], None] | None = None
+    warmed_stretch: bool = False
 
     def warm_up(self, stretch: bool = False) -> float:
         self.warmed_stretch = stretch
