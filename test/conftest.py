@@ -11,7 +11,8 @@ from ff_planner.paths import config_dir
 
 # Several ROS 2 contexts may run in one test session; keep them off other runs' traffic.
 # The session's default domain is in [100, 200]; tests that need a domain of their own take
-# one outside it, offset by the default's last digit: 30s readiness, 40s bag regression, 50s
+# one outside it, offset by the default's last digit: 10s the in-process planning harnesses
+# (one per module), 20s the closed loop, 30s readiness, 40s bag regression, 50s
 # bags, 60s colcon, 70s action, 80s garbage stream, 90s killed recorder, 201+ GNC client,
 # 220s shutdown, 225-232 streaming GNC.
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(100, 200)))

@@ -4,7 +4,9 @@ the answers it sends."""
 
 from __future__ import annotations
 
+import itertools
 import math
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -34,11 +36,22 @@ SC_COM = (0.3149, 5.2615)  # the paper's generic S/C target: nozzle at r_gf, poi
 LEAD_S = 20.0
 """The shared node's start_delay_s: a plan starts this long after its estimate's stamp, s."""
 
+_HARNESSES = itertools.count()
+
+
+def harness_domain(index: int) -> int:
+    """The ROS domain of the session's ``index``-th harness: 10-19, offset by the session's
+    default domain (test/conftest.py), so that two modules' harnesses never share one. On the
+    session's domain a node of an earlier module answered this module's PlanRequest (stop 33's
+    CI: REFUSED, t_f 0, for a request the module's own node then solved)."""
+    return 10 + (int(os.environ.get("ROS_DOMAIN_ID", "0")) + index) % 10
+
 
 class Harness:
     def __init__(self) -> None:
+        self.domain_id = harness_domain(next(_HARNESSES))
         self.ctx = Context()
-        rclpy.init(context=self.ctx)
+        rclpy.init(context=self.ctx, domain_id=self.domain_id)
         # the shared node plans for the assumed chaser; the measured one is tested on its own
         # plans start LEAD_S after the estimate's stamp (longer than a plan takes, so none is
         # late) and the estimates describe a target reaching the paper's pose then
@@ -117,15 +130,30 @@ class Harness:
         assert self.wait(future.done, 10)
         return future.result().results
 
+    def strangers(self) -> list[str]:
+        """Nodes on this harness's domain other than its own two (another run's, or a node an
+        earlier test left behind): requests would be answered by them too."""
+        own = {("ff_planner", "/"), ("gnc_test_client", "/")}
+        return [f"{ns.rstrip('/')}/{name}" for name, ns in self.client.get_node_names_and_namespaces() if (name, ns) not in own]
+
     def close(self) -> None:
+        """Stop the node's worker, the executor and its thread, and destroy both nodes: a node
+        left alive keeps its subscriptions (and, spinning, its answers) on the domain."""
         self.node.shutdown()
         self.executor.shutdown()
+        self.thread.join(timeout=10)
+        self.node.destroy_node()
+        self.client.destroy_node()
         self.ctx.try_shutdown()
 
 
 def _result_for(h: Harness, request_id: str, timeout_s: float = 120) -> PlanResult:
+    """The one PlanResult answering ``request_id`` (a second answer fails: another node on the
+    domain heard the request too)."""
     assert h.wait(lambda: any(r.request_id == request_id for r in h.results), timeout_s), f"no result for {request_id}"
-    return next(r for r in h.results if r.request_id == request_id)
+    found = [r for r in h.results if r.request_id == request_id]
+    assert len(found) == 1, f"{request_id} answered {len(found)} times: {[(r.status, r.status_text) for r in found]}"
+    return found[0]
 
 
 def _check_markers(array: MarkerArray) -> None:

@@ -86,7 +86,7 @@ def test_request_with_bad_fields_and_then_a_good_one(h: Harness) -> None:
     bad.target_inertia = [1.0, 0, 0, 0, 1.0, 0, 0, 0, 5.0]
     h.requests.publish(bad)
     h.requests.publish(h.request("good-after-bad"))
-    assert _result_for(h, "bad-inertia").status == PlanResult.STATUS_REFUSED
+    assert (r := _result_for(h, "bad-inertia")).status == PlanResult.STATUS_REFUSED, r.status_text
     good = _result_for(h, "good-after-bad")
     assert good.status == PlanResult.STATUS_SOLVED, good.status_text
     assert good.final_position_error_m <= 0.03 and good.final_velocity_error_mps <= 0.01
@@ -97,7 +97,7 @@ def test_slightly_off_quaternion_is_normalised(h: Harness) -> None:
     o = odom.pose.pose.orientation
     o.z, o.w = 1.0004 * o.z, 1.0004 * o.w
     h.requests.publish(h.request("normalised", odom))
-    assert _result_for(h, "normalised").status == PlanResult.STATUS_SOLVED
+    assert (r := _result_for(h, "normalised")).status == PlanResult.STATUS_SOLVED, r.status_text
 
 
 @pytest.mark.slow
@@ -175,7 +175,7 @@ def test_solver_time_limit_gives_timeout(h: Harness) -> None:
     finally:
         h.set_params(solver_time_limit_s=60.0)
     h.requests.publish(h.request("in-time"))
-    assert _result_for(h, "in-time").status == PlanResult.STATUS_SOLVED
+    assert (r := _result_for(h, "in-time")).status == PlanResult.STATUS_SOLVED, r.status_text
     assert len(h.node._latency.recent_s) == min(5, len(recorded) + 1) and h.node._latency.recent_s != recorded
 
 
@@ -200,7 +200,7 @@ def test_structural_change_rebuilds_the_nlp_once(h: Harness) -> None:
         nlps = dict(service.planner._nlps)
         assert {k.nodes for k in nlps if k.objective == "bolza"} == {24}  # the 30-node NLP was dropped
         h.requests.publish(h.request("nodes-24-again", h.odometry(lead_s=lead)))
-        assert _result_for(h, "nodes-24-again").status == PlanResult.STATUS_SOLVED
+        assert (r := _result_for(h, "nodes-24-again")).status == PlanResult.STATUS_SOLVED, r.status_text
         # not rebuilt for an unchanged structure
         assert h.node.service is service and service.planner._nlps.keys() == nlps.keys()
         assert all(service.planner._nlps[k] is v for k, v in nlps.items())

@@ -21,6 +21,7 @@ def test_start_delay_propagates_the_target_and_stamps_the_trajectory(h: Harness)
         # undelayed tests see it, so the plan must be the same manoeuvre
         h.requests.publish(h.request("undelayed-reference"))
         reference = _result_for(h, "undelayed-reference")
+        assert reference.status == PlanResult.STATUS_SOLVED, (reference.status_text, reference.estimate_age_s)
         (res,) = h.set_params(start_delay_s=LEAD_S + 1.5)
         assert res.successful
         odom = h.odometry(lead_s=LEAD_S + 1.5)
@@ -276,7 +277,7 @@ def test_the_planned_torques_go_into_effort_only_when_asked(h: Harness) -> None:
     try:
         n = len(h.trajectories)
         h.requests.publish(h.request("with-effort"))
-        assert _result_for(h, "with-effort").status == PlanResult.STATUS_SOLVED
+        assert (r := _result_for(h, "with-effort")).status == PlanResult.STATUS_SOLVED, r.status_text
         assert h.wait(lambda: len(h.trajectories) > n, 10)
         points = h.trajectories[-1].points
         assert all(len(p.effort) == 4 and np.all(np.isfinite(p.effort)) for p in points)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -31,7 +30,7 @@ LEAD_S = 4.0
 @pytest.fixture(scope="module")
 def loop(tmp_path_factory: pytest.TempPathFactory) -> dict:
     out = tmp_path_factory.mktemp("sim_loop")
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.SystemRandom().randint(150, 200)))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(20 + int(os.environ.get("ROS_DOMAIN_ID", "0")) % 10))
     node_args = {
         "use_sim_time": "true",
         "tracking_rate_hz": "2.0",
