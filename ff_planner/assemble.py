@@ -49,7 +49,8 @@ def solver_status(outcome: SolveOutcome) -> tuple[PlanStatus, str]:
                 )
             status = PlanStatus.INFEASIBLE if sol.status in IPOPT_INFEASIBLE else PlanStatus.NOT_CONVERGED
             starts = f" from {step.starts} starts (t_f guesses {', '.join(f'{g:g}' for g in step.tf_guesses)} s)" if step.starts > 1 else ""
-            return status, f"{step.method} ({step.objective_name}) step: IPOPT {sol.status} after {sol.iterations} iterations{starts}"
+            worst = f"; the most violated: {', '.join(sol.violations[:3])}" if sol.violations else ""
+            return status, f"{step.method} ({step.objective_name}) step: IPOPT {sol.status} after {sol.iterations} iterations{starts}{worst}"
     if outcome.step2 is None:
         return PlanStatus.NOT_CONVERGED, "step 2 did not run"
     return PlanStatus.SOLVED, "warm-started step 2 converged" if outcome.warm_started else "both steps converged"

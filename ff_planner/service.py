@@ -48,7 +48,7 @@ from ff_planner.verify import Remedy, VerifyTolerances
 from ff_planner.window import (
     MAX_WINDOW_S,
 )
-from ff_planner.window_search import FINISH_MARGIN_S, MAX_WINDOW_ATTEMPTS, WINDOW_STEP1_STARTS, search_window
+from ff_planner.window_search import FINISH_MARGIN_S, MAX_WINDOW_ATTEMPTS, VERDICT_ITERATIONS, WINDOW_STEP1_STARTS, search_window
 
 __all__ = [
     "PlanningService",
@@ -335,6 +335,7 @@ class PlanningService:
         max_refined_nodes: int = MAX_REFINED_NODES,
         stretch: bool = True,
         stretch_tf_max_s: float | None = None,
+        verdict_iterations: int | None = VERDICT_ITERATIONS,
     ) -> Plan:
         """Plan the capture with the earliest start in a window (``ff_planner.window``).
 
@@ -367,6 +368,10 @@ class PlanningService:
                 back every ~144 s, so from some phases only a ~70 s approach started within a
                 one-revolution horizon reaches it. The short approaches keep the request's
                 bounds.
+            verdict_iterations: while no step 1 has converged, the search answers
+                ``infeasible`` once its step-1 starts have run this many IPOPT iterations in
+                all (``window_search.VERDICT_ITERATIONS``; None: it tries up to
+                ``max_attempts`` starts however long they take).
 
         Returns a solved plan, or (no start verified) the last attempt's plan (``late`` if
         every attempt ran out of time before its start, else ``infeasible``) whose text and
@@ -390,6 +395,7 @@ class PlanningService:
             max_refined_nodes=max_refined_nodes,
             stretch=stretch,
             stretch_tf_max_s=stretch_tf_max_s,
+            verdict_iterations=verdict_iterations,
             say=self._say,
         )
 
@@ -454,7 +460,8 @@ class PlanningService:
         where = f"the {step.method} ({step.objective_name}) step" if outcome.cancelled else "verification"
         text = f"cancelled during {where}, {outcome.total_s:.2f} s into the solve"
         self._say(text)
-        plan = unsolved_plan(self.chaser, request, PlanStatus.CANCELLED, text, [text], name, outcome)
+        worst = list(step.solution.violations) if outcome.cancelled else []  # where the stopped solve stood
+        plan = unsolved_plan(self.chaser, request, PlanStatus.CANCELLED, text, [text, *worst], name, outcome)
         step2 = outcome.step2
         if outcome.cancelled and step2 is not None and step2.solution.iterations > 0:
             sol = step2.solution

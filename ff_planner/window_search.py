@@ -20,7 +20,7 @@ from ff_planner.assemble import unsolved_plan
 from ff_planner.errors import RequestError
 from ff_planner.plan import Plan
 from ff_planner.planner import StateGuessKind, Trajectory, default_tf_guess
-from ff_planner.progress import ProgressSink
+from ff_planner.progress import Progress, ProgressSink
 from ff_planner.request import CaptureRequest
 from ff_planner.settings import STRETCH_CLEARANCE_ROWS
 from ff_planner.status import PlanStatus
@@ -51,6 +51,7 @@ __all__ = [
     "STEP1_MAX_ITER",
     "WINDOW_STEP1_FIRST_GUESS",
     "FINISH_MARGIN_S",
+    "VERDICT_ITERATIONS",
 ]
 
 MAX_WINDOW_ATTEMPTS = 4
@@ -76,6 +77,18 @@ starts at and after the found ones, 23 / 43 against 20 / 48; every start solved 
 FINISH_MARGIN_S = 0.8
 """A live plan's solve is stopped this long before its start: sampling, verification and
 sending take about this (``plan_window``), s."""
+VERDICT_ITERATIONS = 160
+"""The verdict budget: while no step 1 of a search has converged, the search answers
+``infeasible`` once its step-1 starts have run this many IPOPT iterations in all (issue #22:
+infeasible answers at most 2 s after the screen). The starts worth solving are tried in
+order; the step 1 running when the budget runs out is stopped, and no start is begun after
+it. Once a step 1 converges (evidence that the window holds a capture) the budget no longer
+applies. Counted in iterations, not seconds, so that the answer does not depend on the
+machine's load. Measured (``tools/window_study.py``, 64 made-up boxes and 10 perturbed paper
+cases; the node's stream at 7 phases): every step 1 that converged did so at its search's
+first attempt, in 17-90 iterations (0.13-0.91 s); the searches answered infeasible ran up to
+4 attempts whose step-1 starts each spent their 150 iterations or ended in IPOPT's local
+infeasibility, 3.3-10.2 s in all; a step-1 iteration of 20 nodes takes 8-10 ms here."""
 
 
 def attempt_options(stretched: bool) -> dict[str, Any]:
@@ -110,12 +123,16 @@ def search_window(
     stretch: bool,
     say: Callable[[str], None],
     stretch_tf_max_s: float | None = None,
+    verdict_iterations: int | None = VERDICT_ITERATIONS,
 ) -> Plan:
     """``PlanningService.plan_window`` on ``service`` (see there); ``say`` gets its progress lines."""
     if not (math.isfinite(horizon_s) and horizon_s >= 0):
         raise RequestError(f"window: horizon_s must be finite and >= 0 s, got {horizon_s}")
     if max_attempts < 1:
         raise RequestError(f"window: max_attempts must be >= 1, got {max_attempts}")
+    whole = isinstance(verdict_iterations, int) and not isinstance(verdict_iterations, bool)
+    if verdict_iterations is not None and not (whole and verdict_iterations >= 1):
+        raise RequestError(f"window: verdict_iterations must be an integer >= 1 (or None: no budget), got {verdict_iterations!r}")
     request = request.checked()
     now = (lambda: 0.0) if clock is None else clock
     begun = time.monotonic()
@@ -135,6 +152,8 @@ def search_window(
     }
     attempts: list[dict[str, object]] = record["attempts"]  # type: ignore[assignment]
     say(f"window: starts {first:.1f}-{first + horizon_s:.1f} s screened in {record['screen_s']:.2f} s: {screen.describe()}")
+    budget = _VerdictBudget(verdict_iterations, progress)
+    record["verdict_iterations"] = verdict_iterations
     last_plan: Plan | None = None
     warm: Plan | Trajectory | None = warm_start
     stopped: tuple[float, bool, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None  # a late attempt's (start, stretched, iterate)
@@ -163,6 +182,9 @@ def search_window(
     candidates = [(c, False) for c in screen.promising] + [(c, True) for c in stretches]
     for cand, stretched in candidates:
         if len(attempts) >= max_attempts or len(reach_checks) >= MAX_REACH_CHECKS or (should_stop is not None and should_stop()):
+            break
+        if budget.spent():
+            budget.expired = True
             break
         s = cand.offset_s
         if not stretched and s < next_allowed:
@@ -206,7 +228,7 @@ def search_window(
             if clock is not None and now() > s - finish_s:
                 late.set()
                 return True
-            return False
+            return budget.stops_step1()
 
         kind = ", a stretched approach to the grasp point's next pass" if stretched else ""
         if resumed is not None:
@@ -223,7 +245,7 @@ def search_window(
                 warm_start=warm,
                 tolerances=tolerances,
                 should_stop=stop,
-                progress=progress,
+                progress=budget.sink,
                 max_refined_nodes=max_refined_nodes,
                 **attempt_options(stretched),
             )
@@ -237,6 +259,12 @@ def search_window(
             late.set()  # solved, but too near its start to be sent in time
         status = PlanStatus.LATE if late.is_set() else plan.status
         text = f"could no longer be ready before its start ({plan.status_text})" if late.is_set() else plan.status_text
+        if budget.expired and not late.is_set():
+            worst = [d for d in plan.diagnosis if "violated by" in d][:3]
+            status = PlanStatus.INFEASIBLE
+            text = f"step 1 stopped at the verdict budget ({verdict_iterations} step-1 iterations in the search) before it converged" + (
+                f"; the most violated: {', '.join(worst)}" if worst else ""
+            )
         attempts.append(
             {
                 "start_offset_s": s,
@@ -255,7 +283,7 @@ def search_window(
             record["stretched"] = stretched
             say(f"window: the start at {s:.2f} s verified (t_f {plan.tf:.2f} s)")
             return plan
-        if plan.status is PlanStatus.CANCELLED and not late.is_set():
+        if plan.status is PlanStatus.CANCELLED and not late.is_set() and not budget.expired:
             return plan  # the caller's stop or cancel: answer at once
         all_late = all_late and late.is_set()
         if late.is_set() and clock is not None:
@@ -269,14 +297,21 @@ def search_window(
         iterate = plan.solver_iterate if late.is_set() and resumed is None else None
         stopped = (s, stretched, iterate) if iterate is not None else None
         next_allowed = s + RETRY_STEP_S
+        if budget.expired:
+            break
     screen = screen.with_reasons(verdicts)
     record["screen"] = screen.describe()
     tried = "; ".join(f"start {a['start_offset_s']:.2f} s{' (stretched)' if a['stretched'] else ''}: {a['status']}" for a in attempts)
     text = f"no verified capture for starts {first:.1f}-{first + horizon_s:.1f} s: {screen.describe()}" + (f"; attempts: {tried}" if tried else "")
+    if attempts and attempts[-1]["status"] == str(PlanStatus.INFEASIBLE):
+        text += f"; the last attempt: {attempts[-1]['text']}"  # what blocked it (the solver's most violated rows)
     if passed:
         text += f"; {passed} of the starts worth solving passed by the clock before they could be tried (too late)"
     if len(reach_checks) >= MAX_REACH_CHECKS:
         text += f"; the search stopped after {MAX_REACH_CHECKS} reach checks"
+    if budget.expired:
+        text += f"; no step 1 converged within the verdict budget ({verdict_iterations} step-1 iterations): the later starts were not tried"
+    record["verdict_expired"] = budget.expired
     record["passed_by_clock"] = passed
     late_only = (attempts and all_late) or (passed and not attempts)
     status = PlanStatus.LATE if late_only else PlanStatus.INFEASIBLE
@@ -300,3 +335,41 @@ def search_window(
     at_first = request_at(request, first, coast.at(first), coast.assumed)
     plan = unsolved_plan(service.chaser, at_first, status, text, diagnosis, name)
     return dataclasses.replace(plan, start_offset_s=first, window=record)
+
+
+class _VerdictBudget:
+    """``VERDICT_ITERATIONS`` for one search: the step-1 iterations counted from the progress
+    reports, lifted by the first step 1 that converges (a step 2 follows it). ``sink`` wraps
+    the caller's progress sink (a caller's sink that raises is dropped, as
+    ``ff_planner.progress`` says)."""
+
+    def __init__(self, iterations: int | None, progress: ProgressSink | None) -> None:
+        self.limit = iterations
+        self.used = 0
+        self.expired = False
+        self.lifted = iterations is None
+        self._stage = ""
+        self._caller = progress
+
+    def sink(self, report: Progress) -> None:
+        if report.stage.startswith("step 2") and self._stage == "step 1":
+            self.lifted = True  # step 2 from step 1's solution: that step 1 converged
+        self._stage = report.stage
+        if report.stage == "step 1" and report.iteration > 0:
+            self.used += 1
+        if self._caller is not None:
+            try:
+                self._caller(report)
+            except Exception:  # noqa: BLE001 - dropped for the rest of the search, as a plan drops it
+                self._caller = None
+
+    def spent(self) -> bool:
+        """The budget is used up (and still applies): begin no further start."""
+        return not self.lifted and self.limit is not None and self.used >= self.limit
+
+    def stops_step1(self) -> bool:
+        """Stop the running solve: a step 1 that has used up the budget (marks it expired)."""
+        if self._stage == "step 1" and self.spent():
+            self.expired = True
+            return True
+        return False

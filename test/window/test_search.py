@@ -25,6 +25,7 @@ from ff_planner.errors import RequestError
 from ff_planner.momentum import preload_base_velocity
 from ff_planner.plan import Plan
 from ff_planner.planner import default_tf_guess
+from ff_planner.progress import Progress
 from ff_planner.status import PlanStatus
 from ff_planner.window import (
     CONTINUE_LEAD_S,
@@ -37,6 +38,7 @@ from ff_planner.window import (
     window_horizon_s,
 )
 from ff_planner.window_screen import ChaserCoast, screen_starts
+from ff_planner.window_search import _VerdictBudget
 
 
 @pytest.mark.slow
@@ -349,3 +351,65 @@ def test_a_window_attempts_step_1_starts_from_the_reaching_guess(service, d50, s
     assert plain_first.endswith("coasting): min_torque, trapezoidal, 20 nodes ..."), plain_first
     with pytest.raises(RequestError, match="step1_first_guess"):
         planner.solve(at, step1_first_guess="straight")  # type: ignore[arg-type]
+
+
+# -- 6. the verdict budget --------------------------------------------------------------------
+def test_the_verdict_budget_answers_a_window_the_solver_cannot_capture_at_once(service, d50) -> None:
+    """The arm's torques at 1 % of the URDF's: the screen (reach, rates) finds the paper's
+    window worth solving, IPOPT cannot capture it (measured without the budget, 2 attempts:
+    5.2 s, both step 1s Infeasible_Problem_Detected). With a budget of 40 step-1 iterations,
+    one attempt whose step 1 it stopped at 40, and the answer names the budget and the most
+    violated rows."""
+    weak = dataclasses.replace(d50, tau_limit=np.asarray(service.chaser.tau_arm_limit) * 0.01)
+    plan = service.plan_window(weak, horizon_s=REVOLUTION_S, verdict_iterations=40)
+    assert plan.status is PlanStatus.INFEASIBLE, plan.status_text
+    w = plan.window or {}
+    assert w["verdict_expired"] is True and w["verdict_iterations"] == 40
+    assert len(w["attempts"]) == 1, w["attempts"]
+    assert plan.solve.step1_iterations <= 40
+    assert "step 1 stopped at the verdict budget (40 step-1 iterations in the search)" in plan.status_text
+    assert "the most violated: " in plan.status_text
+    assert "the later starts were not tried" in plan.status_text
+
+
+def test_a_converged_step_1_lifts_the_verdict_budget() -> None:
+    """_VerdictBudget on made-up progress reports: step-1 iterations count, other stages' do
+    not; at the limit a running step 1 is stopped; once a step 2 follows a step 1 (that step
+    1 converged) nothing is stopped; a warm step 2 before any step 1 lifts nothing; the
+    caller's sink hears every report, and one that raises is dropped."""
+    heard: list[str] = []
+
+    def report(stage: str, iteration: int = 0) -> Progress:
+        return Progress(stage, iteration, math.nan, 0.0)
+
+    budget = _VerdictBudget(3, lambda p: heard.append(p.stage))
+    budget.sink(report("step 2 (warm start)"))
+    budget.sink(report("step 2 (warm start)", 1))
+    budget.sink(report("step 1"))
+    budget.sink(report("step 1", 1))
+    budget.sink(report("step 1", 2))
+    assert budget.used == 2 and not budget.spent() and not budget.stops_step1()
+    budget.sink(report("step 1", 3))
+    assert budget.spent() and budget.stops_step1() and budget.expired
+    assert heard == ["step 2 (warm start)"] * 2 + ["step 1"] * 4
+
+    lifted = _VerdictBudget(3, None)
+    for k in range(3):
+        lifted.sink(report("step 1", k))
+    lifted.sink(report("step 2"))
+    for k in range(1, 5):
+        lifted.sink(report("step 1", k))  # a later attempt's step 1: not counted against it
+    assert not lifted.spent() and not lifted.stops_step1() and not lifted.expired
+
+    def loud(_p: Progress) -> None:
+        raise RuntimeError("a caller's sink that raises")
+
+    dropped = _VerdictBudget(None, loud)
+    dropped.sink(report("step 1", 1))  # does not raise: dropped
+    assert not dropped.spent() and not dropped.stops_step1()
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True])
+def test_plan_window_refuses_a_bad_verdict_budget(service, d50, bad) -> None:
+    with pytest.raises(RequestError, match="verdict_iterations"):
+        service.plan_window(d50, horizon_s=REVOLUTION_S, verdict_iterations=bad)
