@@ -39,7 +39,7 @@ from ff_planner.model.robot import Chaser
 from ff_planner.model.symbolic import to_numpy
 from ff_planner.outcomes import EXIT_ENVIRONMENT, EXIT_INVALID, EXIT_NO_PLAN, EXIT_OK, outcome_of  # noqa: F401 - the exit codes, re-exported
 from ff_planner.paths import config_dir
-from ff_planner.window import DEFAULT_STRETCH_TF_MAX_S
+from ff_planner.window import DEFAULT_STRETCH_TF_MAX_S, VERDICT_ITERATIONS
 
 __all__ = ["main"]
 
@@ -55,6 +55,9 @@ MAX_CLI_WINDOW_S = 3600.0
 only for a chaser at rest)."""
 MAX_CLI_STRETCH_TF_S = 3600.0
 """Largest ``plan --stretch-tf-max``, s (the node's ``stretch_tf_max_s`` has the same bound)."""
+MAX_CLI_VERDICT_ITERATIONS = 100_000
+"""Largest ``plan --verdict-iterations`` (a window search runs at most 4 attempts of 2
+step-1 starts of 150 iterations: more is no budget at all)."""
 
 
 def _add_model_args(p: argparse.ArgumentParser) -> None:
@@ -251,6 +254,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError(f"--window-s must be in [0, {MAX_CLI_WINDOW_S:g}] s, got {args.window_s}")
     if not (math.isfinite(args.stretch_tf_max) and 0 <= args.stretch_tf_max <= MAX_CLI_STRETCH_TF_S):
         raise UsageError(f"--stretch-tf-max must be in [0, {MAX_CLI_STRETCH_TF_S:g}] s, got {args.stretch_tf_max}")
+    if not 0 <= args.verdict_iterations <= MAX_CLI_VERDICT_ITERATIONS:
+        raise UsageError(f"--verdict-iterations must be in [0, {MAX_CLI_VERDICT_ITERATIONS}], got {args.verdict_iterations}")
     say(f"scenario {scenario.name}: {scenario.description}")
     begun = time.monotonic()
     started = _process_age_s()
@@ -275,7 +280,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         horizon = window_horizon_s(request, args.window_s)
         say(f"capture window: the earliest start within {horizon:.1f} s of the scenario's state time (--window-s {args.window_s:g})")
-        plan = service.plan_window(request, horizon_s=horizon, name=scenario.name, stretch_tf_max_s=args.stretch_tf_max)
+        plan = service.plan_window(
+            request,
+            horizon_s=horizon,
+            name=scenario.name,
+            stretch_tf_max_s=args.stretch_tf_max,
+            verdict_iterations=args.verdict_iterations or None,
+        )
     else:
         plan = service.plan(request, name=scenario.name)
     # the NLPs are built (or loaded) on the way, only if the prechecks let the plan through
@@ -384,6 +395,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --window-s: the t_f bound of a stretched approach (a start within the window reaching the grasp point's "
         f"next pass beyond it), as the node's stretch_tf_max_s; at most the scenario's tf_max_s: that bound "
         f"(default {DEFAULT_STRETCH_TF_MAX_S:g} s)",
+    )
+    p_plan.add_argument(
+        "--verdict-iterations",
+        type=int,
+        default=VERDICT_ITERATIONS,
+        help="with --window-s: while no step 1 has converged, answer infeasible once the step-1 starts have run this many "
+        f"IPOPT iterations in all (default {VERDICT_ITERATIONS}, about 1.5 s here); 0: no budget, every attempt runs",
     )
     p_plan.add_argument("--verbose", action="store_true", help="show IPOPT's iteration log")
     p_plan.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

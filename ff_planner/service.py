@@ -45,10 +45,8 @@ from ff_planner.request import CaptureRequest
 from ff_planner.settings import METHODS, ClearanceRows, NLPKey, PlannerSettings
 from ff_planner.status import PlanStatus
 from ff_planner.verify import Remedy, VerifyTolerances
-from ff_planner.window import (
-    MAX_WINDOW_S,
-)
-from ff_planner.window_search import FINISH_MARGIN_S, MAX_WINDOW_ATTEMPTS, VERDICT_ITERATIONS, WINDOW_STEP1_STARTS, search_window
+from ff_planner.window import MAX_WINDOW_S, VERDICT_ITERATIONS
+from ff_planner.window_search import FINISH_MARGIN_S, MAX_WINDOW_ATTEMPTS, WINDOW_STEP1_STARTS, search_window
 
 __all__ = [
     "PlanningService",
@@ -370,7 +368,7 @@ class PlanningService:
                 bounds.
             verdict_iterations: while no step 1 has converged, the search answers
                 ``infeasible`` once its step-1 starts have run this many IPOPT iterations in
-                all (``window_search.VERDICT_ITERATIONS``; None: it tries up to
+                all (``window.VERDICT_ITERATIONS``; None: it tries up to
                 ``max_attempts`` starts however long they take).
 
         Returns a solved plan, or (no start verified) the last attempt's plan (``late`` if

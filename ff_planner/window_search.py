@@ -32,6 +32,7 @@ from ff_planner.window import (
     RATE_NEED_MAX,
     REACH_MISS_M,
     RETRY_STEP_S,
+    VERDICT_ITERATIONS,
     StartScreen,
     continued_guess,
     reach_check_tfs,
@@ -51,7 +52,6 @@ __all__ = [
     "STEP1_MAX_ITER",
     "WINDOW_STEP1_FIRST_GUESS",
     "FINISH_MARGIN_S",
-    "VERDICT_ITERATIONS",
 ]
 
 MAX_WINDOW_ATTEMPTS = 4
@@ -77,20 +77,6 @@ starts at and after the found ones, 23 / 43 against 20 / 48; every start solved 
 FINISH_MARGIN_S = 0.8
 """A live plan's solve is stopped this long before its start: sampling, verification and
 sending take about this (``plan_window``), s."""
-VERDICT_ITERATIONS = 160
-"""The verdict budget: while no step 1 of a search has converged, the search answers
-``infeasible`` once its step-1 starts have run this many IPOPT iterations in all (issue #22:
-infeasible answers at most 2 s after the screen). The starts worth solving are tried in
-order; the step 1 running when the budget runs out is stopped, and no start is begun after
-it. Once a step 1 converges (evidence that the window holds a capture) the budget no longer
-applies. Counted in iterations, not seconds, so that the answer does not depend on the
-machine's load. Measured (``tools/window_study.py``, 64 made-up boxes and 10 perturbed paper
-cases; the node's stream at 7 phases): every step 1 that converged did so at its search's
-first attempt, in 17-90 iterations (0.13-0.91 s); the searches answered infeasible ran up to
-4 attempts whose step-1 starts each spent their 150 iterations or ended in IPOPT's local
-infeasibility, 3.3-10.2 s in all; a step-1 iteration of 20 nodes takes 8-10 ms here."""
-
-
 def attempt_options(stretched: bool) -> dict[str, Any]:
     """The solver options of a window attempt (``PlanningService.plan`` keywords), for the
     search and for the node's re-plan of a window it found: bounded step-1 starts, the
@@ -154,6 +140,7 @@ def search_window(
     say(f"window: starts {first:.1f}-{first + horizon_s:.1f} s screened in {record['screen_s']:.2f} s: {screen.describe()}")
     budget = _VerdictBudget(verdict_iterations, progress)
     record["verdict_iterations"] = verdict_iterations
+    record["verdict_expired"] = False
     last_plan: Plan | None = None
     warm: Plan | Trajectory | None = warm_start
     stopped: tuple[float, bool, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None  # a late attempt's (start, stretched, iterate)

@@ -17,6 +17,7 @@ from window_cases import (
 
 from ff_planner.cli import main as cli_main
 from ff_planner.scenario import load_scenario, request_from_scenario
+from ff_planner.window import VERDICT_ITERATIONS
 
 
 @pytest.mark.slow
@@ -93,3 +94,24 @@ def test_the_cli_and_the_node_default_to_the_same_stretch_bound() -> None:
     from ff_planner.window import DEFAULT_STRETCH_TF_MAX_S
 
     assert defaults()["stretch_tf_max_s"] == DEFAULT_STRETCH_TF_MAX_S
+
+
+@pytest.mark.parametrize("value", ["-1", "100001"])
+def test_cli_window_refuses_a_bad_verdict_budget(tmp_path: Path, chaser, paper_request, motion0, capsys, value: str) -> None:
+    f = _t0_scenario(tmp_path, chaser, paper_request, motion0, 40.0, "bad")
+    rc = cli_main(["plan", "--scenario", str(f), "--output", str(tmp_path / "p.json"), "--window-s", "72", "--verdict-iterations", value, "--quiet"])
+    assert rc == 2
+    assert "--verdict-iterations must be in [0, 100000]" in capsys.readouterr().err
+    assert not (tmp_path / "p.json").exists()
+
+
+@pytest.mark.slow
+def test_cli_window_passes_its_verdict_budget(tmp_path: Path, chaser, paper_request, motion0) -> None:
+    """The plan file records the budget the search had: the default, or none for 0 (D = 40:
+    the paper's window, the first attempt verifies either way)."""
+    f = _t0_scenario(tmp_path, chaser, paper_request, motion0, 40.0, "d40")
+    for value, want in (([], VERDICT_ITERATIONS), (["--verdict-iterations", "0"], None)):
+        out = tmp_path / f"plan{len(value)}.json"
+        assert cli_main(["plan", "--scenario", str(f), "--output", str(out), "--window-s", "72", "--quiet", *value]) == 0
+        data = json.loads(out.read_text())
+        assert data["window"]["verdict_iterations"] == want and data["window"]["verdict_expired"] is False
