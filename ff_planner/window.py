@@ -161,18 +161,24 @@ STRETCH_TF_MARGIN_S = 5.0
 Measured on the streaming demo's S/C truth: from t_f guesses clipped to the 60 s bound (the
 aim beyond it) step 1 stopped at its 150-iteration budget twice (7 s for nothing); from 50.9,
 53.4 and 55.4 s it solved."""
-VERDICT_ITERATIONS = 160
+VERDICT_ITERATIONS = 150
 """The verdict budget: while no step 1 of a search has converged, the search answers
-``infeasible`` once its step-1 starts have run this many IPOPT iterations in all (issue #22:
-infeasible answers at most 2 s after the screen). The starts worth solving are tried in
-order; the step 1 running when the budget runs out is stopped, and no start is begun after
-it. Once a step 1 converges (evidence that the window holds a capture) the budget no longer
-applies. Counted in iterations, not seconds, so that the answer does not depend on the
-machine's load. Measured (``tools/window_study.py``, 64 made-up boxes and 10 perturbed paper
-cases; the node's stream at 7 phases): every step 1 that converged did so at its search's
-first attempt, in 17-90 iterations (0.13-0.91 s); the searches answered infeasible ran up to
-4 attempts whose step-1 starts each spent their 150 iterations or ended in IPOPT's local
-infeasibility, 3.3-10.2 s in all; a step-1 iteration of 20 nodes takes 8-10 ms here."""
+``infeasible`` once its step-1 starts have run this many IPOPT iterations in all (one
+start's budget, ``window_search.STEP1_MAX_ITER``; issue #22: infeasible answers at most 2 s
+after the screen). The starts worth solving are tried in order; the step 1 running when the
+budget runs out is stopped, and no start is begun after it. Once a step 1 converges
+(evidence that the window holds a capture) the budget no longer applies. Counted in
+iterations, not seconds, so that the answer does not depend on the machine's load.
+
+Measured 2026-12-24 (``tools/window_study.py`` searches, 64 made-up boxes and 10 perturbed
+paper cases, and the node's stream at 7 phases of the S/C target): every step 1 that
+converged did so at its search's first attempt, in 17-90 iterations (0.13-0.91 s; the
+streaming demo's window starts took at most 136 from the reaching guess); without the
+budget the 9 searches that the solver alone answered infeasible ran 2-4 attempts, each of
+whose step-1 starts spent 150 iterations or ended in IPOPT's local infeasibility, 3.3-10.2 s
+after the screen. With 160 they answered 1.4-2.05 s after it (IPOPT's restoration-phase
+iterations cost ~12 ms each with the attempts' overheads, against ~8 ms for a plain one);
+every solved search kept its start."""
 
 ReasonName = str
 """One of: "ok", "out of reach", "grasp speed", "grasp rate", "arm turned away", "early",
