@@ -472,5 +472,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"ff-planner {args.command}: {exc}", file=sys.stderr)
         return outcome.exit_code
 
+
 if __name__ == "__main__":
     sys.exit(main())

@@ -2,7 +2,9 @@
 arguments): screen the starts of a window (``ff_planner.window_screen``), then solve the
 promising ones in start order (each after a reach check of the arm, within the clock's
 deadline, warm from the last converged or stopped attempt) until one verifies; then stretched
-approaches to the grasp point's next pass. Times are s after the request's state time.
+approaches to the grasp point's next pass. While no step 1 has converged, the search stops at
+its verdict budget (``window.VERDICT_ITERATIONS`` step-1 iterations in all) and answers
+infeasible. Times are s after the request's state time.
 """
 
 from __future__ import annotations
@@ -77,6 +79,8 @@ starts at and after the found ones, 23 / 43 against 20 / 48; every start solved 
 FINISH_MARGIN_S = 0.8
 """A live plan's solve is stopped this long before its start: sampling, verification and
 sending take about this (``plan_window``), s."""
+
+
 def attempt_options(stretched: bool) -> dict[str, Any]:
     """The solver options of a window attempt (``PlanningService.plan`` keywords), for the
     search and for the node's re-plan of a window it found: bounded step-1 starts, the
