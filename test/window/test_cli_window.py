@@ -80,12 +80,21 @@ def test_cli_window_stretches_to_the_next_pass_with_the_nodes_bound(tmp_path: Pa
     assert rc == 3 and json.loads(out.read_text())["status"] == "infeasible"
 
 
-@pytest.mark.parametrize("value", ["-1", "nan", "1e9"])
-def test_cli_window_refuses_a_bad_stretch_bound(tmp_path: Path, chaser, paper_request, motion0, capsys, value: str) -> None:
+@pytest.mark.parametrize(
+    ("flag", "value", "why"),
+    [
+        ("--stretch-tf-max", "-1", "--stretch-tf-max must be in [0, 3600] s"),
+        ("--stretch-tf-max", "nan", "--stretch-tf-max must be in [0, 3600] s"),
+        ("--stretch-tf-max", "1e9", "--stretch-tf-max must be in [0, 3600] s"),
+        ("--verdict-iterations", "-1", "--verdict-iterations must be in [0, 100000]"),
+        ("--verdict-iterations", "100001", "--verdict-iterations must be in [0, 100000]"),
+    ],
+)
+def test_cli_window_refuses_a_bad_search_option(tmp_path: Path, chaser, paper_request, motion0, capsys, flag: str, value: str, why: str) -> None:
     f = _t0_scenario(tmp_path, chaser, paper_request, motion0, 40.0, "bad")
-    rc = cli_main(["plan", "--scenario", str(f), "--output", str(tmp_path / "p.json"), "--window-s", "72", "--stretch-tf-max", value, "--quiet"])
+    rc = cli_main(["plan", "--scenario", str(f), "--output", str(tmp_path / "p.json"), "--window-s", "72", flag, value, "--quiet"])
     assert rc == 2
-    assert "--stretch-tf-max must be in [0, 3600] s" in capsys.readouterr().err
+    assert why in capsys.readouterr().err
     assert not (tmp_path / "p.json").exists()
 
 
@@ -94,15 +103,6 @@ def test_the_cli_and_the_node_default_to_the_same_stretch_bound() -> None:
     from ff_planner.window import DEFAULT_STRETCH_TF_MAX_S
 
     assert defaults()["stretch_tf_max_s"] == DEFAULT_STRETCH_TF_MAX_S
-
-
-@pytest.mark.parametrize("value", ["-1", "100001"])
-def test_cli_window_refuses_a_bad_verdict_budget(tmp_path: Path, chaser, paper_request, motion0, capsys, value: str) -> None:
-    f = _t0_scenario(tmp_path, chaser, paper_request, motion0, 40.0, "bad")
-    rc = cli_main(["plan", "--scenario", str(f), "--output", str(tmp_path / "p.json"), "--window-s", "72", "--verdict-iterations", value, "--quiet"])
-    assert rc == 2
-    assert "--verdict-iterations must be in [0, 100000]" in capsys.readouterr().err
-    assert not (tmp_path / "p.json").exists()
 
 
 @pytest.mark.slow
