@@ -3,8 +3,8 @@ arguments): screen the starts of a window (``ff_planner.window_screen``), then s
 promising ones in start order (each after a reach check of the arm, within the clock's
 deadline, warm from the last converged or stopped attempt) until one verifies; then stretched
 approaches to the grasp point's next pass. While no step 1 has converged, the search stops at
-its verdict budget (``window.VERDICT_ITERATIONS`` step-1 iterations in all) and answers
-infeasible. Times are s after the request's state time.
+its verdict budget (``window.VERDICT_ITERATIONS`` step-1 iterations in all, counted from the
+first attempt, which always runs its starts) and answers infeasible. Times are s after the request's state time.
 """
 
 from __future__ import annotations
@@ -288,7 +288,9 @@ def search_window(
         iterate = plan.solver_iterate if late.is_set() and resumed is None else None
         stopped = (s, stretched, iterate) if iterate is not None else None
         next_allowed = s + RETRY_STEP_S
-        if budget.expired:
+        budget.armed = True  # the first attempt ran all its step-1 starts: the budget applies from here
+        if budget.spent():
+            budget.expired = True
             break
     screen = screen.with_reasons(verdicts)
     record["screen"] = screen.describe()
@@ -330,13 +332,14 @@ def search_window(
 
 class _VerdictBudget:
     """``VERDICT_ITERATIONS`` for one search: the step-1 iterations counted from the progress
-    reports, lifted by the first step 1 that converges (a step 2 follows it). ``sink`` wraps
-    the caller's progress sink (a caller's sink that raises is dropped, as
-    ``ff_planner.progress`` says)."""
+    reports, applied once ``armed`` (after the first attempt), lifted by the first step 1 that
+    converges (a step 2 follows it). ``sink`` wraps the caller's progress sink (a caller's
+    sink that raises is dropped, as ``ff_planner.progress`` says)."""
 
     def __init__(self, iterations: int | None, progress: ProgressSink | None) -> None:
         self.limit = iterations
         self.used = 0
+        self.armed = False
         self.expired = False
         self.lifted = iterations is None
         self._stage = ""
@@ -356,7 +359,7 @@ class _VerdictBudget:
 
     def spent(self) -> bool:
         """The budget is used up (and still applies): begin no further start."""
-        return not self.lifted and self.limit is not None and self.used >= self.limit
+        return self.armed and not self.lifted and self.limit is not None and self.used >= self.limit
 
     def stops_step1(self) -> bool:
         """Stop the running solve: a step 1 that has used up the budget (marks it expired)."""

@@ -356,25 +356,24 @@ def test_a_window_attempts_step_1_starts_from_the_reaching_guess(service, d50, s
 # -- 6. the verdict budget --------------------------------------------------------------------
 def test_the_verdict_budget_answers_a_window_the_solver_cannot_capture_at_once(service, d50) -> None:
     """The arm's torques at 1 % of the URDF's: the screen (reach, rates) finds the paper's
-    window worth solving, IPOPT cannot capture it (measured without the budget, 2 attempts:
-    5.2 s, both step 1s Infeasible_Problem_Detected). With a budget of 40 step-1 iterations,
-    one attempt whose step 1 it stopped at 40, and the answer names the budget and the most
-    violated rows."""
+    window worth solving, IPOPT cannot capture it (measured without the budget: 2 attempts,
+    5.2 s, no step 1 converged). With a budget of 1 step-1 iteration,
+    the first attempt runs both its starts (it always does) and no other is begun; the answer
+    names the budget and what blocked the attempt (IPOPT's verdict, the most violated rows)."""
     weak = dataclasses.replace(d50, tau_limit=np.asarray(service.chaser.tau_arm_limit) * 0.01)
-    plan = service.plan_window(weak, horizon_s=REVOLUTION_S, verdict_iterations=40)
+    plan = service.plan_window(weak, horizon_s=REVOLUTION_S, verdict_iterations=1)
     assert plan.status is PlanStatus.INFEASIBLE, plan.status_text
     w = plan.window or {}
-    assert w["verdict_expired"] is True and w["verdict_iterations"] == 40
+    assert w["verdict_expired"] is True and w["verdict_iterations"] == 1
     assert len(w["attempts"]) == 1, w["attempts"]
-    assert plan.solve.step1_iterations <= 40
-    assert "step 1 stopped at the verdict budget (40 step-1 iterations in the search)" in plan.status_text
-    assert "the most violated: " in plan.status_text
-    assert "the later starts were not tried" in plan.status_text
+    assert len(plan.solve.tf_guesses) == 2  # both step-1 starts of the first attempt ran
+    assert "the last attempt: trapezoidal (min_torque) step: " in plan.status_text and "the most violated: " in plan.status_text
+    assert "no step 1 converged within the verdict budget (1 step-1 iterations): the later starts were not tried" in plan.status_text
 
 
 def test_a_converged_step_1_lifts_the_verdict_budget() -> None:
     """_VerdictBudget on made-up progress reports: step-1 iterations count, other stages' do
-    not; at the limit a running step 1 is stopped; once a step 2 follows a step 1 (that step
+    not; past the limit a step 1 is stopped once the budget is armed (after the first attempt); once a step 2 follows a step 1 (that step
     1 converged) nothing is stopped; a warm step 2 before any step 1 lifts nothing; the
     caller's sink hears every report, and one that raises is dropped."""
     heard: list[str] = []
@@ -388,12 +387,15 @@ def test_a_converged_step_1_lifts_the_verdict_budget() -> None:
     budget.sink(report("step 1"))
     budget.sink(report("step 1", 1))
     budget.sink(report("step 1", 2))
-    assert budget.used == 2 and not budget.spent() and not budget.stops_step1()
     budget.sink(report("step 1", 3))
+    assert budget.used == 3 and not budget.spent() and not budget.stops_step1()  # the first attempt runs on
+    budget.armed = True  # a second attempt
+    budget.sink(report("step 1"))
     assert budget.spent() and budget.stops_step1() and budget.expired
-    assert heard == ["step 2 (warm start)"] * 2 + ["step 1"] * 4
+    assert heard == ["step 2 (warm start)"] * 2 + ["step 1"] * 5
 
     lifted = _VerdictBudget(3, None)
+    lifted.armed = True
     for k in range(3):
         lifted.sink(report("step 1", k))
     lifted.sink(report("step 2"))
