@@ -165,7 +165,9 @@ VERDICT_ITERATIONS = 150
 """The verdict budget: while no step 1 of a search has converged, the search answers
 ``infeasible`` once its step-1 starts have run this many IPOPT iterations in all (one
 start's budget, ``window_search.STEP1_MAX_ITER``; issue #22: infeasible answers at most 2 s
-after the screen). The starts worth solving are tried in order; the step 1 running when the
+after the screen). The first attempt always runs both its step-1 starts (on the node's
+stream at D = 8 s the first attempt's reaching start stalled at 150 iterations where its
+coasting start converged in 31); from the second attempt on, the step 1 running when the
 budget runs out is stopped, and no start is begun after it. Once a step 1 converges
 (evidence that the window holds a capture) the budget no longer applies. Counted in
 iterations, not seconds, so that the answer does not depend on the machine's load.
