@@ -178,9 +178,9 @@ converged did so at its search's first attempt, in 17-90 iterations (0.13-0.91 s
 streaming demo's window starts took at most 136 from the reaching guess); without the
 budget the 9 searches that the solver alone answered infeasible ran 2-4 attempts, each of
 whose step-1 starts spent 150 iterations or ended in IPOPT's local infeasibility, 3.3-10.2 s
-after the screen. With 160 they answered 1.4-2.05 s after it (IPOPT's restoration-phase
-iterations cost ~12 ms each with the attempts' overheads, against ~8 ms for a plain one);
-every solved search kept its start."""
+after the screen. With this budget they answered 1.7-2.0 s after it where IPOPT called the
+first attempt's starts locally infeasible and 3.0-3.2 s where both spent their 150
+iterations (4 boxes); every solved search kept its start."""
 
 ReasonName = str
 """One of: "ok", "out of reach", "grasp speed", "grasp rate", "arm turned away", "early",
