@@ -401,7 +401,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=VERDICT_ITERATIONS,
         help="with --window-s: while no step 1 has converged, answer infeasible once the step-1 starts have run this many "
-        f"IPOPT iterations in all (default {VERDICT_ITERATIONS}, about 1.5 s here); 0: no budget, every attempt runs",
+        f"IPOPT iterations in all, the first attempt's starts always run (default {VERDICT_ITERATIONS}); 0: no budget, every attempt runs",
     )
     p_plan.add_argument("--verbose", action="store_true", help="show IPOPT's iteration log")
     p_plan.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

@@ -174,9 +174,6 @@ def search_window(
     for cand, stretched in candidates:
         if len(attempts) >= max_attempts or len(reach_checks) >= MAX_REACH_CHECKS or (should_stop is not None and should_stop()):
             break
-        if budget.spent():
-            budget.expired = True
-            break
         s = cand.offset_s
         if not stretched and s < next_allowed:
             if shadow is not None:
@@ -288,7 +285,9 @@ def search_window(
         iterate = plan.solver_iterate if late.is_set() and resumed is None else None
         stopped = (s, stretched, iterate) if iterate is not None else None
         next_allowed = s + RETRY_STEP_S
-        budget.armed = True  # the first attempt ran all its step-1 starts: the budget applies from here
+        # the first attempt ran all its step-1 starts: the budget applies from here (it is
+        # checked only here: reach checks and refused starts spend no step-1 iteration)
+        budget.armed = True
         if budget.spent():
             budget.expired = True
             break

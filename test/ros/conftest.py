@@ -13,6 +13,7 @@ from planning_harness import Harness
 def h() -> Iterator[Harness]:
     harness = Harness()
     assert harness.wait(harness.node.idle, 120), "the node did not finish building its NLPs"
-    assert not harness.strangers(), f"other nodes on the harness's ROS domain {harness.domain_id}: {harness.strangers()}"
+    strangers = harness.strangers()
+    assert not strangers, f"other nodes on the harness's ROS domain {harness.domain_id}: {strangers}"
     yield harness
     harness.close()
