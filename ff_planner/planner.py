@@ -102,6 +102,7 @@ class Planner:
             self.nlp_cache = nlp_cache or None
         self.problem = CaptureProblem(chaser)
         self._nlps: dict[NLPKey, TranscribedNLP | StagewiseNLP] = {}
+        self._twins: dict[NLPKey, list[TranscribedNLP]] = {}  # more IPOPT instances of an NLP (``_instances``)
         self._lock = threading.Lock()
 
     def _say(self, text: str) -> None:
@@ -142,6 +143,18 @@ class Planner:
                 self._say(f"  built in {nlp.build_s:.1f} s")
         return self._nlps[key]
 
+    def _instances(self, key: NLPKey, count: int) -> list[TranscribedNLP | StagewiseNLP]:
+        """``count`` solver instances of ``key``'s NLP for solves at the same time: the NLP,
+        then its twins (``TranscribedNLP.twin``: made at first use, less than 1 ms each, and
+        kept with it). One only for a stage-wise NLP (it has no twin)."""
+        nlp = self.nlp(key)
+        if count <= 1 or not isinstance(nlp, TranscribedNLP):
+            return [nlp]
+        twins = self._twins.setdefault(key, [])
+        while len(twins) < count - 1:
+            twins.append(nlp.twin())
+        return [nlp, *twins[: count - 1]]
+
     def _shooting_nlp(self, key: NLPKey) -> StagewiseNLP:
         """The shooting method's NLP: stage-wise, SQP with HPIPM, the RK4 stage compiled when
         a C compiler is there (else CasADi's virtual machine, about 5x slower per Jacobian)."""
@@ -166,6 +179,7 @@ class Planner:
         dropped = [k for k in self._nlps if k not in keep]
         for k in dropped:
             del self._nlps[k]
+            self._twins.pop(k, None)
         return dropped
 
     # -- request -> numbers -------------------------------------------------------------------
@@ -393,22 +407,32 @@ class Planner:
             label: str,
             max_iter: int | None = None,
             budget_status: str = STEP1_BUDGET,
+            start: int = 0,
+            superseded: threading.Event | None = None,
         ) -> StepResult:
-            self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
-            progress.stage(label.split(" (t_f")[0])
+            """One solve; ``superseded``: a concurrent step-1 start, stopped (and dropped by the
+            caller) once it is set, and which reports no stage of its own."""
+            if superseded is None:  # (concurrent starts are announced together, in start order)
+                self._say(f"{label}: {key.objective}, {key.method}, {key.nodes} nodes ...")
+                progress.stage(label.split(" (t_f")[0], start)
             count = [0]
 
             def on_iteration(objective: float) -> None:
                 count[0] += 1
-                progress.iteration(objective)
+                progress.iteration(objective, start)
 
             def step_stop() -> bool:
-                return stop() or (max_iter is not None and count[0] >= max_iter)
+                dropped = superseded is not None and superseded.is_set()
+                return stop() or dropped or (max_iter is not None and count[0] >= max_iter)
 
             sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration)
+            if superseded is not None and superseded.is_set() and not stop():
+                self._say(f"  {label}: stopped after {sol.iterations} iterations: an earlier start converged")
+                return StepResult(key, sol, nlp.build_s)
             if max_iter is not None and sol.status == STOPPED and not stop():
                 sol = dataclasses.replace(sol, status=budget_status)
-            self._say(f"  {sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
+            which = f"  {label}: " if superseded is not None else "  "
+            self._say(f"{which}{sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
             return StepResult(key, sol, nlp.build_s)
 
         step1: StepResult | None = None
@@ -437,13 +461,36 @@ class Planner:
                 kinds = (kinds[1], kinds[0])
             starts = [(guesses[0], kinds[0]), (guesses[0], kinds[1])] + [(g, kinds[0]) for g in guesses[1:]]
             starts = starts[:max_starts]
-            for n, (tf0, kind) in enumerate(starts, start=1):
+
+            def label_of(n: int) -> str:
+                return f"step 1 (t_f guess {starts[n - 1][0]:g} s, {starts[n - 1][1]})"
+
+            def step1_start(n: int, nlp: TranscribedNLP | StagewiseNLP, superseded: threading.Event | None) -> StepResult:
+                """Step 1 from start ``n`` (1-based) of ``starts``, on ``nlp`` (step 1's NLP or a twin)."""
+                tf0, kind = starts[n - 1]
                 guess = self.coasting_guess if kind == "coasting" else self.reaching_guess
                 X1 = guess(x0, p_target, nlp1.transcription.tau, tf0)
-                step1 = run(nlp1, settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, f"step 1 (t_f guess {tf0:g} s, {kind})", step1_max_iter)
-                step1 = dataclasses.replace(step1, starts=n, tf_guesses=tuple(g for g, _ in starts[:n]))
-                if step1.solution.success or step1.solution.status not in IPOPT_INFEASIBLE | {STEP1_BUDGET} or stop():
-                    break
+                args = (settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, label_of(n), step1_max_iter)
+                result = run(nlp, *args, start=n, superseded=superseded)
+                return dataclasses.replace(result, starts=n, tf_guesses=tuple(g for g, _ in starts[:n]))
+
+            def ends_search(result: StepResult) -> bool:
+                """The multi-start ends at this start: it converged, or failed otherwise than infeasible."""
+                return result.solution.success or result.solution.status not in IPOPT_INFEASIBLE | {STEP1_BUDGET} or stop()
+
+            instances = self._instances(settings.step1_key, min(settings.step1_workers, len(starts)))
+            done = 0
+            while done < len(starts) and (step1 is None or not ends_search(step1)):
+                wave = list(range(done + 1, min(done + len(instances), len(starts)) + 1))
+                if len(wave) == 1:
+                    step1 = step1_start(wave[0], nlp1, None)
+                else:
+                    key1 = settings.step1_key
+                    for n in wave:  # solved at the same time (their results are said as they end)
+                        self._say(f"{label_of(n)}: {key1.objective}, {key1.method}, {key1.nodes} nodes ...")
+                    progress.stage("step 1", wave[0])
+                    step1 = _first_in_order(wave, instances, step1_start, ends_search)
+                done = wave[-1]
             assert step1 is not None
             if step1.solution.success:
                 sol1 = step1.solution
@@ -482,3 +529,49 @@ class Planner:
             warm_started=warm,
             cancelled=cancelled() and final.solution.status == STOPPED,
         )
+
+
+def _first_in_order(
+    wave: list[int],
+    instances: Sequence[TranscribedNLP | StagewiseNLP],
+    solve: Callable[[int, TranscribedNLP | StagewiseNLP, threading.Event], StepResult],
+    ends: Callable[[StepResult], bool],
+) -> StepResult:
+    """Solve the step-1 starts ``wave`` (start numbers, in start order) at the same time, one
+    per solver instance, and return what solving them one after the other would: the first
+    whose result ``ends`` the multi-start, else the last. A later start that finishes first
+    waits for the earlier ones; once an earlier one ends the search, the later ones are
+    stopped (their event is set) and dropped. An exception of a start is raised here, on the
+    caller's thread, after every start has stopped."""
+    events = {n: threading.Event() for n in wave}
+    results: dict[int, StepResult | BaseException] = {}
+
+    def work(n: int, nlp: TranscribedNLP | StagewiseNLP) -> None:
+        try:
+            results[n] = solve(n, nlp, events[n])
+        except BaseException as exc:  # noqa: BLE001 - raised again on the caller's thread
+            results[n] = exc
+
+    threads = [
+        threading.Thread(target=work, args=(n, nlp), name=f"ff_planner step-1 start {n}", daemon=True)
+        for n, nlp in zip(wave, instances, strict=False)
+    ]
+    for thread in threads:
+        thread.start()
+    chosen: StepResult | None = None
+    try:
+        for n, thread in zip(wave, threads, strict=False):
+            thread.join()
+            result = results[n]
+            if isinstance(result, BaseException):
+                raise result
+            chosen = result
+            if ends(result):
+                break
+    finally:
+        for event in events.values():
+            event.set()  # the later starts stop at their next iteration (the earlier ones have ended)
+        for thread in threads:
+            thread.join()
+    assert chosen is not None
+    return chosen

@@ -18,6 +18,7 @@ __all__ = [
     "METHODS",
     "Method",
     "MIN_NODES",
+    "MAX_STEP1_WORKERS",
     "SHOOTING_FALLBACK_NODES",
     "ClearanceHessian",
     "CLEARANCE_HESSIANS",
@@ -27,6 +28,8 @@ __all__ = [
 ]
 
 MIN_NODES = 4
+MAX_STEP1_WORKERS = 8
+"""At most this many step-1 starts run at the same time (``PlannerSettings.step1_workers``)."""
 SHOOTING_FALLBACK_NODES = 30
 """Nodes of the paper's Chebyshev-Lobatto step 2 that takes over when the shooting method's SQP
 does not converge (``PlannerSettings.fallback_key``)."""
@@ -80,6 +83,13 @@ class PlannerSettings:
             starting guess, and with one clearance row per node instead of 85 its iterations
             are several times cheaper (measured: 16 ms against 109 ms on a 20-node step 1);
             on the bundled scenarios step 2 reaches the same optima from it.
+        step1_workers: step-1 starts solved at the same time, each on its own IPOPT
+            instance of the one NLP (``TranscribedNLP.twin``; CasADi releases the GIL, so
+            they run on separate cores). The answer is the one the starts give one after the
+            other (the first in start order that converges, or that IPOPT does not call
+            infeasible): a later start that finishes first waits for the earlier ones, and
+            is stopped once an earlier one converges. 1: one after the other. Measured on the
+            2-core development machine: two 150-iteration starts 1.5 s together against 3.0 s.
     """
 
     method: Method = "chebyshev_lobatto"
@@ -94,6 +104,7 @@ class PlannerSettings:
     clearance_hessian: ClearanceHessian = "exact"
     clearance_rows: ClearanceRows = "pairs"
     step1_clearance_rows: ClearanceRows = "smooth_min"
+    step1_workers: int = 2
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -107,6 +118,9 @@ class PlannerSettings:
             raise UsageError(f"control_smoothing must be a finite number >= 0, got {eps!r}")
         if self.clearance_hessian not in CLEARANCE_HESSIANS:
             raise UsageError(f"clearance_hessian must be one of {list(CLEARANCE_HESSIANS)}, got {self.clearance_hessian!r}")
+        workers = self.step1_workers
+        if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_STEP1_WORKERS:
+            raise UsageError(f"step1_workers must be an integer in [1, {MAX_STEP1_WORKERS}], got {workers!r}")
         for name in ("clearance_rows", "step1_clearance_rows"):
             if getattr(self, name) not in CLEARANCE_ROWS:
                 raise UsageError(f"{name} must be one of {list(CLEARANCE_ROWS)}, got {getattr(self, name)!r}")

@@ -84,8 +84,10 @@ sending take about this (``plan_window``), s."""
 def attempt_options(stretched: bool) -> dict[str, Any]:
     """The solver options of a window attempt (``PlanningService.plan`` keywords), for the
     search and for the node's re-plan of a window it found: bounded step-1 starts, the
-    reaching guess first, and a stretched approach's step-2 clearance rows."""
+    reaching guess first, a stretched approach's step-2 clearance rows, and no sampling or
+    verification of a solve that did not converge (the search goes on to its next start)."""
     return {
+        "verify_unsolved": False,
         "max_starts": WINDOW_STEP1_STARTS,
         "step1_max_iter": STEP1_MAX_ITER,
         "step1_first_guess": WINDOW_STEP1_FIRST_GUESS,
@@ -332,24 +334,35 @@ def search_window(
 class _VerdictBudget:
     """``VERDICT_ITERATIONS`` for one search: the step-1 iterations counted from the progress
     reports, applied once ``armed`` (after the first attempt), lifted by the first step 1 that
-    converges (a step 2 follows it). ``sink`` wraps the caller's progress sink (a caller's
-    sink that raises is dropped, as ``ff_planner.progress`` says)."""
+    converges (a step 2 follows it). Starts that run at the same time (one stage, reports
+    told apart by ``Progress.start``) cost what the longest of them has run: the budget
+    stands for the time the search spends, as when one start runs after the other. ``sink``
+    wraps the caller's progress sink (a caller's sink that raises is dropped, as
+    ``ff_planner.progress`` says)."""
 
     def __init__(self, iterations: int | None, progress: ProgressSink | None) -> None:
         self.limit = iterations
-        self.used = 0
+        self._done = 0  # the stages that have ended
+        self._running: dict[int, int] = {}  # this stage's step-1 iterations, by start
         self.armed = False
         self.expired = False
         self.lifted = iterations is None
         self._stage = ""
         self._caller = progress
 
+    @property
+    def used(self) -> int:
+        """Step-1 iterations spent so far (concurrent starts: the longest)."""
+        return self._done + max(self._running.values(), default=0)
+
     def sink(self, report: Progress) -> None:
         if report.stage.startswith("step 2") and self._stage == "step 1":
             self.lifted = True  # step 2 from step 1's solution: that step 1 converged
+        if report.iteration == 0:  # a stage begins: the last one's iterations are spent
+            self._done, self._running = self.used, {}
         self._stage = report.stage
         if report.stage == "step 1" and report.iteration > 0:
-            self.used += 1
+            self._running[report.start] = max(self._running.get(report.start, 0), report.iteration)
         if self._caller is not None:
             try:
                 self._caller(report)

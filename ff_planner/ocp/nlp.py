@@ -8,6 +8,7 @@ solve without rebuilding anything symbolic.
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -262,6 +263,8 @@ class TranscribedNLP:
             "no_nlp_grad": True,
         }
         name = f"capture_{transcription.name}_{N}_{objective}"
+        self._name, self._sizes = name, (w.numel(), params.numel())
+        self._options = {k: v for k, v in opts.items() if k != "iteration_callback"}
         t0 = time.perf_counter()
         self.source = "built"
         loaded: dict[str, ca.Function] | None = None
@@ -290,6 +293,20 @@ class TranscribedNLP:
         base = ["base x", "base y", "base yaw"] if layout.planar else [f"base xi_{c}" for c in ("x", "y", "z", "rx", "ry", "rz")]
         self._joint_names = arm
         self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
+
+    def twin(self) -> TranscribedNLP:
+        """Another IPOPT instance on this NLP's functions, for a solve that runs at the same
+        time as one of this (``solve`` is not re-entrant: each instance has its own iteration
+        callback and IPOPT work memory). Nothing is derived or loaded: the functions are
+        this one's, shared (a CasADi evaluation releases Python's GIL, so two instances
+        solve on two cores). Options, bounds and rows are this one's: a solve from the
+        same guess gives the same iterates."""
+        other = copy.copy(self)
+        other._stop_check = _StopCheck(self._sizes[0], self.ng, self._sizes[1])
+        functions = {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}
+        opts = {**self._options, "iteration_callback": other._stop_check}
+        other.solver = self._solver_from(f"{self._name}_twin", functions, *self._sizes, opts)
+        return other
 
     @staticmethod
     def _solver_from(name: str, functions: Mapping[str, ca.Function], nx: int, n_p: int, opts: dict[str, Any]) -> ca.Function:

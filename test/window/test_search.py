@@ -38,7 +38,7 @@ from ff_planner.window import (
     window_horizon_s,
 )
 from ff_planner.window_screen import ChaserCoast, screen_starts
-from ff_planner.window_search import _VerdictBudget
+from ff_planner.window_search import _VerdictBudget, attempt_options
 
 
 @pytest.mark.slow
@@ -319,6 +319,20 @@ def test_step1_budget_answers_infeasible_naming_it(service, d50, max_starts: int
     assert plan.solve.step1_status == "Step1_Budget_Exhausted"
     assert plan.solve.step2_status == "not run"
     assert plan.solve.step1_s < 0.5
+
+
+def test_an_unconverged_window_attempt_is_answered_without_sampling(service, d50) -> None:
+    """``verify_unsolved=False`` (a window attempt's, ``attempt_options``): a step 1 stopped by
+    its budget is answered with one sample, the same status, text and most violated rows; by
+    default the stopped iterate is sampled and verified."""
+    assert attempt_options(False)["verify_unsolved"] is False
+    quick = service.plan(d50, max_starts=1, step1_max_iter=1, verify_unsolved=False)
+    full = service.plan(d50, max_starts=1, step1_max_iter=1)
+    assert quick.status is full.status is PlanStatus.INFEASIBLE
+    assert quick.status_text == full.status_text and quick.diagnosis == full.diagnosis
+    assert any("violated by" in d for d in quick.diagnosis), quick.diagnosis
+    assert len(quick.t) == 1 and len(full.t) > 1
+    assert quick.solve.step1_status == full.solve.step1_status == "Step1_Budget_Exhausted"
 
 
 def test_planner_refuses_no_starts(service, d50) -> None:
