@@ -180,7 +180,9 @@ budget the 9 searches that the solver alone answered infeasible ran 2-4 attempts
 whose step-1 starts spent 150 iterations or ended in IPOPT's local infeasibility, 3.3-10.2 s
 after the screen. With this budget they answered 1.7-2.0 s after it where IPOPT called the
 first attempt's starts locally infeasible and 3.0-3.2 s where both spent their 150
-iterations (4 boxes); every solved search kept its start."""
+iterations (4 boxes); every solved search kept its start. With the two starts side by side
+(``PlannerSettings.step1_workers``; concurrent starts count as the longest of them) and the
+unconverged attempts not sampled: 1.83-1.98 s for all 7 of those boxes (medians of 3)."""
 
 ReasonName = str
 """One of: "ok", "out of reach", "grasp speed", "grasp rate", "arm turned away", "early",
