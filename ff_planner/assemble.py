@@ -27,7 +27,7 @@ from ff_planner.status import IPOPT_INFEASIBLE, IPOPT_STOPPED, PlanStatus
 from ff_planner.target import TargetMotion, matrix_to_quat
 from ff_planner.verify import Verification
 
-__all__ = ["solver_status", "assemble_plan", "unsolved_plan", "urdf_label"]
+__all__ = ["solver_status", "assemble_plan", "unsolved_plan", "unconverged_plan", "urdf_label"]
 
 
 def solver_status(outcome: SolveOutcome) -> tuple[PlanStatus, str]:
@@ -206,6 +206,15 @@ def assemble_plan(
         chaser_start=start,
         requested_sample_period_s=requested_sample_period_s,
     )
+
+
+def unconverged_plan(chaser: Chaser, request: CaptureRequest, outcome: SolveOutcome, name: str) -> Plan:
+    """The plan of a solve that did not converge, neither sampled nor verified
+    (``unsolved_plan``): the solver's status and text, and the failed step's most violated
+    constraints as its diagnosis (as ``assemble_plan`` gives them)."""
+    status, text = solver_status(outcome)
+    failed = next((s for s in outcome.steps if not s.solution.success), outcome.final)
+    return unsolved_plan(chaser, request, status, text, [text, *failed.solution.violations], name, outcome)
 
 
 def unsolved_plan(

@@ -7,12 +7,11 @@ smoothly to a configuration at the grasp feature at t_f, the base following from
 conserved momentum), for the planar chaser the coasting one (measured: the reaching guess
 made step 1 infeasible for some phases of the paper's S/C target in the ROS tests, where
 coasting solves). If IPOPT reports step 1 infeasible, the other state guess is tried at the
-same t_f, then the chaser's own at the other t_f guesses.
+same t_f, then the chaser's own at other t_f guesses, two starts at a time (``step1_starts``).
 Step 2: the Bolza objective of Eq. 9 on the requested transcription (by default one
 Chebyshev-Lobatto segment of N nodes), warm-started from step 1 interpolated onto its nodes.
 A warm start (a previous solution's states and torques over time) replaces step 1; if step 2
-fails from it, the cold pipeline runs. When IPOPT reports step 1 infeasible, it is started
-again from other t_f guesses (``MULTI_START_TF_S``) before the request is declared infeasible.
+fails from it, the cold pipeline runs.
 
 NLPs are built once per ``NLPKey`` (``ff_planner.settings``) and cached on the Planner; a
 request only changes bounds and parameters. Users go through ``ff_planner.service``.
@@ -27,7 +26,6 @@ import shutil
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Literal
 
 import numpy as np
 
@@ -45,6 +43,7 @@ from ff_planner.request import CaptureRequest
 from ff_planner.settings import ClearanceRows, NLPKey, PlannerSettings
 from ff_planner.solver_results import PreparedRequest, SolveOutcome, StepResult, Trajectory, default_tf_guess
 from ff_planner.status import IPOPT_INFEASIBLE
+from ff_planner.step1_starts import SolverInstances, StateGuessKind, solve_starts, start_list
 from ff_planner.target import TargetMotion
 from ff_planner.transcription import get_transcription
 from ff_planner.transcription.rk4_shooting import SUBSTEPS as SHOOTING_SUBSTEPS
@@ -53,8 +52,6 @@ __all__ = ["StepResult", "SolveOutcome", "Trajectory", "Planner", "default_tf_gu
 
 LIMIT_BACKOFF = 0.005
 """The NLP imposes joint position, rate and torque limits this fraction inside the true ones."""
-StateGuessKind = Literal["coasting", "reaching"]
-"""Step 1's state guesses (``Planner.coasting_guess``, ``Planner.reaching_guess``)."""
 STEP1_BUDGET = "Step1_Budget_Exhausted"
 """The status of a step-1 start stopped by its iteration budget (``Planner.solve``)."""
 REACH_CHECK_NODES = 41
@@ -75,8 +72,6 @@ step 2 converged in 17-38 iterations on the paper cases (the same request, a new
 475 iterations (30 s, stopped) towards the t_f bound where cold took 46 + 86."""
 WARM_BUDGET = "Warm_Start_Budget_Exhausted"
 """The status of a warm start stopped by its iteration budget."""
-MULTI_START_TF_S = (5.0, 10.0, 40.0)
-"""Further t_f guesses of step 1 (clipped to the bounds) when IPOPT reports infeasibility."""
 
 
 class Planner:
@@ -102,7 +97,8 @@ class Planner:
             self.nlp_cache = nlp_cache or None
         self.problem = CaptureProblem(chaser)
         self._nlps: dict[NLPKey, TranscribedNLP | StagewiseNLP] = {}
-        self._twins: dict[NLPKey, list[TranscribedNLP]] = {}  # more IPOPT instances of an NLP (``_instances``)
+        self.instances = SolverInstances()
+        """The step-1 NLP's twins, for its starts side by side (``ff_planner.step1_starts``)."""
         self._lock = threading.Lock()
 
     def _say(self, text: str) -> None:
@@ -143,18 +139,6 @@ class Planner:
                 self._say(f"  built in {nlp.build_s:.1f} s")
         return self._nlps[key]
 
-    def _instances(self, key: NLPKey, count: int) -> list[TranscribedNLP | StagewiseNLP]:
-        """``count`` solver instances of ``key``'s NLP for solves at the same time: the NLP,
-        then its twins (``TranscribedNLP.twin``: made at first use, less than 1 ms each, and
-        kept with it). One only for a stage-wise NLP (it has no twin)."""
-        nlp = self.nlp(key)
-        if count <= 1 or not isinstance(nlp, TranscribedNLP):
-            return [nlp]
-        twins = self._twins.setdefault(key, [])
-        while len(twins) < count - 1:
-            twins.append(nlp.twin())
-        return [nlp, *twins[: count - 1]]
-
     def _shooting_nlp(self, key: NLPKey) -> StagewiseNLP:
         """The shooting method's NLP: stage-wise, SQP with HPIPM, the RK4 stage compiled when
         a C compiler is there (else CasADi's virtual machine, about 5x slower per Jacobian)."""
@@ -179,7 +163,7 @@ class Planner:
         dropped = [k for k in self._nlps if k not in keep]
         for k in dropped:
             del self._nlps[k]
-            self._twins.pop(k, None)
+            self.instances.drop(k)
         return dropped
 
     # -- request -> numbers -------------------------------------------------------------------
@@ -422,17 +406,14 @@ class Planner:
                 progress.iteration(objective, start)
 
             def step_stop() -> bool:
-                dropped = superseded is not None and superseded.is_set()
-                return stop() or dropped or (max_iter is not None and count[0] >= max_iter)
+                return stop() or (superseded is not None and superseded.is_set()) or (max_iter is not None and count[0] >= max_iter)
 
             sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration)
-            if superseded is not None and superseded.is_set() and not stop():
-                self._say(f"  {label}: stopped after {sol.iterations} iterations: an earlier start converged")
-                return StepResult(key, sol, nlp.build_s)
-            if max_iter is not None and sol.status == STOPPED and not stop():
+            dropped = superseded is not None and superseded.is_set() and not stop()
+            if max_iter is not None and sol.status == STOPPED and not stop() and not dropped:
                 sol = dataclasses.replace(sol, status=budget_status)
-            which = f"  {label}: " if superseded is not None else "  "
-            self._say(f"{which}{sol.status}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
+            which, end = f"  {label}: " if superseded is not None else "  ", "stopped (an earlier start converged)" if dropped else sol.status
+            self._say(f"{which}{end}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
             return StepResult(key, sol, nlp.build_s)
 
         step1: StepResult | None = None
@@ -454,23 +435,16 @@ class Planner:
                 first = float(warm_start.t[-1])  # the warm start failed: its t_f is still the best guess
             if first is None:
                 first = default_tf_guess(request.tf_min_s, request.tf_max_s)
-            guesses = list(dict.fromkeys(float(np.clip(g, request.tf_min_s, request.tf_max_s)) for g in (first, *MULTI_START_TF_S)))
-            # the first t_f from both state guesses (the chaser's own first), then the others
-            kinds: tuple[StateGuessKind, StateGuessKind] = ("coasting", "reaching") if layout.planar else ("reaching", "coasting")
-            if step1_first_guess is not None and step1_first_guess != kinds[0]:
-                kinds = (kinds[1], kinds[0])
-            starts = [(guesses[0], kinds[0]), (guesses[0], kinds[1])] + [(g, kinds[0]) for g in guesses[1:]]
-            starts = starts[:max_starts]
+            starts = start_list(first, (request.tf_min_s, request.tf_max_s), layout.planar, step1_first_guess, max_starts)
 
-            def label_of(n: int) -> str:
-                return f"step 1 (t_f guess {starts[n - 1][0]:g} s, {starts[n - 1][1]})"
+            labels = [f"step 1 (t_f guess {tf:g} s, {kind})" for tf, kind in starts]
 
             def step1_start(n: int, nlp: TranscribedNLP | StagewiseNLP, superseded: threading.Event | None) -> StepResult:
                 """Step 1 from start ``n`` (1-based) of ``starts``, on ``nlp`` (step 1's NLP or a twin)."""
                 tf0, kind = starts[n - 1]
                 guess = self.coasting_guess if kind == "coasting" else self.reaching_guess
                 X1 = guess(x0, p_target, nlp1.transcription.tau, tf0)
-                args = (settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, label_of(n), step1_max_iter)
+                args = (settings.step1_key, X1, np.zeros((layout.nu, nlp1.N)), tf0, labels[n - 1], step1_max_iter)
                 result = run(nlp, *args, start=n, superseded=superseded)
                 return dataclasses.replace(result, starts=n, tf_guesses=tuple(g for g, _ in starts[:n]))
 
@@ -478,20 +452,14 @@ class Planner:
                 """The multi-start ends at this start: it converged, or failed otherwise than infeasible."""
                 return result.solution.success or result.solution.status not in IPOPT_INFEASIBLE | {STEP1_BUDGET} or stop()
 
-            instances = self._instances(settings.step1_key, min(settings.step1_workers, len(starts)))
-            done = 0
-            while done < len(starts) and (step1 is None or not ends_search(step1)):
-                wave = list(range(done + 1, min(done + len(instances), len(starts)) + 1))
-                if len(wave) == 1:
-                    step1 = step1_start(wave[0], nlp1, None)
-                else:
-                    key1 = settings.step1_key
-                    for n in wave:  # solved at the same time (their results are said as they end)
-                        self._say(f"{label_of(n)}: {key1.objective}, {key1.method}, {key1.nodes} nodes ...")
-                    progress.stage("step 1", wave[0])
-                    step1 = _first_in_order(wave, instances, step1_start, ends_search)
-                done = wave[-1]
-            assert step1 is not None
+            def announce(wave: list[int]) -> None:
+                """Starts solved side by side: said in start order (their results as they end)."""
+                for n, key1 in ((n, settings.step1_key) for n in wave):
+                    self._say(f"{labels[n - 1]}: {key1.objective}, {key1.method}, {key1.nodes} nodes ...")
+                progress.stage("step 1", wave[0])
+
+            instances = self.instances.of(settings.step1_key, nlp1, min(settings.step1_workers, len(starts)))
+            step1 = solve_starts(len(starts), instances, step1_start, ends_search, announce)
             if step1.solution.success:
                 sol1 = step1.solution
 
@@ -530,48 +498,3 @@ class Planner:
             cancelled=cancelled() and final.solution.status == STOPPED,
         )
 
-
-def _first_in_order(
-    wave: list[int],
-    instances: Sequence[TranscribedNLP | StagewiseNLP],
-    solve: Callable[[int, TranscribedNLP | StagewiseNLP, threading.Event], StepResult],
-    ends: Callable[[StepResult], bool],
-) -> StepResult:
-    """Solve the step-1 starts ``wave`` (start numbers, in start order) at the same time, one
-    per solver instance, and return what solving them one after the other would: the first
-    whose result ``ends`` the multi-start, else the last. A later start that finishes first
-    waits for the earlier ones; once an earlier one ends the search, the later ones are
-    stopped (their event is set) and dropped. An exception of a start is raised here, on the
-    caller's thread, after every start has stopped."""
-    events = {n: threading.Event() for n in wave}
-    results: dict[int, StepResult | BaseException] = {}
-
-    def work(n: int, nlp: TranscribedNLP | StagewiseNLP) -> None:
-        try:
-            results[n] = solve(n, nlp, events[n])
-        except BaseException as exc:  # noqa: BLE001 - raised again on the caller's thread
-            results[n] = exc
-
-    threads = [
-        threading.Thread(target=work, args=(n, nlp), name=f"ff_planner step-1 start {n}", daemon=True)
-        for n, nlp in zip(wave, instances, strict=False)
-    ]
-    for thread in threads:
-        thread.start()
-    chosen: StepResult | None = None
-    try:
-        for n, thread in zip(wave, threads, strict=False):
-            thread.join()
-            result = results[n]
-            if isinstance(result, BaseException):
-                raise result
-            chosen = result
-            if ends(result):
-                break
-    finally:
-        for event in events.values():
-            event.set()  # the later starts stop at their next iteration (the earlier ones have ended)
-        for thread in threads:
-            thread.join()
-    assert chosen is not None
-    return chosen

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ff_planner.assemble import assemble_plan, solver_status, unsolved_plan
+from ff_planner.assemble import assemble_plan, unconverged_plan, unsolved_plan
 from ff_planner.errors import RequestError, ServiceClosed
 from ff_planner.model.robot import Chaser, RootJoint, load_chaser
 from ff_planner.ocp.nlp_cache import NLPCache
@@ -249,10 +249,8 @@ class PlanningService:
             step1_first_guess: step 1's first state guess (``Planner.solve``).
             step2_clearance_rows: step 2's clearance rows (``Planner.solve``; ``plan_window``
                 gives stretched approaches ``STRETCH_CLEARANCE_ROWS``).
-            verify_unsolved: sample and verify the last iterate of a solve that did not
-                converge (its plan then shows where the solver stopped); False: answer such a
-                solve at once, one sample and the solver's most violated rows
-                (``plan_window``'s attempts: measured 0.2-0.25 s per failed attempt).
+            verify_unsolved: sample and verify a solve that did not converge (where it stopped);
+                False: ``assemble.unconverged_plan`` at once (``plan_window``'s attempts: 0.2 s each).
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -302,20 +300,9 @@ class PlanningService:
                     token.set()
             try:
                 return self._solve_and_verify(
-                    request,
-                    name,
-                    time_limit_s,
-                    guess,
-                    tolerances or self.tolerances,
-                    token,
-                    clock,
-                    max_refined_nodes,
-                    max_starts,
-                    step1_max_iter,
-                    step1_first_guess,
-                    step2_clearance_rows,
-                    verify_unsolved,
-                )
+                    request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes,
+                    max_starts, step1_max_iter, step1_first_guess, step2_clearance_rows, verify_unsolved,
+                )  # fmt: skip
             finally:
                 with self._run_lock:
                     self._running = None
@@ -446,10 +433,7 @@ class PlanningService:
                 self._say(f"the refinement on {nodes} nodes did not converge ({outcome.final.solution.status}): keeping {earlier[-1].solve.nodes}")
                 return with_earlier_rounds(earlier[-1], earlier[:-1])
             if not outcome.success and not verify_unsolved:
-                status, text = solver_status(outcome)
-                unsolved = next((step for step in outcome.steps if not step.solution.success), outcome.final)
-                self._say(f"not solved: {text}")
-                return unsolved_plan(self.chaser, request, status, text, [text, *unsolved.solution.violations], name, outcome)
+                return unconverged_plan(self.chaser, request, outcome, name)
             clock.stage("verifying")
             samples, verification = sample_and_verify(self._planner, request, outcome, tolerances, self._halvings, self._say)
             if token.is_set():

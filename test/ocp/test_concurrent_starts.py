@@ -1,7 +1,7 @@
 """Step-1 starts solved at the same time (``PlannerSettings.step1_workers``): the answer is
 the one the starts give one after the other, whatever finishes first.
 
-The ordering rule is tested on made-up solves (``_first_in_order``: no NLP); the planner's
+The ordering rule is tested on made-up solves (``first_in_order``: no NLP); the planner's
 answer with two workers is compared with one worker's, iterate for iterate, on the paper's
 S/C case, where a bounded first start fails and the second converges, and where the first
 converges.
@@ -18,10 +18,11 @@ import pytest
 
 from ff_planner.errors import UsageError
 from ff_planner.ocp.nlp import NLPSolution
-from ff_planner.planner import STEP1_BUDGET, StepResult, _first_in_order
+from ff_planner.planner import STEP1_BUDGET, StepResult
 from ff_planner.progress import Progress, ProgressClock
 from ff_planner.settings import MAX_STEP1_WORKERS, PlannerSettings
 from ff_planner.status import IPOPT_INFEASIBLE
+from ff_planner.step1_starts import first_in_order, start_list
 from ff_planner.window_search import _VerdictBudget
 
 INFEASIBLE = sorted(IPOPT_INFEASIBLE)[0]
@@ -70,7 +71,7 @@ class _Script:
 
 def test_the_first_start_that_converges_wins_and_the_later_one_is_stopped() -> None:
     script = _Script({1: "Solve_Succeeded", 2: "Solve_Succeeded"}, hold=frozenset({2}))
-    chosen = _first_in_order([1, 2], [None, None], script.solve, _ends)  # type: ignore[list-item]
+    chosen = first_in_order([1, 2], [None, None], script.solve, _ends)  # type: ignore[list-item]
     assert chosen.starts == 1 and script.stopped == {2}
 
 
@@ -78,25 +79,25 @@ def test_a_later_start_that_converges_first_waits_for_the_earlier_ones() -> None
     """Start 2 converges before start 1 has ended; start 1 then converges too: start 1's
     answer, as one after the other would give. Then start 1 fails: start 2's."""
     script = _Script({1: "Solve_Succeeded", 2: "Solve_Succeeded"}, {1: [2]})
-    chosen = _first_in_order([1, 2], [None, None], script.solve, _ends)  # type: ignore[list-item]
+    chosen = first_in_order([1, 2], [None, None], script.solve, _ends)  # type: ignore[list-item]
     assert script.finished == [2, 1] and chosen.starts == 1
     script = _Script({1: INFEASIBLE, 2: "Solve_Succeeded"}, {1: [2]})
-    chosen = _first_in_order([1, 2], [None, None], script.solve, _ends)  # type: ignore[list-item]
+    chosen = first_in_order([1, 2], [None, None], script.solve, _ends)  # type: ignore[list-item]
     assert script.finished == [2, 1] and chosen.starts == 2 and not script.stopped
 
 
 def test_every_start_fails_the_last_one_is_the_answer() -> None:
     script = _Script({1: INFEASIBLE, 2: STEP1_BUDGET, 3: INFEASIBLE})
-    chosen = _first_in_order([1, 2, 3], [None] * 3, script.solve, _ends)  # type: ignore[list-item]
+    chosen = first_in_order([1, 2, 3], [None] * 3, script.solve, _ends)  # type: ignore[list-item]
     assert chosen.starts == 3 and chosen.solution.status == INFEASIBLE and sorted(script.finished) == [1, 2, 3]
 
 
 def test_an_error_of_a_start_is_raised_on_the_callers_thread_unless_an_earlier_one_ended() -> None:
     script = _Script({1: INFEASIBLE, 2: RuntimeError("start 2 broke")})
     with pytest.raises(RuntimeError, match="start 2 broke"):
-        _first_in_order([1, 2], [None, None], script.solve, _ends)  # type: ignore[list-item]
+        first_in_order([1, 2], [None, None], script.solve, _ends)  # type: ignore[list-item]
     script = _Script({1: "Solve_Succeeded", 2: RuntimeError("start 2 broke")}, {2: [1]})
-    assert _first_in_order([1, 2], [None, None], script.solve, _ends).starts == 1  # type: ignore[list-item]
+    assert first_in_order([1, 2], [None, None], script.solve, _ends).starts == 1  # type: ignore[list-item]
 
 
 def test_concurrent_starts_report_one_stage_with_their_own_counts_and_cost_the_longest() -> None:
@@ -121,6 +122,16 @@ def test_concurrent_starts_report_one_stage_with_their_own_counts_and_cost_the_l
     clock.iteration(1.0, 3)
     clock.iteration(1.0, 3)
     assert budget.used == 10 and budget.spent()
+
+
+def test_the_starts_are_the_first_tf_from_both_guesses_then_the_chasers_own_at_the_others() -> None:
+    """``start_list``: the chaser's own guess first (coasting for a planar chaser, reaching for
+    a free flyer, or the caller's), the t_f guesses clipped to the bounds, repeats dropped."""
+    planar = [(7.0, "coasting"), (7.0, "reaching"), (5.0, "coasting"), (10.0, "coasting"), (40.0, "coasting")]
+    assert start_list(7.0, (1.0, 60.0), True, None, None) == planar
+    assert start_list(7.0, (1.0, 60.0), False, None, 3) == [(7.0, "reaching"), (7.0, "coasting"), (5.0, "reaching")]
+    assert start_list(7.0, (1.0, 60.0), True, "reaching", 2) == [(7.0, "reaching"), (7.0, "coasting")]
+    assert start_list(12.0, (8.0, 12.0), True, None, None) == [(12.0, "coasting"), (12.0, "reaching"), (8.0, "coasting"), (10.0, "coasting")]
 
 
 @pytest.mark.parametrize("bad", [0, MAX_STEP1_WORKERS + 1, True, 1.5, "2"])
@@ -164,4 +175,4 @@ def test_two_workers_give_what_one_after_the_other_gives(planner, base_input, ch
     _same_step(one.step1, two.step1)
     _same_step(one.step2, two.step2)
     assert math.isfinite(two.step2.solution.objective)  # type: ignore[union-attr]
-    assert len(planner._twins[planner.settings.step1_key]) == 1  # one twin, kept for the next solve
+    assert planner.instances.twins(planner.settings.step1_key) == 1  # one twin, kept for the next solve
