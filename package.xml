@@ -32,6 +32,7 @@
   <exec_depend>coal</exec_depend>
   <exec_depend>casadi</exec_depend>
   <exec_depend>rosbags</exec_depend>
+  <exec_depend>mujoco</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -428,12 +428,18 @@ def build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--output", default="out/bench", help="folder for bench.json and bench.md")
     p_bench.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p_bench.set_defaults(func=cli_tools.cmd_bench)
-    p_sim = sub.add_parser("simulate", help="a capture in closed loop: noisy estimates, re-planning, tracking controller, Pinocchio plant")
+    p_sim = sub.add_parser("simulate", help="a capture in closed loop: noisy estimates, re-planning, tracking controller, Pinocchio or MuJoCo plant")
     p_sim.add_argument("--scenario", required=True, help="scenario YAML (see config/scenarios/)")
     p_sim.add_argument("--noise", default="default", help="noise model: default, none, or a YAML file (see ff_planner.sim.noise)")
     p_sim.add_argument("--tracking-rate-hz", type=float, default=2.0, help="re-planning rate, Hz (0: open loop, one plan)")
     p_sim.add_argument("--latency", type=float, default=0.3, help="a plan starts this long after its request, s")
     p_sim.add_argument("--seed", type=int, default=0, help="seed of the estimate errors")
+    p_sim.add_argument(
+        "--engine",
+        default="pinocchio",
+        choices=("pinocchio", "mujoco"),
+        help="the true plant's physics: pinocchio (the planner's library) or mujoco (MuJoCo reads the URDF and integrates on its own)",
+    )
     p_sim.add_argument("--output", required=True, help="result file to write (JSON, schema ff_planner.sim/1)")
     p_sim.add_argument("--plot", help="also draw the errors over time, with and without tracking, into this PNG")
     p_sim.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

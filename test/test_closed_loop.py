@@ -230,6 +230,24 @@ def test_tracking_joins_every_plan_without_a_jump_and_keeps_the_contact_time_in_
     assert r.contact.time_s == pytest.approx(contact, abs=1e-9)
 
 
+@pytest.mark.slow
+def test_mujoco_and_pinocchio_plants_agree_before_contact(rig) -> None:
+    """Issue #25: the same run (default noise, its 5 % base inertia error, seed 2, one plan) on
+    the Pinocchio plant and on MuJoCo (which reads the URDF itself): contact within 1 mm and
+    1 mm/s of each other, and the tool-to-grasp distance alike all the way (measured through
+    ``ff-planner simulate`` with tracking at 2 Hz, seed 0: 1.2e-10 m apart on S/C, 2.6e-10 m and
+    2.3e-9 m/s on Vega). Each result says its engine."""
+    runs = {e: rig.run(load_noise("default"), SimSettings(tracking_rate_hz=0.0, engine=e), seed=2) for e in ("pinocchio", "mujoco")}
+    a, b = runs["pinocchio"], runs["mujoco"]
+    assert a.contact is not None and b.contact is not None
+    assert a.contact.position_error_m > 1e-3  # the noise is there: the engines agree on a miss
+    assert abs(a.contact.position_error_m - b.contact.position_error_m) < 1e-3
+    assert abs(a.contact.velocity_error_mps - b.contact.velocity_error_mps) < 1e-3
+    gap = np.abs(np.array(a.series["tool_to_grasp_m"]) - np.array(b.series["tool_to_grasp_m"]))
+    assert gap.size > 100 and float(np.max(gap)) < 1e-6
+    assert (a.to_dict()["settings"]["engine"], b.to_dict()["settings"]["engine"]) == ("pinocchio", "mujoco")
+
+
 def test_bad_simulation_settings_are_refused() -> None:
     with pytest.raises(FFPlannerError, match="latency"):
         SimSettings(tracking_rate_hz=5.0, latency_s=0.3).checked()

@@ -43,15 +43,18 @@ from ff_planner.momentum import preload_base_velocity
 from ff_planner.plan import Plan
 from ff_planner.request import CaptureRequest, TargetEstimate
 from ff_planner.service import PlanningService
+from ff_planner.sim.mujoco_plant import MujocoPlant
 from ff_planner.sim.noise import EstimateErrors, Estimator, NoiseModel
 from ff_planner.sim.plant import ControllerGains, JointTrackingController, Plant
 from ff_planner.target import TargetMotion
 from ff_planner.tracking import JOIN_TOLERANCE_S, Executing, TrackingSettings, join_jump, join_request
 from ff_planner.verify import TOOL_AXIS
 
-__all__ = ["SimSettings", "Replan", "Contact", "SimResult", "simulate", "SCHEMA"]
+__all__ = ["SimSettings", "Replan", "Contact", "SimResult", "simulate", "SCHEMA", "ENGINES"]
 
 SCHEMA = "ff_planner.sim/1"
+ENGINES = ("pinocchio", "mujoco")
+"""The physics engines of the true plant (``SimSettings.engine``)."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,10 @@ class SimSettings:
     torque_headroom: float = 0.0
     """The plans keep their torques within (1 - this) of the drives' limits, leaving the rest
     to the controller's feedback (0: the plans may use the full limits)."""
+    engine: str = "pinocchio"
+    """The true plant's physics engine (``ENGINES``): ``pinocchio`` (``ff_planner.sim.plant``,
+    the planner's library) or ``mujoco`` (``ff_planner.sim.mujoco_plant``: MuJoCo reads the
+    URDF and integrates on its own, a cross-check of both)."""
 
     def checked(self) -> SimSettings:
         if not (math.isfinite(self.tracking_rate_hz) and 0 <= self.tracking_rate_hz <= 50):
@@ -87,6 +94,8 @@ class SimSettings:
             raise SettingsError(f"controller law must be inertia_weighted or diagonal, got {self.controller_law!r}")
         if not 0 <= self.torque_headroom < 1:
             raise SettingsError(f"torque headroom must be in [0, 1), got {self.torque_headroom}")
+        if self.engine not in ENGINES:
+            raise SettingsError(f"engine must be one of {list(ENGINES)}, got {self.engine!r}")
         if not (10 <= self.controller_rate_hz <= 10000):
             raise SettingsError(f"controller rate must be in [10, 10000] Hz, got {self.controller_rate_hz}")
         return self
@@ -202,7 +211,8 @@ def simulate(
     body0 = estimator.body(0.0)
     L_est = TargetMotion(body0, first.state_at_start(body0)).angular_momentum()
     q0 = np.array(request.q0, dtype=float)
-    plant = Plant(chaser, noise.base_inertia_error, q0, preload_base_velocity(chaser, q0, L_est))
+    plant_type = MujocoPlant if settings.engine == "mujoco" else Plant
+    plant = plant_type(chaser, noise.base_inertia_error, q0, preload_base_velocity(chaser, q0, L_est))
     gains = ControllerGains.critically_damped(chaser, q0, settings.bandwidth_hz, rate_hz=settings.controller_rate_hz, law=settings.controller_law)
     limits = request.limits(chaser)
     controller = JointTrackingController(chaser, gains, limits.tau_limit)

@@ -1,0 +1,209 @@
+"""The simulated chaser in an independent physics engine: MuJoCo (issue #25).
+
+The plant of ``ff_planner.sim.plant`` is Pinocchio, the library the planner itself uses; this
+one is MuJoCo, which reads the chaser's URDF with its own parser and integrates its own
+equations of motion (recursive Newton-Euler in generalised coordinates, RK4), so that a
+closed loop run on both is a cross-check of both. Same interface as ``Plant``: the state in
+Pinocchio's conventions, the arm torques held over a control period (zero-order hold).
+
+The model, built from the URDF (``mujoco.MjSpec.from_file``):
+
+- the root link gets the chaser's root joint: for ``planar``, slides along the world x and y
+  axes then a hinge about z (MuJoCo qpos = (x, y, θ), qvel = (ẋ, ẏ, θ̇) in the world frame);
+  for ``free_flyer``, a free joint (qpos = (p, quaternion w x y z), qvel = (ṗ world, ω body));
+- links joined by fixed joints stay bodies of their own (``fusestatic`` off), so the grasp
+  frame's link is a body; inertia only from the URDF's ``<inertial>`` (a link without one is
+  massless, as in Pinocchio: MuJoCo would otherwise give a tool sphere 0.52 kg);
+- zero gravity, no contact (a capture is an equality constraint, not a contact; before
+  contact the approach is collision-free, checked with coal), joint ranges as in the URDF;
+- integrator RK4 with a fixed step of ``timestep_s`` (default 1 ms), torques applied as
+  generalised forces on the arm's degrees of freedom (``qfrc_applied``), held over a call of
+  ``step``; the base's rotational inertia scaled by ``1 + base_inertia_error`` (the model
+  error of ``ff_planner.sim.noise``, as ``Plant`` does).
+
+Conversions (Pinocchio → MuJoCo): planar q = (x, y, cos θ, sin θ), v = (v_x, v_y, ω) with
+(v_x, v_y) in the base frame → qvel = (R(θ) (v_x, v_y), ω); free flyer q = (p, x y z w),
+v = (v, ω) both in the base frame → qpos = (p, w x y z), qvel = (R v, ω).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ff_planner.errors import ModelError
+from ff_planner.model.robot import Chaser
+
+__all__ = ["MujocoPlant", "MUJOCO_TIMESTEP_S", "mujoco_model"]
+
+MUJOCO_TIMESTEP_S = 1e-3
+"""MuJoCo's integration step, s: the plant steps at most this long within a control period."""
+
+
+def _mujoco() -> Any:
+    """The ``mujoco`` module, imported where it is used (an engine only some runs need)."""
+    try:
+        import mujoco
+    except ImportError as exc:  # pragma: no cover - mujoco is in requirements.lock
+        raise ModelError(f"the MuJoCo engine needs the 'mujoco' package: {exc}") from exc
+    return mujoco
+
+
+def mujoco_model(chaser: Chaser, base_inertia_error: float = 0.0, timestep_s: float = MUJOCO_TIMESTEP_S) -> Any:
+    """The chaser as a ``mujoco.MjModel`` (module text), read from its URDF by MuJoCo.
+
+    Raises:
+        ModelError: MuJoCo cannot read the URDF, or the model does not match the planner's
+            (joint names and order, the grasp frame's link).
+    """
+    mujoco = _mujoco()
+    if not (math.isfinite(timestep_s) and 0 < timestep_s <= 0.01):
+        raise ModelError(f"MuJoCo plant: timestep_s must be in (0, 0.01] s, got {timestep_s}")
+    if not (math.isfinite(base_inertia_error) and base_inertia_error > -1):
+        raise ModelError(f"MuJoCo plant: base_inertia_error must be finite and > -1, got {base_inertia_error}")
+    try:
+        spec = mujoco.MjSpec.from_file(str(chaser.urdf_path)) if chaser.urdf_path is not None else mujoco.MjSpec.from_string(chaser.urdf_xml)
+    except Exception as exc:
+        raise ModelError(f"MuJoCo could not read the chaser's URDF ({chaser.urdf_path or 'text'}): {exc}") from exc
+    spec.compiler.fusestatic = False
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    spec.option.timestep = timestep_s
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    root = spec.worldbody.first_body()
+    if root is None:
+        raise ModelError("MuJoCo read no link from the chaser's URDF")
+    if chaser.planar:
+        for name, kind, axis in (("base_x", "SLIDE", (1, 0, 0)), ("base_y", "SLIDE", (0, 1, 0)), ("base_yaw", "HINGE", (0, 0, 1))):
+            root.add_joint(name=name, type=getattr(mujoco.mjtJoint, f"mjJNT_{kind}"), axis=list(axis))
+    else:
+        root.add_freejoint(name="base")
+    try:
+        model = spec.compile()
+    except Exception as exc:
+        raise ModelError(f"MuJoCo could not compile the chaser's model: {exc}") from exc
+    arm = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)][3 if chaser.planar else 1 :]
+    if arm != chaser.arm_joint_names:
+        raise ModelError(f"MuJoCo's arm joints {arm} are not the planner's {chaser.arm_joint_names}")
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, chaser.grasp_frame) < 0:
+        raise ModelError(f"the grasp frame {chaser.grasp_frame!r} is not a link MuJoCo read from the URDF")
+    base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, root.name)
+    model.body_inertia[base] *= 1.0 + base_inertia_error
+    return model
+
+
+class MujocoPlant:
+    """The true chaser in MuJoCo (the module text): the interface of ``ff_planner.sim.plant.Plant``.
+
+    Args:
+        chaser: the planner's chaser (its URDF, read again by MuJoCo).
+        base_inertia_error: relative error of the base's rotational inertia (plant / URDF - 1).
+        q, v: the initial state (Pinocchio conventions).
+        timestep_s: MuJoCo's RK4 step, s.
+    """
+
+    def __init__(self, chaser: Chaser, base_inertia_error: float, q: np.ndarray, v: np.ndarray, timestep_s: float = MUJOCO_TIMESTEP_S) -> None:
+        self._mj = _mujoco()
+        self.chaser = chaser
+        self.model = mujoco_model(chaser, base_inertia_error, timestep_s)
+        self.data = self._mj.MjData(self.model)
+        self._tool = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_BODY, chaser.grasp_frame)
+        self._root = 1  # the URDF's root link (body 0 is the world)
+        self._nb = 3 if chaser.planar else 6  # MuJoCo's base degrees of freedom
+        self.t = 0.0
+        self.set_state(q, v)
+
+    # -- state in Pinocchio's conventions ---------------------------------------------------------
+    def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Put the plant at (q, v), Pinocchio conventions (module text)."""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        nq, nv = self.chaser.nq_base, self.chaser.nv_base
+        d = self.data
+        if self.chaser.planar:
+            theta = math.atan2(q[3], q[2])
+            c, s = math.cos(theta), math.sin(theta)
+            d.qpos[:3] = (q[0], q[1], theta)
+            d.qvel[:3] = (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+        else:
+            quat = pin.Quaternion(q[6], q[3], q[4], q[5]).normalized()  # (w, x, y, z)
+            d.qpos[:7] = (*q[:3], quat.w, quat.x, quat.y, quat.z)
+            d.qvel[:6] = (*(quat.matrix() @ v[:3]), *v[3:6])
+        d.qpos[self._nq_mj :] = q[nq:]
+        d.qvel[self._nb :] = v[nv:]
+        self._mj.mj_forward(self.model, d)
+
+    @property
+    def _nq_mj(self) -> int:
+        return 3 if self.chaser.planar else 7
+
+    @property
+    def q(self) -> np.ndarray:
+        """The configuration, Pinocchio conventions."""
+        d = self.data
+        arm = np.array(d.qpos[self._nq_mj :])
+        if self.chaser.planar:
+            x, y, theta = d.qpos[:3]
+            return np.concatenate([[x, y, math.cos(theta), math.sin(theta)], arm])
+        w, x, y, z = d.qpos[3:7]
+        return np.concatenate([d.qpos[:3], [x, y, z, w], arm])
+
+    @property
+    def v(self) -> np.ndarray:
+        """The velocity, Pinocchio conventions (the base's in its own frame)."""
+        d = self.data
+        arm = np.array(d.qvel[self._nb :])
+        if self.chaser.planar:
+            theta = d.qpos[2]
+            c, s = math.cos(theta), math.sin(theta)
+            vx, vy, w = d.qvel[:3]
+            return np.concatenate([[c * vx + s * vy, -s * vx + c * vy, w], arm])
+        w_, x, y, z = d.qpos[3:7]
+        R = pin.Quaternion(w_, x, y, z).normalized().matrix()
+        return np.concatenate([R.T @ d.qvel[:3], d.qvel[3:6], arm])
+
+    # -- the Plant interface ----------------------------------------------------------------------
+    def step(self, tau_arm: np.ndarray, dt: float) -> None:
+        """Advance by dt (s) with the arm torques held (N m): MuJoCo steps of at most
+        ``timestep_s``, the last one shortened to end at dt."""
+        d, m = self.data, self.model
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[self._nb :] = tau_arm
+        h = float(m.opt.timestep)
+        n = max(1, math.ceil(dt / h - 1e-9))
+        m.opt.timestep = dt / n
+        try:
+            for _ in range(n):
+                self._mj.mj_step(m, d)
+        finally:
+            m.opt.timestep = h
+        self._mj.mj_forward(m, d)  # positions, velocities of the bodies at the new state
+        self.t += dt
+
+    def base_placement(self) -> pin.SE3:
+        """The base's pose, world."""
+        d = self.data
+        return pin.SE3(np.array(d.xmat[self._root]).reshape(3, 3), np.array(d.xpos[self._root]))
+
+    def tool(self) -> tuple[pin.SE3, pin.Motion]:
+        """The grasp frame's pose and velocity (linear at its origin and angular, both in world
+        axes: Pinocchio's LOCAL_WORLD_ALIGNED), world."""
+        d, b = self.data, self._tool
+        placement = pin.SE3(np.array(d.xmat[b]).reshape(3, 3), np.array(d.xpos[b]))
+        twist = np.zeros(6)
+        self._mj.mj_objectVelocity(self.model, d, self._mj.mjtObj.mjOBJ_XBODY, b, twist, 0)  # the link frame's (ω, v), world axes
+        return placement, pin.Motion(twist[3:], twist[:3])
+
+    def momentum(self) -> np.ndarray:
+        """The chaser's momentum (P, L) about the world origin, world axes (kg m/s, N m s), as
+        MuJoCo computes it: the root subtree's mass times its centre of mass's velocity, and
+        its angular momentum about that centre (``mj_subtreeVel``) moved to the origin."""
+        m, d = self.model, self.data
+        self._mj.mj_subtreeVel(m, d)
+        r = self._root
+        P = float(m.body_subtreemass[r]) * np.array(d.subtree_linvel[r])
+        L = np.array(d.subtree_angmom[r]) + np.cross(np.array(d.subtree_com[r]), P)
+        return np.concatenate([P, L])
