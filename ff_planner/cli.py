@@ -440,6 +440,10 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("pinocchio", "mujoco"),
         help="the true plant's physics: pinocchio (the planner's library) or mujoco (MuJoCo reads the URDF and integrates on its own)",
     )
+    p_sim.add_argument(
+        "--through-capture", action="store_true", help="go on past contact (mujoco): the grip closes, the joints lock, the stack is followed"
+    )
+    p_sim.add_argument("--approach", default="method", choices=("method", "naive"), help="method (pre-load, Bolza) or naive (at rest, min torque)")
     p_sim.add_argument("--output", required=True, help="result file to write (JSON, schema ff_planner.sim/1)")
     p_sim.add_argument("--plot", help="also draw the errors over time, with and without tracking, into this PNG")
     p_sim.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

@@ -87,7 +87,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
     writable("--output", args.output)
     writable("--plot", args.plot)
-    settings = SimSettings(tracking_rate_hz=args.tracking_rate_hz, latency_s=args.latency, engine=args.engine).checked()
+    settings = SimSettings(
+        tracking_rate_hz=args.tracking_rate_hz,
+        latency_s=args.latency,
+        engine=args.engine,
+        through_capture=args.through_capture,
+        approach=args.approach,
+    ).checked()
     noise = load_noise(args.noise)
     say(f"setting up {args.scenario} (nominal plan: the truth of the simulation) ...")
     rig = ScenarioRig(args.scenario, progress=say)
@@ -117,6 +123,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"{mode:<20}: contact at t = {c.time_s:.2f} s, {100 * c.position_error_m:.2f} cm, {100 * c.velocity_error_mps:.2f} cm/s, "
             f"{c.axis_error_deg:.2f} deg; {used} of {len(r.replans)} plans used"
         )
+        if r.capture is not None:
+            print(f"{'capture':<20}: {'closed' if r.capture.success else 'failed: ' + r.capture.reason}")
+        if r.post_capture is not None:
+            p = r.post_capture
+            print(
+                f"{'after locking':<20}: stack {p.stack_rate_deg_s:.4f} deg/s after {p.duration_s:.0f} s, peak joint torque "
+                f"{p.peak_joint_torque_nm:.1f} N m{' (back-driven)' if p.joints_back_driven else ''}, "
+                f"base turned {p.base_attitude_excursion_deg:.2f} deg, {p.momentum_to_absorb_nms:.3g} N m s to absorb"
+            )
     return EXIT_OK if result.contact is not None else EXIT_NO_PLAN
 
 

@@ -43,6 +43,7 @@ from ff_planner.momentum import preload_base_velocity
 from ff_planner.plan import Plan
 from ff_planner.request import CaptureRequest, TargetEstimate
 from ff_planner.service import PlanningService
+from ff_planner.sim.capture import CaptureOutcome, CaptureSettings, PostCapture, through_capture
 from ff_planner.sim.mujoco_plant import MujocoPlant
 from ff_planner.sim.noise import EstimateErrors, Estimator, NoiseModel
 from ff_planner.sim.plant import ControllerGains, JointTrackingController, Plant
@@ -55,6 +56,8 @@ __all__ = ["SimSettings", "Replan", "Contact", "SimResult", "simulate", "SCHEMA"
 SCHEMA = "ff_planner.sim/1"
 ENGINES = ("pinocchio", "mujoco")
 """The physics engines of the true plant (``SimSettings.engine``)."""
+APPROACHES = ("method", "naive")
+"""How the chaser approaches (``SimSettings.approach``)."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,15 @@ class SimSettings:
     """The true plant's physics engine (``ENGINES``): ``pinocchio`` (``ff_planner.sim.plant``,
     the planner's library) or ``mujoco`` (``ff_planner.sim.mujoco_plant``: MuJoCo reads the
     URDF and integrates on its own, a cross-check of both)."""
+    through_capture: bool = False
+    """Go on past contact (``mujoco`` only): the grip closes if the tool is inside
+    ``capture``'s envelope, the joints servo-lock, the stack is followed
+    (``ff_planner.sim.capture``)."""
+    capture: CaptureSettings = field(default_factory=CaptureSettings)
+    approach: str = "method"
+    """``APPROACHES``: ``method`` (the paper's: the base pre-loaded with -L_t, the Bolza
+    objective, Eq. 6) or ``naive`` (the baseline of issue #25: the chaser at rest, no pre-load,
+    the torques alone minimised, kappa = (0, 0, 1), no Eq. 6)."""
 
     def checked(self) -> SimSettings:
         if not (math.isfinite(self.tracking_rate_hz) and 0 <= self.tracking_rate_hz <= 50):
@@ -96,6 +108,11 @@ class SimSettings:
             raise SettingsError(f"torque headroom must be in [0, 1), got {self.torque_headroom}")
         if self.engine not in ENGINES:
             raise SettingsError(f"engine must be one of {list(ENGINES)}, got {self.engine!r}")
+        if self.through_capture and self.engine != "mujoco":
+            raise SettingsError(f"through_capture needs engine 'mujoco' (its plant holds the target and the grip), got {self.engine!r}")
+        self.capture.checked()
+        if self.approach not in APPROACHES:
+            raise SettingsError(f"approach must be one of {list(APPROACHES)}, got {self.approach!r}")
         if not (10 <= self.controller_rate_hz <= 10000):
             raise SettingsError(f"controller rate must be in [10, 10000] Hz, got {self.controller_rate_hz}")
         return self
@@ -148,6 +165,9 @@ class SimResult:
     estimates: list[EstimateErrors] = field(default_factory=list)
     failure: str = ""
     """Why there was no contact (the first plan failed), else empty."""
+    capture: CaptureOutcome | None = None
+    post_capture: PostCapture | None = None
+    """Through capture only (``SimSettings.through_capture``; ``post_capture`` if the grip closed)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -159,6 +179,8 @@ class SimResult:
             "noise": self.noise.to_dict(),
             "controller": self.controller,
             "contact": None if self.contact is None else self.contact.to_dict(),
+            "capture": None if self.capture is None else dataclasses.asdict(self.capture),
+            "post_capture": None if self.post_capture is None else dataclasses.asdict(self.post_capture),
             "failure": self.failure,
             "replans": [r.to_dict() for r in self.replans],
             "solve_time_model": "the plant waits while the planner solves; a plan takes effect latency_s after its request (wall times in replans)",
@@ -211,8 +233,14 @@ def simulate(
     body0 = estimator.body(0.0)
     L_est = TargetMotion(body0, first.state_at_start(body0)).angular_momentum()
     q0 = np.array(request.q0, dtype=float)
-    plant_type = MujocoPlant if settings.engine == "mujoco" else Plant
-    plant = plant_type(chaser, noise.base_inertia_error, q0, preload_base_velocity(chaser, q0, L_est))
+    v0 = preload_base_velocity(chaser, q0, L_est)
+    if settings.approach == "naive":  # at rest, no pre-load; the torques alone, no Eq. 6
+        v0 = np.zeros(chaser.model.nv)
+        request = dataclasses.replace(request, kappa=(0.0, 0.0, 1.0), eq6=False, v0=v0)
+    if settings.engine == "mujoco":
+        plant: Plant | MujocoPlant = MujocoPlant(chaser, noise.base_inertia_error, q0, v0, target=truth if settings.through_capture else None)
+    else:
+        plant = Plant(chaser, noise.base_inertia_error, q0, v0)
     gains = ControllerGains.critically_damped(chaser, q0, settings.bandwidth_hz, rate_hz=settings.controller_rate_hz, law=settings.controller_law)
     limits = request.limits(chaser)
     controller = JointTrackingController(chaser, gains, limits.tau_limit)
@@ -317,5 +345,9 @@ def simulate(
         f"  contact at t = {contact.time_s:.3f} s: {1000 * contact.position_error_m:.1f} mm, "
         f"{1000 * contact.velocity_error_mps:.1f} mm/s, {contact.axis_error_deg:.2f} deg"
     )
-    return SimResult(name, seed, settings, noise, gains.to_dict(), contact, replans, series, [e for _, e in estimates])
+    result = SimResult(name, seed, settings, noise, gains.to_dict(), contact, replans, series, [e for _, e in estimates])
+    if settings.through_capture and isinstance(plant, MujocoPlant):
+        result.capture, result.post_capture = through_capture(plant, controller, settings.capture, dt)
+        say(f"  capture: {'closed' if result.capture.success else 'failed: ' + result.capture.reason}")
+    return result
 

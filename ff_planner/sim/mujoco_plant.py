@@ -36,11 +36,17 @@ import pinocchio as pin
 
 from ff_planner.errors import ModelError
 from ff_planner.model.robot import Chaser
+from ff_planner.target import TargetBody, TargetMotion
 
-__all__ = ["MujocoPlant", "MUJOCO_TIMESTEP_S", "mujoco_model"]
+__all__ = ["MujocoPlant", "MUJOCO_TIMESTEP_S", "mujoco_model", "GRIP_TIME_CONSTANT_S"]
 
 MUJOCO_TIMESTEP_S = 1e-3
 """MuJoCo's integration step, s: the plant steps at most this long within a control period."""
+GRIP_TIME_CONSTANT_S = 0.004
+"""The grip's weld constraint (MuJoCo ``solref``, critically damped) settles with this time
+constant, s: stiff enough that the grasp point drifts less than 1 micrometre from the tool
+while the stack turns (measured: 6e-7 m after 2 s; with MuJoCo's default 0.02 s, 1.5e-5 m and
+a momentum drift of 6e-6 relative, the weld's forces acting on points that drifted apart)."""
 
 
 def _mujoco() -> Any:
@@ -52,8 +58,12 @@ def _mujoco() -> Any:
     return mujoco
 
 
-def mujoco_model(chaser: Chaser, base_inertia_error: float = 0.0, timestep_s: float = MUJOCO_TIMESTEP_S) -> Any:
-    """The chaser as a ``mujoco.MjModel`` (module text), read from its URDF by MuJoCo.
+def mujoco_model(
+    chaser: Chaser, base_inertia_error: float = 0.0, timestep_s: float = MUJOCO_TIMESTEP_S, target: TargetBody | None = None
+) -> Any:
+    """The chaser as a ``mujoco.MjModel`` (module text), read from its URDF by MuJoCo; with
+    ``target``, the target too: a free body ``target`` (frame at its centre of mass, its
+    mass and inertia) and an inactive weld ``grip`` from the grasp frame's link to it.
 
     Raises:
         ModelError: MuJoCo cannot read the URDF, or the model does not match the planner's
@@ -82,11 +92,25 @@ def mujoco_model(chaser: Chaser, base_inertia_error: float = 0.0, timestep_s: fl
             root.add_joint(name=name, type=getattr(mujoco.mjtJoint, f"mjJNT_{kind}"), axis=list(axis))
     else:
         root.add_freejoint(name="base")
+    if target is not None:
+        body = spec.worldbody.add_body(name="target")
+        body.add_freejoint(name="target")
+        # the body's own axes as principal axes: with MjSpec (MuJoCo 3.3.7) a diagonal
+        # ``fullinertia`` of the Vega stage (1228/454/1228 kg m^2) came out sorted with its axes
+        # unturned (the spin axis got 454), and an inertial ``iquat`` was not kept
+        inertia = np.asarray(target.inertia, dtype=float)
+        off = float(np.max(np.abs(inertia - np.diag(np.diag(inertia)))))
+        if off > 1e-9 * float(np.max(np.abs(inertia))):
+            raise ModelError(f"MuJoCo plant: the target's inertia must be diagonal in its body frame (products of inertia up to {off:g} kg m^2)")
+        body.mass, body.explicitinertial, body.inertia = float(target.mass), True, list(np.diag(inertia))
+        grip = spec.add_equality(name="grip", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=chaser.grasp_frame, name2="target")
+        grip.active, grip.solref = False, [GRIP_TIME_CONSTANT_S, 1.0]
     try:
         model = spec.compile()
     except Exception as exc:
         raise ModelError(f"MuJoCo could not compile the chaser's model: {exc}") from exc
-    arm = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)][3 if chaser.planar else 1 :]
+    joints = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+    arm = joints[3 if chaser.planar else 1 :][: len(chaser.arm_joint_names)]
     if arm != chaser.arm_joint_names:
         raise ModelError(f"MuJoCo's arm joints {arm} are not the planner's {chaser.arm_joint_names}")
     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, chaser.grasp_frame) < 0:
@@ -106,15 +130,29 @@ class MujocoPlant:
         timestep_s: MuJoCo's RK4 step, s.
     """
 
-    def __init__(self, chaser: Chaser, base_inertia_error: float, q: np.ndarray, v: np.ndarray, timestep_s: float = MUJOCO_TIMESTEP_S) -> None:
+    def __init__(
+        self,
+        chaser: Chaser,
+        base_inertia_error: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        timestep_s: float = MUJOCO_TIMESTEP_S,
+        target: TargetMotion | None = None,
+    ) -> None:
         self._mj = _mujoco()
         self.chaser = chaser
-        self.model = mujoco_model(chaser, base_inertia_error, timestep_s)
+        self.model = mujoco_model(chaser, base_inertia_error, timestep_s, None if target is None else target.body)
         self.data = self._mj.MjData(self.model)
         self._tool = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_BODY, chaser.grasp_frame)
         self._root = 1  # the URDF's root link (body 0 is the world)
         self._nb = 3 if chaser.planar else 6  # MuJoCo's base degrees of freedom
+        self._n_arm = len(chaser.arm_joint_names)
         self.t = 0.0
+        self.target = target
+        """The target's motion before the grip closes (its state in MuJoCo starts there)."""
+        self._target = None if target is None else self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_BODY, "target")
+        if target is not None:
+            self._set_target(target)
         self.set_state(q, v)
 
     # -- state in Pinocchio's conventions ---------------------------------------------------------
@@ -132,9 +170,20 @@ class MujocoPlant:
             quat = pin.Quaternion(q[6], q[3], q[4], q[5]).normalized()  # (w, x, y, z)
             d.qpos[:7] = (*q[:3], quat.w, quat.x, quat.y, quat.z)
             d.qvel[:6] = (*(quat.matrix() @ v[:3]), *v[3:6])
-        d.qpos[self._nq_mj :] = q[nq:]
-        d.qvel[self._nb :] = v[nv:]
+        d.qpos[self._nq_mj : self._nq_mj + self._n_arm] = q[nq:]
+        d.qvel[self._nb : self._nb + self._n_arm] = v[nv:]
         self._mj.mj_forward(self.model, d)
+
+    def _set_target(self, motion: TargetMotion) -> None:
+        """The target's free joint at ``motion``'s state at the plant's time (its qpos and qvel
+        follow the chaser's: centre of mass, quaternion w x y z, world velocity, body rates)."""
+        st = motion.state_at(self.t)
+        R, _ = motion.rotation_and_rate(self.t)
+        x, y, z, w = st.orientation
+        i, j = self._nq_mj + self._n_arm, self._nb + self._n_arm
+        self.data.qpos[i : i + 7] = (*st.com_position, w, x, y, z)
+        self.data.qvel[j : j + 6] = (*st.com_velocity, *(R.T @ np.asarray(st.angular_velocity, dtype=float)))
+        self._mj.mj_forward(self.model, self.data)
 
     @property
     def _nq_mj(self) -> int:
@@ -144,7 +193,7 @@ class MujocoPlant:
     def q(self) -> np.ndarray:
         """The configuration, Pinocchio conventions."""
         d = self.data
-        arm = np.array(d.qpos[self._nq_mj :])
+        arm = np.array(d.qpos[self._nq_mj : self._nq_mj + self._n_arm])
         if self.chaser.planar:
             x, y, theta = d.qpos[:3]
             return np.concatenate([[x, y, math.cos(theta), math.sin(theta)], arm])
@@ -155,7 +204,7 @@ class MujocoPlant:
     def v(self) -> np.ndarray:
         """The velocity, Pinocchio conventions (the base's in its own frame)."""
         d = self.data
-        arm = np.array(d.qvel[self._nb :])
+        arm = np.array(d.qvel[self._nb : self._nb + self._n_arm])
         if self.chaser.planar:
             theta = d.qpos[2]
             c, s = math.cos(theta), math.sin(theta)
@@ -171,7 +220,7 @@ class MujocoPlant:
         ``timestep_s``, the last one shortened to end at dt."""
         d, m = self.data, self.model
         d.qfrc_applied[:] = 0.0
-        d.qfrc_applied[self._nb :] = tau_arm
+        d.qfrc_applied[self._nb : self._nb + self._n_arm] = tau_arm
         h = float(m.opt.timestep)
         n = max(1, math.ceil(dt / h - 1e-9))
         m.opt.timestep = dt / n
@@ -196,6 +245,103 @@ class MujocoPlant:
         twist = np.zeros(6)
         self._mj.mj_objectVelocity(self.model, d, self._mj.mjtObj.mjOBJ_XBODY, b, twist, 0)  # the link frame's (ω, v), world axes
         return placement, pin.Motion(twist[3:], twist[:3])
+
+    # -- the target and the grip ----------------------------------------------------------------
+    def target_placement(self) -> tuple[pin.SE3, pin.Motion]:
+        """The target's pose (frame at its centre of mass) and velocity (at that centre, world
+        axes), as MuJoCo has moved it (torque-free until the grip closes)."""
+        if self._target is None:
+            raise ModelError("this MuJoCo plant has no target (MujocoPlant(target=...))")
+        d, b = self.data, self._target
+        twist = np.zeros(6)
+        self._mj.mj_objectVelocity(self.model, d, self._mj.mjtObj.mjOBJ_XBODY, b, twist, 0)
+        return pin.SE3(np.array(d.xmat[b]).reshape(3, 3), np.array(d.xpos[b])), pin.Motion(twist[3:], twist[:3])
+
+    def grasp_point(self) -> tuple[np.ndarray, np.ndarray]:
+        """The grasp point's position and velocity, world (m, m/s), on MuJoCo's target."""
+        assert self.target is not None
+        pose, twist = self.target_placement()
+        r = pose.rotation @ np.asarray(self.target.body.grasp_point_body, dtype=float)
+        return pose.translation + r, twist.linear + np.cross(twist.angular, r)
+
+    def close_grip(self) -> None:
+        """The grip closes where the tool and the target are now: the weld's relative pose is
+        set to the present one (no jump), then it acts (``GRIP_TIME_CONSTANT_S``)."""
+        if self._target is None:
+            raise ModelError("this MuJoCo plant has no target to grip")
+        d, m = self.data, self.model
+        p1, p2 = np.array(d.xpos[self._tool]), np.array(d.xpos[self._target])
+        R1 = np.array(d.xmat[self._tool]).reshape(3, 3)
+        q1_inverse, q_rel = np.zeros(4), np.zeros(4)
+        self._mj.mju_negQuat(q1_inverse, np.array(d.xquat[self._tool]))
+        self._mj.mju_mulQuat(q_rel, q1_inverse, np.array(d.xquat[self._target]))
+        m.eq_data[0, 0:3] = 0.0  # the anchor: the target's centre of mass, in its own frame
+        m.eq_data[0, 3:6] = R1.T @ (p2 - p1)  # the same point in the tool's frame
+        m.eq_data[0, 6:10] = q_rel
+        m.eq_data[0, 10] = 1.0
+        d.eq_active[0] = 1
+        self._mj.mj_forward(m, d)
+
+    @property
+    def gripped(self) -> bool:
+        return self._target is not None and bool(self.data.eq_active[0])
+
+    def joint_admittance(self) -> np.ndarray:
+        """d(qdd_j)/d(tau_j) of each arm joint now, with every constraint in force (the grip's
+        weld included), 1/(kg m^2): a unit torque's acceleration of its own joint, from two
+        ``mj_forward`` calls each; the state is left as it was."""
+        d, m = self.data, self.model
+        saved = np.array(d.qfrc_applied)
+        out = np.zeros(self._n_arm)
+        try:
+            d.qfrc_applied[:] = 0.0
+            self._mj.mj_forward(m, d)
+            rest = np.array(d.qacc)
+            for j in range(self._n_arm):
+                d.qfrc_applied[:] = 0.0
+                d.qfrc_applied[self._nb + j] = 1.0
+                self._mj.mj_forward(m, d)
+                out[j] = d.qacc[self._nb + j] - rest[self._nb + j]
+        finally:
+            d.qfrc_applied[:] = saved
+            self._mj.mj_forward(m, d)
+        return out
+
+    def grip_force(self) -> tuple[float, float]:
+        """The weld's force and torque on the target now (norms, N and N m; 0 while open)."""
+        d = self.data
+        rows = [i for i in range(d.nefc) if d.efc_type[i] == self._mj.mjtConstraint.mjCNSTR_EQUALITY]
+        f = np.array([d.efc_force[i] for i in rows])
+        return (float(np.linalg.norm(f[:3])), float(np.linalg.norm(f[3:6]))) if len(f) >= 6 else (0.0, 0.0)
+
+    def stack_momentum(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """The chaser's and the target's momentum together, (P, L) about the world origin, the
+        stack's centre of mass (m) and its mass (kg) (``momentum`` for the target's body too)."""
+        m, d = self.model, self.data
+        self._mj.mj_subtreeVel(m, d)
+        P, L, mc, mass = np.zeros(3), np.zeros(3), np.zeros(3), 0.0
+        for b in [self._root] + ([] if self._target is None else [self._target]):
+            mb = float(m.body_subtreemass[b])
+            p = mb * np.array(d.subtree_linvel[b])
+            P += p
+            L += np.array(d.subtree_angmom[b]) + np.cross(np.array(d.subtree_com[b]), p)
+            mc += mb * np.array(d.subtree_com[b])
+            mass += mb
+        return np.concatenate([P, L]), mc / mass, mass
+
+    def stack_inertia(self) -> np.ndarray:
+        """The rotational inertia of the chaser and the target together about their common
+        centre of mass, world axes (kg m^2): each body's R I R^T + m (|r|^2 1 - r r^T), r from
+        that centre (what the stack has once its joints are locked)."""
+        m, d = self.model, self.data
+        _, centre, _ = self.stack_momentum()
+        total = np.zeros((3, 3))
+        for b in range(1, m.nbody):
+            mass = float(m.body_mass[b])
+            R = np.array(d.ximat[b]).reshape(3, 3)
+            r = np.array(d.xipos[b]) - centre
+            total += R @ np.diag(m.body_inertia[b]) @ R.T + mass * (float(r @ r) * np.eye(3) - np.outer(r, r))
+        return total
 
     def momentum(self) -> np.ndarray:
         """The chaser's momentum (P, L) about the world origin, world axes (kg m/s, N m s), as

@@ -1,0 +1,114 @@
+"""Through capture in MuJoCo (``ff_planner.sim.capture``, issue #25): the grip closes inside
+its envelope only, the locked stack keeps its momentum, and the paper's method leaves the
+stack (nearly) at rest where the naive approach leaves it the target's |L_t|."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from ff_planner.errors import ModelError, SettingsError
+from ff_planner.model import load_chaser
+from ff_planner.paths import config_dir
+from ff_planner.sim import NOISE_MODELS, SimSettings
+from ff_planner.sim.capture import CaptureSettings
+from ff_planner.sim.mujoco_plant import mujoco_model
+from ff_planner.sim.study import ScenarioRig
+
+SC = config_dir() / "scenarios" / "paper_sc_target.yaml"
+L_T_SC = 579.28 * math.radians(5.0)  # |L_t| of the paper's S/C target, N m s
+
+
+@pytest.fixture(scope="module")
+def rig() -> ScenarioRig:
+    return ScenarioRig(SC)
+
+
+def _run(rig: ScenarioRig, **kw):
+    settings = SimSettings(tracking_rate_hz=0.0, engine="mujoco", through_capture=True, **kw)
+    return rig.run(NOISE_MODELS["none"], settings, seed=0)
+
+
+@pytest.fixture(scope="module")
+def method(rig):
+    return _run(rig)
+
+
+@pytest.fixture(scope="module")
+def naive(rig):
+    return _run(rig, approach="naive")
+
+
+@pytest.mark.slow
+def test_the_methods_locked_stack_is_at_rest_and_keeps_its_momentum(method) -> None:
+    """S/C, no estimate error: the grip closes (tool within 0.1 mm of MuJoCo's own target's
+    grasp point), the joints lock within 20 s, the stack turns at most 0.05 deg/s (measured
+    1.3e-7), its momentum about the origin drifts less than 1e-6 of |L_t| (measured 6e-7) and
+    the attitude control has almost nothing to absorb (measured 3e-5 N m s)."""
+    c, p = method.capture, method.post_capture
+    assert c is not None and c.success and c.position_error_m < 1e-4, c
+    assert p is not None
+    assert p.stack_rate_deg_s <= 0.05 and p.base_rate_deg_s <= 0.05  # as one body, and the base's own at the end
+    assert p.momentum_drift <= 1e-6
+    assert p.momentum_to_absorb_nms <= 1e-3 * L_T_SC
+    assert p.stabilisation_time_s < p.duration_s  # settled before the end
+    assert p.peak_joint_torque_nm <= 30.0 + 1e-9
+    data = method.to_dict()
+    assert set(data["capture"]) >= {"success", "time_s", "impulse_ns", "peak_force_n"}
+    assert set(data["post_capture"]) >= {
+        "stack_rate_deg_s",
+        "peak_joint_torque_nm",
+        "base_attitude_excursion_deg",
+        "momentum_to_absorb_nms",
+        "stabilisation_time_s",
+        "joints_back_driven",
+    }
+
+
+@pytest.mark.slow
+def test_the_naive_approach_leaves_the_stack_the_targets_momentum(method, naive) -> None:
+    """No pre-load, the torques alone: the locked stack keeps |L_t| (within 1 %), and its base,
+    once the joints have stopped, turns at |L_t| / I_stack (within 5 %; measured 0.2 %); the
+    method's stack turns at most 10 % as fast."""
+    p = naive.post_capture
+    assert naive.capture is not None and naive.capture.success and p is not None
+    assert p.momentum_to_absorb_nms == pytest.approx(L_T_SC, rel=0.01) and p.momentum_drift <= 1e-6
+    assert method.post_capture is not None
+    assert method.post_capture.stack_rate_deg_s <= 0.1 * p.stack_rate_deg_s
+    assert p.stabilisation_time_s < p.duration_s
+    assert p.base_rate_deg_s == pytest.approx(math.degrees(L_T_SC / p.stack_inertia_kgm2), rel=0.05)
+
+
+@pytest.mark.slow
+def test_a_tool_outside_the_envelope_is_not_gripped(rig) -> None:
+    r = _run(rig, capture=CaptureSettings(position_tolerance_m=1e-7, lock_time_s=1.0))
+    assert r.capture is not None and not r.capture.success and r.post_capture is None
+    assert "from the grasp point at contact (envelope 0.0001 mm" in r.capture.reason, r.capture.reason
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"through_capture": True}, "through_capture needs engine 'mujoco'"),
+        ({"approach": "sideways"}, "approach must be one of"),
+        ({"engine": "mujoco", "capture": CaptureSettings(position_tolerance_m=0.0)}, "position_tolerance_m"),
+        ({"engine": "mujoco", "capture": CaptureSettings(lock_time_s=0.1)}, "lock_time_s"),
+    ],
+)
+def test_bad_capture_settings_are_refused_naming_them(kw, match) -> None:
+    with pytest.raises(SettingsError, match=match):
+        SimSettings(**kw).checked()
+
+
+def test_a_target_with_products_of_inertia_is_refused_by_the_mujoco_plant() -> None:
+    from ff_planner.scenario import load_scenario, request_from_scenario
+
+    sc = load_scenario(SC)
+    chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
+    body = request_from_scenario(sc, chaser).target_body
+    tilted = dataclasses.replace(body, inertia=np.array([[579.28, 10.0, 0.0], [10.0, 579.28, 0.0], [0.0, 0.0, 579.28]]))
+    with pytest.raises(ModelError, match="must be diagonal"):
+        mujoco_model(chaser, target=tilted)
