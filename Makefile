@@ -23,7 +23,7 @@ PKG_SRC := setup.py setup.cfg package.xml resource/ff_planner
 # IPOPT/MUMPS is faster and repeatable single-threaded on this class of machine.
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: help setup setup-steps test check demo bench soak sim-study sweep-study lock clean distclean
+.PHONY: help setup setup-steps test check demo bench soak sim-study capture-study sweep-study lock clean distclean
 
 help:
 	@echo "make demo    set up what is missing, then run the demo (writes under out/)"
@@ -33,6 +33,7 @@ help:
 	@echo "make bench   time and verify the planner's methods (out/bench/), node latency"
 	@echo "make soak    two minutes of good estimates at 20 Hz among three times as many garbage ones (test_garbage_stream)"
 	@echo "make sim-study  closed-loop captures, 20 seeds x both paper cases, tracking vs open loop (out/sim_study/, ~25 min)"
+	@echo "make capture-study  through capture in MuJoCo: the method against the naive approach, both paper cases (out/capture_study/, ~3 min)"
 	@echo "make sweep-study  200-case robustness sweep of the S/C target, local processes and a local Ray instance, summaries compared (docs/, ~20 min)"
 	@echo "make lock    re-resolve requirements.in into requirements.lock"
 	@echo "make clean   remove build/ and out/;  make distclean  also remove .venv"
@@ -104,6 +105,9 @@ soak: setup
 
 sim-study: setup
 	@$(PY) tools/sim_study.py --seeds 20 --rate 2 --output out/sim_study
+
+capture-study: setup
+	@$(PY) tools/capture_study.py --seed 0 --rate 2 --output out/capture_study
 
 sweep-study: setup
 	@$(PY) tools/sweep_study.py --cases 200 --seed 0 --workers 2 --output out/sweep_study --docs docs
