@@ -89,7 +89,7 @@ class PlannerSettings:
             other (the first in start order that converges, or that IPOPT does not call
             infeasible): a later start that finishes first waits for the earlier ones, and
             is stopped once an earlier one converges. 1: one after the other. Measured on the
-            2-core development machine: two 150-iteration starts 1.5 s together against 3.0 s.
+            2-core development machine: two 150-iteration starts 1.75-1.9 s together against 2.8-3.0 s.
     """
 
     method: Method = "chebyshev_lobatto"
