@@ -46,7 +46,7 @@ def naive(rig):
 def test_the_methods_locked_stack_is_at_rest_and_keeps_its_momentum(method) -> None:
     """S/C, no estimate error: the grip closes (tool within 0.1 mm of MuJoCo's own target's
     grasp point), the joints lock within 20 s, the stack turns at most 0.05 deg/s (measured
-    1.3e-7), its momentum about the origin drifts less than 1e-6 of |L_t| (measured 6e-7) and
+    1.3e-7), its momentum about the origin drifts less than 1e-6 of |L_t| (measured 7e-9) and
     the attitude control has almost nothing to absorb (measured 3e-5 N m s)."""
     c, p = method.capture, method.post_capture
     assert c is not None and c.success and c.position_error_m < 1e-4, c

@@ -38,7 +38,7 @@ from ff_planner.errors import ModelError
 from ff_planner.model.robot import Chaser
 from ff_planner.target import TargetBody, TargetMotion
 
-__all__ = ["MujocoPlant", "MUJOCO_TIMESTEP_S", "mujoco_model", "GRIP_TIME_CONSTANT_S"]
+__all__ = ["MujocoPlant", "MUJOCO_TIMESTEP_S", "mujoco_model", "GRIP_TIME_CONSTANT_S", "GRIP_IMPEDANCE"]
 
 MUJOCO_TIMESTEP_S = 1e-3
 """MuJoCo's integration step, s: the plant steps at most this long within a control period."""
@@ -47,6 +47,12 @@ GRIP_TIME_CONSTANT_S = 0.004
 constant, s: stiff enough that the grasp point drifts less than 1 micrometre from the tool
 while the stack turns (measured: 6e-7 m after 2 s; with MuJoCo's default 0.02 s, 1.5e-5 m and
 a momentum drift of 6e-6 relative, the weld's forces acting on points that drifted apart)."""
+GRIP_IMPEDANCE = (0.99, 0.999, 0.001, 0.5, 2.0)
+"""The weld's ``solimp`` (MuJoCo's constraint impedance d0, d_width, width, midpoint, power):
+the constraint holds 99-99.9 % of what it would rigidly, instead of MuJoCo's default 90-95 %.
+Measured on the locked stacks (20 s, through capture, 1 ms RK4): the relative drift of the
+stack's momentum 7e-9 (S/C), 3.9e-8 (Vega) and 1.6e-7 (a made-up 900 kg box at 3 deg/s, grip
+force 340 N) against 6.0e-7, 2.9e-7 and 5.3e-6 with the default."""
 
 
 def _mujoco() -> Any:
@@ -104,7 +110,7 @@ def mujoco_model(
             raise ModelError(f"MuJoCo plant: the target's inertia must be diagonal in its body frame (products of inertia up to {off:g} kg m^2)")
         body.mass, body.explicitinertial, body.inertia = float(target.mass), True, list(np.diag(inertia))
         grip = spec.add_equality(name="grip", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=chaser.grasp_frame, name2="target")
-        grip.active, grip.solref = False, [GRIP_TIME_CONSTANT_S, 1.0]
+        grip.active, grip.solref, grip.solimp = False, [GRIP_TIME_CONSTANT_S, 1.0], list(GRIP_IMPEDANCE)
     try:
         model = spec.compile()
     except Exception as exc:
