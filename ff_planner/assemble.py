@@ -16,7 +16,7 @@ import pinocchio as pin
 from ff_planner.chaser_state import momentum_of
 from ff_planner.fuel import DeltaV, delta_v
 from ff_planner.model.robot import Chaser
-from ff_planner.momentum import momentum_split, preload_base_velocity
+from ff_planner.momentum import momentum_split, momentum_to_balance, preload_base_velocity
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.paths import repo_root
 from ff_planner.plan import CaptureSummary, ChaserStart, FinalErrors, MomentumHistory, Plan, SolveStats
@@ -233,8 +233,8 @@ def unsolved_plan(
     motion = request.target_motion
     if request.state_at_tf:
         motion = motion.retimed(request.target_state.t)
-    L_t = motion.angular_momentum()
     q0 = request.q0
+    L_t = momentum_to_balance(chaser, q0, motion)
     v0 = preload_base_velocity(chaser, q0, L_t) if request.v0 is None else np.asarray(request.v0, dtype=float)
     split = momentum_split(chaser, q0, v0)
     m, d = chaser.model, chaser.model.createData()

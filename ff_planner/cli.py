@@ -126,7 +126,7 @@ def _preview_scenario(path: str) -> int:
     split at t_0, the reach bound against the grasp point's distance, and the prechecks'
     verdict; no NLP is built."""
     from ff_planner.model import load_chaser
-    from ff_planner.momentum import momentum_split, preload_base_velocity
+    from ff_planner.momentum import momentum_split, momentum_to_balance, preload_base_velocity
     from ff_planner.prechecks import infeasibility, reach_bound
     from ff_planner.scenario import load_scenario, request_from_scenario
 
@@ -136,7 +136,7 @@ def _preview_scenario(path: str) -> int:
     print(f"ff_planner PREVIEW of {path} ({sc.name}): the state at t_0 and the prechecks; nothing is planned (use `ff-planner plan`).\n")
     _print_model(chaser)
     motion = request.target_motion
-    L_t = motion.angular_momentum()
+    L_t = momentum_to_balance(chaser, request.q0, motion)
     v0 = preload_base_velocity(chaser, request.q0, L_t)
     split = momentum_split(chaser, request.q0, v0)
     data = chaser.model.createData()
@@ -149,7 +149,7 @@ def _preview_scenario(path: str) -> int:
     grasp, _, _ = motion.grasp(0.0)
     rate = np.degrees(np.linalg.norm(motion.state.angular_velocity))
     print(f"\ntarget        : {sc.target.body.shape}, {sc.target.body.mass:g} kg, spinning {rate:.3f} deg/s; its pose is {when}")
-    print(f"  target momentum L_t       : {np.round(L_t, 4).tolist()} N m s (world, about the origin)")
+    print(f"  target momentum L_t       : {np.round(L_t, 4).tolist()} N m s (world, about the centre of mass of chaser and target together)")
     print(f"  pre-loaded base rate w_b  : {np.round(np.degrees(w_b), 4).tolist()} deg/s (Eq. 12: L_c = -L_t, P = 0)")
     parts = " / ".join(str(np.round(x, 4).tolist()) for x in (split.L_b, split.L_bm, split.L_p))
     print(f"  L_b / L_bm / L_p at t_0   : {parts} N m s")
@@ -444,6 +444,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--through-capture", action="store_true", help="go on past contact (mujoco): the grip closes, the joints lock, the stack is followed"
     )
     p_sim.add_argument("--approach", default="method", choices=("method", "naive"), help="method (pre-load, Bolza) or naive (at rest, min torque)")
+    p_sim.add_argument(
+        "--preload-reference",
+        default="stack",
+        choices=("stack", "origin"),
+        help="the GNC pre-loads the chaser against the target's angular momentum about the stack's centre of mass "
+        "(default) or about the origin (Eq. 12 as written; differs for a drifting target only)",
+    )
     p_sim.add_argument("--output", required=True, help="result file to write (JSON, schema ff_planner.sim/1)")
     p_sim.add_argument("--plot", help="also draw the errors over time, with and without tracking, into this PNG")
     p_sim.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

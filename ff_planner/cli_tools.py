@@ -93,6 +93,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         engine=args.engine,
         through_capture=args.through_capture,
         approach=args.approach,
+        preload_reference=args.preload_reference,
     ).checked()
     noise = load_noise(args.noise)
     say(f"setting up {args.scenario} (nominal plan: the truth of the simulation) ...")

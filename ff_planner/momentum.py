@@ -20,9 +20,24 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ff_planner.errors import SettingsError
 from ff_planner.model.robot import Chaser
+from ff_planner.target import TargetMotion
 
-__all__ = ["MomentumSplit", "momentum_split", "preload_base_velocity"]
+__all__ = [
+    "MomentumSplit",
+    "momentum_split",
+    "preload_base_velocity",
+    "momentum_to_balance",
+    "PRELOAD_REFERENCES",
+    "DEFAULT_PRELOAD_REFERENCE",
+]
+
+PRELOAD_REFERENCES = ("stack", "origin")
+"""The point the target's angular momentum is taken about when the chaser is pre-loaded with
+its opposite (``momentum_to_balance``): the centre of mass of the stack the capture makes
+(the default, issue #25 item 6), or the inertial origin (Eq. 12 read literally)."""
+DEFAULT_PRELOAD_REFERENCE = "stack"
 
 
 @dataclass(frozen=True)
@@ -59,6 +74,45 @@ def momentum_split(chaser: Chaser, q: np.ndarray, v: np.ndarray, data: pin.Data 
     c = np.array(data.com[0])
     L_p = np.array([c[1] * P[2] - c[2] * P[1], c[2] * P[0] - c[0] * P[2], c[0] * P[1] - c[1] * P[0]])  # r_g x P
     return MomentumSplit(L_b=angular[:, :nb] @ v[:nb], L_bm=angular[:, nb:] @ v[nb:], L_p=L_p, P=P, com=c)
+
+
+def momentum_to_balance(chaser: Chaser, q: np.ndarray, motion: TargetMotion, reference: str = DEFAULT_PRELOAD_REFERENCE) -> np.ndarray:
+    """The target's angular momentum the chaser's pre-load cancels (it carries the opposite,
+    with P = 0), N m s, world frame.
+
+    - ``origin``: about the inertial origin, L_t = h + c_t x m_t v_t (Eq. 12 as written; h the
+      target's spin momentum about its centre of mass c_t).
+    - ``stack`` (default): about the centre of mass c_s of the chaser and target together,
+      L_t - c_s x m_t v_t = h + (M_c / M) (c_t - c_c) x m_t v_t, with c_c the chaser's centre
+      of mass at ``q``, M_c its mass and M = M_c + m_t.
+
+    Why ``stack``: after the capture the stack moves with the total linear momentum m_t v_t
+    (the chaser's is 0), and what turns it is its angular momentum about its own centre of
+    mass, L_total - c_s x m_t v_t. With the ``origin`` pre-load L_total = 0 and the stack keeps
+    -c_s x m_t v_t (for the paper's S/C target drifting 3 cm/s along y, 7.4 N m s, 15 % of |L_t|);
+    with ``stack`` it keeps none. c_s x m_t v_t does not change while the target drifts and
+    the chaser (P = 0) stays where it is, so the instant it is evaluated at does not matter;
+    for a target that does not drift both are h.
+
+    Args:
+        chaser: the chaser; q: its configuration at the instant of ``motion``'s state.
+        motion: the target's motion (its state's centre of mass, velocity and spin).
+        reference: one of ``PRELOAD_REFERENCES``.
+
+    Raises:
+        SettingsError: an unknown ``reference``.
+    """
+    if reference not in PRELOAD_REFERENCES:
+        raise SettingsError(f"preload_reference must be one of {list(PRELOAD_REFERENCES)}, got {reference!r}")
+    L_origin = np.asarray(motion.angular_momentum(), dtype=float)
+    if reference == "origin":
+        return L_origin
+    m_t = float(motion.body.mass)
+    M_c = float(chaser.total_mass)
+    c_c = np.array(pin.centerOfMass(chaser.model, chaser.model.createData(), np.asarray(q, dtype=float)))
+    c_t = np.asarray(motion.state.com_position, dtype=float)
+    c_s = (M_c * c_c + m_t * c_t) / (M_c + m_t)
+    return L_origin - np.cross(c_s, m_t * np.asarray(motion.state.com_velocity, dtype=float))
 
 
 def preload_base_velocity(chaser: Chaser, q: np.ndarray, L_target: np.ndarray) -> np.ndarray:

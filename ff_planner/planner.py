@@ -32,7 +32,7 @@ import numpy as np
 from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
-from ff_planner.momentum import momentum_split, preload_base_velocity
+from ff_planner.momentum import momentum_split, momentum_to_balance, preload_base_velocity
 from ff_planner.ocp.first_guess import coasting_states, reaching_states
 from ff_planner.ocp.nlp import STOPPED, NLPBounds, TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
@@ -274,7 +274,8 @@ class Planner:
             raise RequestError(f"tf_guess_s must be a finite number > 0 (s), got {request.tf_guess_s}")
         if request.q0.shape != (self.chaser.model.nq,):
             raise RequestError(f"q0 must have {self.chaser.model.nq} entries, got shape {request.q0.shape}")
-        L_t = motion.angular_momentum()
+        # the momentum the pre-load balances: the target's about the stack's centre of mass
+        L_t = momentum_to_balance(self.chaser, request.q0, motion)
         if request.v0 is None:
             v0 = preload_base_velocity(self.chaser, request.q0, L_t)
         else:
@@ -283,7 +284,8 @@ class Planner:
         x0 = np.concatenate([layout.s_of_q(request.q0, base_reference), v0[self.chaser.nv_base :]])
         split = momentum_split(self.chaser, request.q0, v0)
         h0 = np.concatenate([split.P, split.L])[layout.momentum_rows]
-        p_target = TargetParameters.of(motion, ref_at_tf=request.state_at_tf, h0=h0, window_s=request.tf_max_s, base_reference=base_reference).pack()
+        params = TargetParameters.of(motion, ref_at_tf=request.state_at_tf, h0=h0, window_s=request.tf_max_s, base_reference=base_reference)
+        p_target = dataclasses.replace(params, L_t=L_t).pack()  # Eq. 6 against the same L_t
         kappa = np.asarray(request.kappa, dtype=float)
         if request.mayer_omega_unit == "deg/s":
             kappa[0] *= 180.0 / np.pi

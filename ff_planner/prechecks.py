@@ -52,6 +52,7 @@ import pinocchio as pin
 
 from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
+from ff_planner.momentum import momentum_to_balance
 from ff_planner.request import CaptureRequest
 from ff_planner.target import TargetMotion
 
@@ -284,7 +285,7 @@ def infeasibility(chaser: Chaser, request: CaptureRequest) -> list[Finding]:
         )
 
     # grasp speed and angular rate against what the rate limits allow
-    v_max, w_max = tool_speed_bounds(chaser, request.limits(chaser).v_limit, float(np.linalg.norm(motion.angular_momentum())))
+    v_max, w_max = tool_speed_bounds(chaser, request.limits(chaser).v_limit, float(np.linalg.norm(momentum_to_balance(chaser, request.q0, motion))))
     speed = float(np.linalg.norm(grasp_velocities, axis=1).min())
     when = "at contact" if request.state_at_tf else "at every admissible contact time"
     if speed > v_max:

@@ -17,7 +17,8 @@
    grasp frame must stay within ``file_replay_path_m`` (1 mm, CONTRACTS.md) of the
    solution's re-simulation, compared at the same steps ("file replay path": the largest
    distance and its time).
-2. Momentum: at t_0 the chaser's momentum is the pre-load, L_c(0) = -L_t and P = 0 (Eq. 12;
+2. Momentum: at t_0 the chaser's momentum is the pre-load, L_c(0) = -L_t and P = 0 (Eq. 12, L_t
+   about the centre of mass of the stack the capture makes, ``momentum.momentum_to_balance``;
    on the components the root joint moves in: P_x, P_y, L_z for a planar root);
    along the re-simulation L must keep its initial value (the drift is reported).
 3. Limits: joint positions, rates and torques on every sample of the plan, and positions and
@@ -44,7 +45,7 @@ import pinocchio as pin
 from ff_planner.checks import Check, Remedy, Verification, VerifyTolerances
 from ff_planner.integrate import TorqueProfile, rk4_step
 from ff_planner.model.robot import Chaser
-from ff_planner.momentum import momentum_split
+from ff_planner.momentum import momentum_split, momentum_to_balance
 from ff_planner.request import JointLimits
 from ff_planner.sampling import Samples
 from ff_planner.target import TargetMotion
@@ -217,7 +218,8 @@ def verify_plan(
         tau_of_t: the solution's own torque interpolant; default: the samples interpolated
             linearly (then the file replay is the main re-simulation).
         momentum0: the momentum h = (P, L) the plan must start with (a measured chaser's
-            A(q0) v0, world, about the origin); default: the Eq. 12 pre-load (0, -L_t).
+            A(q0) v0, world, about the origin); default: the Eq. 12 pre-load (0, -L_t), L_t
+            about the stack's centre of mass (``momentum.momentum_to_balance``).
     """
     tol = tol or VerifyTolerances()
     out = Verification(passed=True, tolerances=tol)
@@ -275,8 +277,8 @@ def verify_plan(
     L0, P0 = splits[0].L, splits[0].P
     # on the rows the root moves in (a planar chaser holds P_x, P_y, L_z; the rest is projected)
     if momentum0 is None:
-        residual = np.concatenate([P0, L0 + target.angular_momentum()])[chaser.momentum_rows]
-        detail = "|(P(0), L_c(0) + L_t)|"
+        residual = np.concatenate([P0, L0 + momentum_to_balance(chaser, q0, target)])[chaser.momentum_rows]
+        detail = "|(P(0), L_c(0) + L_t)|, L_t about the stack's centre of mass"
     else:
         residual = (np.concatenate([P0, L0]) - np.asarray(momentum0, dtype=float))[chaser.momentum_rows]
         detail = "|(P(0), L_c(0)) - the measured chaser's momentum|"

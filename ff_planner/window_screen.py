@@ -13,7 +13,7 @@ import pinocchio as pin
 from ff_planner.chaser_state import ChaserState, momentum_of, propagate
 from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
-from ff_planner.momentum import preload_base_velocity
+from ff_planner.momentum import momentum_to_balance, preload_base_velocity
 from ff_planner.prechecks import arm_reach, reach_bound, tool_speed_bounds
 from ff_planner.request import CaptureRequest
 from ff_planner.window import (
@@ -39,7 +39,7 @@ class ChaserCoast:
         self.chaser = chaser
         self.assumed = request.v0 is None
         if self.assumed:
-            v0 = preload_base_velocity(chaser, request.q0, request.target_motion.angular_momentum())
+            v0 = preload_base_velocity(chaser, request.q0, momentum_to_balance(chaser, request.q0, request.target_motion))
         else:
             v0 = np.asarray(request.v0, dtype=float)
         self._origin = ChaserState.checked(chaser, 0.0, request.q0, v0, "the request's chaser state")

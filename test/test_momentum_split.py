@@ -1,11 +1,19 @@
-"""Eq. 4-5 from ccrba against an independent sum over bodies; the Eq. 12 pre-load."""
+"""Eq. 4-5 from ccrba against an independent sum over bodies; the Eq. 12 pre-load and the point
+its target momentum is taken about (``momentum_to_balance``)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
+import pytest
 
-from ff_planner.momentum import momentum_split, preload_base_velocity
+from ff_planner.errors import SettingsError
+from ff_planner.momentum import momentum_split, momentum_to_balance, preload_base_velocity
+from ff_planner.paths import config_dir
+from ff_planner.scenario import load_scenario
+from ff_planner.target import TargetMotion, TargetState
 
 
 def _angular_momentum_about_origin(model: pin.Model, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -57,6 +65,45 @@ def test_preload_matches_eq_12(chaser) -> None:
     np.testing.assert_allclose(split.P[lin], 0, atol=1e-9)
     np.testing.assert_allclose(split.L_b[ang], -L_t[ang], atol=1e-9)
     np.testing.assert_allclose((split.L + L_t)[ang], 0, atol=1e-9)  # L_c(t0) = L_b(t0) = -L_t
+
+
+def _drifting_sc_target(chaser) -> TargetMotion:
+    """The paper's S/C target body spinning -5 deg/s, drifting 3.6 cm/s (in the plane for a
+    planar chaser)."""
+    body = load_scenario(config_dir() / "scenarios" / "paper_sc_target.yaml").target.body
+    drift = np.array([0.02, -0.03, 0.0 if chaser.root_joint == "planar" else 0.01])
+    state = TargetState(0.0, np.array([0.3, 5.2, 0.0]), drift, np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.0, 0.0, math.radians(-5.0)]))
+    return TargetMotion(body, state)
+
+
+def test_the_stack_preload_leaves_the_captured_stack_no_angular_momentum(chaser) -> None:
+    """Pre-loaded against L_t about the stack's centre of mass, chaser and target together hold
+    no angular momentum about that centre (what turns the stack after capture); against L_t
+    about the origin they keep -c_s x m_t v_t. The first does not depend on when along the
+    drift it is evaluated; for a target that does not drift both are L_t."""
+    q, _ = chaser.random_state(np.random.default_rng(5))
+    motion = _drifting_sc_target(chaser)
+    m_t, M_c = motion.body.mass, chaser.total_mass
+    p_t = m_t * np.asarray(motion.state.com_velocity)
+    rows = [2] if chaser.root_joint == "planar" else [0, 1, 2]
+    kept = {}
+    for reference in ("stack", "origin"):
+        v = preload_base_velocity(chaser, q, momentum_to_balance(chaser, q, motion, reference))
+        split = momentum_split(chaser, q, v)
+        c_s = (M_c * split.com + m_t * np.asarray(motion.state.com_position)) / (M_c + m_t)
+        kept[reference] = (split.L + motion.angular_momentum() - np.cross(c_s, split.P + p_t))[rows]
+        expected_origin = -np.cross(c_s, p_t)[rows]
+    assert np.linalg.norm(kept["stack"]) < 1e-9 * np.linalg.norm(motion.angular_momentum())
+    np.testing.assert_allclose(kept["origin"], expected_origin, atol=1e-9)
+    assert np.linalg.norm(kept["origin"]) > 1.0  # N m s: the choice matters for this drift
+    later = momentum_to_balance(chaser, q, motion.retimed(30.0))
+    np.testing.assert_allclose(later, momentum_to_balance(chaser, q, motion), atol=1e-9)
+    st = motion.state
+    still = TargetMotion(motion.body, TargetState(0.0, st.com_position, np.zeros(3), st.orientation, st.angular_velocity))
+    for reference in ("stack", "origin"):
+        np.testing.assert_allclose(momentum_to_balance(chaser, q, still, reference), still.angular_momentum(), atol=1e-12)
+    with pytest.raises(SettingsError, match="preload_reference must be one of"):
+        momentum_to_balance(chaser, q, motion, "centre")
 
 
 def _skew(a: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from ff_planner.errors import ModelError, SettingsError
@@ -80,6 +81,37 @@ def test_the_naive_approach_leaves_the_stack_the_targets_momentum(method, naive)
     assert method.post_capture.stack_rate_deg_s <= 0.1 * p.stack_rate_deg_s
     assert p.stabilisation_time_s < p.duration_s
     assert p.base_rate_deg_s == pytest.approx(math.degrees(L_T_SC / p.stack_inertia_kgm2), rel=0.05)
+
+
+@pytest.mark.slow
+def test_a_drifting_targets_stack_is_at_rest_with_the_stack_preload(tmp_path) -> None:
+    """Issue #25 item 6: the paper's S/C target drifting 3 cm/s towards the chaser (y). Pre-loaded
+    against L_t about the stack's centre of mass (the default), the locked stack turns at most
+    0.05 deg/s (measured 1e-7) and leaves the attitude control under 1e-3 of |L_t|; pre-loaded
+    against L_t about the origin it keeps |c_s x m_t v_t| (measured 5.06 N m s, 0.021 deg/s)."""
+    text = SC.read_text().replace("com_velocity: [0.0, 0.0, 0.0]", "com_velocity: [0.0, 0.03, 0.0]")
+    assert "com_velocity: [0.0, 0.03, 0.0]" in text
+    drifting = tmp_path / "sc_drifting.yaml"
+    drifting.write_text(text)
+    rig = ScenarioRig(drifting)
+    lock = CaptureSettings(lock_time_s=8.0)
+    stack = _run(rig, capture=lock)
+    origin = _run(rig, capture=lock, preload_reference="origin")
+    for r in (stack, origin):
+        assert r.capture is not None and r.capture.success and r.post_capture is not None, r.capture
+        assert r.post_capture.momentum_drift <= 1e-6
+    target = rig.nominal.target
+    chaser = rig.service.chaser
+    c_c = np.array(pin.centerOfMass(chaser.model, chaser.model.createData(), np.asarray(rig.request.q0, dtype=float)))
+    m_t, M_c = target.body.mass, chaser.total_mass
+    c_s = (M_c * c_c + m_t * np.asarray(target.state.com_position)) / (M_c + m_t)
+    leftover = abs(float(np.cross(c_s, m_t * np.asarray(target.state.com_velocity))[2]))
+    assert leftover > 0.05 * L_T_SC  # the drift matters here
+    assert stack.post_capture is not None and origin.post_capture is not None
+    assert stack.post_capture.stack_rate_deg_s <= 0.05
+    assert stack.post_capture.momentum_to_absorb_nms <= 1e-3 * L_T_SC
+    assert origin.post_capture.momentum_to_absorb_nms == pytest.approx(leftover, rel=0.02)
+    assert origin.post_capture.stack_rate_deg_s > 100 * stack.post_capture.stack_rate_deg_s
 
 
 @pytest.mark.slow

@@ -27,7 +27,7 @@ import numpy as np
 
 from ff_planner.chaser_state import ChaserState, rewind
 from ff_planner.model import Chaser, load_chaser
-from ff_planner.momentum import preload_base_velocity
+from ff_planner.momentum import momentum_to_balance, preload_base_velocity
 from ff_planner.paths import config_dir
 from ff_planner.request import CaptureRequest
 from ff_planner.scenario import parse_scenario, request_from_scenario
@@ -116,7 +116,7 @@ def paper_like_request(seed: int, chaser: Chaser) -> tuple[CaptureRequest, str]:
         grasp_point_body=[0.0, -reach_out, 0.0],
     )
     request = request_from_scenario(parse_scenario(data, f"paper-like seed {seed}"), chaser)
-    v_pre = preload_base_velocity(chaser, request.q0, request.target_motion.angular_momentum())
+    v_pre = preload_base_velocity(chaser, request.q0, momentum_to_balance(chaser, request.q0, request.target_motion))
     back = rewind(chaser, ChaserState(0.0, request.q0, v_pre), D)
     earlier = dataclasses.replace(request, target_state=request.target_motion.retimed(-D).state, q0=back.q, v0=None)
     text = f"paper-like x{scale:.2f}, {rate:+.2f} deg/s, grasp {reach_out:.2f} m out, {r0:.2f} m away, D = {D:.1f} s"

@@ -39,7 +39,7 @@ import numpy as np
 
 from ff_planner.chaser_state import ChaserState, propagate
 from ff_planner.errors import FFPlannerError, SettingsError
-from ff_planner.momentum import preload_base_velocity
+from ff_planner.momentum import PRELOAD_REFERENCES, momentum_to_balance, preload_base_velocity
 from ff_planner.plan import Plan
 from ff_planner.request import CaptureRequest, TargetEstimate
 from ff_planner.service import PlanningService
@@ -95,6 +95,12 @@ class SimSettings:
     objective, Eq. 6) or ``naive`` (the baseline of issue #25: the chaser at rest, no pre-load,
     the torques alone minimised, kappa = (0, 0, 1), no Eq. 6)."""
 
+    preload_reference: str = "stack"
+    """``momentum.PRELOAD_REFERENCES``: the GNC pre-loads the chaser with the opposite of the
+    target's estimated angular momentum about the stack's centre of mass (``stack``, the
+    planner's choice) or about the inertial origin (``origin``, Eq. 12 as written; differs for
+    a drifting target only)."""
+
     def checked(self) -> SimSettings:
         if not (math.isfinite(self.tracking_rate_hz) and 0 <= self.tracking_rate_hz <= 50):
             raise SettingsError(f"tracking rate must be in [0, 50] Hz, got {self.tracking_rate_hz}")
@@ -113,6 +119,8 @@ class SimSettings:
         self.capture.checked()
         if self.approach not in APPROACHES:
             raise SettingsError(f"approach must be one of {list(APPROACHES)}, got {self.approach!r}")
+        if self.preload_reference not in PRELOAD_REFERENCES:
+            raise SettingsError(f"preload_reference must be one of {list(PRELOAD_REFERENCES)}, got {self.preload_reference!r}")
         if not (10 <= self.controller_rate_hz <= 10000):
             raise SettingsError(f"controller rate must be in [10, 10000] Hz, got {self.controller_rate_hz}")
         return self
@@ -231,8 +239,8 @@ def simulate(
     # 2. the pre-load from the first estimate, with the planner's model
     first = latest_estimate(0.0)
     body0 = estimator.body(0.0)
-    L_est = TargetMotion(body0, first.state_at_start(body0)).angular_momentum()
     q0 = np.array(request.q0, dtype=float)
+    L_est = momentum_to_balance(chaser, q0, TargetMotion(body0, first.state_at_start(body0)), settings.preload_reference)
     v0 = preload_base_velocity(chaser, q0, L_est)
     if settings.approach == "naive":  # at rest, no pre-load; the torques alone, no Eq. 6
         v0 = np.zeros(chaser.model.nv)

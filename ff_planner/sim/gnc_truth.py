@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from ff_planner.chaser_state import ChaserState, propagate, rewind
 from ff_planner.model import Chaser, load_chaser
-from ff_planner.momentum import preload_base_velocity
+from ff_planner.momentum import momentum_to_balance, preload_base_velocity
 from ff_planner.online.params import NodeConfig, defaults
 from ff_planner.online.requests import target_body
 from ff_planner.paths import config_dir, data_root
@@ -116,7 +116,7 @@ def paper_truth(phase_s: float, chaser: Chaser | None = None) -> Truth:
     paper = TargetMotion(body, at_paper_start)
     target = paper.retimed(-phase_s)
     q_start = chaser.configuration(np.radians(cfg["arm_initial_positions_deg"]))
-    v_start = preload_base_velocity(chaser, q_start, paper.angular_momentum())
+    v_start = preload_base_velocity(chaser, q_start, momentum_to_balance(chaser, q_start, paper))
     chaser0 = rewind(chaser, ChaserState(phase_s, q_start, v_start), phase_s)
     return Truth(chaser, target, ChaserState(0.0, chaser0.q, chaser0.v), phase_s)
 

@@ -60,7 +60,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ff_planner.chaser_state import ChaserState, rewind
 from ff_planner.errors import RefusedInput
 from ff_planner.model import load_chaser
-from ff_planner.momentum import preload_base_velocity
+from ff_planner.momentum import momentum_to_balance, preload_base_velocity
 from ff_planner.paths import resolve_repo_path
 from ff_planner.plan import json_safe
 from ff_planner.ros.convert import chaser_state_messages, reports_idle, target_odometry, to_time
@@ -145,8 +145,8 @@ class SimNode(Node):
         self.estimator = Estimator(self.truth, self.noise, np.random.default_rng(int(p["seed"])), self.chaser.planar)
         first, _ = self.estimator.estimate(0.0)
         body0 = self.estimator.body(0.0)
-        L_est = TargetMotion(body0, first.state_at_start(body0)).angular_momentum()
         q_start = np.array(request.q0, dtype=float)
+        L_est = momentum_to_balance(self.chaser, q_start, TargetMotion(body0, first.state_at_start(body0)))
         at_start = ChaserState(self.lead, q_start, preload_base_velocity(self.chaser, q_start, L_est))
         s0 = rewind(self.chaser, at_start, self.lead)
         self.plant = Plant(self.chaser, self.noise.base_inertia_error, s0.q, s0.v)
