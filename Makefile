@@ -32,7 +32,7 @@ help:
 	@echo "make setup   only the set-up (.venv, bridge, ff_planner_msgs, editable install)"
 	@echo "make bench   time and verify the planner's methods (out/bench/), node latency"
 	@echo "make soak    two minutes of good estimates at 20 Hz among three times as many garbage ones (test_garbage_stream)"
-	@echo "make sim-study  closed-loop captures, 20 seeds x both paper cases, tracking vs open loop (out/sim_study/, ~25 min)"
+	@echo "make sim-study  closed-loop captures through capture in MuJoCo, 20 seeds x both paper cases, tracking vs open loop (out/sim_study/, ~35 min)"
 	@echo "make capture-study  through capture in MuJoCo: the method against the naive approach, both paper cases (out/capture_study/, ~3 min)"
 	@echo "make sweep-study  200-case robustness sweep of the S/C target, local processes and a local Ray instance, summaries compared (docs/, ~20 min)"
 	@echo "make lock    re-resolve requirements.in into requirements.lock"
@@ -104,7 +104,7 @@ soak: setup
 	@FF_PLANNER_STREAM_S=120 $(PY) -m pytest -q -s -p no:cacheprovider test/ros/test_garbage_stream.py
 
 sim-study: setup
-	@$(PY) tools/sim_study.py --seeds 20 --rate 2 --output out/sim_study
+	@$(PY) tools/sim_study.py --seeds 20 --rate 2 --through-capture --output out/sim_study
 
 capture-study: setup
 	@$(PY) tools/capture_study.py --seed 0 --rate 2 --output out/capture_study

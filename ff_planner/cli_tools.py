@@ -133,6 +133,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 f"{p.peak_joint_torque_nm:.1f} N m{' (back-driven)' if p.joints_back_driven else ''}, "
                 f"base turned {p.base_attitude_excursion_deg:.2f} deg, {p.momentum_to_absorb_nms:.3g} N m s to absorb"
             )
+            a = p.attitude_control
+            if a is not None:
+                done = f"at rest after {a.time_s:.1f} s" if a.time_s is not None else f"not at rest: {a.reason}"
+                print(
+                    f"{'attitude control':<20}: wheels ({a.wheel_torque_nm:g} N m, {a.wheel_momentum_nms:g} N m s each) {done}, "
+                    f"{a.absorbed_nms:.3g} N m s absorbed, the stack at rest {p.stabilisation_time_s:.1f} s after contact"
+                    if p.stabilisation_time_s is not None
+                    else f"{'attitude control':<20}: wheels ({a.wheel_torque_nm:g} N m, {a.wheel_momentum_nms:g} N m s each) {done}"
+                )
+            elif p.stabilisation_time_s is not None:
+                print(f"{'attitude control':<20}: not needed: the stack at rest {p.stabilisation_time_s:.1f} s after contact")
     return EXIT_OK if result.contact is not None else EXIT_NO_PLAN
 
 

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DeltaV", "DeltaVModel", "delta_v", "PAPER_R_ACS_M"]
+__all__ = ["DeltaV", "DeltaVModel", "delta_v", "sync_stack_momentum", "PAPER_R_ACS_M"]
 
 PAPER_R_ACS_M = 0.5
 """The thruster lever arm that reproduces the paper's figures, m."""
@@ -103,6 +103,17 @@ class DeltaV:
         )
 
 
+def sync_stack_momentum(L_t: float, omega_t: float, chaser_mass: float, target_mass: float, chaser_inertia: float, sync_radius_m: float) -> float:
+    """The angular momentum a synchronised capture leaves in the stack for the attitude control
+    to absorb, N m s: |L_t| + I_c w_t + mu R^2 w_t (the target's, the chaser's spin at the
+    target's rate, and the circling's orbital momentum; mu = m_c m_t / (m_c + m_t)).
+
+    Args: |L_t| N m s; w_t rad/s; m_c, m_t kg; I_c kg m^2 (at contact, along the spin axis);
+    R m (the chaser-to-target centre-of-mass distance at contact)."""
+    mu = chaser_mass * target_mass / (chaser_mass + target_mass)
+    return L_t + chaser_inertia * omega_t + mu * sync_radius_m**2 * omega_t
+
+
 def delta_v(
     L_t: np.ndarray,
     omega_t: np.ndarray,
@@ -133,10 +144,10 @@ def delta_v(
         sync_mps=2 * chaser_inertia_t0 * w / (chaser_mass * PAPER_R_ACS_M),
         r_acs_m=PAPER_R_ACS_M,
     )
-    mu = chaser_mass * target_mass / (chaser_mass + target_mass)
     R = sync_radius_m
     couple = chaser_mass * r_acs_m
-    sync = w * R + w**2 * R * approach_s + chaser_inertia * w / couple + (L + chaser_inertia * w + mu * R**2 * w) / couple
+    detumble = sync_stack_momentum(L, w, chaser_mass, target_mass, chaser_inertia, R)
+    sync = w * R + w**2 * R * approach_s + chaser_inertia * w / couple + detumble / couple
     physical = DeltaVModel(method_mps=L / couple, sync_mps=sync, r_acs_m=r_acs_m)
     return DeltaV(
         method_mps=physical.method_mps,

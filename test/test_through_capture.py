@@ -38,9 +38,13 @@ def method(rig):
     return _run(rig)
 
 
+WHEEL_NM = 2.0
+"""The tests' reaction wheels: ten times the default torque, so the naive stack stops in ~25 s."""
+
+
 @pytest.fixture(scope="module")
 def naive(rig):
-    return _run(rig, approach="naive")
+    return _run(rig, approach="naive", capture=CaptureSettings(wheel_torque_nm=WHEEL_NM))
 
 
 @pytest.mark.slow
@@ -55,7 +59,8 @@ def test_the_methods_locked_stack_is_at_rest_and_keeps_its_momentum(method) -> N
     assert p.stack_rate_deg_s <= 0.05 and p.base_rate_deg_s <= 0.05  # as one body, and the base's own at the end
     assert p.momentum_drift <= 1e-6
     assert p.momentum_to_absorb_nms <= 1e-3 * L_T_SC
-    assert p.stabilisation_time_s < p.duration_s  # settled before the end
+    assert p.joints_settled_s < p.duration_s  # settled before the end
+    assert p.attitude_control is None and p.stabilisation_time_s == p.joints_settled_s  # locking sufficed
     assert p.peak_joint_torque_nm <= 30.0 + 1e-9
     data = method.to_dict()
     assert set(data["capture"]) >= {"success", "time_s", "impulse_ns", "peak_force_n"}
@@ -66,6 +71,8 @@ def test_the_methods_locked_stack_is_at_rest_and_keeps_its_momentum(method) -> N
         "momentum_to_absorb_nms",
         "stabilisation_time_s",
         "joints_back_driven",
+        "joints_settled_s",
+        "attitude_control",
     }
 
 
@@ -79,8 +86,39 @@ def test_the_naive_approach_leaves_the_stack_the_targets_momentum(method, naive)
     assert p.momentum_to_absorb_nms == pytest.approx(L_T_SC, rel=0.01) and p.momentum_drift <= 1e-6
     assert method.post_capture is not None
     assert method.post_capture.stack_rate_deg_s <= 0.1 * p.stack_rate_deg_s
-    assert p.stabilisation_time_s < p.duration_s
+    assert p.joints_settled_s < p.duration_s
     assert p.base_rate_deg_s == pytest.approx(math.degrees(L_T_SC / p.stack_inertia_kgm2), rel=0.05)
+
+
+@pytest.mark.slow
+def test_the_wheels_absorb_the_naive_stacks_momentum_in_the_time_their_torque_needs(naive) -> None:
+    """The attitude control after the naive lock: the wheels take |L_t| (within 1 %), no faster
+    than their torque allows (|L_t| / tau_max; measured 26.4 s against 25.3 s, the linear tail),
+    and stack and wheels together keep their momentum (1e-6)."""
+    p = naive.post_capture
+    assert p is not None and p.attitude_control is not None
+    a = p.attitude_control
+    assert a.time_s is not None and not a.saturated and a.reason == "", a.reason
+    assert a.absorbed_nms == pytest.approx(L_T_SC, rel=0.01)
+    assert L_T_SC / WHEEL_NM <= a.time_s <= 1.2 * L_T_SC / WHEEL_NM
+    assert a.final_rate_deg_s < 0.001 and a.momentum_drift <= 1e-6
+    assert 0.0 < a.peak_lock_torque_nm <= 30.0 and a.lock_within_limits  # the locks pass the wheels' torque on
+    assert p.stabilisation_time_s == pytest.approx(p.duration_s + a.time_s)
+    # the wheels end with what the stack had (L_stack + R h_w is conserved)
+    stack0 = sum(a.series[f"L_{part}_nms"][0] for part in ("base", "arm", "target"))
+    assert a.series["L_wheels_nms"][-1] == pytest.approx(stack0, rel=0.02)
+
+
+@pytest.mark.slow
+def test_wheels_that_saturate_leave_the_stack_turning_and_say_so(rig) -> None:
+    r = _run(rig, approach="naive", capture=CaptureSettings(lock_time_s=6.0, wheel_torque_nm=WHEEL_NM, wheel_momentum_nms=10.0))
+    p = r.post_capture
+    assert p is not None and p.attitude_control is not None
+    a = p.attitude_control
+    assert a.saturated and a.time_s is None and p.stabilisation_time_s is None
+    assert "the wheels saturate at 10 N m s" in a.reason, a.reason
+    assert a.peak_wheel_momentum_nms == pytest.approx(10.0)
+    assert r.to_dict()["post_capture"]["stabilisation_time_s"] is None
 
 
 @pytest.mark.slow
@@ -128,6 +166,12 @@ def test_a_tool_outside_the_envelope_is_not_gripped(rig) -> None:
         ({"approach": "sideways"}, "approach must be one of"),
         ({"engine": "mujoco", "capture": CaptureSettings(position_tolerance_m=0.0)}, "position_tolerance_m"),
         ({"engine": "mujoco", "capture": CaptureSettings(lock_time_s=0.1)}, "lock_time_s"),
+        ({"engine": "mujoco", "capture": CaptureSettings(wheel_torque_nm=0.0)}, "wheel_torque_nm"),
+        ({"engine": "mujoco", "capture": CaptureSettings(wheel_momentum_nms=-1.0)}, "wheel_momentum_nms"),
+        ({"engine": "mujoco", "capture": CaptureSettings(rest_rate_deg_s=math.nan)}, "rest_rate_deg_s"),
+        ({"engine": "mujoco", "capture": CaptureSettings(acs_max_s=1e5)}, "acs_max_s"),
+        ({"engine": "mujoco", "capture": CaptureSettings(attitude_control="yes")}, "attitude_control"),  # type: ignore[arg-type]
+        ({"preload_reference": "centre"}, "preload_reference must be one of"),
     ],
 )
 def test_bad_capture_settings_are_refused_naming_them(kw, match) -> None:

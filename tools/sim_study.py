@@ -4,7 +4,10 @@ usage: .venv/bin/python tools/sim_study.py [--seeds 20] [--rate 2] [--noise defa
 For every scenario and seed, ``ff-planner simulate``'s run with re-planning at ``--rate`` and
 the same seed open loop; writes one result file per run (``<scenario>_<seed>_<mode>.json``),
 ``summary.json`` and ``summary.md`` (median and worst contact errors, captures within 1 cm
-and 1 cm/s), and ``contact_errors.png``. ``make sim-study`` runs it.
+and 1 cm/s; with ``--through-capture``, MuJoCo plants and the post-capture columns: grips
+closed, whether servo locking sufficed, the stack's rate and momentum after locking, the
+locking transient, the reaction wheels' time), and ``contact_errors.png``. ``make sim-study``
+runs it with ``--through-capture``.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import matplotlib.pyplot as plt
 from ff_planner.paths import config_dir
 from ff_planner.plan import json_safe
 from ff_planner.sim import SimSettings, load_noise
-from ff_planner.sim.study import ScenarioRig, markdown_summary, summarize, write_summary
+from ff_planner.sim.study import ScenarioRig, markdown_post_capture, markdown_summary, summarize, write_summary
 
 SCENARIOS = ("paper_sc_target", "paper_vega_rb")
 
@@ -35,11 +38,19 @@ def main() -> int:
     ap.add_argument("--noise", default="default")
     ap.add_argument("--scenario", action="append", help="bundled scenario name (repeatable; default: both paper cases)")
     ap.add_argument("--output", default="out/sim_study")
+    ap.add_argument(
+        "--through-capture",
+        action="store_true",
+        help="MuJoCo plants, and on past contact: grip, servo-lock, reaction wheels (the post-capture columns)",
+    )
     args = ap.parse_args()
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     noise = load_noise(args.noise)
-    settings = SimSettings(tracking_rate_hz=args.rate).checked()
+    if args.through_capture:
+        settings = SimSettings(tracking_rate_hz=args.rate, engine="mujoco", through_capture=True).checked()
+    else:
+        settings = SimSettings(tracking_rate_hz=args.rate).checked()
     results = []
     start = time.monotonic()
     for name in args.scenario or SCENARIOS:
@@ -73,6 +84,7 @@ def main() -> int:
     fig.tight_layout()
     fig.savefig(out / "contact_errors.png", dpi=110)
     print(markdown_summary(summary))
+    print(markdown_post_capture(summary))
     print(f"wrote {js}, {md} and {out / 'contact_errors.png'} in {time.monotonic() - start:.0f} s")
     return 0
 

@@ -308,6 +308,10 @@ def simulate(
     plan, record = plan_from(0.0, None)
     replans = [record]
     series: dict[str, list[float]] = {k: [] for k in ("t", "predicted_miss_m", "tracking_error_rad", "tool_to_grasp_m")}
+    # through capture: the momenta of base, arm and target along the target's axis, as MuJoCo has them
+    momenta = settings.through_capture and isinstance(plant, MujocoPlant)
+    if momenta:
+        series.update({"L_base_nms": [], "L_arm_nms": [], "L_target_nms": []})
     if plan is None:
         return SimResult(name, seed, settings, noise, gains.to_dict(), None, replans, series, [e for _, e in estimates], failure=record.status)
     reference = Executing(plan, record.t_join_s)
@@ -336,6 +340,11 @@ def simulate(
             series["predicted_miss_m"].append(float(np.linalg.norm(reference.plan.grasp_position[-1] - g_tc)))
             series["tracking_error_rad"].append(float(np.max(np.abs(ref[0] - plant.q[chaser.nq_base :]))))
             series["tool_to_grasp_m"].append(float(np.linalg.norm(tool.translation - truth.grasp(t)[0])))
+            if momenta:
+                assert isinstance(plant, MujocoPlant)
+                axis, parts = plant.momentum_axis(), plant.body_momenta()
+                for part in ("base", "arm", "target"):
+                    series[f"L_{part}_nms"].append(float(axis @ parts[part]))
         tau = controller.torque(plant.q, plant.v, ref)
         plant.step(tau, min(dt, reference.end_s - t))
         step += 1
@@ -355,7 +364,7 @@ def simulate(
     )
     result = SimResult(name, seed, settings, noise, gains.to_dict(), contact, replans, series, [e for _, e in estimates])
     if settings.through_capture and isinstance(plant, MujocoPlant):
-        result.capture, result.post_capture = through_capture(plant, controller, settings.capture, dt)
+        result.capture, result.post_capture = through_capture(plant, controller.tau_limit, settings.capture, dt)
         say(f"  capture: {'closed' if result.capture.success else 'failed: ' + result.capture.reason}")
     return result
 

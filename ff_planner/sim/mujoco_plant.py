@@ -111,6 +111,10 @@ def mujoco_model(
         body.mass, body.explicitinertial, body.inertia = float(target.mass), True, list(np.diag(inertia))
         grip = spec.add_equality(name="grip", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY, name1=chaser.grasp_frame, name2="target")
         grip.active, grip.solref, grip.solimp = False, [GRIP_TIME_CONSTANT_S, 1.0], list(GRIP_IMPEDANCE)
+        # the joint locks of the stabilised stack (MujocoPlant.lock_joints), equally stiff
+        for name in chaser.arm_joint_names:
+            lock = spec.add_equality(name=f"lock_{name}", type=mujoco.mjtEq.mjEQ_JOINT, objtype=mujoco.mjtObj.mjOBJ_JOINT, name1=name)
+            lock.active, lock.solref, lock.solimp = False, [GRIP_TIME_CONSTANT_S, 1.0], list(GRIP_IMPEDANCE)
     try:
         model = spec.compile()
     except Exception as exc:
@@ -221,12 +225,16 @@ class MujocoPlant:
         return np.concatenate([R.T @ d.qvel[:3], d.qvel[3:6], arm])
 
     # -- the Plant interface ----------------------------------------------------------------------
-    def step(self, tau_arm: np.ndarray, dt: float) -> None:
+    def step(self, tau_arm: np.ndarray, dt: float, base_torque_world: np.ndarray | None = None) -> None:
         """Advance by dt (s) with the arm torques held (N m): MuJoCo steps of at most
-        ``timestep_s``, the last one shortened to end at dt."""
+        ``timestep_s``, the last one shortened to end at dt. ``base_torque_world``: a torque on
+        the base (world axes, N m; the attitude control's), held too."""
         d, m = self.data, self.model
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._nb : self._nb + self._n_arm] = tau_arm
+        d.xfrc_applied[:] = 0.0
+        if base_torque_world is not None:
+            d.xfrc_applied[self._root, 3:6] = base_torque_world
         h = float(m.opt.timestep)
         n = max(1, math.ceil(dt / h - 1e-9))
         m.opt.timestep = dt / n
@@ -288,6 +296,29 @@ class MujocoPlant:
         d.eq_active[0] = 1
         self._mj.mj_forward(m, d)
 
+    def lock_joints(self) -> None:
+        """Every arm joint held where it is now by a MuJoCo joint equality (as stiff as the
+        grip): the ideal lock of a stack whose drives hold their pose, for the attitude
+        control's long run (a drive modelled as a servo at its period would be too soft for the
+        target's inertia on the wrist). ``lock_torques`` reads what they take."""
+        if self._target is None:
+            raise ModelError("this MuJoCo plant has no joint locks (they come with a target)")
+        d, m = self.data, self.model
+        for j in range(self._n_arm):
+            m.eq_data[1 + j, :] = 0.0
+            m.eq_data[1 + j, 0] = d.qpos[self._nq_mj + j]  # joint = polycoef[0]
+            d.eq_active[1 + j] = 1
+        self._mj.mj_forward(m, d)
+
+    def lock_torques(self) -> np.ndarray:
+        """The torque each joint lock applies now, N m (0 for a lock not in force)."""
+        d = self.data
+        out = np.zeros(self._n_arm)
+        for i in range(d.nefc):
+            if d.efc_type[i] == self._mj.mjtConstraint.mjCNSTR_EQUALITY and 1 <= d.efc_id[i] <= self._n_arm:
+                out[d.efc_id[i] - 1] = d.efc_force[i]
+        return out
+
     @property
     def gripped(self) -> bool:
         return self._target is not None and bool(self.data.eq_active[0])
@@ -316,7 +347,7 @@ class MujocoPlant:
     def grip_force(self) -> tuple[float, float]:
         """The weld's force and torque on the target now (norms, N and N m; 0 while open)."""
         d = self.data
-        rows = [i for i in range(d.nefc) if d.efc_type[i] == self._mj.mjtConstraint.mjCNSTR_EQUALITY]
+        rows = [i for i in range(d.nefc) if d.efc_type[i] == self._mj.mjtConstraint.mjCNSTR_EQUALITY and d.efc_id[i] == 0]
         f = np.array([d.efc_force[i] for i in rows])
         return (float(np.linalg.norm(f[:3])), float(np.linalg.norm(f[3:6]))) if len(f) >= 6 else (0.0, 0.0)
 
@@ -348,6 +379,32 @@ class MujocoPlant:
             r = np.array(d.xipos[b]) - centre
             total += R @ np.diag(m.body_inertia[b]) @ R.T + mass * (float(r @ r) * np.eye(3) - np.outer(r, r))
         return total
+
+    def body_momenta(self) -> dict[str, np.ndarray]:
+        """The angular momenta about the world origin (world axes, N m s) of the base link
+        alone, of the arm's links together and of the target (zero without one): the root's
+        and the first arm link's subtrees (``mj_subtreeVel``), each moved to the origin, the
+        base's the difference."""
+        m, d = self.model, self.data
+        self._mj.mj_subtreeVel(m, d)
+
+        def about_origin(b: int) -> np.ndarray:
+            p = float(m.body_subtreemass[b]) * np.array(d.subtree_linvel[b])
+            return np.array(d.subtree_angmom[b]) + np.cross(np.array(d.subtree_com[b]), p)
+
+        first_arm = int(m.jnt_bodyid[3 if self.chaser.planar else 1])
+        chaser, arm = about_origin(self._root), about_origin(first_arm)
+        target = np.zeros(3) if self._target is None else about_origin(self._target)
+        return {"base": chaser - arm, "arm": arm, "target": target}
+
+    def momentum_axis(self) -> np.ndarray:
+        """The unit axis the momenta of a capture are reported along: z for a planar chaser,
+        else the target's angular momentum's (z for a target at rest or none)."""
+        if self.chaser.planar or self.target is None:
+            return np.array([0.0, 0.0, 1.0])
+        L = np.asarray(self.target.angular_momentum(), dtype=float)
+        n = float(np.linalg.norm(L))
+        return L / n if n > 1e-12 else np.array([0.0, 0.0, 1.0])
 
     def momentum(self) -> np.ndarray:
         """The chaser's momentum (P, L) about the world origin, world axes (kg m/s, N m s), as

@@ -88,8 +88,73 @@ def summarize(results: Sequence[SimResult]) -> dict[str, Any]:
                 ),
                 plan_wall_s=_stats([p.wall_s for r in done for p in r.replans]),
             )
+        through = [r for r in done if r.capture is not None]
+        if through:
+            row["post_capture"] = _post_capture_stats(through)
         rows.append(row)
     return {"schema": "ff_planner.sim_summary/1", "rows": rows}
+
+
+AT_REST_DEG_S = 0.05
+"""Issue #25's bar: a locked stack turning slower than this needs no attitude control, deg/s."""
+
+
+def _post_capture_stats(runs: Sequence[SimResult]) -> dict[str, Any]:
+    """Through capture (``SimSettings.through_capture``): how many grips closed, and over those
+    the locked stack's figures (``PostCapture``) and the attitude control's."""
+    gripped = [r.post_capture for r in runs if r.capture is not None and r.capture.success and r.post_capture is not None]
+    out: dict[str, Any] = {"attempted": len(runs), "gripped": len(gripped)}
+    if not gripped:
+        return out
+    wheels = [p.attitude_control for p in gripped if p.attitude_control is not None]
+    rested = [p.stabilisation_time_s for p in gripped if p.stabilisation_time_s is not None]
+    out.update(
+        locking_suffices=sum(p.stack_rate_deg_s <= AT_REST_DEG_S for p in gripped),
+        stack_rate_deg_s=_stats([p.stack_rate_deg_s for p in gripped]),
+        momentum_to_absorb_nms=_stats([p.momentum_to_absorb_nms for p in gripped]),
+        peak_joint_torque_nm=_stats([p.peak_joint_torque_nm for p in gripped]),
+        base_attitude_excursion_deg=_stats([p.base_attitude_excursion_deg for p in gripped]),
+        joints_settled_s=_stats([p.joints_settled_s for p in gripped]),
+        impulse_ns=_stats([r.capture.impulse_ns for r in runs if r.capture is not None and r.capture.success]),
+        at_rest=len(rested),
+        stabilisation_time_s=_stats(rested) if rested else None,
+        wheels_used=len(wheels),
+        wheels_saturated=sum(a.saturated for a in wheels),
+        momentum_drift_max=max(p.momentum_drift for p in gripped),
+    )
+    missed = [r.capture.position_error_m for r in runs if r.capture is not None and not r.capture.success]
+    out["missed_by_m"] = _stats(missed) if missed else None
+    return out
+
+
+def markdown_post_capture(summary: dict[str, Any]) -> str:
+    """The post-capture columns of the summary (rows that ran through capture), or ''."""
+    rows = [r for r in summary["rows"] if "post_capture" in r]
+    if not rows:
+        return ""
+    lines = [
+        "| scenario | re-planning | grip closed | servo locking suffices (≤ 0.05 °/s) | stack rate after locking median / worst [°/s] | "
+        "L to absorb median / worst [N m s] | peak joint torque worst [N m] | base turns median / worst [°] | joints locked median / worst [s] | "
+        "at rest after median / worst [s] (wheels used, saturated) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        mode = f"tracking at {r['tracking_rate_hz']:g} Hz" if r["tracking_rate_hz"] > 0 else "open loop (one plan)"
+        p = r["post_capture"]
+        if not p["gripped"]:
+            lines.append(f"| {r['scenario']} | {mode} | 0 of {p['attempted']} | | | | | | | |")
+            continue
+        rest = p["stabilisation_time_s"]
+        rest_text = "-" if rest is None else f"{rest['median']:.3g} / {rest['max']:.3g}"
+        lines.append(
+            f"| {r['scenario']} | {mode} | {p['gripped']} of {p['attempted']} | {p['locking_suffices']} of {p['gripped']} | "
+            f"{p['stack_rate_deg_s']['median']:.3g} / {p['stack_rate_deg_s']['max']:.3g} | "
+            f"{p['momentum_to_absorb_nms']['median']:.3g} / {p['momentum_to_absorb_nms']['max']:.3g} | {p['peak_joint_torque_nm']['max']:.1f} | "
+            f"{p['base_attitude_excursion_deg']['median']:.2g} / {p['base_attitude_excursion_deg']['max']:.2g} | "
+            f"{p['joints_settled_s']['median']:.3g} / {p['joints_settled_s']['max']:.3g} | "
+            f"{rest_text} ({p['wheels_used']}, {p['wheels_saturated']}); {p['at_rest']} at rest |"
+        )
+    return "\n".join(lines)
 
 
 def markdown_summary(summary: dict[str, Any]) -> str:
@@ -120,5 +185,6 @@ def write_summary(summary: dict[str, Any], folder: Path) -> tuple[Path, Path]:
     js = folder / "summary.json"
     md = folder / "summary.md"
     js.write_text(json.dumps(summary, indent=1) + "\n")
-    md.write_text(markdown_summary(summary) + "\n")
+    post = markdown_post_capture(summary)
+    md.write_text(markdown_summary(summary) + "\n" + (f"\nThrough capture (MuJoCo):\n\n{post}\n" if post else ""))
     return js, md
