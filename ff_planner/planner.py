@@ -261,10 +261,9 @@ class Planner:
 
     # -- the pipeline -------------------------------------------------------------------------
     def prepare(self, request: CaptureRequest) -> PreparedRequest:
-        """The numbers every solve of ``request`` starts from (no NLP is built or solved):
-        the initial state (the request's, else the assumed chaser with the Eq. 12 pre-load),
-        the packed target parameters (with the momentum the chaser conserves), weights and
-        bounds. Raises RequestError if the OCP cannot take the request."""
+        """The numbers every solve of ``request`` starts from (no NLP is built or solved): the initial
+        state (the request's, else the assumed chaser with the Eq. 12 pre-load), the packed target
+        parameters (with the momentum the chaser conserves), weights, bounds. Raises RequestError."""
         layout = self.problem.layout
         motion = request.target_motion
         frame_problem = request.target_body.grasp_frame_problem()
@@ -274,8 +273,7 @@ class Planner:
             raise RequestError(f"tf_guess_s must be a finite number > 0 (s), got {request.tf_guess_s}")
         if request.q0.shape != (self.chaser.model.nq,):
             raise RequestError(f"q0 must have {self.chaser.model.nq} entries, got shape {request.q0.shape}")
-        # the momentum the pre-load balances: the target's about the stack's centre of mass
-        L_t = momentum_to_balance(self.chaser, request.q0, motion)
+        L_t = momentum_to_balance(self.chaser, request.q0, motion)  # about the stack's centre of mass
         if request.v0 is None:
             v0 = preload_base_velocity(self.chaser, request.q0, L_t)
         else:

@@ -366,6 +366,16 @@ class MujocoPlant:
             mass += mb
         return np.concatenate([P, L]), mc / mass, mass
 
+    def stack_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The chaser and target together as one body (world, SI): its centre of mass, that
+        centre's velocity, and the angular velocity a rigid stack with its angular momentum
+        about that centre has, I_stack^-1 L_c (z only for a planar chaser)."""
+        h, centre, mass = self.stack_momentum()
+        L_c = h[3:] - np.cross(centre, h[:3])
+        inertia = self.stack_inertia()
+        rate = np.array([0.0, 0.0, L_c[2] / inertia[2, 2]]) if self.chaser.planar else np.linalg.solve(inertia, L_c)
+        return centre, h[:3] / mass, rate
+
     def stack_inertia(self) -> np.ndarray:
         """The rotational inertia of the chaser and the target together about their common
         centre of mass, world axes (kg m^2): each body's R I R^T + m (|r|^2 1 - r r^T), r from

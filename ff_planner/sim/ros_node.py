@@ -29,6 +29,15 @@
   feature. The result (``"schema": "ff_planner.sim/1"``: ``contact``, ``replans`` — every
   trajectory received, with its jump against the executing one at its start —, ``noise``,
   ``series``) is written to ``output`` and the node stops.
+* **Through capture** (``through_capture``, needs ``engine`` ``mujoco``: the plant is then
+  ``ff_planner.sim.mujoco_plant.MujocoPlant`` holding the true target): at contact the loop
+  goes on as ``ff-planner simulate --through-capture`` does (``ff_planner.sim.capture``: the
+  grip closes inside its envelope, the joints servo-lock for ``capture_lock_time_s``, then the
+  reaction wheels, ``attitude_control``, stabilise the stack), at ``capture_real_time_factor``
+  of the wall clock, publishing the clock, ``joint_states``, ``chaser/odometry`` and the stack
+  as one body on ``stack/odometry`` (nav_msgs/Odometry, frame ``inertial``, child ``stack``:
+  its centre of mass, the base's orientation, that centre's velocity and the rigid stack's
+  rate, body frame) at ``state_rate_hz``; the result gains ``capture`` and ``post_capture``.
 
 Parameters are read once at start-up (``ros2 run``-style overrides); bad values are refused
 with the reason and the node exits with code 2.
@@ -36,6 +45,7 @@ with the reason and the node exits with code 2.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -58,20 +68,23 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from ff_planner.chaser_state import ChaserState, rewind
-from ff_planner.errors import RefusedInput
+from ff_planner.errors import FFPlannerError, RefusedInput
 from ff_planner.model import load_chaser
 from ff_planner.momentum import momentum_to_balance, preload_base_velocity
 from ff_planner.paths import resolve_repo_path
 from ff_planner.plan import json_safe
+from ff_planner.request import TargetEstimate
 from ff_planner.ros.convert import chaser_state_messages, reports_idle, target_odometry, to_time
 from ff_planner.ros.qos import LATCHED_QOS, RESULT_QOS
 from ff_planner.ros.validate import check_joint_trajectory
 from ff_planner.sampled_trajectory import SampledTrajectory
 from ff_planner.scenario import load_scenario, request_from_scenario
-from ff_planner.sim.closed_loop import SCHEMA, Contact, axis_error_deg
+from ff_planner.sim.capture import CaptureOutcome, CaptureRun, CaptureSettings, PostCapture
+from ff_planner.sim.closed_loop import ENGINES, SCHEMA, Contact, axis_error_deg
+from ff_planner.sim.mujoco_plant import MujocoPlant
 from ff_planner.sim.noise import Estimator, load_noise
 from ff_planner.sim.plant import ControllerGains, JointTrackingController, Plant
-from ff_planner.target import TargetMotion
+from ff_planner.target import TargetMotion, matrix_to_quat
 from ff_planner_msgs.msg import PlanResult
 
 __all__ = ["SimNode", "main", "T0_S"]
@@ -97,6 +110,11 @@ PARAMETERS: dict[str, Any] = {
     "trajectory_topic": "/ff_planner/joint_trajectory",
     "result_topic": "/ff_planner/plan_result",
     "output": "",
+    "engine": "pinocchio",
+    "through_capture": False,
+    "capture_lock_time_s": 20.0,
+    "attitude_control": True,
+    "capture_real_time_factor": 1.0,
 }
 """Name -> default; the type of the default is the parameter's."""
 
@@ -128,6 +146,17 @@ class SimNode(Node):
             raise RefusedInput(f"parameter phase_s must be a finite number (< 0: lead_s), got {p['phase_s']!r}")
         if not (isinstance(p["estimate_rate_hz"], float) and 0 <= p["estimate_rate_hz"] <= 1000):
             raise RefusedInput(f"parameter estimate_rate_hz must be in [0, 1000] Hz (0: the noise model's), got {p['estimate_rate_hz']!r}")
+        if p["engine"] not in ENGINES:
+            raise RefusedInput(f"parameter engine must be one of {list(ENGINES)}, got {p['engine']!r}")
+        if p["through_capture"] and p["engine"] != "mujoco":
+            raise RefusedInput(f"parameter through_capture needs engine 'mujoco' (its plant holds the target and the grip), got {p['engine']!r}")
+        factor = p["capture_real_time_factor"]
+        if not (isinstance(factor, float) and math.isfinite(factor) and factor > 0):
+            raise RefusedInput(f"parameter capture_real_time_factor must be a finite number > 0, got {p['capture_real_time_factor']!r}")
+        try:
+            self.capture_settings = CaptureSettings(lock_time_s=p["capture_lock_time_s"], attitude_control=p["attitude_control"]).checked()
+        except FFPlannerError as exc:
+            raise RefusedInput(f"parameter capture_lock_time_s or attitude_control: {exc}") from exc
         sc = load_scenario(resolve_repo_path(p["scenario"]))
         self.noise = load_noise(p["noise"])
         self.chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
@@ -149,7 +178,12 @@ class SimNode(Node):
         L_est = momentum_to_balance(self.chaser, q_start, TargetMotion(body0, first.state_at_start(body0)))
         at_start = ChaserState(self.lead, q_start, preload_base_velocity(self.chaser, q_start, L_est))
         s0 = rewind(self.chaser, at_start, self.lead)
-        self.plant = Plant(self.chaser, self.noise.base_inertia_error, s0.q, s0.v)
+        if p["engine"] == "mujoco":
+            target = self.truth if p["through_capture"] else None
+            self.plant: Plant | MujocoPlant = MujocoPlant(self.chaser, self.noise.base_inertia_error, s0.q, s0.v, target=target)
+        else:
+            self.plant = Plant(self.chaser, self.noise.base_inertia_error, s0.q, s0.v)
+        self.tau_limit = request.limits(self.chaser).tau_limit
         self.gains = ControllerGains.critically_damped(self.chaser, q_start, p["bandwidth_hz"], rate_hz=p["controller_rate_hz"])
         self.controller = JointTrackingController(self.chaser, self.gains, request.limits(self.chaser).tau_limit)
         rest = np.zeros((2, self.chaser.n_arm))
@@ -164,6 +198,8 @@ class SimNode(Node):
         self._pending: list[_Received] = []
         self.series: dict[str, list[float]] = {k: [] for k in ("t", "tool_to_grasp_m", "tracking_error_rad", "base_x_m", "base_y_m", "base_yaw_rad")}
         self.contact: Contact | None = None
+        self.capture: CaptureOutcome | None = None
+        self.post_capture: PostCapture | None = None
         self.failure = ""
         self.done = threading.Event()
         self.planner_ready = threading.Event()
@@ -172,6 +208,8 @@ class SimNode(Node):
         self._pub_joints = self.create_publisher(JointState, "joint_states", 10)
         self._pub_base = self.create_publisher(Odometry, "chaser/odometry", 10)
         self._pub_target = self.create_publisher(Odometry, "target/odometry", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self._pub_stack = self.create_publisher(Odometry, "stack/odometry", 10) if p["through_capture"] else None
+        self.stack_messages = 0
         self.create_subscription(JointTrajectory, p["trajectory_topic"], self._on_trajectory, LATCHED_QOS)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.planner_results: list[dict[str, Any]] = []
@@ -307,7 +345,53 @@ class SimNode(Node):
             f"contact at t = {self.contact.time_s:.3f} s: {1000 * self.contact.position_error_m:.1f} mm, "
             f"{1000 * self.contact.velocity_error_mps:.1f} mm/s, {self.contact.axis_error_deg:.2f} deg"
         )
+        if self.params["through_capture"] and isinstance(self.plant, MujocoPlant):
+            self._through_capture(self.plant)
         self._finish("")
+
+    def _through_capture(self, plant: MujocoPlant) -> None:
+        """Past contact (module text): the capture run stepped at ``capture_real_time_factor``,
+        the chaser and the stack published while it runs."""
+        p = self.params
+        dt = 1.0 / p["controller_rate_hz"]
+        run = CaptureRun(plant, self.tau_limit, self.capture_settings, dt)
+        self.capture = run.outcome
+        self.get_logger().info(f"capture: {'the grip closes' if run.outcome.success else 'failed: ' + run.outcome.reason}")
+        wall0, t0 = time.monotonic(), plant.t
+        next_state = next_clock = t0
+        phase = run.phase
+        while not run.done and not self.done.is_set() and rclpy.ok(context=self.context):
+            run.step()
+            if run.phase != phase:
+                phase = run.phase
+                self.get_logger().info(f"t = {plant.t:.2f} s: {phase}")
+            if plant.t >= next_clock - 1e-9:
+                self._publish_clock()
+                next_clock += 1.0 / p["clock_rate_hz"]
+            if plant.t >= next_state - 1e-9:
+                self._publish_state()
+                self._publish_stack(plant)
+                next_state += 1.0 / p["state_rate_hz"]
+            ahead = (plant.t - t0) / p["capture_real_time_factor"] - (time.monotonic() - wall0)
+            if ahead > 0:
+                time.sleep(ahead)
+        self.capture = run.outcome
+        self.post_capture = run.post_capture()
+        if self.post_capture is not None:
+            pc = self.post_capture
+            rest = "not at rest" if pc.stabilisation_time_s is None else f"at rest {pc.stabilisation_time_s:.1f} s after contact"
+            self.get_logger().info(
+                f"after capture: stack {pc.stack_rate_deg_s:.4f} deg/s once locked, {pc.momentum_to_absorb_nms:.3g} N m s to absorb; {rest}"
+            )
+
+    def _publish_stack(self, plant: MujocoPlant) -> None:
+        if self._pub_stack is None or not plant.gripped:
+            return
+        centre, velocity, rate = plant.stack_state()
+        quat = matrix_to_quat(plant.base_placement().rotation)
+        state = TargetEstimate(T0_S + plant.t, centre, velocity, quat, rate)
+        self._pub_stack.publish(target_odometry(state, "inertial", child_frame_id="stack"))
+        self.stack_messages += 1
 
     def _finish(self, failure: str) -> None:
         self.failure = failure
@@ -332,6 +416,9 @@ class SimNode(Node):
             "noise": self.noise.to_dict(),
             "controller": self.gains.to_dict(),
             "contact": None if self.contact is None else self.contact.to_dict(),
+            "capture": None if self.capture is None else dataclasses.asdict(self.capture),
+            "post_capture": None if self.post_capture is None else dataclasses.asdict(self.post_capture),
+            "stack_odometry_messages": self.stack_messages,
             "failure": self.failure,
             "replans": [
                 {

@@ -57,6 +57,11 @@ def loop(tmp_path_factory: pytest.TempPathFactory) -> dict:
         "lead_s": f"{LEAD_S}",
         "random_phase": "false",
         "max_time_s": "60.0",
+        # past contact in MuJoCo (issue #25): grip, a 5 s lock, the wheels; 20x faster than real time
+        "engine": "mujoco",
+        "through_capture": "true",
+        "capture_lock_time_s": "5.0",
+        "capture_real_time_factor": "20.0",
     }
     try:
         sim = subprocess.run(
@@ -114,3 +119,16 @@ def test_the_planner_planned_from_the_measured_state(loop: dict) -> None:
     assert any(r["status"] == 0 for r in loop["planner_results"])
     assert "joining the trajectory ending at" in loop["_node_log"]
     assert "Traceback" not in loop["_node_log"]
+
+
+def test_the_loop_goes_on_through_capture_and_publishes_the_stack(loop: dict) -> None:
+    """Past contact (MuJoCo): the grip closes inside its 20 mm envelope (the S/C loop's contact is
+    within 10 mm, test above), the locked stack turns under 0.05 deg/s (the pre-load from a 3 %
+    spin error leaves ~3 N m s: 0.014 deg/s in the capture study), the wheels bring it to rest,
+    and the stack went out on stack/odometry while it ran."""
+    c, p = loop["capture"], loop["post_capture"]
+    assert c is not None and c["success"], c
+    assert p is not None and p["stack_rate_deg_s"] <= 0.05, p
+    assert p["momentum_drift"] <= 1e-6
+    assert p["stabilisation_time_s"] is not None and p["stabilisation_time_s"] >= p["joints_settled_s"]
+    assert loop["stack_odometry_messages"] >= 50 * 5  # 50 Hz over the 5 s lock at least
