@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import random
 
@@ -15,6 +16,15 @@ from ff_planner.paths import config_dir
 # (one per module), 20s the closed loop, 30s readiness, 40s bag regression, 50s
 # bags, 60s colcon, 70s action, 80s garbage stream, 90s killed recorder, 201+ GNC client,
 # 220s shutdown, 225-232 streaming GNC.
+# With pytest-xdist (`make test` runs two workers, tools/run_tests.sh) the workers share one
+# base, a multiple of ten drawn from the run's id, and add their index: their defaults differ
+# in the last digit, so the families above never meet across workers (a file runs whole on
+# one worker: --dist loadfile).
+_worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+if _worker.startswith("gw") and _worker[2:].isdigit():
+    _run = os.environ.get("PYTEST_XDIST_TESTRUNUID", "")
+    _run_base = 100 + 10 * (int(hashlib.sha256(_run.encode()).hexdigest(), 16) % 10)
+    os.environ["ROS_DOMAIN_ID"] = str(_run_base + int(_worker[2:]) % 10)
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(100, 200)))
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 

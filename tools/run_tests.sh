@@ -22,7 +22,14 @@ if [ "$#" -eq 0 ]; then
 else
   echo "==> pytest $*"
 fi
-"$py" -m pytest "$@"
+# both cores (pytest-xdist), a test file whole on one worker (its module fixtures run once);
+# FF_PLANNER_TEST_WORKERS=1 runs the suite in one process
+workers=${FF_PLANNER_TEST_WORKERS:-2}
+parallel=()
+if [ "$workers" -gt 1 ]; then
+  parallel=(-n "$workers" --dist loadfile)
+fi
+"$py" -m pytest "${parallel[@]}" "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then
   echo "run_tests: pytest collected no tests" >&2

@@ -245,9 +245,11 @@ def test_inputs_before_active_are_counted_and_the_heartbeat_warns(gate: threadin
 @pytest.mark.slow
 def test_a_goal_with_its_own_chaser_start_is_checked_once_the_model_is_loaded(gate: threading.Event) -> None:
     """Its chaser start needs the model, which configure has not loaded when the goal comes:
-    checked when the worker takes it (a stale one refused, naming it)."""
+    checked when the worker takes it (a stale one refused, naming it). The target estimate's age
+    bound is widened: on a loaded machine the NLPs took 8 s to load and the goal's estimate,
+    checked first, had gone stale instead (2.5 s against 2 s)."""
     chaser = load_chaser(config_dir() / "urdf" / "chaser_planar.urdf", "planar", "grasp_tool")
-    with _rig(OVERRIDES, gate) as rig:
+    with _rig({**OVERRIDES, "max_estimate_age_s": 60.0}, gate) as rig:
         assert rig.client.wait_for_server(timeout_sec=10)
         q = chaser.configuration(np.radians([-60.0, 45.0, 45.0, -30.0]))
         stale = ChaserState(rig.probe.get_clock().now().nanoseconds * 1e-9 - 60.0, q, np.zeros(chaser.model.nv))
