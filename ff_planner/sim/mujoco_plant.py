@@ -351,20 +351,24 @@ class MujocoPlant:
         f = np.array([d.efc_force[i] for i in rows])
         return (float(np.linalg.norm(f[:3])), float(np.linalg.norm(f[3:6]))) if len(f) >= 6 else (0.0, 0.0)
 
+    def _subtree_momentum(self, body: int) -> np.ndarray:
+        """(P, L) of the subtree at ``body`` about the world origin (kg m/s, N m s): its mass
+        times its centre of mass's velocity, and its angular momentum about that centre moved
+        to the origin (after ``mj_subtreeVel``)."""
+        m, d = self.model, self.data
+        P = float(m.body_subtreemass[body]) * np.array(d.subtree_linvel[body])
+        return np.concatenate([P, np.array(d.subtree_angmom[body]) + np.cross(np.array(d.subtree_com[body]), P)])
+
     def stack_momentum(self) -> tuple[np.ndarray, np.ndarray, float]:
         """The chaser's and the target's momentum together, (P, L) about the world origin, the
         stack's centre of mass (m) and its mass (kg) (``momentum`` for the target's body too)."""
         m, d = self.model, self.data
         self._mj.mj_subtreeVel(m, d)
-        P, L, mc, mass = np.zeros(3), np.zeros(3), np.zeros(3), 0.0
-        for b in [self._root] + ([] if self._target is None else [self._target]):
-            mb = float(m.body_subtreemass[b])
-            p = mb * np.array(d.subtree_linvel[b])
-            P += p
-            L += np.array(d.subtree_angmom[b]) + np.cross(np.array(d.subtree_com[b]), p)
-            mc += mb * np.array(d.subtree_com[b])
-            mass += mb
-        return np.concatenate([P, L]), mc / mass, mass
+        bodies = [self._root] + ([] if self._target is None else [self._target])
+        h = sum((self._subtree_momentum(b) for b in bodies), np.zeros(6))
+        mass = float(sum(m.body_subtreemass[b] for b in bodies))
+        centre = sum((float(m.body_subtreemass[b]) * np.array(d.subtree_com[b]) for b in bodies), np.zeros(3)) / mass
+        return h, centre, mass
 
     def stack_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The chaser and target together as one body (world, SI): its centre of mass, that
@@ -393,18 +397,11 @@ class MujocoPlant:
     def body_momenta(self) -> dict[str, np.ndarray]:
         """The angular momenta about the world origin (world axes, N m s) of the base link
         alone, of the arm's links together and of the target (zero without one): the root's
-        and the first arm link's subtrees (``mj_subtreeVel``), each moved to the origin, the
-        base's the difference."""
-        m, d = self.model, self.data
-        self._mj.mj_subtreeVel(m, d)
-
-        def about_origin(b: int) -> np.ndarray:
-            p = float(m.body_subtreemass[b]) * np.array(d.subtree_linvel[b])
-            return np.array(d.subtree_angmom[b]) + np.cross(np.array(d.subtree_com[b]), p)
-
-        first_arm = int(m.jnt_bodyid[3 if self.chaser.planar else 1])
-        chaser, arm = about_origin(self._root), about_origin(first_arm)
-        target = np.zeros(3) if self._target is None else about_origin(self._target)
+        and the first arm link's subtrees (``mj_subtreeVel``), the base's the difference."""
+        self._mj.mj_subtreeVel(self.model, self.data)
+        first_arm = int(self.model.jnt_bodyid[3 if self.chaser.planar else 1])
+        chaser, arm = self._subtree_momentum(self._root)[3:], self._subtree_momentum(first_arm)[3:]
+        target = np.zeros(3) if self._target is None else self._subtree_momentum(self._target)[3:]
         return {"base": chaser - arm, "arm": arm, "target": target}
 
     def momentum_axis(self) -> np.ndarray:
@@ -418,11 +415,6 @@ class MujocoPlant:
 
     def momentum(self) -> np.ndarray:
         """The chaser's momentum (P, L) about the world origin, world axes (kg m/s, N m s), as
-        MuJoCo computes it: the root subtree's mass times its centre of mass's velocity, and
-        its angular momentum about that centre (``mj_subtreeVel``) moved to the origin."""
-        m, d = self.model, self.data
-        self._mj.mj_subtreeVel(m, d)
-        r = self._root
-        P = float(m.body_subtreemass[r]) * np.array(d.subtree_linvel[r])
-        L = np.array(d.subtree_angmom[r]) + np.cross(np.array(d.subtree_com[r]), P)
-        return np.concatenate([P, L])
+        MuJoCo computes it (the root's subtree, ``_subtree_momentum``)."""
+        self._mj.mj_subtreeVel(self.model, self.data)
+        return self._subtree_momentum(self._root)
