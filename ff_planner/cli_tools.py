@@ -98,6 +98,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     noise = load_noise(args.noise)
     say(f"setting up {args.scenario} (nominal plan: the truth of the simulation) ...")
     rig = ScenarioRig(args.scenario, progress=say)
+    settings = dataclasses.replace(settings, capture=rig.capture)  # the scenario's capture section
     say(f"run: seed {args.seed}, noise {noise.name}, re-planning at {settings.tracking_rate_hz:g} Hz, {settings.engine} plant")
     result = rig.run(noise, settings, args.seed)
     out = Path(args.output)

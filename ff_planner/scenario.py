@@ -4,6 +4,10 @@ A scenario holds the chaser (URDF, root joint, grasp frame, initial base pose an
 angles), the target (mass properties, shape, grasp feature and its state at a stated
 instant) and the problem settings (time bounds, node counts, Eq. 9 weights, optional
 kinetic-energy bound, collision margin). See ``config/scenarios/paper_sc_target.yaml``.
+An optional ``capture`` section sets what happens at and after contact in a simulation
+through capture (``ff_planner.sim.capture.CaptureSettings``, issue #25: the envelope, the
+closing and lock times, the reaction wheels): its keys and types are checked here, their
+ranges where the simulation takes them (``CAPTURE_KEYS``).
 
 ``target.state_time`` says which instant the target's pose refers to:
   * ``t0``: the pose at the manoeuvre's start (a live GNC estimate);
@@ -22,7 +26,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, cast
 
@@ -47,7 +51,22 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
     "request_from_scenario",
+    "CAPTURE_KEYS",
 ]
+
+CAPTURE_KEYS: dict[str, type] = {
+    "position_tolerance_m": float,
+    "velocity_tolerance_mps": float,
+    "closing_time_s": float,
+    "lock_time_s": float,
+    "attitude_control": bool,
+    "wheel_torque_nm": float,
+    "wheel_momentum_nms": float,
+    "rest_rate_deg_s": float,
+    "acs_max_s": float,
+}
+"""The ``capture`` section's keys and types: ``CaptureSettings``'s fields (a test keeps them
+the same)."""
 
 QUATERNION_TOLERANCE = 1e-6
 
@@ -102,6 +121,8 @@ class Scenario:
     chaser: ChaserSpec
     target: TargetSpec
     problem: ProblemSpec
+    capture: dict[str, float | bool] = field(default_factory=dict)
+    """The ``capture`` section as written (``CAPTURE_KEYS``; empty: the simulation's defaults)."""
 
 
 class _Reader:
@@ -221,7 +242,8 @@ class _Reader:
 
 
 SECTION_KEYS: dict[str, tuple[str, ...]] = {
-    "": ("name", "description", "chaser", "target", "problem"),
+    "": ("name", "description", "chaser", "target", "problem", "capture"),
+    "capture": tuple(CAPTURE_KEYS),
     "chaser": ("urdf", "root_joint", "grasp_frame", "base_position", "base_orientation", "q_arm0_deg"),
     "target": (
         "mass",
@@ -374,9 +396,28 @@ def parse_scenario(data: Any, source: str, folder: Path | None = None) -> Scenar
         chaser=_chaser(r.section("chaser"), folder),
         target=_target(r.section("target")),
         problem=_problem(r.section("problem")),
+        capture=_capture(r.section("capture")) if r.raw("capture", None) is not None else {},
     )
     r.refuse_unknown()
     return scenario
+
+
+def _capture(r: _Reader) -> dict[str, float | bool]:
+    """The optional ``capture`` section: the keys given, typed (``CAPTURE_KEYS``)."""
+    out: dict[str, float | bool] = {}
+    for key, kind in CAPTURE_KEYS.items():
+        if key not in r.data:
+            r.asked.add(key)
+            continue
+        if kind is bool:
+            value = r.raw(key)
+            if not isinstance(value, bool):
+                raise r.fail(key, f"must be true or false, got {value!r}")
+            out[key] = value
+        else:
+            out[key] = r.number(key, positive=True)
+    r.refuse_unknown()
+    return out
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -156,7 +156,9 @@ def test_the_section_keys_are_what_the_reader_asks_for(monkeypatch) -> None:
         original(self)
 
     monkeypatch.setattr(module._Reader, "refuse_unknown", record)
-    load_scenario(SC)
+    data = yaml.safe_load(SC.read_text())
+    data["capture"] = {"lock_time_s": 5.0}  # the optional section, read only where it is given
+    module.parse_scenario(data, str(SC))
     assert {k: set(v) for k, v in module.SECTION_KEYS.items()} == asked
 
 
@@ -164,3 +166,35 @@ def test_a_missing_field_beside_a_valid_one_gets_no_hint(tmp_path: Path) -> None
     with pytest.raises(ScenarioError) as err:
         load_scenario(_broken(tmp_path, lambda d: d["problem"].pop("tf_min_s")))
     assert err.value.field == "problem.tf_min_s" and err.value.reason == "missing"
+
+
+def test_the_capture_section_is_typed_here_and_ranged_where_the_simulation_takes_it(tmp_path: Path) -> None:
+    """Issue #25: the envelope, lock and wheels are scenario parameters (``capture``); keys and
+    types are checked on loading, ranges by ``CaptureSettings`` (the simulation's), both naming
+    the field; its keys are ``CaptureSettings``'s."""
+    import dataclasses
+
+    from ff_planner.scenario import CAPTURE_KEYS
+    from ff_planner.sim.capture import CaptureSettings
+    from ff_planner.sim.study import ScenarioRig
+
+    assert set(CAPTURE_KEYS) == {f.name for f in dataclasses.fields(CaptureSettings)}
+
+    def with_capture(section: object, name: str) -> Path:
+        data = yaml.safe_load(SC.read_text())
+        data["capture"] = section
+        path = tmp_path / name
+        path.write_text(yaml.safe_dump(data))
+        return path
+
+    good = load_scenario(with_capture({"position_tolerance_m": 0.05, "attitude_control": False, "wheel_torque_nm": 1}, "good.yaml"))
+    assert good.capture == {"position_tolerance_m": 0.05, "attitude_control": False, "wheel_torque_nm": 1.0}
+    assert load_scenario(SC).capture == {}
+    with pytest.raises(ScenarioError, match=r"capture\.wheel_torque: unknown field; did you mean 'wheel_torque_nm'"):
+        load_scenario(with_capture({"wheel_torque": 1.0}, "typo.yaml"))
+    with pytest.raises(ScenarioError, match=r"capture\.attitude_control: must be true or false"):
+        load_scenario(with_capture({"attitude_control": "yes"}, "bool.yaml"))
+    with pytest.raises(ScenarioError, match=r"capture\.lock_time_s: must be > 0"):
+        load_scenario(with_capture({"lock_time_s": -1}, "negative.yaml"))
+    with pytest.raises(ScenarioError, match=r"capture: position_tolerance_m must be in \(0, 1\]"):
+        ScenarioRig(with_capture({"position_tolerance_m": 3.0}, "wide.yaml"))  # refused before its nominal plan

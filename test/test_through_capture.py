@@ -159,6 +159,23 @@ def test_a_tool_outside_the_envelope_is_not_gripped(rig) -> None:
     assert "from the grasp point at contact (envelope 0.0001 mm" in r.capture.reason, r.capture.reason
 
 
+@pytest.mark.slow
+def test_a_simulation_that_diverges_stops_with_the_reason(rig, monkeypatch) -> None:
+    """Item 7: a state that turns non-finite after the grip stops the run naming when (no NaN
+    reaches a result)."""
+    from ff_planner.sim.mujoco_plant import MujocoPlant, SimulationDiverged
+
+    close = MujocoPlant.close_grip
+
+    def close_and_break(self: MujocoPlant) -> None:
+        close(self)
+        self.data.qvel[0] = math.nan
+
+    monkeypatch.setattr(MujocoPlant, "close_grip", close_and_break)
+    with pytest.raises(SimulationDiverged, match=r"capture: 0\.000 s after contact \(step 0\): MuJoCo: the simulation diverged between"):
+        _run(rig, capture=CaptureSettings(lock_time_s=1.0))
+
+
 @pytest.mark.parametrize(
     ("kw", "match"),
     [

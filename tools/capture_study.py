@@ -209,6 +209,7 @@ def main() -> int:
     wheels = CaptureSettings()
     for case in SCENARIOS:
         rig = ScenarioRig(config_dir() / "scenarios" / f"{case}.yaml")
+        wheels = rig.capture  # the scenario's capture section (the bundled ones: the defaults)
         for noise, rate in (("none", 0.0), ("default", args.rate)):
             for approach in ("method", "naive"):
                 settings = SimSettings(tracking_rate_hz=rate, engine="mujoco", through_capture=True, approach=approach, capture=wheels)

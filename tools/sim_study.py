@@ -16,6 +16,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import matplotlib
@@ -55,6 +56,7 @@ def main() -> int:
     start = time.monotonic()
     for name in args.scenario or SCENARIOS:
         rig = ScenarioRig(config_dir() / "scenarios" / f"{name}.yaml")
+        settings = replace(settings, capture=rig.capture)  # the scenario's capture section
         for seed in range(args.seeds):
             for r in rig.run_both(noise, settings, seed):
                 results.append(r)

@@ -50,7 +50,7 @@ import numpy as np
 import pinocchio as pin
 
 from ff_planner.errors import SettingsError
-from ff_planner.sim.mujoco_plant import MujocoPlant
+from ff_planner.sim.mujoco_plant import MujocoPlant, SimulationDiverged
 
 __all__ = ["CaptureSettings", "CaptureOutcome", "PostCapture", "AttitudeControl", "CaptureRun", "through_capture", "SETTLED_RATE_RAD_S"]
 
@@ -249,14 +249,17 @@ class _Wheels:
                 self.done = True
                 return
         torque_world = R @ (tau_b - np.cross(w, self.h_w)) if not plant.chaser.planar else R @ tau_b
-        plant.step(np.zeros(plant.chaser.n_arm), ACS_PERIOD_S, base_torque_world=torque_world)
+        try:
+            plant.step(np.zeros(plant.chaser.n_arm), ACS_PERIOD_S, base_torque_world=torque_world)
+        except SimulationDiverged as exc:
+            raise SimulationDiverged(f"capture: {plant.t - self.t0:.3f} s into the attitude control (step {self.k}): {exc}") from exc
         self.peak_lock = max(self.peak_lock, float(np.max(np.abs(plant.lock_torques()))))
         self.h_w[axes] = np.clip(self.h_w[axes] - tau_b[axes] * ACS_PERIOD_S, -h_max, h_max)
         self.peak = max(self.peak, float(np.max(np.abs(self.h_w))))
         L = plant.stack_momentum()[0][3:] + plant.base_placement().rotation @ self.h_w
         self.drift = max(self.drift, float(np.linalg.norm((L - self.L0)[axes])) / self.scale)
         if not all(math.isfinite(x) for x in plant.v):
-            raise SettingsError(f"capture: the simulation diverged {plant.t - self.t0:.3f} s into the attitude control (step {self.k})")
+            raise SimulationDiverged(f"capture: the simulation diverged {plant.t - self.t0:.3f} s into the attitude control (step {self.k})")
         self.k += 1
 
     def result(self) -> AttitudeControl:
@@ -350,7 +353,10 @@ class CaptureRun:
         tau = np.clip(-self.gain * plant.v[nb:], -self.limit, self.limit)
         self.back_driven = self.back_driven or bool(np.any(np.abs(tau) >= self.limit * (1 - 1e-9)))
         self.peak_tau = max(self.peak_tau, float(np.max(np.abs(tau))))
-        plant.step(tau, self.dt)
+        try:
+            plant.step(tau, self.dt)
+        except SimulationDiverged as exc:
+            raise SimulationDiverged(f"capture: {plant.t - self.t0:.3f} s after contact (step {self.k}): {exc}") from exc
         f, m = plant.grip_force()
         if plant.t - self.t0 <= settings.closing_time_s + 1e-12:
             self.peak_f, self.peak_m = max(self.peak_f, f), max(self.peak_m, m)
@@ -366,7 +372,7 @@ class CaptureRun:
             for key, value in zip(self.series, values + tuple(float(axis @ parts[p]) for p in ("base", "arm", "target")), strict=True):
                 self.series[key].append(value)
         if not all(math.isfinite(x) for x in plant.v):
-            raise SettingsError(f"capture: the simulation diverged {plant.t - self.t0:.3f} s after contact (step {self.k})")
+            raise SimulationDiverged(f"capture: the simulation diverged {plant.t - self.t0:.3f} s after contact (step {self.k})")
         self.k += 1
         if self.k >= self.steps:
             self._end_lock()

@@ -34,11 +34,16 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ff_planner.errors import ModelError
+from ff_planner.errors import FFPlannerError, ModelError
 from ff_planner.model.robot import Chaser
 from ff_planner.target import TargetBody, TargetMotion
 
-__all__ = ["MujocoPlant", "MUJOCO_TIMESTEP_S", "mujoco_model", "GRIP_TIME_CONSTANT_S", "GRIP_IMPEDANCE"]
+__all__ = ["MujocoPlant", "MUJOCO_TIMESTEP_S", "mujoco_model", "GRIP_TIME_CONSTANT_S", "GRIP_IMPEDANCE", "SimulationDiverged"]
+
+
+class SimulationDiverged(FFPlannerError):
+    """The simulated state became non-finite or huge (MuJoCo's bad-qpos/qvel/qacc warnings, on
+    which it resets its state silently): the run stops, naming when."""
 
 MUJOCO_TIMESTEP_S = 1e-3
 """MuJoCo's integration step, s: the plant steps at most this long within a control period."""
@@ -238,11 +243,18 @@ class MujocoPlant:
         h = float(m.opt.timestep)
         n = max(1, math.ceil(dt / h - 1e-9))
         m.opt.timestep = dt / n
+        bad = [int(w) for w in (self._mj.mjtWarning.mjWARN_BADQPOS, self._mj.mjtWarning.mjWARN_BADQVEL, self._mj.mjtWarning.mjWARN_BADQACC)]
+        seen = [int(d.warning[w].number) for w in bad]
         try:
             for _ in range(n):
                 self._mj.mj_step(m, d)
         finally:
             m.opt.timestep = h
+        if [int(d.warning[w].number) for w in bad] != seen or not np.all(np.isfinite(d.qvel)):
+            raise SimulationDiverged(
+                f"MuJoCo: the simulation diverged between t = {self.t:.4f} and {self.t + dt:.4f} s "
+                "(a non-finite or huge position, velocity or acceleration; MuJoCo reset its state)"
+            )
         self._mj.mj_forward(m, d)  # positions, velocities of the bodies at the new state
         self.t += dt
 

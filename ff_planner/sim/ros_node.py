@@ -153,11 +153,13 @@ class SimNode(Node):
         factor = p["capture_real_time_factor"]
         if not (isinstance(factor, float) and math.isfinite(factor) and factor > 0):
             raise RefusedInput(f"parameter capture_real_time_factor must be a finite number > 0, got {p['capture_real_time_factor']!r}")
-        try:
-            self.capture_settings = CaptureSettings(lock_time_s=p["capture_lock_time_s"], attitude_control=p["attitude_control"]).checked()
-        except FFPlannerError as exc:
-            raise RefusedInput(f"parameter capture_lock_time_s or attitude_control: {exc}") from exc
         sc = load_scenario(resolve_repo_path(p["scenario"]))
+        try:
+            # the scenario's capture section, its lock time and wheels as the parameters say
+            given = {**sc.capture, "lock_time_s": p["capture_lock_time_s"], "attitude_control": p["attitude_control"]}
+            self.capture_settings = dataclasses.replace(CaptureSettings(), **given).checked()
+        except FFPlannerError as exc:
+            raise RefusedInput(f"the scenario's capture section or parameter capture_lock_time_s / attitude_control: {exc}") from exc
         self.noise = load_noise(p["noise"])
         self.chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
         request = request_from_scenario(sc, self.chaser)

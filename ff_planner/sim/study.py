@@ -12,11 +12,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from ff_planner.errors import RequestError
+from ff_planner.errors import RequestError, ScenarioError, SettingsError
 from ff_planner.model import load_chaser
 from ff_planner.plan import Plan
 from ff_planner.scenario import load_scenario, request_from_scenario
 from ff_planner.service import PlannerSettings, PlanningService
+from ff_planner.sim.capture import CaptureSettings
 from ff_planner.sim.closed_loop import SimResult, SimSettings, simulate
 from ff_planner.sim.noise import NoiseModel
 
@@ -38,6 +39,11 @@ class ScenarioRig:
         chaser = load_chaser(sc.chaser.urdf, sc.chaser.root_joint, sc.chaser.grasp_frame)
         self.service = PlanningService(chaser, PlannerSettings(nodes=sc.problem.nodes, step1_nodes=sc.problem.step1_nodes), progress=None)
         self.request = request_from_scenario(sc, chaser)
+        try:  # the scenario's ``capture`` section (the defaults where it is silent)
+            given: dict[str, Any] = dict(sc.capture)
+            self.capture = replace(CaptureSettings(), **given).checked()
+        except SettingsError as exc:
+            raise ScenarioError(sc.source, "capture", str(exc).removeprefix("capture: ")) from exc
         self.progress = progress
         self.nominal: Plan = self.service.plan(self.request, name=f"{sc.name} nominal")
         if not self.nominal.solved:
