@@ -32,7 +32,7 @@ help:
 	@echo "make setup   only the set-up (.venv, bridge, ff_planner_msgs, editable install)"
 	@echo "make bench   time and verify the planner's methods (out/bench/), node latency"
 	@echo "make soak    two minutes of good estimates at 20 Hz among three times as many garbage ones (test_garbage_stream)"
-	@echo "make sim-study  closed-loop captures through capture in MuJoCo, 20 seeds x both paper cases, tracking vs open loop (out/sim_study/, ~35 min)"
+	@echo "make sim-study  closed-loop captures through capture in MuJoCo, 20 seeds x both paper cases, tracking vs open loop (out/sim_study/, ~22 min)"
 	@echo "make capture-study  through capture in MuJoCo: the method against the naive approach, both paper cases (out/capture_study/, ~3 min)"
 	@echo "make sweep-study  200-case robustness sweep of the S/C target, local processes and a local Ray instance, summaries compared (docs/, ~20 min)"
 	@echo "make lock    re-resolve requirements.in into requirements.lock"

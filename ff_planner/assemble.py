@@ -80,7 +80,7 @@ def _delta_v(chaser: Chaser, target: TargetMotion, q0: np.ndarray, q_tf: np.ndar
     I_tf, com_tf = _locked_inertia(chaser, q_tf, axis)
     I_0, _ = _locked_inertia(chaser, q0, axis)
     return delta_v(
-        target.angular_momentum(),
+        momentum_to_balance(chaser, q0, target),  # the pre-load's L_t
         np.asarray(target.state.angular_velocity, dtype=float),
         chaser.total_mass,
         target.body.mass,

@@ -89,7 +89,7 @@ def momentum_to_balance(chaser: Chaser, q: np.ndarray, motion: TargetMotion, ref
     Why ``stack``: after the capture the stack moves with the total linear momentum m_t v_t
     (the chaser's is 0), and what turns it is its angular momentum about its own centre of
     mass, L_total - c_s x m_t v_t. With the ``origin`` pre-load L_total = 0 and the stack keeps
-    -c_s x m_t v_t (for the paper's S/C target drifting 3 cm/s along y, 7.4 N m s, 15 % of |L_t|);
+    -c_s x m_t v_t (for the paper's S/C target drifting 3 cm/s along y, 5.06 N m s, 10 % of |L_t|);
     with ``stack`` it keeps none. c_s x m_t v_t does not change while the target drifts and
     the chaser (P = 0) stays where it is, so the instant it is evaluated at does not matter;
     for a target that does not drift both are h.

@@ -229,7 +229,7 @@ def verify_plan(
     steps = (len(t) - 1) * per_sample  # step boundaries on the samples: the kinks of the replay
     file_torque = linear_interpolant(t, samples.tau)
     ts, Q, V = resimulate(chaser, q0, v0, tau_of_t or file_torque, tf, max_step_s=tol.max_step_s, min_steps=steps)
-    scale = max(float(np.linalg.norm(target.angular_momentum())), 1.0)
+    scale = max(float(np.linalg.norm(momentum_to_balance(chaser, q0, target))), 1.0)
     m = chaser.model
     d = m.createData()
     fid = chaser.grasp_frame_id()

@@ -31,6 +31,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ff_planner.fuel import sync_stack_momentum
+from ff_planner.momentum import momentum_to_balance
 from ff_planner.paths import config_dir
 from ff_planner.plan import json_safe
 from ff_planner.sim import SimSettings, load_noise
@@ -60,9 +61,8 @@ def _sync_row(case: str, rig: ScenarioRig, wheels: CaptureSettings) -> dict[str,
     dv = plan.delta_v
     w_t = float(np.linalg.norm(plan.target.state.angular_velocity))
     chaser = rig.service.chaser
-    L = sync_stack_momentum(
-        float(np.linalg.norm(plan.target.angular_momentum())), w_t, chaser.total_mass, plan.target.body.mass, dv.chaser_inertia_kgm2, dv.sync_radius_m
-    )
+    L_t = float(np.linalg.norm(momentum_to_balance(chaser, rig.request.q0, plan.target)))
+    L = sync_stack_momentum(L_t, w_t, chaser.total_mass, plan.target.body.mass, dv.chaser_inertia_kgm2, dv.sync_radius_m)
     per_wheel = wheels.wheel_momentum_nms
     return {
         "case": case,

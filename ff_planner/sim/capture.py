@@ -129,7 +129,8 @@ class AttitudeControl:
     peak_lock_torque_nm: float
     """The largest torque a locked joint took while the wheels acted, N m."""
     lock_within_limits: bool
-    """That torque within every drive's limit (the lock is ideal; a drive would have held)."""
+    """Each locked joint's largest torque within its drive's limit (the lock is ideal; a drive
+    would have held)."""
     final_rate_deg_s: float
     momentum_drift: float
     """Drift of L_stack + R h_w (about the origin) over the control, relative to |L| at its start
@@ -195,7 +196,7 @@ class _Wheels:
         # at this period is too soft for the target's inertia on the wrist, and the wheels' loop
         # rang on that 6-9 s mode); what they take is checked against the drives' limits
         plant.lock_joints()
-        self.peak_lock = 0.0
+        self.peak_lock = np.zeros(plant.chaser.n_arm)
         self.axes = [2] if plant.chaser.planar else [0, 1, 2]
         self.h_w = np.zeros(3)  # the wheels' momenta along the base's axes
         self.t0 = plant.t
@@ -253,7 +254,7 @@ class _Wheels:
             plant.step(np.zeros(plant.chaser.n_arm), ACS_PERIOD_S, base_torque_world=torque_world)
         except SimulationDiverged as exc:
             raise SimulationDiverged(f"capture: {plant.t - self.t0:.3f} s into the attitude control (step {self.k}): {exc}") from exc
-        self.peak_lock = max(self.peak_lock, float(np.max(np.abs(plant.lock_torques()))))
+        self.peak_lock = np.maximum(self.peak_lock, np.abs(plant.lock_torques()))
         self.h_w[axes] = np.clip(self.h_w[axes] - tau_b[axes] * ACS_PERIOD_S, -h_max, h_max)
         self.peak = max(self.peak, float(np.max(np.abs(self.h_w))))
         L = plant.stack_momentum()[0][3:] + plant.base_placement().rotation @ self.h_w
@@ -271,7 +272,7 @@ class _Wheels:
             absorbed_nms=float(np.linalg.norm(R @ self.h_w)),
             peak_wheel_momentum_nms=self.peak,
             saturated=self.saturated,
-            peak_lock_torque_nm=self.peak_lock,
+            peak_lock_torque_nm=float(np.max(self.peak_lock)),
             lock_within_limits=bool(np.all(self.peak_lock <= self.tau_limit)),
             final_rate_deg_s=math.degrees(float(np.linalg.norm(_base_rate_body(self.plant)))),
             momentum_drift=self.drift,

@@ -56,8 +56,8 @@ GRIP_IMPEDANCE = (0.99, 0.999, 0.001, 0.5, 2.0)
 """The weld's ``solimp`` (MuJoCo's constraint impedance d0, d_width, width, midpoint, power):
 the constraint holds 99-99.9 % of what it would rigidly, instead of MuJoCo's default 90-95 %.
 Measured on the locked stacks (20 s, through capture, 1 ms RK4): the relative drift of the
-stack's momentum 7e-9 (S/C), 3.9e-8 (Vega) and 1.6e-7 (a made-up 900 kg box at 3 deg/s, grip
-force 340 N) against 6.0e-7, 2.9e-7 and 5.3e-6 with the default."""
+stack's momentum 7e-9 (S/C), 3.9e-8 (Vega) and 1.6e-7 (a made-up 900 kg box at 3 deg/s, peak
+grip force 340 N) against 6.0e-7, 2.9e-7 and 5.3e-6 with the default (peak 225 N there)."""
 
 
 def _mujoco() -> Any:
@@ -166,6 +166,11 @@ class MujocoPlant:
         self.target = target
         """The target's motion before the grip closes (its state in MuJoCo starts there)."""
         self._target = None if target is None else self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_BODY, "target")
+        # the equalities by name (MuJoCo's URDF reader may add its own, e.g. for mimic joints)
+        eq_id = lambda name: int(self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_EQUALITY, name))  # noqa: E731
+        self._grip = eq_id("grip") if target is not None else -1
+        self._locks = [eq_id(f"lock_{n}") for n in chaser.arm_joint_names] if target is not None else []
+        self._arm_joints = [int(self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_JOINT, n)) for n in chaser.arm_joint_names]
         if target is not None:
             self._set_target(target)
         self.set_state(q, v)
@@ -244,13 +249,14 @@ class MujocoPlant:
         n = max(1, math.ceil(dt / h - 1e-9))
         m.opt.timestep = dt / n
         bad = [int(w) for w in (self._mj.mjtWarning.mjWARN_BADQPOS, self._mj.mjtWarning.mjWARN_BADQVEL, self._mj.mjtWarning.mjWARN_BADQACC)]
-        seen = [int(d.warning[w].number) for w in bad]
+        for w in bad:  # counted afresh (a reset leaves them at 1, hiding a second blow-up)
+            d.warning[w].number = 0
         try:
             for _ in range(n):
                 self._mj.mj_step(m, d)
         finally:
             m.opt.timestep = h
-        if [int(d.warning[w].number) for w in bad] != seen or not np.all(np.isfinite(d.qvel)):
+        if any(int(d.warning[w].number) > 0 for w in bad) or not np.all(np.isfinite(d.qvel)):
             raise SimulationDiverged(
                 f"MuJoCo: the simulation diverged between t = {self.t:.4f} and {self.t + dt:.4f} s "
                 "(a non-finite or huge position, velocity or acceleration; MuJoCo reset its state)"
@@ -301,11 +307,12 @@ class MujocoPlant:
         q1_inverse, q_rel = np.zeros(4), np.zeros(4)
         self._mj.mju_negQuat(q1_inverse, np.array(d.xquat[self._tool]))
         self._mj.mju_mulQuat(q_rel, q1_inverse, np.array(d.xquat[self._target]))
-        m.eq_data[0, 0:3] = 0.0  # the anchor: the target's centre of mass, in its own frame
-        m.eq_data[0, 3:6] = R1.T @ (p2 - p1)  # the same point in the tool's frame
-        m.eq_data[0, 6:10] = q_rel
-        m.eq_data[0, 10] = 1.0
-        d.eq_active[0] = 1
+        g = self._grip
+        m.eq_data[g, 0:3] = 0.0  # the anchor: the target's centre of mass, in its own frame
+        m.eq_data[g, 3:6] = R1.T @ (p2 - p1)  # the same point in the tool's frame
+        m.eq_data[g, 6:10] = q_rel
+        m.eq_data[g, 10] = 1.0
+        d.eq_active[g] = 1
         self._mj.mj_forward(m, d)
 
     def lock_joints(self) -> None:
@@ -316,24 +323,26 @@ class MujocoPlant:
         if self._target is None:
             raise ModelError("this MuJoCo plant has no joint locks (they come with a target)")
         d, m = self.data, self.model
-        for j in range(self._n_arm):
-            m.eq_data[1 + j, :] = 0.0
-            m.eq_data[1 + j, 0] = d.qpos[self._nq_mj + j]  # joint = polycoef[0]
-            d.eq_active[1 + j] = 1
+        for j, eq in enumerate(self._locks):
+            adr = int(m.jnt_qposadr[self._arm_joints[j]])
+            m.eq_data[eq, :] = 0.0
+            m.eq_data[eq, 0] = d.qpos[adr] - m.qpos0[adr]  # a one-joint equality holds q - qpos0 = polycoef[0]
+            d.eq_active[eq] = 1
         self._mj.mj_forward(m, d)
 
     def lock_torques(self) -> np.ndarray:
         """The torque each joint lock applies now, N m (0 for a lock not in force)."""
         d = self.data
         out = np.zeros(self._n_arm)
+        index = {eq: j for j, eq in enumerate(self._locks)}
         for i in range(d.nefc):
-            if d.efc_type[i] == self._mj.mjtConstraint.mjCNSTR_EQUALITY and 1 <= d.efc_id[i] <= self._n_arm:
-                out[d.efc_id[i] - 1] = d.efc_force[i]
+            if d.efc_type[i] == self._mj.mjtConstraint.mjCNSTR_EQUALITY and int(d.efc_id[i]) in index:
+                out[index[int(d.efc_id[i])]] = d.efc_force[i]
         return out
 
     @property
     def gripped(self) -> bool:
-        return self._target is not None and bool(self.data.eq_active[0])
+        return self._target is not None and bool(self.data.eq_active[self._grip])
 
     def joint_admittance(self) -> np.ndarray:
         """d(qdd_j)/d(tau_j) of each arm joint now, with every constraint in force (the grip's
@@ -359,7 +368,7 @@ class MujocoPlant:
     def grip_force(self) -> tuple[float, float]:
         """The weld's force and torque on the target now (norms, N and N m; 0 while open)."""
         d = self.data
-        rows = [i for i in range(d.nefc) if d.efc_type[i] == self._mj.mjtConstraint.mjCNSTR_EQUALITY and d.efc_id[i] == 0]
+        rows = [i for i in range(d.nefc) if d.efc_type[i] == self._mj.mjtConstraint.mjCNSTR_EQUALITY and d.efc_id[i] == self._grip]
         f = np.array([d.efc_force[i] for i in rows])
         return (float(np.linalg.norm(f[:3])), float(np.linalg.norm(f[3:6]))) if len(f) >= 6 else (0.0, 0.0)
 

@@ -31,9 +31,10 @@
   ``series``) is written to ``output`` and the node stops.
 * **Through capture** (``through_capture``, needs ``engine`` ``mujoco``: the plant is then
   ``ff_planner.sim.mujoco_plant.MujocoPlant`` holding the true target): at contact the loop
-  goes on as ``ff-planner simulate --through-capture`` does (``ff_planner.sim.capture``: the
-  grip closes inside its envelope, the joints servo-lock for ``capture_lock_time_s``, then the
-  reaction wheels, ``attitude_control``, stabilise the stack), at ``capture_real_time_factor``
+  goes on as ``ff-planner simulate --through-capture`` does (``ff_planner.sim.capture``, as the
+  scenario's ``capture`` section sets it: the grip closes inside its envelope, the joints
+  servo-lock for ``capture_lock_time_s`` (0: the section's, default 20 s), then the reaction
+  wheels stabilise the stack unless ``attitude_control`` is false), at ``capture_real_time_factor``
   of the wall clock, publishing the clock, ``joint_states``, ``chaser/odometry`` and the stack
   as one body on ``stack/odometry`` (nav_msgs/Odometry, frame ``inertial``, child ``stack``:
   its centre of mass, the base's orientation, that centre's velocity and the rigid stack's
@@ -68,7 +69,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from ff_planner.chaser_state import ChaserState, rewind
-from ff_planner.errors import FFPlannerError, RefusedInput
+from ff_planner.errors import FFPlannerError, RefusedInput, SettingsError
 from ff_planner.model import load_chaser
 from ff_planner.momentum import momentum_to_balance, preload_base_velocity
 from ff_planner.paths import resolve_repo_path
@@ -112,7 +113,7 @@ PARAMETERS: dict[str, Any] = {
     "output": "",
     "engine": "pinocchio",
     "through_capture": False,
-    "capture_lock_time_s": 20.0,
+    "capture_lock_time_s": 0.0,
     "attitude_control": True,
     "capture_real_time_factor": 1.0,
 }
@@ -155,8 +156,14 @@ class SimNode(Node):
             raise RefusedInput(f"parameter capture_real_time_factor must be a finite number > 0, got {p['capture_real_time_factor']!r}")
         sc = load_scenario(resolve_repo_path(p["scenario"]))
         try:
-            # the scenario's capture section, its lock time and wheels as the parameters say
-            given = {**sc.capture, "lock_time_s": p["capture_lock_time_s"], "attitude_control": p["attitude_control"]}
+            # the scenario's capture section; capture_lock_time_s > 0 sets its lock time, and
+            # attitude_control false turns its wheels off
+            given: dict[str, Any] = dict(sc.capture)
+            if not (isinstance(p["capture_lock_time_s"], float) and math.isfinite(p["capture_lock_time_s"]) and p["capture_lock_time_s"] >= 0):
+                raise SettingsError(f"capture_lock_time_s must be a finite number >= 0 (0: the scenario's), got {p['capture_lock_time_s']!r}")
+            if p["capture_lock_time_s"] > 0:
+                given["lock_time_s"] = p["capture_lock_time_s"]
+            given["attitude_control"] = bool(given.get("attitude_control", True)) and p["attitude_control"] is True
             self.capture_settings = dataclasses.replace(CaptureSettings(), **given).checked()
         except FFPlannerError as exc:
             raise RefusedInput(f"the scenario's capture section or parameter capture_lock_time_s / attitude_control: {exc}") from exc
@@ -459,7 +466,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         node.done.set()
         node.destroy_node()
         rclpy.try_shutdown()
-    if node.contact is None:
+    if node.contact is None or node.failure:
         return 3
     return 0
 

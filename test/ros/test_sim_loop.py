@@ -130,5 +130,7 @@ def test_the_loop_goes_on_through_capture_and_publishes_the_stack(loop: dict) ->
     assert c is not None and c["success"], c
     assert p is not None and p["stack_rate_deg_s"] <= 0.05, p
     assert p["momentum_drift"] <= 1e-6
-    assert p["stabilisation_time_s"] is not None and p["stabilisation_time_s"] >= p["joints_settled_s"]
+    a = p["attitude_control"]
+    assert a is not None and a["time_s"] is not None, a  # ~3 N m s left: the wheels ran and stopped the stack
+    assert p["stabilisation_time_s"] == pytest.approx(p["duration_s"] + a["time_s"])
     assert loop["stack_odometry_messages"] >= 50 * 5  # 50 Hz over the 5 s lock at least
