@@ -436,9 +436,10 @@ def build_parser() -> argparse.ArgumentParser:
     p_sim.add_argument("--seed", type=int, default=0, help="seed of the estimate errors")
     p_sim.add_argument(
         "--engine",
-        default="pinocchio",
+        default=None,
         choices=("pinocchio", "mujoco"),
-        help="the true plant's physics: pinocchio (the planner's library) or mujoco (MuJoCo reads the URDF and integrates on its own)",
+        help="the true plant's physics: pinocchio (the planner's library) or mujoco (MuJoCo reads the URDF and integrates on its own); "
+        "default pinocchio, mujoco with --through-capture",
     )
     p_sim.add_argument(
         "--through-capture", action="store_true", help="go on past contact (mujoco): the grip closes, the joints lock, the stack is followed"

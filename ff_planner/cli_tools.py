@@ -90,7 +90,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     settings = SimSettings(
         tracking_rate_hz=args.tracking_rate_hz,
         latency_s=args.latency,
-        engine=args.engine,
+        engine=args.engine or ("mujoco" if args.through_capture else "pinocchio"),
         through_capture=args.through_capture,
         approach=args.approach,
         preload_reference=args.preload_reference,

@@ -129,3 +129,18 @@ def test_ff_planner_simulate_refuses_an_unknown_engine(tmp_path, capsys) -> None
         cli_main(["simulate", "--scenario", str(scenario), "--engine", "bullet", "--output", str(tmp_path / "r.json")])
     assert exc.value.code == 2
     assert "invalid choice: 'bullet'" in capsys.readouterr().err
+
+
+def test_through_capture_takes_mujoco_unless_told_pinocchio(tmp_path, capsys) -> None:
+    """``--through-capture`` alone runs on MuJoCo (the engine with the target and the grip); with
+    ``--engine pinocchio`` it is refused naming why. (A missing noise file stops both runs right
+    after the settings are checked, before any planning.)"""
+    from ff_planner.cli import main as cli_main
+
+    scenario = config_dir() / "scenarios" / "paper_sc_target.yaml"
+    base = ["simulate", "--scenario", str(scenario), "--noise", str(tmp_path / "missing.yaml"), "--through-capture", "--quiet"]
+    assert cli_main([*base, "--engine", "pinocchio", "--output", str(tmp_path / "a.json")]) == 2
+    assert "through_capture needs engine 'mujoco'" in capsys.readouterr().err
+    assert cli_main([*base, "--output", str(tmp_path / "b.json")]) == 2
+    err = capsys.readouterr().err
+    assert "through_capture needs engine" not in err and "missing.yaml" in err, err
