@@ -452,7 +452,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the GNC pre-loads the chaser against the target's angular momentum about the stack's centre of mass "
         "(default) or about the origin (Eq. 12 as written; differs for a drifting target only)",
     )
-    p_sim.add_argument("--output", required=True, help="result file to write (JSON, schema ff_planner.sim/1)")
+    p_sim.add_argument("--output", required=True, help="result file to write (JSON, schema ff_planner.sim/2)")
     p_sim.add_argument("--plot", help="also draw the errors over time, with and without tracking, into this PNG")
     p_sim.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p_sim.set_defaults(func=cli_tools.cmd_simulate)

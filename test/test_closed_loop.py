@@ -261,7 +261,7 @@ def test_ff_planner_simulate_writes_the_result_file(tmp_path: Path, capsys) -> N
     rc = cli_main(["simulate", "--scenario", str(SC), "--tracking-rate-hz", "0", "--seed", "4", "--output", str(out), "--quiet"])
     assert rc == 0
     data = json.loads(out.read_text())
-    assert data["schema"] == "ff_planner.sim/1"
+    assert data["schema"] == "ff_planner.sim/2"
     for key in ("position_error_m", "velocity_error_mps", "axis_error_deg", "time_s"):
         assert math.isfinite(data["contact"][key])
     assert data["noise"]["name"] == "default" and len(data["replans"]) == 1

@@ -53,7 +53,9 @@ from ff_planner.verify import TOOL_AXIS
 
 __all__ = ["SimSettings", "Replan", "Contact", "SimResult", "simulate", "SCHEMA", "ENGINES"]
 
-SCHEMA = "ff_planner.sim/1"
+SCHEMA = "ff_planner.sim/2"
+"""The result files' schema: /2 since 2026-12-24 (post_capture.stabilisation_time_s is contact to
+rest, wheels included; /1 had the joints' settling there, now joints_settled_s)."""
 ENGINES = ("pinocchio", "mujoco")
 """The physics engines of the true plant (``SimSettings.engine``)."""
 APPROACHES = ("method", "naive")

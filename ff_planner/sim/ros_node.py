@@ -26,7 +26,7 @@
   joint_trajectory_controller does, ``ff_planner.sampled_trajectory``). A new trajectory takes over at
   its ``header.stamp`` (a joining re-plan); until the first one starts the arm is held.
 * **Contact** at the executing trajectory's end: the grasp frame against the true grasp
-  feature. The result (``"schema": "ff_planner.sim/1"``: ``contact``, ``replans`` — every
+  feature. The result (``"schema": "ff_planner.sim/2"``: ``contact``, ``replans`` — every
   trajectory received, with its jump against the executing one at its start —, ``noise``,
   ``series``) is written to ``output`` and the node stops.
 * **Through capture** (``through_capture``, needs ``engine`` ``mujoco``: the plant is then

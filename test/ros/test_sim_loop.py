@@ -88,7 +88,7 @@ def loop(tmp_path_factory: pytest.TempPathFactory) -> dict:
 
 
 def test_the_loop_reaches_contact_tracking(loop: dict) -> None:
-    assert loop["schema"] == "ff_planner.sim/1"
+    assert loop["schema"] == "ff_planner.sim/2"
     assert loop["contact"] is not None, loop["failure"]
     followed = [r for r in loop["replans"] if r["used"]]
     first_start = followed[0]["t_join_s"]
