@@ -43,8 +43,10 @@ def harness_domain(index: int) -> int:
     """The ROS domain of the session's ``index``-th harness: 10-19, offset by the session's
     default domain (test/conftest.py), so that two modules' harnesses never share one. On the
     session's domain a node of an earlier module answered this module's PlanRequest (stop 33's
-    CI: REFUSED, t_f 0, for a request the module's own node then solved)."""
-    return 10 + (int(os.environ.get("ROS_DOMAIN_ID", "0")) + index) % 10
+    CI: REFUSED, t_f 0, for a request the module's own node then solved). The index steps by
+    two: under pytest-xdist the two workers' defaults differ in their last digit by one
+    (test/conftest.py), so one worker takes the even domains and the other the odd ones."""
+    return 10 + (int(os.environ.get("ROS_DOMAIN_ID", "0")) + 2 * index) % 10
 
 
 class Harness:
