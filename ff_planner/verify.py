@@ -229,7 +229,8 @@ def verify_plan(
     steps = (len(t) - 1) * per_sample  # step boundaries on the samples: the kinks of the replay
     file_torque = linear_interpolant(t, samples.tau)
     ts, Q, V = resimulate(chaser, q0, v0, tau_of_t or file_torque, tf, max_step_s=tol.max_step_s, min_steps=steps)
-    scale = max(float(np.linalg.norm(momentum_to_balance(chaser, q0, target))), 1.0)
+    L_t = momentum_to_balance(chaser, q0, target)  # the pre-load's (Eq. 12)
+    scale = max(float(np.linalg.norm(L_t)), 1.0)
     m = chaser.model
     d = m.createData()
     fid = chaser.grasp_frame_id()
@@ -277,7 +278,7 @@ def verify_plan(
     L0, P0 = splits[0].L, splits[0].P
     # on the rows the root moves in (a planar chaser holds P_x, P_y, L_z; the rest is projected)
     if momentum0 is None:
-        residual = np.concatenate([P0, L0 + momentum_to_balance(chaser, q0, target)])[chaser.momentum_rows]
+        residual = np.concatenate([P0, L0 + L_t])[chaser.momentum_rows]
         detail = "|(P(0), L_c(0) + L_t)|, L_t about the stack's centre of mass"
     else:
         residual = (np.concatenate([P0, L0]) - np.asarray(momentum0, dtype=float))[chaser.momentum_rows]

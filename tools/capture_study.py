@@ -37,11 +37,9 @@ from ff_planner.plan import json_safe
 from ff_planner.sim import SimSettings, load_noise
 from ff_planner.sim.capture import CaptureSettings
 from ff_planner.sim.closed_loop import SimResult
-from ff_planner.sim.study import ScenarioRig
+from ff_planner.sim.study import AT_REST_DEG_S, ScenarioRig
 
 SCENARIOS = {"paper_sc_target": "S/C", "paper_vega_rb": "Vega"}
-AT_REST_DEG_S = 0.05
-"""Issue #25's bar: a locked stack turning slower than this needs no attitude control, deg/s."""
 
 
 def _row(case: str, approach: str, noise: str, r: SimResult) -> dict[str, Any]:

@@ -224,12 +224,10 @@ class _Wheels:
             values += tuple(float(axis @ parts[p]) for p in ("base", "arm", "target")) + (float(axis @ (R @ self.h_w)),)
             for key, value in zip(self.series, values, strict=True):
                 self.series[key].append(value)
-        h, centre, _ = plant.stack_momentum()
         inertia_world = plant.stack_inertia()
-        L_c = (h[3:] - np.cross(centre, h[:3]))[axes]
-        rigid = L_c / inertia_world[2, 2] if plant.chaser.planar else np.linalg.solve(inertia_world, L_c)
+        _, _, rigid = plant.stack_state(inertia_world)
         rest = math.radians(settings.rest_rate_deg_s)
-        if float(np.max(np.abs(w[axes]))) < rest and float(np.max(np.abs(rigid))) < rest:
+        if float(np.max(np.abs(w[axes]))) < rest and float(np.max(np.abs(rigid[axes]))) < rest:
             self.at_rest = self.done = True
             return
         if plant.t - self.t0 >= settings.acs_max_s - 1e-9:
@@ -259,8 +257,6 @@ class _Wheels:
         self.peak = max(self.peak, float(np.max(np.abs(self.h_w))))
         L = plant.stack_momentum()[0][3:] + plant.base_placement().rotation @ self.h_w
         self.drift = max(self.drift, float(np.linalg.norm((L - self.L0)[axes])) / self.scale)
-        if not all(math.isfinite(x) for x in plant.v):
-            raise SimulationDiverged(f"capture: the simulation diverged {plant.t - self.t0:.3f} s into the attitude control (step {self.k})")
         self.k += 1
 
     def result(self) -> AttitudeControl:
@@ -372,8 +368,6 @@ class CaptureRun:
             values = (plant.t - self.t0, math.degrees(abs(base_rate)), rate, float(np.max(np.abs(tau))))
             for key, value in zip(self.series, values + tuple(float(axis @ parts[p]) for p in ("base", "arm", "target")), strict=True):
                 self.series[key].append(value)
-        if not all(math.isfinite(x) for x in plant.v):
-            raise SimulationDiverged(f"capture: the simulation diverged {plant.t - self.t0:.3f} s after contact (step {self.k})")
         self.k += 1
         if self.k >= self.steps:
             self._end_lock()

@@ -391,13 +391,14 @@ class MujocoPlant:
         centre = sum((float(m.body_subtreemass[b]) * np.array(d.subtree_com[b]) for b in bodies), np.zeros(3)) / mass
         return h, centre, mass
 
-    def stack_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def stack_state(self, inertia: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The chaser and target together as one body (world, SI): its centre of mass, that
         centre's velocity, and the angular velocity a rigid stack with its angular momentum
-        about that centre has, I_stack^-1 L_c (z only for a planar chaser)."""
+        about that centre has, I_stack^-1 L_c (z only for a planar chaser). ``inertia``: the
+        ``stack_inertia()`` of this state, if the caller has it."""
         h, centre, mass = self.stack_momentum()
         L_c = h[3:] - np.cross(centre, h[:3])
-        inertia = self.stack_inertia()
+        inertia = self.stack_inertia() if inertia is None else inertia
         rate = np.array([0.0, 0.0, L_c[2] / inertia[2, 2]]) if self.chaser.planar else np.linalg.solve(inertia, L_c)
         return centre, h[:3] / mass, rate
 

@@ -21,7 +21,7 @@ from ff_planner.sim.capture import CaptureSettings
 from ff_planner.sim.closed_loop import SimResult, SimSettings, simulate
 from ff_planner.sim.noise import NoiseModel
 
-__all__ = ["ScenarioRig", "summarize", "CONTACT_POSITION_OK_M", "CONTACT_VELOCITY_OK_MPS"]
+__all__ = ["ScenarioRig", "summarize", "CONTACT_POSITION_OK_M", "CONTACT_VELOCITY_OK_MPS", "AT_REST_DEG_S"]
 
 CONTACT_POSITION_OK_M = 0.01
 CONTACT_VELOCITY_OK_MPS = 0.01
