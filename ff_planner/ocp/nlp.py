@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 
 from ff_planner.errors import RequestError
+from ff_planner.ocp.assembled import assemble_nlp_functions
 from ff_planner.ocp.nlp_cache import NLP_FUNCTIONS, CacheMiss, NLPCache
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 from ff_planner.status import IPOPT_STOPPED
@@ -34,6 +35,8 @@ __all__ = [
     "ClearanceRows",
     "CLEARANCE_ROWS",
     "STOPPED",
+    "Assembly",
+    "ASSEMBLIES",
 ]
 
 Objective = Literal["min_torque", "bolza"]
@@ -51,6 +54,12 @@ one row, their smooth minimum (``smooth_min``, ``ff_planner.ocp.collision.smooth
 conservative, never above the closest pair). With 85 pairs per node, the pairs are most of
 the NLP's rows (and of IPOPT's KKT system); one row per node keeps the same pairs apart."""
 CLEARANCE_ROWS: tuple[str, ...] = get_args(ClearanceRows)
+Assembly = Literal["nodes", "expanded"]
+"""How IPOPT's functions are made: ``nodes`` (default) from one node's SX derivatives, placed
+by constant sparse matrices (``ff_planner.ocp.assembled``: the same values, a node's worth of
+instructions to derive and store), or ``expanded``: the whole NLP inlined into SX and
+differentiated by CasADi (~2 million instructions for the paper's 30-node step 2)."""
+ASSEMBLIES: tuple[str, ...] = get_args(Assembly)
 STOPPED = IPOPT_STOPPED
 """IPOPT's status when the stop callback stopped it."""
 
@@ -171,15 +180,19 @@ class TranscribedNLP:
         clearance_rows: str = "pairs",
         cache: NLPCache | None = None,
         fingerprint: Mapping[str, Any] | None = None,
+        assembly: str = "nodes",
     ) -> None:
         """``cache`` and ``fingerprint`` (both or neither): load IPOPT's functions from the
         cache entry of ``fingerprint`` if there is a good one, else derive them and store them
         there (``ff_planner.ocp.nlp_cache``). ``self.source`` says which happened:
-        ``"built"``, ``"built+stored"`` or ``"loaded"``; ``self.build_s`` is the time either took."""
+        ``"built"``, ``"built+stored"`` or ``"loaded"``; ``self.build_s`` is the time either took.
+        ``assembly``: how the functions are made (``Assembly``); both give the same values."""
         if objective not in OBJECTIVES:
             raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         if clearance_hessian not in CLEARANCE_HESSIANS:
             raise RequestError(f"clearance_hessian must be one of {list(CLEARANCE_HESSIANS)}, got {clearance_hessian!r}")
+        if assembly not in ASSEMBLIES:
+            raise RequestError(f"assembly must be one of {list(ASSEMBLIES)}, got {assembly!r}")
         if clearance_rows not in CLEARANCE_ROWS:
             raise RequestError(f"clearance_rows must be one of {list(CLEARANCE_ROWS)}, got {clearance_rows!r}")
         self.clearance_rows = clearance_rows
@@ -241,6 +254,8 @@ class TranscribedNLP:
             start += expr.numel()
         g = ca.vertcat(*(e for _, e in blocks))
         self.ng = start
+        self._row_blocks = [(name, expr.numel()) for name, expr in blocks]
+        self._linear_rows = self._linear_rows_function(blocks, X, U, tf)
         w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
         params = ca.vertcat(p_target, kappa, margin)
         self._expressions = (w, params, J, g)
@@ -276,6 +291,13 @@ class TranscribedNLP:
         if loaded is not None:
             self.solver = self._solver_from(name, loaded, w.numel(), params.numel(), opts)
             self.source = "loaded"
+        elif assembly == "nodes":
+            functions = assemble_nlp_functions(
+                problem, transcription, objective, smoothing=smoothing, clearance_hessian=clearance_hessian,
+                clearance_rows=clearance_rows, row_blocks=self._row_blocks, linear_rows=self._linear_rows,
+            )  # fmt: skip
+            self.solver = self._solver_from(name, functions, w.numel(), params.numel(), opts)
+            self._store(cache, fingerprint, t0)
         else:
             nlp: dict[str, ca.MX] | ca.Function = {"x": w, "f": J, "g": g, "p": params}
             if clearance_hessian in ("gauss_newton", "objective"):
@@ -283,16 +305,34 @@ class TranscribedNLP:
                 nlp = ca.Function("nlp", [w, params], [J, g], ["x", "p"], ["f", "g"]).expand()
                 opts["hess_lag"] = self._hessian_without_clearance(nlp, every_row=clearance_hessian == "objective")
             self.solver = ca.nlpsol(name, "ipopt", nlp, opts)
-            if cache is not None and fingerprint is not None:
-                built_s = time.perf_counter() - t0
-                stored = cache.store(fingerprint, {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}, built_s)
-                if stored is not None:
-                    self.source = "built+stored"
+            self._store(cache, fingerprint, t0)
         self.build_s = time.perf_counter() - t0
         arm = problem.chaser.arm_joint_names
         base = ["base x", "base y", "base yaw"] if layout.planar else [f"base xi_{c}" for c in ("x", "y", "z", "rx", "ry", "rz")]
         self._joint_names = arm
         self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
+
+    def _store(self, cache: NLPCache | None, fingerprint: Mapping[str, Any] | None, t0: float) -> None:
+        """Keep the solver's functions in the cache entry of ``fingerprint`` (if any)."""
+        if cache is None or fingerprint is None:
+            return
+        built_s = time.perf_counter() - t0
+        stored = cache.store(fingerprint, {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}, built_s)
+        if stored is not None:
+            self.source = "built+stored"
+
+    _LINEAR_BLOCKS = ("control", "mid_arm", "mid_tau")
+
+    def _linear_rows_function(self, blocks: list[tuple[str, ca.MX]], X: ca.MX, U: ca.MX, tf: ca.MX) -> ca.Function:
+        """w -> the rows of g after the clearances (all linear in w), expanded to SX."""
+        names = [name for name, _ in blocks]
+        tail = names[names.index("clearance") + 1 :]
+        if any(n not in self._LINEAR_BLOCKS for n in tail):
+            raise AssertionError(f"rows after the clearances must be linear, got {tail}")
+        w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
+        rows = [e for name, e in blocks if name in tail]
+        out = ca.vertcat(*rows) if rows else ca.MX(0, 1)
+        return ca.Function("linear_rows", [w], [out]).expand()
 
     def twin(self) -> TranscribedNLP:
         """Another IPOPT instance on this NLP's functions, for a solve that runs at the same
