@@ -21,6 +21,7 @@ from ff_planner.errors import RequestError
 from ff_planner.ocp.assembled import assemble_nlp_functions
 from ff_planner.ocp.nlp_cache import NLP_FUNCTIONS, CacheMiss, NLPCache
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
+from ff_planner.ocp.row_labels import RowLabels
 from ff_planner.status import IPOPT_STOPPED
 from ff_planner.transcription.base import Transcription
 
@@ -307,10 +308,7 @@ class TranscribedNLP:
             self.solver = ca.nlpsol(name, "ipopt", nlp, opts)
             self._store(cache, fingerprint, t0)
         self.build_s = time.perf_counter() - t0
-        arm = problem.chaser.arm_joint_names
-        base = ["base x", "base y", "base yaw"] if layout.planar else [f"base xi_{c}" for c in ("x", "y", "z", "rx", "ry", "rz")]
-        self._joint_names = arm
-        self._state_names = base + [f"{j} position" for j in arm] + [f"{j} rate" for j in arm]
+        self._labels = RowLabels(problem, transcription, self._slices, clearance_rows)
 
     def _store(self, cache: NLPCache | None, fingerprint: Mapping[str, Any] | None, t0: float) -> None:
         """Keep the solver's functions in the cache entry of ``fingerprint`` (if any)."""
@@ -478,43 +476,6 @@ class TranscribedNLP:
             violations=() if success else tuple(self.most_violated(g, lbg, ubg)),
         )
 
-    # -- naming the constraints -----------------------------------------------------------------
-    def _row_label(self, block: str, r: int) -> str:
-        """Name, node and component of row ``r`` of constraint block ``block``."""
-        problem, layout = self.problem, self.problem.layout
-        if block == "defects":
-            node = int(self.transcription.defect_nodes[r // self.nx])
-            return f"dynamics defect of {self._state_names[r % self.nx]} at node {node}"
-        if block == "control":
-            return f"control of {self._joint_names[r % layout.nu]} at node 0 (the transcription's own equality)"
-        if block == "grasp":
-            return f"grasp at t_f: {problem.grasp_equality_names[r]}"
-        if block == "alignment":
-            return "grasp at t_f: approach axis direction"
-        if block == "grasp_full":
-            return f"grasp at t_f: {problem.grasp_full_names[r]}"
-        if block == "full_alignment":
-            return "grasp at t_f: tool roll direction"
-        if block == "eq6":
-            return ("Eq. 6 at t_f: |L_bm| <= |L_t|", "Eq. 6 at t_f: L_bm . L_t < 0")[r]
-        if block == "kinetic_energy":
-            return "kinetic energy at t_f"
-        if block == "clearance":
-            if self.clearance_rows == "smooth_min":
-                return f"clearance at node {r} (smooth minimum over the {problem.n_clearances} pairs)"
-            n = problem.n_clearances
-            return f"clearance {problem.clearance_names[r % n]} at node {r // n}"
-        if block == "mid_arm":
-            n = layout.nx - layout.arm_s.start
-            return f"limit of {self._state_names[layout.arm_s.start + r % n]} between nodes (point {r // n})"
-        return f"torque limit of {self._joint_names[r % layout.nu]} between nodes (point {r // layout.nu})"
-
     def most_violated(self, g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, top: int = 5) -> list[str]:
-        """The ``top`` most violated constraints at ``g``: name, node and amount."""
-        amount = np.maximum(lbg - g, g - ubg)
-        order = [int(k) for k in np.argsort(-amount)[:top] if amount[k] > 0]
-        out = []
-        for k in order:
-            block = next(name for name, sl in self._slices.items() if sl.start <= k < sl.stop)
-            out.append(f"{self._row_label(block, k - self._slices[block].start)}: violated by {amount[k]:.3g}")
-        return out
+        """The ``top`` most violated constraints at ``g``: name, node and amount (``RowLabels``)."""
+        return self._labels.most_violated(g, lbg, ubg, top)
