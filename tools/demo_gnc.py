@@ -68,6 +68,8 @@ def main() -> int:
         echo=lambda s: print(f"demo: {s}", flush=True),
     )
     print(f"demo: {session.summary()}", flush=True)
+    if os.environ.get("FF_PLANNER_DEMO_NODE_LOG"):
+        Path(os.environ["FF_PLANNER_DEMO_NODE_LOG"]).write_text(session.node_log)
     if session.node_returncode not in (0, None):
         print(f"demo: the node exited with code {session.node_returncode}:\n{session.node_log[-3000:]}", file=sys.stderr)
     if not session.checks:

@@ -1,11 +1,12 @@
 """The built NLPs' functions kept on disk, so that a second process does not derive them again.
 
-Building one NLP (``ff_planner.ocp.nlp.TranscribedNLP``) expands the problem's functions over
-all nodes and differentiates them: IPOPT's objective, constraints, objective gradient,
-constraint Jacobian and Lagrangian Hessian (``NLP_FUNCTIONS``). That takes 3-15 s per NLP on
-the dev machine, most of it CasADi's symbolic differentiation. Loading the same five
-functions back with ``casadi.Function.load`` takes about a third of that (the Hessian, about
-2 million SX instructions and 185 MB for Chebyshev-Lobatto with 30 nodes, is most of it).
+Building one NLP (``ff_planner.ocp.nlp.TranscribedNLP``) makes IPOPT's objective,
+constraints, objective gradient, constraint Jacobian and Lagrangian Hessian
+(``NLP_FUNCTIONS``). Assembled from one node's derivatives (the default,
+``ff_planner.ocp.assembled``) that takes 0.4-0.9 s per NLP and an entry is 20-36 MB for the
+planar chaser; loading it takes 0.2-0.35 s. In the expanded form (``assembly="expanded"``:
+the whole NLP inlined into SX and differentiated) building took 3-20 s, loading 2-3 s, and an
+entry 0.1-0.35 GB (the 30-node Chebyshev Hessian alone ~2 million SX instructions).
 
 A cache entry lives in ``<root>/<key>/`` (``root`` defaults to
 :func:`ff_planner.paths.cache_dir` ``/nlp``): one ``.casadi`` file per function and a
