@@ -34,3 +34,17 @@ def base_input(sc, service):
 @pytest.fixture(scope="module")
 def sc_plan(service, base_input):
     return service.plan(base_input, name="paper_sc_target")
+
+
+@pytest.fixture(scope="module")
+def cacheless_planner(planar_chaser):
+    """A planner of the paper's planar chaser with the default settings and no NLP cache."""
+    from ff_planner.planner import Planner
+
+    return Planner(planar_chaser, PlannerSettings(), nlp_cache=False)
+
+
+@pytest.fixture(scope="module")
+def cacheless_prepared(cacheless_planner):
+    """The paper's S/C request prepared by ``cacheless_planner``."""
+    return cacheless_planner.prepare(request_from_scenario(load_scenario(SCENARIOS / "paper_sc_target.yaml"), cacheless_planner.chaser))

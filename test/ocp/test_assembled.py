@@ -1,6 +1,6 @@
 """IPOPT's functions assembled from one node's derivatives (``ff_planner.ocp.assembled``) equal
 the expanded NLP's (CasADi's own derivatives of the whole NLP inlined), value for value and
-nonzero for nonzero, on every transcription and Hessian variant the planner uses; a
+nonzero for nonzero, on every transcription and Hessian variant the cacheless_planner uses; a
 transcription that is not of the assumed form is refused."""
 
 from __future__ import annotations
@@ -13,10 +13,6 @@ from ff_planner.errors import SettingsError
 from ff_planner.ocp.assembled import TranscriptionForm
 from ff_planner.ocp.nlp import TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLP_FUNCTIONS
-from ff_planner.paths import config_dir
-from ff_planner.planner import Planner
-from ff_planner.scenario import load_scenario, request_from_scenario
-from ff_planner.settings import PlannerSettings
 from ff_planner.transcription import get_transcription
 from ff_planner.transcription.base import Transcription
 from ff_planner.transcription.trapezoidal import Trapezoidal
@@ -24,17 +20,6 @@ from ff_planner.transcription.trapezoidal import Trapezoidal
 NODES = 7
 TOL = 1e-12
 """Relative to the largest entry: the two forms sum the same terms in another order."""
-
-
-@pytest.fixture(scope="module")
-def planner(planar_chaser) -> Planner:
-    return Planner(planar_chaser, PlannerSettings(), nlp_cache=False)
-
-
-@pytest.fixture(scope="module")
-def prepared(planner):
-    sc = load_scenario(config_dir() / "scenarios" / "paper_sc_target.yaml")
-    return planner.prepare(request_from_scenario(sc, planner.chaser))
 
 
 def _functions(nlp: TranscribedNLP) -> dict[str, ca.Function]:
@@ -58,17 +43,17 @@ CASES = [
 
 
 @pytest.mark.parametrize(("method", "objective", "smoothing", "hessian", "rows"), CASES)
-def test_the_assembled_functions_equal_the_expanded_ones(planner, prepared, method, objective, smoothing, hessian, rows) -> None:
+def test_the_assembled_functions_equal_the_expanded_ones(cacheless_planner, cacheless_prepared, method, objective, smoothing, hessian, rows) -> None:
     def build(assembly: str) -> TranscribedNLP:
         return TranscribedNLP(
-            planner.problem, get_transcription(method, NODES), objective, tol=1e-6, max_iter=50, smoothing=smoothing,
+            cacheless_planner.problem, get_transcription(method, NODES), objective, tol=1e-6, max_iter=50, smoothing=smoothing,
             clearance_hessian=hessian, clearance_rows=rows, assembly=assembly,
         )  # fmt: skip
 
     nodes, expanded = build("nodes"), build("expanded")
     fa, fe = _functions(nodes), _functions(expanded)
-    params = np.concatenate([prepared.p_target, prepared.kappa, [prepared.margin]])
-    lbw, ubw, _, _ = expanded.bounds_arrays(prepared.bounds)
+    params = np.concatenate([cacheless_prepared.p_target, cacheless_prepared.kappa, [cacheless_prepared.margin]])
+    lbw, ubw, _, _ = expanded.bounds_arrays(cacheless_prepared.bounds)
     rng = np.random.default_rng(3)
     lo, hi = np.where(np.isfinite(lbw), lbw, -2.0), np.where(np.isfinite(ubw), ubw, 2.0)
     for _ in range(2):
@@ -88,12 +73,13 @@ def test_the_assembled_functions_equal_the_expanded_ones(planner, prepared, meth
         assert e_nz <= a_nz, name
 
 
-def test_an_assembled_nlp_solves_to_the_expanded_ones_optimum(planner, prepared) -> None:
+def test_an_assembled_nlp_solves_to_the_expanded_ones_optimum(cacheless_planner, cacheless_prepared) -> None:
     sols = []
     for assembly in ("nodes", "expanded"):
-        nlp = TranscribedNLP(planner.problem, Trapezoidal(NODES), "min_torque", tol=1e-6, max_iter=200, assembly=assembly)
-        X0 = planner.coasting_guess(prepared.x0, prepared.p_target, nlp.transcription.tau, 6.0)
-        sols.append(nlp.solve(prepared.bounds, prepared.p_target, prepared.kappa, prepared.margin, X0, np.zeros((nlp.nu, nlp.N)), 6.0))
+        nlp = TranscribedNLP(cacheless_planner.problem, Trapezoidal(NODES), "min_torque", tol=1e-6, max_iter=200, assembly=assembly)
+        X0 = cacheless_planner.coasting_guess(cacheless_prepared.x0, cacheless_prepared.p_target, nlp.transcription.tau, 6.0)
+        prep = cacheless_prepared
+        sols.append(nlp.solve(prep.bounds, prep.p_target, prep.kappa, prep.margin, X0, np.zeros((nlp.nu, nlp.N)), 6.0))
     a, e = sols
     assert a.success and e.success
     assert a.tf == pytest.approx(e.tf, rel=1e-6)
@@ -126,8 +112,8 @@ def test_a_transcription_not_of_the_assumed_form_is_refused() -> None:
         TranscriptionForm.of(_Squared(5), 3)
 
 
-def test_an_unknown_assembly_is_refused(planner) -> None:
+def test_an_unknown_assembly_is_refused(cacheless_planner) -> None:
     from ff_planner.errors import RequestError
 
     with pytest.raises(RequestError, match="assembly must be one of"):
-        TranscribedNLP(planner.problem, Trapezoidal(NODES), "min_torque", tol=1e-6, max_iter=5, assembly="magic")
+        TranscribedNLP(cacheless_planner.problem, Trapezoidal(NODES), "min_torque", tol=1e-6, max_iter=5, assembly="magic")

@@ -12,24 +12,20 @@ import pytest
 from ff_planner.errors import UsageError
 from ff_planner.ocp.nlp import TranscribedNLP
 from ff_planner.ocp.nlp_cache import _ROOT_MODULES, MANIFEST, NLP_FUNCTIONS, CacheMiss, NLPCache, _module_closure, nlp_fingerprint, source_version
-from ff_planner.paths import config_dir
 from ff_planner.planner import Planner
-from ff_planner.scenario import load_scenario, request_from_scenario
-from ff_planner.settings import PlannerSettings
 from ff_planner.transcription import get_transcription
 
 NODES = 6
 
 
 @pytest.fixture(scope="module")
-def planner(planar_chaser) -> Planner:
-    return Planner(planar_chaser, PlannerSettings(), nlp_cache=False)
+def planner(cacheless_planner: Planner) -> Planner:
+    return cacheless_planner
 
 
 @pytest.fixture(scope="module")
-def prepared(planner):
-    sc = load_scenario(config_dir() / "scenarios" / "paper_sc_target.yaml")
-    return planner.prepare(request_from_scenario(sc, planner.chaser))
+def prepared(cacheless_prepared):
+    return cacheless_prepared
 
 
 def _fingerprint(planner: Planner, **nlp: object) -> dict:
@@ -96,8 +92,15 @@ def test_the_key_separates_what_the_functions_depend_on(planner, planar_chaser) 
 def test_the_source_version_covers_the_modules_an_nlp_is_built_from_and_not_the_node() -> None:
     package = Path(__file__).resolve().parents[2] / "ff_planner"
     files = {str(p.relative_to(package)) for p in _module_closure(package, _ROOT_MODULES)}
-    for needed in ("ocp/nlp.py", "ocp/problem.py", "ocp/collision.py", "transcription/hp_radau.py",
-                   "transcription/chebyshev_lobatto.py", "model/symbolic.py", "target.py"):
+    for needed in (
+        "ocp/nlp.py",
+        "ocp/problem.py",
+        "ocp/collision.py",
+        "transcription/hp_radau.py",
+        "transcription/chebyshev_lobatto.py",
+        "model/symbolic.py",
+        "target.py",
+    ):
         assert needed in files
     for unrelated in ("ros/node.py", "cli.py", "bench.py", "service.py", "verify.py"):
         assert unrelated not in files
