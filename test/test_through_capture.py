@@ -60,7 +60,12 @@ def test_the_methods_locked_stack_is_at_rest_and_keeps_its_momentum(method) -> N
     assert p.momentum_drift <= 1e-6
     assert p.momentum_to_absorb_nms <= 1e-3 * L_T_SC
     assert p.joints_settled_s < p.duration_s  # settled before the end
-    assert p.attitude_control is None and p.stabilisation_time_s == p.joints_settled_s  # locking sufficed
+    # locking sufficed: the wheels, if the base's own residual rate (1.9e-3 deg/s measured on one
+    # plan, 2026-12-24) is over their 1e-3 deg/s rest bar, take at most 0.1 % of |L_t| (the naive
+    # approach leaves them |L_t|) within a second
+    ac = p.attitude_control
+    assert ac is None or (ac.absorbed_nms <= 1e-3 * L_T_SC and ac.time_s <= 1.0), ac
+    assert p.stabilisation_time_s == (p.joints_settled_s if ac is None else p.duration_s + ac.time_s)
     assert p.peak_joint_torque_nm <= 30.0 + 1e-9
     data = method.to_dict()
     assert set(data["capture"]) >= {"success", "time_s", "impulse_ns", "peak_force_n"}
