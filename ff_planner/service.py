@@ -43,6 +43,7 @@ from ff_planner.refinement import (
 )
 from ff_planner.request import CaptureRequest
 from ff_planner.settings import METHODS, ClearanceRows, NLPKey, PlannerSettings
+from ff_planner.solver_memory import tune_malloc
 from ff_planner.status import PlanStatus
 from ff_planner.verify import Remedy, VerifyTolerances
 from ff_planner.window import MAX_WINDOW_S, VERDICT_ITERATIONS
@@ -107,6 +108,7 @@ class PlanningService:
         nlp_cache: NLPCache | bool = True,
     ) -> None:
         self._progress = progress
+        self._say(f"solver memory: {tune_malloc()}")
         self._planner = Planner(chaser, settings or PlannerSettings(), progress=progress, nlp_cache=nlp_cache)
         self.tolerances = tolerances or VerifyTolerances()
         self._warm_stretch = False

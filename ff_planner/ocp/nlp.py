@@ -22,6 +22,7 @@ from ff_planner.ocp.assembled import assemble_nlp_functions
 from ff_planner.ocp.nlp_cache import NLP_FUNCTIONS, CacheMiss, NLPCache
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 from ff_planner.ocp.row_labels import RowLabels
+from ff_planner.solver_memory import tune_malloc
 from ff_planner.status import IPOPT_STOPPED
 from ff_planner.transcription.base import Transcription
 
@@ -190,6 +191,7 @@ class TranscribedNLP:
         ``assembly``: how the functions are made (``Assembly``); both give the same values."""
         if objective not in OBJECTIVES:
             raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        tune_malloc()  # MUMPS's work arrays stay in the process (ff_planner.solver_memory)
         if clearance_hessian not in CLEARANCE_HESSIANS:
             raise RequestError(f"clearance_hessian must be one of {list(CLEARANCE_HESSIANS)}, got {clearance_hessian!r}")
         if assembly not in ASSEMBLIES:
