@@ -36,6 +36,7 @@ from ff_planner.momentum import momentum_split, momentum_to_balance, preload_bas
 from ff_planner.ocp.first_guess import coasting_states, reaching_states
 from ff_planner.ocp.nlp import STOPPED, NLPBounds, TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
+from ff_planner.ocp.node_code import code_dir
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
 from ff_planner.ocp.stagewise import StagewiseNLP
 from ff_planner.progress import ProgressClock
@@ -117,7 +118,10 @@ class Planner:
             self._nlps[key] = self._shooting_nlp(key)
         if key not in self._nlps:
             self._say(f"building the {key.method} NLP with {key.nodes} nodes ({key.objective}) ...")
-            fingerprint = nlp_fingerprint(self.chaser.fingerprint(), key._asdict()) if self.nlp_cache else None
+            # compiled node functions are a cache too; an NLP assembled from them is not stored
+            compile_dir = code_dir(self.nlp_cache is not None)
+            cache = self.nlp_cache if compile_dir is None else None
+            fingerprint = nlp_fingerprint(self.chaser.fingerprint(), key._asdict()) if cache else None
             self._nlps[key] = nlp = TranscribedNLP(
                 self.problem,
                 get_transcription(key.method, key.nodes),
@@ -128,15 +132,12 @@ class Planner:
                 smoothing=key.smoothing,
                 clearance_hessian=key.clearance_hessian,
                 clearance_rows=key.clearance_rows,
-                cache=self.nlp_cache,
+                cache=cache,
                 fingerprint=fingerprint,
+                compile_dir=compile_dir,
+                on_build=self._say,
             )
-            if nlp.source == "loaded":
-                self._say(f"  loaded from the NLP cache in {nlp.build_s:.1f} s")
-            elif nlp.source == "built+stored":
-                self._say(f"  built in {nlp.build_s:.1f} s (including storing it in the NLP cache)")
-            else:
-                self._say(f"  built in {nlp.build_s:.1f} s")
+            self._say(nlp.describe())
         return self._nlps[key]
 
     def _shooting_nlp(self, key: NLPKey) -> StagewiseNLP:
@@ -497,4 +498,3 @@ class Planner:
             warm_started=warm,
             cancelled=cancelled() and final.solution.status == STOPPED,
         )
-

@@ -33,17 +33,19 @@ and lam_T (as ``TranscribedNLP._hessian_without_clearance`` does on the expanded
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from ff_planner.errors import SettingsError
+from ff_planner.ocp.node_code import compiled
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.transcription.base import Transcription
 
-__all__ = ["TranscriptionForm", "assemble_nlp_functions"]
+__all__ = ["TranscriptionForm", "NodeFunctions", "assemble_nlp_functions", "compiled_nodes", "linear_rows_function", "node_functions"]
 
 _LINEARITY_TOL = 1e-9
 
@@ -146,35 +148,44 @@ def _sparse_dm(rows: np.ndarray, cols: np.ndarray, values: np.ndarray, shape: tu
     return ca.DM(ca.Sparsity.triplet(shape[0], shape[1], r, c), summed)
 
 
-def assemble_nlp_functions(
-    problem: CaptureProblem,
-    transcription: Transcription,
-    objective: str,
-    *,
-    smoothing: float,
-    clearance_hessian: str,
-    clearance_rows: str,
-    row_blocks: Sequence[tuple[str, int]],
-    linear_rows: ca.Function,
-) -> dict[str, ca.Function]:
-    """``nlp_f``, ``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g`` and ``nlp_hess_l`` (CasADi's names
-    and signatures for IPOPT, as ``TranscribedNLP`` builds them expanded) of the capture NLP
-    on ``transcription``, assembled from one node's SX derivatives (module text).
+LINEAR_BLOCKS = ("control", "mid_arm", "mid_tau")
+"""The blocks of g after the clearances: linear in w."""
 
-    ``row_blocks``: (name, size) of every block of g in ``TranscribedNLP``'s order; the blocks
-    after ``clearance`` are linear in w and given by ``linear_rows`` (w -> those rows, SX)."""
+
+def linear_rows_function(blocks: Sequence[tuple[str, ca.MX]], X: ca.MX, U: ca.MX, tf: ca.MX) -> ca.Function:
+    """w = (vec X, vec U, t_f) -> the rows of g after the clearances (all linear in w), as SX."""
+    names = [name for name, _ in blocks]
+    tail = names[names.index("clearance") + 1 :]
+    if any(n not in LINEAR_BLOCKS for n in tail):
+        raise AssertionError(f"rows after the clearances must be linear, got {tail}")
+    w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
+    rows = [e for name, e in blocks if name in tail]
+    out = ca.vertcat(*rows) if rows else ca.MX(0, 1)
+    return ca.Function("linear_rows", [w], [out]).expand()
+
+
+@dataclass(frozen=True)
+class NodeFunctions:
+    """One node's functions (module text), SX or compiled:
+
+    * ``values``: (z, t_f, p, kappa, margin, tau_k) -> (f(z), c(x, tau_k t_f, t_f));
+    * ``jacobian``: the same inputs -> (df/dz, dc/d(z, t_f));
+    * ``hessian``: (..., q_k, lam_f, mu_k, lam_c) -> upper triangle of d2 L_k / d(z, t_f)2."""
+
+    values: ca.Function
+    jacobian: ca.Function
+    hessian: ca.Function
+
+    def as_tuple(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        return (self.values, self.jacobian, self.hessian)
+
+
+def node_functions(problem: CaptureProblem, objective: str, *, clearance_hessian: str, clearance_rows: str) -> NodeFunctions:
+    """One node's SX functions (``NodeFunctions``) for this objective and these rows."""
     layout = problem.layout
-    nx, nu, N = layout.nx, layout.nu, transcription.nodes
+    nx, nu = layout.nx, layout.nu
     nz = nx + nu
-    nX, nU = nx * N, nu * N
-    nw = nX + nU + 1
     n_t = problem.n_target
-    n_p = n_t + 3 + 1
-    form = TranscriptionForm.of(transcription, nx)
-    tau = np.asarray(transcription.tau, dtype=float)
-    n_def = form.A.shape[0]
-
-    # -- one node, in SX --------------------------------------------------------------------
     z = ca.SX.sym("z", nz)
     x, u = z[:nx], z[nx:]
     tf = ca.SX.sym("tf")
@@ -194,11 +205,71 @@ def assemble_nlp_functions(
     node_in = [z, tf, pt, kappa, margin, tau_k]
     node_values = ca.Function("node_values", node_in, [f_dyn, c_k])
     node_jac = ca.Function("node_jac", node_in, [ca.jacobian(f_dyn, z), ca.jacobian(c_k, zt)])
-    node_cost = ca.Function("node_cost", [z, kappa], [ca.densify(running), ca.densify(ca.gradient(running, z))])
     keep_rows = 0.0 if clearance_hessian == "objective" else 1.0
     keep_clear = 1.0 if clearance_hessian == "exact" else 0.0
     L_k = lam_f * tf * q_k * running + keep_rows * tf * ca.dot(mu, f_dyn) + keep_clear * ca.dot(lam_c, c_k)
     node_hess = ca.Function("node_hess", [*node_in, q_k, lam_f, mu, lam_c], [ca.triu(ca.hessian(L_k, zt)[0])])
+    return NodeFunctions(node_values, node_jac, node_hess)
+
+
+def compiled_nodes(
+    nodes: NodeFunctions, directory: Path, on_build: Callable[[str], None] | None = None, *, build: bool = True
+) -> NodeFunctions | None:
+    """``nodes`` compiled (``ff_planner.ocp.node_code``, one after the other), each kept as it is
+    where it cannot be; None when none is compiled (or, with ``build`` false, when any is not
+    compiled yet)."""
+    functions = nodes.as_tuple()
+    done = [compiled(f, directory, on_build, build=build) for f in functions]
+    if all(c is None for c in done) or (not build and any(c is None for c in done)):
+        return None
+    return NodeFunctions(*(c if c is not None else f for f, c in zip(functions, done, strict=True)))
+
+
+def assemble_nlp_functions(
+    problem: CaptureProblem,
+    transcription: Transcription,
+    objective: str,
+    *,
+    smoothing: float,
+    clearance_hessian: str,
+    clearance_rows: str,
+    row_blocks: Sequence[tuple[str, int]],
+    linear_rows: ca.Function,
+    nodes: NodeFunctions | None = None,
+) -> dict[str, ca.Function]:
+    """``nlp_f``, ``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g`` and ``nlp_hess_l`` (CasADi's names
+    and signatures for IPOPT, as ``TranscribedNLP`` builds them expanded) of the capture NLP
+    on ``transcription``, assembled from one node's SX derivatives (module text).
+
+    ``row_blocks``: (name, size) of every block of g in ``TranscribedNLP``'s order; the blocks
+    after ``clearance`` are linear in w and given by ``linear_rows`` (w -> those rows, SX).
+    ``nodes``: the node's functions (``node_functions``, or compiled ones of the same
+    signatures: ``compiled_nodes``); None: made here, in CasADi's virtual machine."""
+    layout = problem.layout
+    nx, nu, N = layout.nx, layout.nu, transcription.nodes
+    nz = nx + nu
+    nX, nU = nx * N, nu * N
+    nw = nX + nU + 1
+    n_t = problem.n_target
+    n_p = n_t + 3 + 1
+    form = TranscriptionForm.of(transcription, nx)
+    tau = np.asarray(transcription.tau, dtype=float)
+    n_def = form.A.shape[0]
+
+    if nodes is None:
+        nodes = node_functions(problem, objective, clearance_hessian=clearance_hessian, clearance_rows=clearance_rows)
+    node_values, node_jac, node_hess = nodes.values, nodes.jacobian, nodes.hessian
+    nc = node_values.size1_out(1)
+    # the terminal node's and the cost's symbols
+    x = ca.SX.sym("x", nx)
+    tf = ca.SX.sym("tf")
+    pt = ca.SX.sym("p_target", n_t)
+    kappa = ca.SX.sym("kappa", 3)
+    lam_f = ca.SX.sym("lam_f")
+    z = ca.SX.sym("z", nz)
+    running = problem.torque_cost(z[nx:]) if objective == "min_torque" else problem.bolza_running(z[:nx], z[nx:], kappa)
+    node_cost = ca.Function("node_cost", [z, kappa], [ca.densify(running), ca.densify(ca.gradient(running, z))])
+    keep_rows = 0.0 if clearance_hessian == "objective" else 1.0
 
     # -- the terminal node's rows and cost, in SX -------------------------------------------
     terminal_names = [name for name, _ in row_blocks if name in _TERMINAL_BLOCKS]

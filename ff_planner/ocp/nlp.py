@@ -9,19 +9,24 @@ solve without rebuilding anything symbolic.
 from __future__ import annotations
 
 import copy
+import functools
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal, get_args
 
 import casadi as ca
 import numpy as np
 
 from ff_planner.errors import RequestError
-from ff_planner.ocp.assembled import assemble_nlp_functions
+from ff_planner.ocp.assembled import NodeFunctions, assemble_nlp_functions, compiled_nodes, linear_rows_function, node_functions
 from ff_planner.ocp.nlp_cache import NLP_FUNCTIONS, CacheMiss, NLPCache
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 from ff_planner.ocp.row_labels import RowLabels
+from ff_planner.ocp.solver_calls import StopCheck as _StopCheck
+from ff_planner.ocp.solver_calls import max_violation, solve_once
+from ff_planner.ocp.solver_swap import CompiledLater
 from ff_planner.solver_memory import tune_malloc
 from ff_planner.status import IPOPT_STOPPED
 from ff_planner.transcription.base import Transcription
@@ -64,72 +69,6 @@ differentiated by CasADi (~2 million instructions for the paper's 30-node step 2
 ASSEMBLIES: tuple[str, ...] = get_args(Assembly)
 STOPPED = IPOPT_STOPPED
 """IPOPT's status when the stop callback stopped it."""
-
-
-class _StopCheck(ca.Callback):
-    """IPOPT iteration callback that asks the solver to stop when ``should_stop()`` is true
-    (a time limit passed, or the plan was cancelled), and tells ``on_iteration`` each
-    iteration's objective: both set per solve without rebuilding the NLP."""
-
-    def __init__(self, nx: int, ng: int, n_p: int) -> None:
-        ca.Callback.__init__(self)
-        self._sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "p": n_p, "lam_p": n_p, "f": 1}
-        self.should_stop: Callable[[], bool] | None = None
-        self.on_iteration: Callable[[float], None] | None = None
-        self.construct("stop_check", {})
-
-    def get_n_in(self) -> int:
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_name_in(self, i: int) -> str:
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i: int) -> str:  # noqa: ARG002
-        return "stop"
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)], 1)
-
-    def eval(self, arg: list) -> list:
-        if self.on_iteration is not None:
-            f = float(arg[ca.nlpsol_out().index("f")])
-            try:
-                self.on_iteration(f)
-            except Exception:  # noqa: BLE001 - an observer must not abort the solve
-                self.on_iteration = None
-        return [1 if self.should_stop is not None and self.should_stop() else 0]
-
-
-def solve_once(
-    solver: ca.Function,
-    stop_check: _StopCheck,
-    w0: np.ndarray,
-    arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    params: np.ndarray,
-    should_stop: Callable[[], bool] | None,
-    on_iteration: Callable[[float], None] | None,
-) -> tuple[dict[str, Any], dict[str, Any], float]:
-    """One call of an ``nlpsol`` from w0 (clipped to its bounds ``arrays`` = (lbw, ubw, lbg,
-    ubg)) with ``stop_check`` wired to ``should_stop`` / ``on_iteration`` for its duration:
-    (result, stats, wall seconds)."""
-    lbw, ubw, lbg, ubg = arrays
-    stop_check.should_stop = should_stop
-    stop_check.on_iteration = on_iteration
-    t0 = time.perf_counter()
-    try:
-        res = solver(x0=np.clip(w0, lbw, ubw), lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, p=params)
-    finally:
-        stop_check.should_stop = None
-        stop_check.on_iteration = None
-    return res, solver.stats(), time.perf_counter() - t0
-
-
-def max_violation(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> float:
-    """The largest amount by which rows g leave [lbg, ubg] (0 if none does)."""
-    return float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
 
 
 @dataclass(frozen=True)
@@ -183,12 +122,15 @@ class TranscribedNLP:
         cache: NLPCache | None = None,
         fingerprint: Mapping[str, Any] | None = None,
         assembly: str = "nodes",
+        compile_dir: Path | None = None,
+        on_build: Callable[[str], None] | None = None,
     ) -> None:
         """``cache`` and ``fingerprint`` (both or neither): load IPOPT's functions from the
         cache entry of ``fingerprint`` if there is a good one, else derive them and store them
         there (``ff_planner.ocp.nlp_cache``). ``self.source`` says which happened:
         ``"built"``, ``"built+stored"`` or ``"loaded"``; ``self.build_s`` is the time either took.
-        ``assembly``: how the functions are made (``Assembly``); both give the same values."""
+        ``assembly``: how the functions are made (``Assembly``); both give the same values.
+        ``compile_dir``, ``on_build``: see ``assemble_nlp_functions`` (assembled NLPs only)."""
         if objective not in OBJECTIVES:
             raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         tune_malloc()  # MUMPS's work arrays stay in the process (ff_planner.solver_memory)
@@ -258,7 +200,7 @@ class TranscribedNLP:
         g = ca.vertcat(*(e for _, e in blocks))
         self.ng = start
         self._row_blocks = [(name, expr.numel()) for name, expr in blocks]
-        self._linear_rows = self._linear_rows_function(blocks, X, U, tf)
+        self._linear_rows = linear_rows_function(blocks, X, U, tf)
         w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
         params = ca.vertcat(p_target, kappa, margin)
         self._expressions = (w, params, J, g)
@@ -283,6 +225,9 @@ class TranscribedNLP:
         name = f"capture_{transcription.name}_{N}_{objective}"
         self._name, self._sizes = name, (w.numel(), params.numel())
         self._options = {k: v for k, v in opts.items() if k != "iteration_callback"}
+        self.compiled = False
+        """Whether the node functions are compiled C (``ff_planner.ocp.node_code``)."""
+        self._later = CompiledLater()
         t0 = time.perf_counter()
         self.source = "built"
         loaded: dict[str, ca.Function] | None = None
@@ -295,11 +240,16 @@ class TranscribedNLP:
             self.solver = self._solver_from(name, loaded, w.numel(), params.numel(), opts)
             self.source = "loaded"
         elif assembly == "nodes":
-            functions = assemble_nlp_functions(
-                problem, transcription, objective, smoothing=smoothing, clearance_hessian=clearance_hessian,
+            nodes = node_functions(problem, objective, clearance_hessian=clearance_hessian, clearance_rows=clearance_rows)
+            ready = compiled_nodes(nodes, compile_dir, build=False) if compile_dir is not None else None
+            assemble = functools.partial(
+                assemble_nlp_functions, problem, transcription, objective, smoothing=smoothing, clearance_hessian=clearance_hessian,
                 clearance_rows=clearance_rows, row_blocks=self._row_blocks, linear_rows=self._linear_rows,
             )  # fmt: skip
-            self.solver = self._solver_from(name, functions, w.numel(), params.numel(), opts)
+            self.solver = self._solver_from(name, assemble(nodes=ready or nodes), w.numel(), params.numel(), opts)
+            self.compiled = ready is not None
+            if compile_dir is not None and ready is None:
+                self._compile_later(nodes, compile_dir, assemble, on_build)
             self._store(cache, fingerprint, t0)
         else:
             nlp: dict[str, ca.MX] | ca.Function = {"x": w, "f": J, "g": g, "p": params}
@@ -312,6 +262,35 @@ class TranscribedNLP:
         self.build_s = time.perf_counter() - t0
         self._labels = RowLabels(problem, transcription, self._slices, clearance_rows)
 
+    def _compile_later(self, nodes: NodeFunctions, directory: Path, assemble: Callable[..., dict], on_build: Callable[[str], None] | None) -> None:
+        """Compile the node functions in the background (``CompiledLater``)."""
+
+        def make() -> ca.Function | None:
+            done = compiled_nodes(nodes, directory, on_build)
+            opts = {**self._options, "iteration_callback": self._stop_check}
+            return None if done is None else self._solver_from(self._name, assemble(nodes=done), *self._sizes, opts)
+
+        self._later.start(make, self._name, on_build)
+
+    def wait_compiled(self, timeout_s: float | None = None) -> bool:
+        """Wait for the background compilation (if any); True if the NLP now solves compiled."""
+        self._later.wait(timeout_s)
+        self._adopt_compiled()
+        return self.compiled
+
+    def _adopt_compiled(self) -> None:
+        solver = self._later.take()
+        if solver is not None:
+            self.solver, self.compiled = solver, True
+
+    def describe(self) -> str:
+        """How this NLP was made, for the progress log."""
+        if self.source == "loaded":
+            return f"  loaded from the NLP cache in {self.build_s:.1f} s"
+        if self.source == "built+stored":
+            return f"  built in {self.build_s:.1f} s (including storing it in the NLP cache)"
+        return f"  built in {self.build_s:.1f} s"
+
     def _store(self, cache: NLPCache | None, fingerprint: Mapping[str, Any] | None, t0: float) -> None:
         """Keep the solver's functions in the cache entry of ``fingerprint`` (if any)."""
         if cache is None or fingerprint is None:
@@ -321,19 +300,6 @@ class TranscribedNLP:
         if stored is not None:
             self.source = "built+stored"
 
-    _LINEAR_BLOCKS = ("control", "mid_arm", "mid_tau")
-
-    def _linear_rows_function(self, blocks: list[tuple[str, ca.MX]], X: ca.MX, U: ca.MX, tf: ca.MX) -> ca.Function:
-        """w -> the rows of g after the clearances (all linear in w), expanded to SX."""
-        names = [name for name, _ in blocks]
-        tail = names[names.index("clearance") + 1 :]
-        if any(n not in self._LINEAR_BLOCKS for n in tail):
-            raise AssertionError(f"rows after the clearances must be linear, got {tail}")
-        w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
-        rows = [e for name, e in blocks if name in tail]
-        out = ca.vertcat(*rows) if rows else ca.MX(0, 1)
-        return ca.Function("linear_rows", [w], [out]).expand()
-
     def twin(self) -> TranscribedNLP:
         """Another IPOPT instance on this NLP's functions, for a solve that runs at the same
         time as one of this (``solve`` is not re-entrant: each instance has its own iteration
@@ -341,7 +307,9 @@ class TranscribedNLP:
         this one's, shared (a CasADi evaluation releases Python's GIL, so two instances
         solve on two cores). Options, bounds and rows are this one's: a solve from the
         same guess gives the same iterates."""
+        self._adopt_compiled()
         other = copy.copy(self)
+        other._later = CompiledLater()
         other._stop_check = _StopCheck(self._sizes[0], self.ng, self._sizes[1])
         functions = {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}
         opts = {**self._options, "iteration_callback": other._stop_check}
@@ -453,6 +421,7 @@ class TranscribedNLP:
         stops IPOPT with status ``STOPPED`` when true; ``on_iteration(f)`` is told each
         iteration's objective (an observer that raises is dropped, the solve goes on). Not
         re-entrant: one solve at a time."""
+        self._adopt_compiled()
         arrays = self._bounds(bounds)
         lbg, ubg = arrays[2], arrays[3]
         params = np.concatenate([p_target, kappa, [margin]])
