@@ -228,6 +228,7 @@ class PlanningService:
         step1_first_guess: StateGuessKind | None = None,
         step2_clearance_rows: ClearanceRows | None = None,
         verify_unsolved: bool = True,
+        stretched: bool = False,
     ) -> Plan:
         """Solve, sample, verify and assemble one request.
 
@@ -253,6 +254,7 @@ class PlanningService:
                 gives stretched approaches ``STRETCH_CLEARANCE_ROWS``).
             verify_unsolved: sample and verify a solve that did not converge (where it stopped);
                 False: ``assemble.unconverged_plan`` at once (``plan_window``'s attempts: 0.2 s each).
+            stretched: a stretched approach: step 2 on ``PlannerSettings.stretch_nodes`` nodes.
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -303,7 +305,7 @@ class PlanningService:
             try:
                 return self._solve_and_verify(
                     request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes,
-                    max_starts, step1_max_iter, step1_first_guess, step2_clearance_rows, verify_unsolved,
+                    max_starts, step1_max_iter, step1_first_guess, step2_clearance_rows, verify_unsolved, stretched,
                 )  # fmt: skip
             finally:
                 with self._run_lock:
@@ -407,10 +409,11 @@ class PlanningService:
         step1_first_guess: StateGuessKind | None = None,
         step2_clearance_rows: ClearanceRows | None = None,
         verify_unsolved: bool = True,
+        stretched: bool = False,
     ) -> Plan:
         planner = self._planner
         start = time.monotonic()
-        nodes = self.settings.nodes
+        nodes = self.settings.stretch_nodes if stretched else self.settings.nodes
         earlier: list[Plan] = []
         while True:
             left = None if time_limit_s is None else max(0.0, time_limit_s - (time.monotonic() - start))

@@ -25,6 +25,7 @@ __all__ = [
     "ClearanceRows",
     "CLEARANCE_ROWS",
     "STRETCH_CLEARANCE_ROWS",
+    "STRETCH_NODES",
 ]
 
 MIN_NODES = 4
@@ -41,6 +42,13 @@ t_f 55-72 s, re-planned cold): 27-79 step-2 iterations, 2.4-4.9 s for the whole 
 4.4 s), against 46-167 and 3.6-9.8 s (median 6.7 s) with the pair rows; the same contact
 (t_f equal to 1 ms), the same peak torques, every plan verified by coal's pair distances. Short
 approaches keep the pair rows (``PlannerSettings.clearance_rows``: the paper's constraints)."""
+STRETCH_NODES = 24
+"""At most this many Chebyshev-Lobatto nodes in a stretched approach's step 2 (the settings'
+``nodes`` when fewer). A 55-72 s approach moves slowly and smoothly, and the dense KKT of a
+global polynomial costs ~N^3. On the five recorded step 2s of the node's action at D = 3 s
+(2026-12-24, compiled node functions), from the same guesses: 24 nodes ran 40-90 iterations in
+1.0-2.4 s against 30 nodes' 49-110 in 1.9-5.0 s, with the same optimum (J 0.0169, t_f 0.03 s
+apart). The plan is verified (and refined, as any) like every other."""
 
 
 class NLPKey(NamedTuple):
@@ -174,10 +182,16 @@ class PlannerSettings:
         return key
 
     @property
+    def stretch_nodes(self) -> int:
+        """Step-2 nodes of a stretched approach: ``STRETCH_NODES``, or ``nodes`` if fewer (the
+        shooting method keeps its own knots, as it keeps its rows)."""
+        return self.nodes if self.method == "shooting" else min(self.nodes, STRETCH_NODES)
+
+    @property
     def stretch_key(self) -> NLPKey:
-        """Step 2 of a stretched approach (``ff_planner.window``): one smooth-minimum clearance
-        row per node (``STRETCH_CLEARANCE_ROWS``)."""
-        return self.step2_key_for(clearance_rows=STRETCH_CLEARANCE_ROWS)
+        """Step 2 of a stretched approach (``ff_planner.window``): ``stretch_nodes`` nodes and one
+        smooth-minimum clearance row per node (``STRETCH_CLEARANCE_ROWS``)."""
+        return self.step2_key_for(nodes=self.stretch_nodes, clearance_rows=STRETCH_CLEARANCE_ROWS)
 
     @property
     def keys(self) -> tuple[NLPKey, ...]:

@@ -84,7 +84,8 @@ sending take about this (``plan_window``), s."""
 def attempt_options(stretched: bool) -> dict[str, Any]:
     """The solver options of a window attempt (``PlanningService.plan`` keywords), for the
     search and for the node's re-plan of a window it found: bounded step-1 starts, the
-    reaching guess first, a stretched approach's step-2 clearance rows, and no sampling or
+    reaching guess first, a stretched approach's step-2 nodes and clearance rows
+    (``PlannerSettings.stretch_nodes``), and no sampling or
     verification of a solve that did not converge (the search goes on to its next start)."""
     return {
         "verify_unsolved": False,
@@ -92,6 +93,7 @@ def attempt_options(stretched: bool) -> dict[str, Any]:
         "step1_max_iter": STEP1_MAX_ITER,
         "step1_first_guess": WINDOW_STEP1_FIRST_GUESS,
         "step2_clearance_rows": STRETCH_CLEARANCE_ROWS if stretched else None,
+        "stretched": stretched,
     }
 
 

@@ -21,6 +21,8 @@ from window_cases import (
 from ff_planner.chaser_state import ChaserState, propagate
 from ff_planner.errors import RequestError
 from ff_planner.momentum import preload_base_velocity
+from ff_planner.refinement import REFINE_FACTOR
+from ff_planner.settings import STRETCH_NODES, PlannerSettings
 from ff_planner.status import PlanStatus
 from ff_planner.window import (
     CONTINUE_MAX_SHIFT,
@@ -267,6 +269,8 @@ def test_plan_window_stretches_beyond_tf_max_with_the_stretch_bound(service, d14
     assert d141.tf_max_s < plan.tf <= 90.0 and 141.0 <= plan.start_offset_s + plan.tf <= 152.0
     assert plan.verification.passed
     assert plan.solve.clearance_rows == "smooth_min"  # settings.STRETCH_CLEARANCE_ROWS
+    assert plan.solve.nodes in (service.settings.stretch_nodes, math.ceil(REFINE_FACTOR * service.settings.stretch_nodes))
+    assert service.settings.stretch_nodes == min(service.settings.nodes, STRETCH_NODES) < 30
 
 
 def test_continued_guess_retimes_the_stopped_path_to_the_same_contact() -> None:
@@ -326,3 +330,10 @@ def test_request_at_moves_the_target_and_the_chaser(chaser, d50, paper_request) 
     assert _target_mismatch(moved.target_motion, d50.target_motion, 20.5)[0] > 1e-2
     with pytest.raises(RequestError, match="state_time: t0"):
         request_at(paper_request, 1.0, ChaserCoast(chaser, paper_request).at(1.0), True)
+
+
+def test_a_stretched_approach_plans_on_fewer_nodes_never_more_than_the_settings() -> None:
+    assert PlannerSettings(nodes=30).stretch_nodes == STRETCH_NODES == 24
+    assert PlannerSettings(nodes=20).stretch_nodes == 20
+    assert PlannerSettings(nodes=30).stretch_key.nodes == 24
+    assert PlannerSettings(nodes=30).stretch_key.clearance_rows == "smooth_min"
