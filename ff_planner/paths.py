@@ -12,9 +12,12 @@ from pathlib import Path
 
 from ff_planner.errors import ConfigError
 
-__all__ = ["source_tree", "data_root", "repo_root", "config_dir", "msg_dir", "cache_dir", "resolve_repo_path"]
+__all__ = ["source_tree", "data_root", "repo_root", "config_dir", "msg_dir", "cache_dir", "resolve_repo_path", "switched_off", "OFF_VALUES"]
 
 PACKAGE = "ff_planner"
+OFF_VALUES = ("0", "off", "no", "false")
+"""What an environment switch (``FF_PLANNER_NLP_CACHE``, ``FF_PLANNER_COMPILED_NODES``,
+``FF_PLANNER_MALLOC_TUNING``) is set to, in any case and with spaces around, to turn off."""
 MSG_PACKAGE = "ff_planner_msgs"
 
 
@@ -59,6 +62,11 @@ def msg_dir() -> Path:
     """The ``.msg`` definitions of ff_planner_msgs (for rosbags' type store)."""
     root = source_tree()
     return root / "msg_defs" / MSG_PACKAGE / "msg" if root is not None else _share(MSG_PACKAGE) / "msg"
+
+
+def switched_off(variable: str) -> bool:
+    """Whether the environment switch ``variable`` is set to one of ``OFF_VALUES``."""
+    return os.environ.get(variable, "").strip().lower() in OFF_VALUES
 
 
 def cache_dir() -> Path:

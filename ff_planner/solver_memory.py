@@ -23,8 +23,9 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
-import os
 import threading
+
+from ff_planner.paths import switched_off
 
 __all__ = ["tune_malloc", "MALLOC_SETTINGS", "ENV_SWITCH"]
 
@@ -47,7 +48,7 @@ def tune_malloc() -> str:
     with _lock:
         if _result is not None:
             return _result
-        if os.environ.get(ENV_SWITCH, "").strip().lower() in ("off", "0", "no", "false"):
+        if switched_off(ENV_SWITCH):
             _result = f"off ({ENV_SWITCH})"
             return _result
         name = ctypes.util.find_library("c")

@@ -38,7 +38,7 @@ from typing import Any
 import casadi as ca
 
 from ff_planner.errors import UsageError
-from ff_planner.paths import cache_dir
+from ff_planner.paths import cache_dir, switched_off
 
 __all__ = ["NLP_FUNCTIONS", "NLPCache", "CacheMiss", "cache_enabled", "nlp_fingerprint", "fingerprint_key", "source_version"]
 
@@ -263,7 +263,7 @@ class NLPCache:
 
 def cache_enabled() -> bool:
     """False when ``$FF_PLANNER_NLP_CACHE`` is ``0``, ``off``, ``no`` or ``false``."""
-    return os.environ.get("FF_PLANNER_NLP_CACHE", "1").strip().lower() not in ("0", "off", "no", "false")
+    return not switched_off("FF_PLANNER_NLP_CACHE")
 
 
 def _max_bytes_from_env() -> int:

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from ff_planner.paths import cache_dir
+from ff_planner.paths import cache_dir, switched_off
 
 __all__ = ["compiled", "code_dir", "COMPILER_FLAGS", "MAX_INSTRUCTIONS", "COMPILE_TIMEOUT_S", "ENV_SWITCH"]
 
@@ -52,7 +52,7 @@ COMPILE_TIMEOUT_S = 300.0
 def code_dir(enabled: bool = True) -> Path | None:
     """Where compiled node functions are kept (``cache_dir() / "nodes"``), or None when they are
     not to be compiled (``enabled`` false, or ``FF_PLANNER_COMPILED_NODES=off``)."""
-    if not enabled or os.environ.get(ENV_SWITCH, "").strip().lower() in ("off", "0", "no", "false"):
+    if not enabled or switched_off(ENV_SWITCH):
         return None
     return cache_dir() / "nodes"
 
