@@ -36,6 +36,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -45,7 +46,15 @@ from ff_planner.ocp.node_code import compiled
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.transcription.base import Transcription
 
-__all__ = ["TranscriptionForm", "NodeFunctions", "assemble_nlp_functions", "compiled_nodes", "linear_rows_function", "node_functions"]
+__all__ = [
+    "TranscriptionForm",
+    "NodeFunctions",
+    "assemble_nlp_functions",
+    "compiled_nodes",
+    "linear_rows_function",
+    "node_functions",
+    "terminal_rows",
+]
 
 _LINEARITY_TOL = 1e-9
 
@@ -272,8 +281,8 @@ def assemble_nlp_functions(
     keep_rows = 0.0 if clearance_hessian == "objective" else 1.0
 
     # -- the terminal node's rows and cost, in SX -------------------------------------------
-    terminal_names = [name for name, _ in row_blocks if name in _TERMINAL_BLOCKS]
-    rows_T = ca.vertcat(*[_terminal_row(problem, name, x, tf, pt) for name in terminal_names])
+    table = terminal_rows(problem)
+    rows_T = ca.vertcat(*[table[name](x, tf, pt) for name, _ in row_blocks if name in table])
     nT = rows_T.numel()
     phi = problem.bolza_terminal(x, pt, kappa) if objective == "bolza" else ca.SX(0)
     xt = ca.vertcat(x, tf)
@@ -414,19 +423,15 @@ def _nz_triplets(sp: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(r, dtype=np.int64), np.asarray(c, dtype=np.int64)
 
 
-_TERMINAL_BLOCKS = ("grasp", "alignment", "grasp_full", "full_alignment", "eq6", "kinetic_energy")
-"""The rows of g that are functions of (x_{N-1}, t_f) only, in their order in g."""
-
-
-def _terminal_row(problem: CaptureProblem, name: str, x: ca.SX, tf: ca.SX, p: ca.SX) -> ca.SX:
-    if name == "grasp":
-        return problem.grasp_equality(x, tf, p)
-    if name == "alignment":
-        return problem.grasp_alignment(x, tf, p)
-    if name == "grasp_full":
-        return problem.grasp_full(x, tf, p)
-    if name == "full_alignment":
-        return problem.grasp_full_alignment(x, tf, p)
-    if name == "eq6":
-        return problem.eq6(x, p)
-    return problem.kinetic_energy(x, p)
+def terminal_rows(problem: CaptureProblem) -> dict[str, Callable[[Any, Any, Any], Any]]:
+    """The rows of g that are functions of the last node's state and t_f only, by block name, in
+    their order in g: (x_{N-1}, t_f, p_target) -> rows (SX or MX alike). ``TranscribedNLP``
+    builds its blocks from this table and the assembly its terminal function."""
+    return {
+        "grasp": problem.grasp_equality,
+        "alignment": problem.grasp_alignment,
+        "grasp_full": problem.grasp_full,
+        "full_alignment": problem.grasp_full_alignment,
+        "eq6": lambda x, _tf, p: problem.eq6(x, p),
+        "kinetic_energy": lambda x, _tf, p: problem.kinetic_energy(x, p),
+    }

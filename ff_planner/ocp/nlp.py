@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from ff_planner.errors import RequestError
-from ff_planner.ocp.assembled import NodeFunctions, assemble_nlp_functions, compiled_nodes, linear_rows_function, node_functions
+from ff_planner.ocp.assembled import NodeFunctions, assemble_nlp_functions, compiled_nodes, linear_rows_function, node_functions, terminal_rows
 from ff_planner.ocp.nlp_cache import NLP_FUNCTIONS, CacheMiss, NLPCache
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 from ff_planner.ocp.row_labels import RowLabels
@@ -130,7 +130,9 @@ class TranscribedNLP:
         there (``ff_planner.ocp.nlp_cache``). ``self.source`` says which happened:
         ``"built"``, ``"built+stored"`` or ``"loaded"``; ``self.build_s`` is the time either took.
         ``assembly``: how the functions are made (``Assembly``); both give the same values.
-        ``compile_dir``, ``on_build``: see ``assemble_nlp_functions`` (assembled NLPs only)."""
+        ``compile_dir``: the node functions are compiled C kept there (assembled NLPs only:
+        ``ff_planner.ocp.node_code``; until they are, the NLP solves in CasADi's virtual
+        machine), ``on_build`` hears what was compiled; None: all in the virtual machine."""
         if objective not in OBJECTIVES:
             raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         tune_malloc()  # MUMPS's work arrays stay in the process (ff_planner.solver_memory)
@@ -173,12 +175,7 @@ class TranscribedNLP:
         clear = clearance.map(N)(X, times, ca.repmat(tf, 1, N), P, ca.repmat(margin, 1, N))
         blocks = [
             ("defects", ca.vec(defects)),
-            ("grasp", problem.grasp_equality(xf, tf, p_target)),
-            ("alignment", problem.grasp_alignment(xf, tf, p_target)),
-            ("grasp_full", problem.grasp_full(xf, tf, p_target)),
-            ("full_alignment", problem.grasp_full_alignment(xf, tf, p_target)),
-            ("eq6", problem.eq6(xf, p_target)),
-            ("kinetic_energy", problem.kinetic_energy(xf, p_target)),
+            *((name, row(xf, tf, p_target)) for name, row in terminal_rows(problem).items()),
             ("clearance", ca.vec(clear)),
         ]
         # Bounds between the nodes (the polynomial interpolant can overshoot node bounds).
@@ -228,6 +225,7 @@ class TranscribedNLP:
         self.compiled = False
         """Whether the node functions are compiled C (``ff_planner.ocp.node_code``)."""
         self._later = CompiledLater()
+        self._twin_of: TranscribedNLP | None = None
         t0 = time.perf_counter()
         self.source = "built"
         loaded: dict[str, ca.Function] | None = None
@@ -279,9 +277,13 @@ class TranscribedNLP:
         return self.compiled
 
     def _adopt_compiled(self) -> None:
+        """Solve with the compiled node functions from now on if they became ready (for a twin:
+        if the NLP it is a twin of has taken them)."""
         solver = self._later.take()
         if solver is not None:
             self.solver, self.compiled = solver, True
+        elif self._twin_of is not None and self._twin_of.compiled and not self.compiled:
+            self._solve_like(self._twin_of)
 
     def describe(self) -> str:
         """How this NLP was made, for the progress log."""
@@ -306,15 +308,22 @@ class TranscribedNLP:
         callback and IPOPT work memory). Nothing is derived or loaded: the functions are
         this one's, shared (a CasADi evaluation releases Python's GIL, so two instances
         solve on two cores). Options, bounds and rows are this one's: a solve from the
-        same guess gives the same iterates."""
+        same guess gives the same iterates. A twin made before this NLP's node functions are
+        compiled takes them at its first solve after this one has (``_adopt_compiled``)."""
         self._adopt_compiled()
         other = copy.copy(self)
         other._later = CompiledLater()
+        other._twin_of = self
         other._stop_check = _StopCheck(self._sizes[0], self.ng, self._sizes[1])
-        functions = {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}
-        opts = {**self._options, "iteration_callback": other._stop_check}
-        other.solver = self._solver_from(f"{self._name}_twin", functions, *self._sizes, opts)
+        other._solve_like(self)
         return other
+
+    def _solve_like(self, source: TranscribedNLP) -> None:
+        """This instance's IPOPT on ``source``'s current functions (its own iteration callback)."""
+        functions = {n: source.solver.get_function(n) for n in NLP_FUNCTIONS}
+        opts = {**self._options, "iteration_callback": self._stop_check}
+        self.solver = self._solver_from(f"{self._name}_twin", functions, *self._sizes, opts)
+        self.compiled = source.compiled
 
     @staticmethod
     def _solver_from(name: str, functions: Mapping[str, ca.Function], nx: int, n_p: int, opts: dict[str, Any]) -> ca.Function:

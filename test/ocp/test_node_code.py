@@ -53,10 +53,15 @@ def test_an_nlp_swaps_to_the_compiled_functions_with_the_same_iterates(cacheless
     vm = TranscribedNLP(cacheless_planner.problem, Trapezoidal(7), "min_torque", **make)
     later = TranscribedNLP(cacheless_planner.problem, Trapezoidal(7), "min_torque", compile_dir=tmp_path, **make)
     assert not vm.compiled and not later.compiled  # nothing compiled yet: it starts in the VM
+    twin = later.twin()  # made before the compilation ended (as step 1's side-by-side starts)
     assert later.wait_compiled(120.0)
     a, b = solve(vm), solve(later)
     assert a.iterations == b.iterations and a.objective == b.objective
     np.testing.assert_array_equal(a.X, b.X)
+    assert not twin.compiled
+    c = solve(twin)  # takes the compiled functions its NLP has taken
+    assert twin.compiled and c.iterations == a.iterations
+    np.testing.assert_array_equal(c.X, a.X)
     again = TranscribedNLP(cacheless_planner.problem, Trapezoidal(7), "min_torque", compile_dir=tmp_path, **make)
     assert again.compiled  # the libraries were there: compiled from the start
 
