@@ -22,11 +22,11 @@ trusted: the manifest must name this key, and every function's sizes must match 
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 import threading
@@ -98,16 +98,33 @@ def _module_closure(package: Path, roots: tuple[str, ...]) -> set[Path]:
         if path in seen:
             continue
         seen.add(path)
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            names: list[str] = []
-            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-            elif isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            for name in names:
-                if name == "ff_planner" or name.startswith("ff_planner."):
-                    todo += _module_file(package, name)
+        for name in _imported(path.read_text()):
+            todo += _module_file(package, name)
     return seen
+
+
+_IMPORTS = re.compile(r"^[ \t]*(?:from[ \t]+(ff_planner(?:\.\w+)*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)|import[ \t]+(ff_planner(?:\.\w+)*))", re.M)
+"""``from ff_planner... import names`` (parenthesised names over lines too) and ``import ff_planner...``,
+at any indentation."""
+
+
+def _imported(text: str) -> list[str]:
+    """The ff_planner modules (and, for ``from m import a``, the candidates ``m.a``) a source
+    imports, read off its import statements by a regular expression: parsing every file with
+    ``ast`` took 0.3 s at each start-up. A line in a string that looks like an import adds a
+    module (the key then covers one file more), never drops one."""
+    names: list[str] = []
+    for match in _IMPORTS.finditer(text):
+        module, imported, plain = match.groups()
+        if plain:
+            names.append(plain)
+            continue
+        names.append(module)
+        for part in re.sub(r"#[^\n]*", "", imported).strip().strip("()").split(","):
+            word = part.split(" as ")[0].strip()
+            if word.isidentifier():
+                names.append(f"{module}.{word}")
+    return names
 
 
 def nlp_fingerprint(chaser_parts: Mapping[str, Any], nlp_key: Mapping[str, Any]) -> dict[str, Any]:

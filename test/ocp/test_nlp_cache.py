@@ -107,6 +107,38 @@ def test_the_source_version_covers_the_modules_an_nlp_is_built_from_and_not_the_
     assert len(source_version()) == 64
 
 
+def test_the_imports_are_read_as_python_reads_them() -> None:
+    """``_imported`` (a regular expression, for speed) finds what ``ast`` finds: the same
+    closures for the NLPs, the compiled stage, the node and the CLI, and the forms of import."""
+    import ast
+
+    from ff_planner.ocp.nlp_cache import _imported, _module_file
+
+    package = Path(__file__).resolve().parents[2] / "ff_planner"
+
+    def by_ast(roots: tuple[str, ...]) -> set[Path]:
+        todo = [f for m in roots for f in (sorted(package.joinpath(*m.split(".")[1:]).glob("*.py")) or _module_file(package, m))]
+        seen: set[Path] = set()
+        while todo:
+            path = todo.pop()
+            if path in seen:
+                continue
+            seen.add(path)
+            for node in ast.walk(ast.parse(path.read_text())):
+                names = []
+                if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+                elif isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                todo += [f for n in names if n.startswith("ff_planner") for f in _module_file(package, n)]
+        return seen
+
+    for roots in (_ROOT_MODULES, ("ff_planner.ocp.compiled",), ("ff_planner.ros.node",), ("ff_planner.cli",)):
+        assert _module_closure(package, roots) == by_ast(roots), roots
+    text = "from ff_planner.ocp import (\n    nlp,  # a comment\n    shooting as sh,\n)\n    import ff_planner.target\nfrom numpy import x\n"
+    assert _imported(text) == ["ff_planner.ocp", "ff_planner.ocp.nlp", "ff_planner.ocp.shooting", "ff_planner.target"]
+
+
 def test_the_compiled_stage_key_covers_the_stage_and_the_model_and_not_the_collocation() -> None:
     """The compiled RK4 stage is loaded by a key, without deriving it: the key must change with
     the stage's code, the dynamics and the model, and only with them."""
