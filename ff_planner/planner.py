@@ -36,12 +36,12 @@ from ff_planner.momentum import momentum_split, momentum_to_balance, preload_bas
 from ff_planner.ocp.first_guess import coasting_states, reaching_states
 from ff_planner.ocp.nlp import STOPPED, NLPBounds, TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
-from ff_planner.ocp.node_code import code_dir
+from ff_planner.ocp.node_code import code_dir, node_recipe
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
 from ff_planner.ocp.stagewise import StagewiseNLP
 from ff_planner.progress import ProgressClock
 from ff_planner.request import CaptureRequest
-from ff_planner.settings import ClearanceRows, NLPKey, PlannerSettings
+from ff_planner.settings import NLPKey, PlannerSettings
 from ff_planner.solver_results import PreparedRequest, SolveOutcome, StepResult, Trajectory, default_tf_guess
 from ff_planner.status import IPOPT_INFEASIBLE
 from ff_planner.step1_starts import SolverInstances, StateGuessKind, solve_starts, start_list
@@ -122,21 +122,15 @@ class Planner:
             compile_dir = code_dir(self.nlp_cache is not None)
             cache = self.nlp_cache if compile_dir is None else None
             fingerprint = nlp_fingerprint(self.chaser.fingerprint(), key._asdict()) if cache else None
+            recipe = node_recipe(self.chaser.fingerprint(), key.objective, key.clearance_hessian, key.clearance_rows) if compile_dir else None
             self._nlps[key] = nlp = TranscribedNLP(
                 self.problem,
                 get_transcription(key.method, key.nodes),
                 key.objective,
-                tol=key.tol,
-                max_iter=key.max_iter,
-                verbose=key.verbose,
-                smoothing=key.smoothing,
-                clearance_hessian=key.clearance_hessian,
-                clearance_rows=key.clearance_rows,
-                cache=cache,
-                fingerprint=fingerprint,
-                compile_dir=compile_dir,
-                on_build=self._say,
-            )
+                tol=key.tol, max_iter=key.max_iter, verbose=key.verbose, smoothing=key.smoothing,
+                clearance_hessian=key.clearance_hessian, clearance_rows=key.clearance_rows, deferred_rows=key.deferred_rows,
+                mu_strategy=key.mu_strategy, cache=cache, fingerprint=fingerprint, compile_dir=compile_dir, on_build=self._say, node_recipe=recipe,
+            )  # fmt: skip
             self._say(nlp.describe())
         return self._nlps[key]
 
@@ -303,7 +297,7 @@ class Planner:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
-        step2_clearance_rows: ClearanceRows | None = None,
+        stretched: bool = False,
     ) -> SolveOutcome:
         """The solver steps for one request.
 
@@ -330,9 +324,9 @@ class Planner:
             step1_first_guess: the state guess of step 1's first start, "coasting" or
                 "reaching" (default: the chaser's own, the module text); the other one is
                 the second start.
-            step2_clearance_rows: step 2's clearance rows instead of the settings' (its NLP
-                is built once and kept; ``PlannerSettings.step2_key_for``): a stretched
-                approach's ``STRETCH_CLEARANCE_ROWS``.
+            stretched: step 2 as a stretched approach's (``PlannerSettings.step2_key_for``:
+                ``STRETCH_CLEARANCE_ROWS``, the between-node bounds deferred; its NLP is built
+                once and kept).
         """
         if step1_first_guess not in (None, "coasting", "reaching"):
             raise RequestError(f"step1_first_guess must be 'coasting' or 'reaching', got {step1_first_guess!r}")
@@ -350,7 +344,7 @@ class Planner:
                 max_starts,
                 step1_max_iter,
                 step1_first_guess,
-                step2_clearance_rows,
+                stretched,
             )
 
     def _solve(
@@ -365,10 +359,10 @@ class Planner:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
-        step2_clearance_rows: ClearanceRows | None = None,
+        stretched: bool = False,
     ) -> SolveOutcome:
         settings = self.settings
-        key2 = settings.step2_key_for(step2_nodes, step2_clearance_rows)
+        key2 = settings.step2_key_for(step2_nodes, stretched=stretched)
         nlp1 = self.nlp(settings.step1_key)
         nlp2 = self.nlp(key2)
         start = time.perf_counter()
@@ -414,7 +408,8 @@ class Planner:
             if max_iter is not None and sol.status == STOPPED and not stop() and not dropped:
                 sol = dataclasses.replace(sol, status=budget_status)
             which, end = f"  {label}: " if superseded is not None else "  ", "stopped (an earlier start converged)" if dropped else sol.status
-            self._say(f"{which}{end}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s")
+            rows = f" (re-solved with the between-node bounds, crossed by {sol.resolved_with_rows:.2g})" if sol.resolved_with_rows else ""
+            self._say(f"{which}{end}: {sol.iterations} iterations, {sol.solve_s:.2f} s, t_f = {sol.tf:.2f} s{rows}")
             return StepResult(key, sol, nlp.build_s)
 
         step1: StepResult | None = None

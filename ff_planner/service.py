@@ -42,7 +42,7 @@ from ff_planner.refinement import (
     with_earlier_rounds,
 )
 from ff_planner.request import CaptureRequest
-from ff_planner.settings import METHODS, ClearanceRows, NLPKey, PlannerSettings
+from ff_planner.settings import METHODS, NLPKey, PlannerSettings
 from ff_planner.solver_memory import tune_malloc
 from ff_planner.status import PlanStatus
 from ff_planner.verify import Remedy, VerifyTolerances
@@ -226,7 +226,6 @@ class PlanningService:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
-        step2_clearance_rows: ClearanceRows | None = None,
         verify_unsolved: bool = True,
         stretched: bool = False,
     ) -> Plan:
@@ -250,11 +249,10 @@ class PlanningService:
             max_starts: bounds step 1's multi-start (``Planner.solve``).
             step1_max_iter: IPOPT iterations of each step-1 start (``Planner.solve``).
             step1_first_guess: step 1's first state guess (``Planner.solve``).
-            step2_clearance_rows: step 2's clearance rows (``Planner.solve``; ``plan_window``
-                gives stretched approaches ``STRETCH_CLEARANCE_ROWS``).
             verify_unsolved: sample and verify a solve that did not converge (where it stopped);
                 False: ``assemble.unconverged_plan`` at once (``plan_window``'s attempts: 0.2 s each).
-            stretched: a stretched approach: step 2 on ``PlannerSettings.stretch_nodes`` nodes.
+            stretched: a stretched approach (``plan_window``): step 2 as ``PlannerSettings.stretch_key``
+                (its nodes, clearance rows and deferred between-node bounds).
 
         The samples are at most ``request.sample_period_s`` apart; where the file would not
         replay under linear torque interpolation at that spacing (a check of
@@ -305,7 +303,7 @@ class PlanningService:
             try:
                 return self._solve_and_verify(
                     request, name, time_limit_s, guess, tolerances or self.tolerances, token, clock, max_refined_nodes,
-                    max_starts, step1_max_iter, step1_first_guess, step2_clearance_rows, verify_unsolved, stretched,
+                    max_starts, step1_max_iter, step1_first_guess, verify_unsolved, stretched,
                 )  # fmt: skip
             finally:
                 with self._run_lock:
@@ -407,7 +405,6 @@ class PlanningService:
         max_starts: int | None = None,
         step1_max_iter: int | None = None,
         step1_first_guess: StateGuessKind | None = None,
-        step2_clearance_rows: ClearanceRows | None = None,
         verify_unsolved: bool = True,
         stretched: bool = False,
     ) -> Plan:
@@ -427,7 +424,7 @@ class PlanningService:
                 max_starts=max_starts,
                 step1_max_iter=step1_max_iter,
                 step1_first_guess=step1_first_guess,
-                step2_clearance_rows=step2_clearance_rows,
+                stretched=stretched,
             )
             if token.is_set():
                 # cancelled: answer at once, without sampling or verifying what was stopped

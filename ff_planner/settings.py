@@ -26,6 +26,7 @@ __all__ = [
     "CLEARANCE_ROWS",
     "STRETCH_CLEARANCE_ROWS",
     "STRETCH_NODES",
+    "STRETCH_MU_STRATEGY",
 ]
 
 MIN_NODES = 4
@@ -42,6 +43,14 @@ t_f 55-72 s, re-planned cold): 27-79 step-2 iterations, 2.4-4.9 s for the whole 
 4.4 s), against 46-167 and 3.6-9.8 s (median 6.7 s) with the pair rows; the same contact
 (t_f equal to 1 ms), the same peak torques, every plan verified by coal's pair distances. Short
 approaches keep the pair rows (``PlannerSettings.clearance_rows``: the paper's constraints)."""
+STRETCH_MU_STRATEGY = "monotone"
+"""IPOPT's barrier update in a stretched approach's step 2, whose between-node bounds are
+deferred (``NLPKey.deferred_rows``). Without those rows the adaptive update sent the barrier
+parameter up to 1e4 on some of them (241 iterations, restorations) where the monotone one
+converges steadily. Measured on eight recorded stretched step 2s of the node's action (D = 3,
+110 and 140 s and five earlier ones, 24 nodes, the same guesses, 2026-12-24): deferred and
+monotone 53-97 iterations, 0.9-1.5 s; deferred and adaptive 55-241, 1.1-6.2 s; with the rows
+and adaptive (before) 40-90, 1.2-4.0 s; the same optimum in all (J to 1e-6)."""
 STRETCH_NODES = 24
 """At most this many Chebyshev-Lobatto nodes in a stretched approach's step 2 (the settings'
 ``nodes`` when fewer). A 55-72 s approach moves slowly and smoothly, and the dense KKT of a
@@ -64,6 +73,11 @@ class NLPKey(NamedTuple):
     """Weight eps of the control-rate penalty eps int |du/dt|^2 dt added to the objective."""
     clearance_hessian: str = "exact"
     clearance_rows: str = "pairs"
+    deferred_rows: bool = False
+    """The between-node bounds checked after the solve, rows only when crossed
+    (``ff_planner.ocp.deferred_rows``): a stretched approach's step 2 (``stretch_key``)."""
+    mu_strategy: str = "adaptive"
+    """IPOPT's barrier update (``MU_STRATEGIES``); ``monotone`` for a stretched approach's step 2."""
 
 
 @dataclass(frozen=True)
@@ -172,13 +186,16 @@ class PlannerSettings:
         n = max(SHOOTING_FALLBACK_NODES, nodes or 0)
         return self.step2_key._replace(method="chebyshev_lobatto", nodes=n, clearance_rows="pairs")
 
-    def step2_key_for(self, nodes: int | None = None, clearance_rows: ClearanceRows | None = None) -> NLPKey:
-        """Step 2's key on ``nodes`` nodes and with ``clearance_rows`` instead of the settings'
-        (None: theirs). The shooting method keeps the settings' rows: its NLP compiles a stage
-        per key (about a minute), and the CLI already gives it one smooth minimum per knot."""
+    def step2_key_for(self, nodes: int | None = None, *, stretched: bool = False) -> NLPKey:
+        """Step 2's key on ``nodes`` nodes (None: the settings'); ``stretched``: a stretched
+        approach's (``ff_planner.window``), with one smooth-minimum clearance row per node
+        (``STRETCH_CLEARANCE_ROWS``), the between-node bounds deferred (``NLPKey.deferred_rows``)
+        and IPOPT's monotone barrier update (``STRETCH_MU_STRATEGY``).
+        The shooting method keeps the settings' rows: its NLP compiles a stage per key (about a
+        minute), and the CLI already gives it one smooth minimum per knot."""
         key = self.step2_key if nodes is None else self.step2_key._replace(nodes=nodes)
-        if clearance_rows is not None and self.method != "shooting":
-            key = key._replace(clearance_rows=clearance_rows)
+        if stretched and self.method != "shooting":
+            key = key._replace(clearance_rows=STRETCH_CLEARANCE_ROWS, deferred_rows=True, mu_strategy=STRETCH_MU_STRATEGY)
         return key
 
     @property
@@ -189,9 +206,10 @@ class PlannerSettings:
 
     @property
     def stretch_key(self) -> NLPKey:
-        """Step 2 of a stretched approach (``ff_planner.window``): ``stretch_nodes`` nodes and one
-        smooth-minimum clearance row per node (``STRETCH_CLEARANCE_ROWS``)."""
-        return self.step2_key_for(nodes=self.stretch_nodes, clearance_rows=STRETCH_CLEARANCE_ROWS)
+        """Step 2 of a stretched approach (``ff_planner.window``): ``stretch_nodes`` nodes, one
+        smooth-minimum clearance row per node (``STRETCH_CLEARANCE_ROWS``) and the between-node
+        bounds deferred (``NLPKey.deferred_rows``)."""
+        return self.step2_key_for(nodes=self.stretch_nodes, stretched=True)
 
     @property
     def keys(self) -> tuple[NLPKey, ...]:

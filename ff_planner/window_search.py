@@ -24,7 +24,6 @@ from ff_planner.plan import Plan
 from ff_planner.planner import StateGuessKind, Trajectory, default_tf_guess
 from ff_planner.progress import Progress, ProgressSink
 from ff_planner.request import CaptureRequest
-from ff_planner.settings import STRETCH_CLEARANCE_ROWS
 from ff_planner.status import PlanStatus
 from ff_planner.verify import VerifyTolerances
 from ff_planner.window import (
@@ -84,15 +83,14 @@ sending take about this (``plan_window``), s."""
 def attempt_options(stretched: bool) -> dict[str, Any]:
     """The solver options of a window attempt (``PlanningService.plan`` keywords), for the
     search and for the node's re-plan of a window it found: bounded step-1 starts, the
-    reaching guess first, a stretched approach's step-2 nodes and clearance rows
-    (``PlannerSettings.stretch_nodes``), and no sampling or
+    reaching guess first, a stretched approach's step 2 (``PlannerSettings.stretch_key``:
+    its nodes, clearance rows and deferred between-node bounds), and no sampling or
     verification of a solve that did not converge (the search goes on to its next start)."""
     return {
         "verify_unsolved": False,
         "max_starts": WINDOW_STEP1_STARTS,
         "step1_max_iter": STEP1_MAX_ITER,
         "step1_first_guess": WINDOW_STEP1_FIRST_GUESS,
-        "step2_clearance_rows": STRETCH_CLEARANCE_ROWS if stretched else None,
         "stretched": stretched,
     }
 

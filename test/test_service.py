@@ -329,14 +329,18 @@ def test_replay_halvings_jump_to_the_spacing_the_failed_checks_call_for() -> Non
 
 
 def test_the_stretched_step_2_has_smooth_minimum_rows_and_survives_a_reconfigure(chaser) -> None:
-    """``stretch_key``: step 2 with ``STRETCH_CLEARANCE_ROWS`` on ``STRETCH_NODES``; the shooting
+    """``stretch_key``: step 2 with ``STRETCH_CLEARANCE_ROWS`` on ``STRETCH_NODES``, the between-node
+    bounds deferred; the shooting
     method keeps its own rows and knots. ``warm_up(stretch=True)`` builds it with the others, and a reconfigure keeps it."""
     from ff_planner.settings import STRETCH_CLEARANCE_ROWS
 
     settings = PlannerSettings()
-    assert settings.stretch_key == settings.step2_key._replace(nodes=24, clearance_rows="smooth_min")  # settings.STRETCH_NODES
-    assert settings.stretch_key == settings.step2_key_for(nodes=settings.stretch_nodes, clearance_rows=STRETCH_CLEARANCE_ROWS)
-    assert settings.step2_key_for(nodes=45).nodes == 45 and settings.step2_key_for(nodes=45).clearance_rows == "pairs"
+    stretched = dict(clearance_rows=STRETCH_CLEARANCE_ROWS, deferred_rows=True, mu_strategy="monotone")
+    assert settings.stretch_key == settings.step2_key._replace(nodes=24, **stretched)  # settings.STRETCH_NODES
+    assert settings.stretch_key == settings.step2_key_for(nodes=settings.stretch_nodes, stretched=True)
+    assert settings.step2_key_for(nodes=45, stretched=True) == settings.stretch_key._replace(nodes=45)  # a refinement round stays stretched
+    plain = settings.step2_key_for(nodes=45)
+    assert plain.nodes == 45 and plain.clearance_rows == "pairs" and not plain.deferred_rows
     shooting = PlannerSettings(method="shooting")
     assert shooting.stretch_key == shooting.step2_key
     svc = PlanningService(chaser, settings)

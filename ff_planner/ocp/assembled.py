@@ -42,7 +42,7 @@ import casadi as ca
 import numpy as np
 
 from ff_planner.errors import SettingsError
-from ff_planner.ocp.node_code import compiled
+from ff_planner.ocp.node_code import compiled_library, load_library, recall, remember
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.transcription.base import Transcription
 
@@ -222,16 +222,26 @@ def node_functions(problem: CaptureProblem, objective: str, *, clearance_hessian
 
 
 def compiled_nodes(
-    nodes: NodeFunctions, directory: Path, on_build: Callable[[str], None] | None = None, *, build: bool = True
+    nodes: NodeFunctions, directory: Path, on_build: Callable[[str], None] | None = None, *, build: bool = True, recipe: str | None = None
 ) -> NodeFunctions | None:
     """``nodes`` compiled (``ff_planner.ocp.node_code``, one after the other), each kept as it is
     where it cannot be; None when none is compiled (or, with ``build`` false, when any is not
-    compiled yet)."""
+    compiled yet). All compiled, they are recorded under ``recipe`` (if given) for ``recalled_nodes``."""
     functions = nodes.as_tuple()
-    done = [compiled(f, directory, on_build, build=build) for f in functions]
+    libs = [compiled_library(f, directory, on_build, build=build) for f in functions]
+    done = [None if lib is None else load_library(f.name(), lib, on_build) for f, lib in zip(functions, libs, strict=True)]
     if all(c is None for c in done) or (not build and any(c is None for c in done)):
         return None
+    if recipe is not None and all(c is not None for c in done):
+        remember(directory, recipe, [(f.name(), lib) for f, lib in zip(functions, libs, strict=True) if lib is not None])
     return NodeFunctions(*(c if c is not None else f for f, c in zip(functions, done, strict=True)))
+
+
+def recalled_nodes(directory: Path, recipe: str, on_build: Callable[[str], None] | None = None) -> NodeFunctions | None:
+    """The compiled node functions recorded under ``recipe`` (``node_code.recall``), nothing
+    derived; None if they are not all there."""
+    functions = recall(directory, recipe, on_build)
+    return None if functions is None or len(functions) != 3 else NodeFunctions(*functions)
 
 
 def assemble_nlp_functions(
@@ -376,10 +386,10 @@ def assemble_nlp_functions(
     for k in range(N):
         cols_k = np.concatenate([z_index[k], [tf_index]])
         jac.add(row_c + k * nc + cr, cols_k[cc], s3 + k * len(cr) + np.arange(len(cr)))
-    # linear rows: their constant Jacobian
+    # linear rows: their constant Jacobian G (g = G w), read off the function's values on the unit vectors (0.09 s for the
+    # paper's 30-node step 2, where the SX Jacobian took 0.25-0.44 s)
     row_l = row_c + nc * N
-    ws = ca.SX.sym("w", nw)
-    G_lin = ca.DM(ca.Function("glin", [ws], [ca.jacobian(linear_rows(ws), ws)])(np.zeros(nw)))
+    G_lin = ca.sparsify(ca.DM(linear_rows(ca.DM.eye(nw))) - ca.repmat(ca.DM(linear_rows(ca.DM.zeros(nw))), 1, nw))
     if G_lin.nnz():
         lr, lc = _nz_triplets(G_lin.sparsity())
         jac.add(row_l + lr, lc, np.full_like(lr, one), np.asarray(G_lin.nonzeros()))

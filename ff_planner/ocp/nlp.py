@@ -9,6 +9,7 @@ solve without rebuilding anything symbolic.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import time
 from collections.abc import Callable, Mapping
@@ -20,7 +21,16 @@ import casadi as ca
 import numpy as np
 
 from ff_planner.errors import RequestError
-from ff_planner.ocp.assembled import NodeFunctions, assemble_nlp_functions, compiled_nodes, linear_rows_function, node_functions, terminal_rows
+from ff_planner.ocp.assembled import (
+    NodeFunctions,
+    assemble_nlp_functions,
+    compiled_nodes,
+    linear_rows_function,
+    node_functions,
+    recalled_nodes,
+    terminal_rows,
+)
+from ff_planner.ocp.deferred_rows import BetweenNodeRows
 from ff_planner.ocp.nlp_cache import NLP_FUNCTIONS, CacheMiss, NLPCache
 from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
 from ff_planner.ocp.row_labels import RowLabels
@@ -44,6 +54,7 @@ __all__ = [
     "STOPPED",
     "Assembly",
     "ASSEMBLIES",
+    "MU_STRATEGIES",
 ]
 
 Objective = Literal["min_torque", "bolza"]
@@ -67,6 +78,9 @@ by constant sparse matrices (``ff_planner.ocp.assembled``: the same values, a no
 instructions to derive and store), or ``expanded``: the whole NLP inlined into SX and
 differentiated by CasADi (~2 million instructions for the paper's 30-node step 2)."""
 ASSEMBLIES: tuple[str, ...] = get_args(Assembly)
+MuStrategy = Literal["adaptive", "monotone"]
+"""IPOPT's barrier-parameter update (its ``mu_strategy``)."""
+MU_STRATEGIES: tuple[str, ...] = get_args(MuStrategy)
 STOPPED = IPOPT_STOPPED
 """IPOPT's status when the stop callback stopped it."""
 
@@ -102,6 +116,9 @@ class NLPSolution:
     constraint_violation: float
     violations: tuple[str, ...] = ()
     """On failure: the most violated constraints, named with node and amount."""
+    resolved_with_rows: float = 0.0
+    """A deferred NLP's (``TranscribedNLP`` ``deferred_rows``): by how much its first solution
+    crossed a between-node bound, so that this one is the NLP's with those rows (0: not)."""
 
 
 class TranscribedNLP:
@@ -124,6 +141,9 @@ class TranscribedNLP:
         assembly: str = "nodes",
         compile_dir: Path | None = None,
         on_build: Callable[[str], None] | None = None,
+        deferred_rows: bool = False,
+        mu_strategy: str = "adaptive",
+        node_recipe: str | None = None,
     ) -> None:
         """``cache`` and ``fingerprint`` (both or neither): load IPOPT's functions from the
         cache entry of ``fingerprint`` if there is a good one, else derive them and store them
@@ -132,7 +152,13 @@ class TranscribedNLP:
         ``assembly``: how the functions are made (``Assembly``); both give the same values.
         ``compile_dir``: the node functions are compiled C kept there (assembled NLPs only:
         ``ff_planner.ocp.node_code``; until they are, the NLP solves in CasADi's virtual
-        machine), ``on_build`` hears what was compiled; None: all in the virtual machine."""
+        machine), ``on_build`` hears what was compiled; None: all in the virtual machine.
+        ``deferred_rows``: the between-node bounds are checked after each solve instead of being
+        rows of IPOPT's NLP, which is solved with them only when the solution crosses one
+        (``ff_planner.ocp.deferred_rows``). ``mu_strategy``: IPOPT's barrier update (``MU_STRATEGIES``).
+        ``node_recipe``: the key of the node functions by what they are derived from
+        (``node_code.node_recipe``): with ``compile_dir``, their compiled libraries are found by it
+        without deriving them."""
         if objective not in OBJECTIVES:
             raise RequestError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         tune_malloc()  # MUMPS's work arrays stay in the process (ff_planner.solver_memory)
@@ -140,6 +166,8 @@ class TranscribedNLP:
             raise RequestError(f"clearance_hessian must be one of {list(CLEARANCE_HESSIANS)}, got {clearance_hessian!r}")
         if assembly not in ASSEMBLIES:
             raise RequestError(f"assembly must be one of {list(ASSEMBLIES)}, got {assembly!r}")
+        if mu_strategy not in MU_STRATEGIES:
+            raise RequestError(f"mu_strategy must be one of {list(MU_STRATEGIES)}, got {mu_strategy!r}")
         if clearance_rows not in CLEARANCE_ROWS:
             raise RequestError(f"clearance_rows must be one of {list(CLEARANCE_ROWS)}, got {clearance_rows!r}")
         self.clearance_rows = clearance_rows
@@ -196,12 +224,27 @@ class TranscribedNLP:
             start += expr.numel()
         g = ca.vertcat(*(e for _, e in blocks))
         self.ng = start
-        self._row_blocks = [(name, expr.numel()) for name, expr in blocks]
-        self._linear_rows = linear_rows_function(blocks, X, U, tf)
+        """Rows of g (all of them: bounds, labels and solutions have them, deferred or not)."""
+        self._deferred: BetweenNodeRows | None = None
+        solved = blocks
+        if deferred_rows and self.n_mid:
+            arm = slice(layout.arm_s.start, layout.nx)
+            Wm, Wu = transcription.interpolation_matrix(mid), transcription.control_interpolation_matrix(mid)
+            self._deferred = BetweenNodeRows(Wm, Wu, arm, self._slices)
+            solved = BetweenNodeRows.core(blocks)
+            full = dict(tol=tol, max_iter=max_iter, verbose=verbose, smoothing=smoothing, clearance_hessian=clearance_hessian,
+                clearance_rows=clearance_rows, assembly=assembly, compile_dir=compile_dir, on_build=on_build, mu_strategy=mu_strategy,
+                node_recipe=node_recipe)  # fmt: skip
+            self._full_args = (problem, transcription, objective, full)
+            self._full_holder: list[TranscribedNLP] = []
+        self._ng_solved = sum(e.numel() for _, e in solved)
+        self._row_blocks = [(name, expr.numel()) for name, expr in solved]
+        self._linear_rows = linear_rows_function(solved, X, U, tf)
         w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
         params = ca.vertcat(p_target, kappa, margin)
         self._expressions = (w, params, J, g)
-        self._stop_check = _StopCheck(w.numel(), self.ng, params.numel())
+        g = ca.vertcat(*(e for _, e in solved))
+        self._stop_check = _StopCheck(w.numel(), self._ng_solved, params.numel())
         opts: dict[str, Any] = {
             "iteration_callback": self._stop_check,
             "expand": True,
@@ -213,7 +256,7 @@ class TranscribedNLP:
             "ipopt.constr_viol_tol": tol,
             "ipopt.max_iter": max_iter,
             "ipopt.linear_solver": "mumps",
-            "ipopt.mu_strategy": "adaptive",
+            "ipopt.mu_strategy": mu_strategy,
             # the parameters' multipliers are never used: their function (a second Lagrangian
             # gradient, with respect to p) is neither built nor cached
             "calc_lam_p": False,
@@ -231,15 +274,17 @@ class TranscribedNLP:
         loaded: dict[str, ca.Function] | None = None
         if cache is not None and fingerprint is not None:
             try:
-                loaded = cache.load(fingerprint, {"nx": w.numel(), "np": params.numel(), "ng": self.ng})
+                loaded = cache.load(fingerprint, {"nx": w.numel(), "np": params.numel(), "ng": self._ng_solved})
             except CacheMiss:
                 loaded = None
         if loaded is not None:
             self.solver = self._solver_from(name, loaded, w.numel(), params.numel(), opts)
             self.source = "loaded"
         elif assembly == "nodes":
-            nodes = node_functions(problem, objective, clearance_hessian=clearance_hessian, clearance_rows=clearance_rows)
-            ready = compiled_nodes(nodes, compile_dir, build=False) if compile_dir is not None else None
+            ready = recalled_nodes(compile_dir, node_recipe, on_build) if compile_dir is not None and node_recipe else None
+            if ready is None:
+                nodes = node_functions(problem, objective, clearance_hessian=clearance_hessian, clearance_rows=clearance_rows)
+                ready = compiled_nodes(nodes, compile_dir, build=False, recipe=node_recipe) if compile_dir is not None else None
             assemble = functools.partial(
                 assemble_nlp_functions, problem, transcription, objective, smoothing=smoothing, clearance_hessian=clearance_hessian,
                 clearance_rows=clearance_rows, row_blocks=self._row_blocks, linear_rows=self._linear_rows,
@@ -247,7 +292,7 @@ class TranscribedNLP:
             self.solver = self._solver_from(name, assemble(nodes=ready or nodes), w.numel(), params.numel(), opts)
             self.compiled = ready is not None
             if compile_dir is not None and ready is None:
-                self._compile_later(nodes, compile_dir, assemble, on_build)
+                self._compile_later(nodes, compile_dir, assemble, on_build, node_recipe)
             self._store(cache, fingerprint, t0)
         else:
             nlp: dict[str, ca.MX] | ca.Function = {"x": w, "f": J, "g": g, "p": params}
@@ -260,11 +305,13 @@ class TranscribedNLP:
         self.build_s = time.perf_counter() - t0
         self._labels = RowLabels(problem, transcription, self._slices, clearance_rows)
 
-    def _compile_later(self, nodes: NodeFunctions, directory: Path, assemble: Callable[..., dict], on_build: Callable[[str], None] | None) -> None:
+    def _compile_later(
+        self, nodes: NodeFunctions, directory: Path, assemble: Callable[..., dict], on_build: Callable[[str], None] | None, recipe: str | None
+    ) -> None:
         """Compile the node functions in the background (``CompiledLater``)."""
 
         def make() -> ca.Function | None:
-            done = compiled_nodes(nodes, directory, on_build)
+            done = compiled_nodes(nodes, directory, on_build, recipe=recipe)
             opts = {**self._options, "iteration_callback": self._stop_check}
             return None if done is None else self._solver_from(self._name, assemble(nodes=done), *self._sizes, opts)
 
@@ -314,7 +361,7 @@ class TranscribedNLP:
         other = copy.copy(self)
         other._later = CompiledLater()
         other._twin_of = self
-        other._stop_check = _StopCheck(self._sizes[0], self.ng, self._sizes[1])
+        other._stop_check = _StopCheck(self._sizes[0], self._ng_solved, self._sizes[1])
         other._solve_like(self)
         return other
 
@@ -353,9 +400,9 @@ class TranscribedNLP:
         the same NLP. ``nlp``: (x, p) -> (f, g), expanded to SX. ``every_row``: all rows'
         terms left out, lam_f grad^2 f only (a constrained Gauss-Newton step)."""
         ws, ps = ca.SX.sym("w", nlp.size1_in(0)), ca.SX.sym("p", nlp.size1_in(1))
-        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", self.ng)
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", self._ng_solved)
         f_s, g_s = nlp(ws, ps)
-        keep = np.ones(self.ng)
+        keep = np.ones(self._ng_solved)
         keep[self._slices["clearance"]] = 0.0
         if every_row:
             keep[:] = 0.0
@@ -435,14 +482,24 @@ class TranscribedNLP:
         lbg, ubg = arrays[2], arrays[3]
         params = np.concatenate([p_target, kappa, [margin]])
         w0 = self.decision_vector(X0, U0, tf0)
-        res, stats, solve_s = solve_once(self.solver, self._stop_check, w0, arrays, params, should_stop, on_iteration)
+        solved = (arrays[0], arrays[1], lbg[: self._ng_solved], ubg[: self._ng_solved])
+        res, stats, solve_s = solve_once(self.solver, self._stop_check, w0, solved, params, should_stop, on_iteration)
         w = res["x"].full().ravel()
         nX = self.nx * self.N
         X = w[:nX].reshape((self.nx, self.N), order="F")
         U = w[nX : nX + self.nu * self.N].reshape((self.nu, self.N), order="F")
         g = res["g"].full().ravel()
-        viol = max_violation(g, lbg, ubg)
         success = bool(stats.get("success", False))
+        if self._deferred is not None:
+            between = self._deferred.values(X, U)
+            g = np.concatenate([g, between])
+            crossed = self._deferred.violation(between, lbg, ubg)
+            if success and crossed > self._options["ipopt.constr_viol_tol"]:
+                full = self._full_nlp()
+                again = full.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=should_stop, on_iteration=on_iteration)
+                first = int(stats.get("iter_count", 0))
+                return dataclasses.replace(again, iterations=again.iterations + first, solve_s=again.solve_s + solve_s, resolved_with_rows=crossed)
+        viol = max_violation(g, lbg, ubg)
         return NLPSolution(
             X=X,
             U=U,
@@ -455,6 +512,14 @@ class TranscribedNLP:
             constraint_violation=viol,
             violations=() if success else tuple(self.most_violated(g, lbg, ubg)),
         )
+
+    def _full_nlp(self) -> TranscribedNLP:
+        """This NLP with the between-node rows (a deferred NLP's fallback), built at first use
+        and shared with the twins."""
+        if not self._full_holder:
+            problem, transcription, objective, kwargs = self._full_args
+            self._full_holder.append(TranscribedNLP(problem, transcription, objective, **kwargs))
+        return self._full_holder[0]
 
     def most_violated(self, g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, top: int = 5) -> list[str]:
         """The ``top`` most violated constraints at ``g``: name, node and amount (``RowLabels``)."""

@@ -16,6 +16,10 @@ own at the lowest CPU priority (``nice -n 19``): it compiles while a node plans,
 even when the process that asked for it exits first (a CLI plan). The library is written to a
 temporary name and renamed into place, and a lock file makes other processes wait for it
 rather than compile the same function again.
+A set of node functions, all compiled, is also recorded under its recipe (``node_recipe``:
+what the functions are derived from, not their serialisation), so that the next process finds
+its libraries without deriving the functions at all (``recall``): 0.4-0.6 s less per NLP at
+start-up on the planar chaser.
 A function over ``MAX_INSTRUCTIONS`` (the 3D chaser's Hessian block, ~450 k: minutes of gcc)
 or a missing or failing compiler gives ``None``: the caller keeps the virtual machine.
 """
@@ -23,20 +27,37 @@ or a missing or failing compiler gives ``None``: the caller keeps the virtual ma
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
+from ff_planner.ocp.nlp_cache import fingerprint_key, source_version
 from ff_planner.paths import cache_dir, switched_off
 
-__all__ = ["compiled", "code_dir", "COMPILER_FLAGS", "MAX_INSTRUCTIONS", "COMPILE_TIMEOUT_S", "ENV_SWITCH"]
+__all__ = [
+    "compiled",
+    "compiled_library",
+    "load_library",
+    "code_dir",
+    "node_recipe",
+    "remember",
+    "recall",
+    "COMPILER_FLAGS",
+    "MAX_INSTRUCTIONS",
+    "COMPILE_TIMEOUT_S",
+    "ENV_SWITCH",
+]
+
+RECIPE_FORMAT = "ff_planner.node_code/1"
 
 ENV_SWITCH = "FF_PLANNER_COMPILED_NODES"
 """``off`` keeps every node function in CasADi's virtual machine."""
@@ -70,6 +91,25 @@ def compiled(function: ca.Function, directory: Path, on_build: Callable[[str], N
     """``function`` as compiled C (module text), or None where it stays in the virtual machine
     (too large, no compiler, the compiler failed: ``on_build`` is told why; or, with ``build``
     false, not compiled yet)."""
+    lib = compiled_library(function, directory, on_build, build=build)
+    return None if lib is None else load_library(function.name(), lib, on_build)
+
+
+def load_library(name: str, lib: Path, on_build: Callable[[str], None] | None = None) -> ca.Function | None:
+    """The function ``name`` of the shared object ``lib`` (a ``casadi.external``), or None if it
+    cannot be loaded (the library is then removed)."""
+    try:
+        return ca.external(name, str(lib))
+    except RuntimeError as exc:  # a damaged library: removed, so that the next process compiles it again
+        lib.unlink(missing_ok=True)
+        if on_build is not None:
+            on_build(f"  {name}: {lib} could not be loaded ({str(exc)[:200]}): removed, not compiled")
+        return None
+
+
+def compiled_library(function: ca.Function, directory: Path, on_build: Callable[[str], None] | None = None, *, build: bool = True) -> Path | None:
+    """The shared object of ``function`` (compiled now if it is not yet and ``build``), or None
+    (``compiled``)."""
     say = on_build or (lambda _text: None)
     n = function.n_instructions()
     if n > MAX_INSTRUCTIONS:
@@ -91,12 +131,64 @@ def compiled(function: ca.Function, directory: Path, on_build: Callable[[str], N
             say(f"  {function.name()}: not compiled ({error})")
             return None
         say(f"  compiled {function.name()} ({n:,} instructions) in {time.perf_counter() - t0:.1f} s: {lib.name}")
-    try:
-        return ca.external(function.name(), str(lib))
-    except RuntimeError as exc:  # a damaged library: removed, so that the next process compiles it again
-        lib.unlink(missing_ok=True)
-        say(f"  {function.name()}: {lib} could not be loaded ({str(exc)[:200]}): removed, not compiled")
+    return lib
+
+
+def node_recipe(chaser_parts: Mapping[str, Any], objective: str, clearance_hessian: str, clearance_rows: str) -> str | None:
+    """The key of one set of node functions by what they are derived from: the chaser
+    (``Chaser.fingerprint``), the objective and rows, the ff_planner source (``source_version``),
+    CasADi, the compiler and its flags (None without a compiler). ``recall`` finds the set's
+    libraries by it without deriving the functions (0.1-0.35 s per NLP) or serialising them for
+    their own keys (0.06-0.2 s each)."""
+    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    if compiler is None:
         return None
+    what = {
+        "format": RECIPE_FORMAT,
+        "casadi": ca.__version__,
+        "compiler": compiler,
+        "flags": list(COMPILER_FLAGS),
+        "source": source_version(),
+        "chaser": dict(chaser_parts),
+        "node": {"objective": objective, "clearance_hessian": clearance_hessian, "clearance_rows": clearance_rows},
+    }
+    return fingerprint_key(what)[:24]
+
+
+def _recipe_file(directory: Path, recipe: str) -> Path:
+    return directory / f"recipe_{recipe}.json"
+
+
+def remember(directory: Path, recipe: str, libraries: Sequence[tuple[str, Path]]) -> None:
+    """Write which libraries (function name, path) make the set of ``recipe`` (whole files only)."""
+    data = {"format": RECIPE_FORMAT, "recipe": recipe, "functions": [[name, lib.name] for name, lib in libraries]}
+    target = _recipe_file(directory, recipe)
+    try:
+        with tempfile.NamedTemporaryFile("w", dir=directory, suffix=".tmp", delete=False) as f:
+            json.dump(data, f)
+        os.replace(f.name, target)
+    except OSError:
+        pass  # a cache: the next process derives the functions and finds their libraries by their own keys
+
+
+def recall(directory: Path, recipe: str, on_build: Callable[[str], None] | None = None) -> list[ca.Function] | None:
+    """The compiled functions of the set of ``recipe`` in their order (``remember``), or None if
+    any is missing (a damaged record is removed)."""
+    path = _recipe_file(directory, recipe)
+    try:
+        data = json.loads(path.read_text())
+        if data.get("format") != RECIPE_FORMAT or data.get("recipe") != recipe:
+            raise ValueError("another recipe")
+        named = [(str(name), directory / str(lib)) for name, lib in data["functions"]]
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, KeyError, TypeError):
+        path.unlink(missing_ok=True)
+        return None
+    if not named or not all(lib.exists() for _, lib in named):
+        return None
+    functions = [load_library(name, lib, on_build) for name, lib in named]
+    return None if any(f is None for f in functions) else functions  # type: ignore[return-value]
 
 
 def _build(function: ca.Function, compiler: str, lib: Path) -> str | None:

@@ -1,7 +1,7 @@
 """One node's functions compiled to C (``ff_planner.ocp.node_code``): the same values as in
 CasADi's virtual machine; an NLP solves in the virtual machine at once and on the compiled
-functions after the background build, to the same iterates; what cannot be compiled stays
-in the virtual machine and says why."""
+functions after the background build, to the same iterates; a set recorded under its recipe is
+found again without deriving it; what cannot be compiled stays in the virtual machine and says why."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from ff_planner.ocp import nlp as nlp_module
 from ff_planner.ocp import node_code
-from ff_planner.ocp.assembled import compiled_nodes, node_functions
+from ff_planner.ocp.assembled import compiled_nodes, node_functions, recalled_nodes
 from ff_planner.ocp.nlp import TranscribedNLP
 from ff_planner.transcription.trapezoidal import Trapezoidal
 
@@ -39,10 +40,30 @@ def test_compiled_node_functions_give_the_virtual_machines_values(cacheless_plan
     said.clear()
     assert compiled_nodes(nodes, tmp_path, said.append, build=False) is not None
     assert said == []
+    # recorded under their recipe: found again without deriving anything, with the same values
+    parts = cacheless_planner.chaser.fingerprint()
+    recipe = node_code.node_recipe(parts, "min_torque", "objective", "smooth_min")
+    assert recipe != node_code.node_recipe(parts, "bolza", "objective", "smooth_min")
+    assert recalled_nodes(tmp_path, recipe) is None  # not recorded yet
+    assert compiled_nodes(nodes, tmp_path, build=False, recipe=recipe) is not None
+    back = recalled_nodes(tmp_path, recipe)
+    assert back is not None
+    for vm, c in zip(nodes.as_tuple(), back.as_tuple(), strict=True):
+        args = _random_args(vm, rng)
+        for a, b in zip(vm.call(args), c.call(args), strict=True):
+            np.testing.assert_array_equal(ca.DM(a).full(), ca.DM(b).full())
+    assert recalled_nodes(tmp_path, node_code.node_recipe(parts, "bolza", "objective", "smooth_min")) is None
+    lib = next(tmp_path.glob("node_jac_*.so"))
+    lib.rename(tmp_path / "elsewhere")
+    assert recalled_nodes(tmp_path, recipe) is None  # a library is missing
+    (tmp_path / "elsewhere").rename(lib)
+    record = tmp_path / f"recipe_{recipe}.json"
+    record.write_text("{ damaged")
+    assert recalled_nodes(tmp_path, recipe) is None and not record.exists()  # removed, not trusted
 
 
 @pytest.mark.slow
-def test_an_nlp_swaps_to_the_compiled_functions_with_the_same_iterates(cacheless_planner, cacheless_prepared, tmp_path) -> None:
+def test_an_nlp_swaps_to_the_compiled_functions_with_the_same_iterates(cacheless_planner, cacheless_prepared, tmp_path, monkeypatch) -> None:
     prep = cacheless_prepared
 
     def solve(nlp: TranscribedNLP):
@@ -64,6 +85,19 @@ def test_an_nlp_swaps_to_the_compiled_functions_with_the_same_iterates(cacheless
     np.testing.assert_array_equal(c.X, a.X)
     again = TranscribedNLP(cacheless_planner.problem, Trapezoidal(7), "min_torque", compile_dir=tmp_path, **make)
     assert again.compiled  # the libraries were there: compiled from the start
+    # with a recipe the libraries are recorded, and a later NLP derives nothing
+    recipe = node_code.node_recipe(cacheless_planner.chaser.fingerprint(), "min_torque", "objective", "smooth_min")
+    TranscribedNLP(cacheless_planner.problem, Trapezoidal(7), "min_torque", compile_dir=tmp_path, node_recipe=recipe, **make)
+
+    def derive(*_args, **_kwargs):
+        raise AssertionError("derived")
+
+    monkeypatch.setattr(nlp_module, "node_functions", derive)
+    recalled = TranscribedNLP(cacheless_planner.problem, Trapezoidal(7), "min_torque", compile_dir=tmp_path, node_recipe=recipe, **make)
+    assert recalled.compiled
+    d = solve(recalled)
+    assert d.iterations == a.iterations
+    np.testing.assert_array_equal(d.X, a.X)
 
 
 def test_what_cannot_be_compiled_stays_in_the_virtual_machine_and_says_why(cacheless_planner, tmp_path, monkeypatch) -> None:

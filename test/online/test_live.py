@@ -137,7 +137,7 @@ def test_a_newer_estimate_plans_the_published_window_again_warm(rig) -> None:
     second = live.plan(_estimate(105.0), cfg, None)
     kind, request, kwargs = service.calls[-1]
     assert kind == "plan" and second.mode == "same window" and second.start_s == first.start_s == pytest.approx(120.0)
-    assert kwargs["warm_start"] is first.plan and kwargs["step2_clearance_rows"] is None  # not stretched: the settings' rows
+    assert kwargs["warm_start"] is first.plan and kwargs["stretched"] is False  # not stretched: the settings' step 2
     assert service.warmed_stretch  # the node's service loads the stretched step 2 with the others
     # the window search's step-1 settings, should the warm start fail
     assert kwargs["step1_max_iter"] == STEP1_MAX_ITER and kwargs["step1_first_guess"] == "reaching"
@@ -162,7 +162,7 @@ def test_a_stretched_window_is_planned_again_with_its_own_bound_and_stays_stretc
         kind, request, kwargs = service.calls[-1]
         assert kind == "plan" and again.mode == "same window" and again.start_s == first.start_s
         assert request.tf_max_s == 90.0 and again.plan.stretched  # its bound, and still no latency to learn
-        assert kwargs["step2_clearance_rows"] == "smooth_min"  # and its step 2 (settings.STRETCH_CLEARANCE_ROWS)
+        assert kwargs["stretched"] is True  # and its step 2 (settings.stretch_key)
     assert live.latency.recent_s == ()
 
 

@@ -1,0 +1,102 @@
+"""Between-node bounds checked after the solve (``ff_planner.ocp.deferred_rows``): the rows a
+deferred NLP leaves out are the full NLP's, a solution that crosses one is answered by the NLP
+with the rows, and one that does not skips them."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ff_planner.ocp.deferred_rows import DEFERRED_BLOCKS, BetweenNodeRows
+from ff_planner.ocp.nlp import TranscribedNLP
+from ff_planner.transcription import get_transcription
+
+NODES = 8
+
+
+@pytest.fixture(scope="module")
+def pair(cacheless_planner):
+    """A deferred and a full 8-node Chebyshev-Lobatto step 2 of the paper's S/C capture."""
+    tr = get_transcription("chebyshev_lobatto", NODES)
+    make = dict(tol=1e-6, max_iter=300, clearance_rows="smooth_min")
+    return (
+        TranscribedNLP(cacheless_planner.problem, tr, "bolza", deferred_rows=True, **make),
+        TranscribedNLP(cacheless_planner.problem, tr, "bolza", **make),
+    )
+
+
+@pytest.fixture(scope="module")
+def step2_guess(cacheless_planner, cacheless_prepared, pair):
+    """Step 2's guess from step 1 (7.7 s t_f guess, coasting), as the planner makes it."""
+    prep, nlp1 = cacheless_prepared, cacheless_planner.nlp(cacheless_planner.settings.step1_key)
+    X1 = cacheless_planner.coasting_guess(prep.x0, prep.p_target, nlp1.transcription.tau, 7.7)
+    s1 = nlp1.solve(prep.bounds, prep.p_target, prep.kappa, prep.margin, X1, np.zeros((nlp1.nu, nlp1.N)), 7.7)
+    assert s1.success
+    tau = pair[0].transcription.tau
+    return s1.X @ nlp1.transcription.interpolation_matrix(tau).T, s1.U @ nlp1.transcription.control_interpolation_matrix(tau).T, s1.tf
+
+
+def test_the_deferred_rows_are_the_full_nlps_between_node_rows(pair) -> None:
+    deferred, full = pair
+    assert deferred.ng == full.ng and deferred._slices == full._slices  # bounds and labels: the full NLP's
+    solved = deferred.solver.size_out("g")[0]
+    left_out = sum(full._slices[b].stop - full._slices[b].start for b in DEFERRED_BLOCKS)
+    assert left_out > 0 and solved == full.ng - left_out  # IPOPT sees the others only
+    rng = np.random.default_rng(3)
+    X, U, tf = rng.normal(size=(full.nx, NODES)), rng.normal(size=(full.nu, NODES)), 6.0
+    w = full.decision_vector(X, U, tf)
+    p = rng.normal(size=full.solver.size_in("p")[0])
+    g = np.asarray(full.solver.get_function("nlp_g")(w, p)).ravel()
+    rows = deferred._deferred
+    start = full._slices[DEFERRED_BLOCKS[0]].start
+    np.testing.assert_allclose(rows.values(X, U), g[start:], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(deferred.solver.get_function("nlp_g")(w, p)).ravel(), g[:start], rtol=1e-12, atol=1e-12)
+
+
+def test_the_crossing_is_measured_against_the_full_bounds() -> None:
+    slices = {"mid_arm": slice(4, 6), "mid_tau": slice(6, 7)}
+    rows = BetweenNodeRows(np.eye(1), np.eye(1), slice(0, 2), slices)
+    lbg, ubg = np.full(7, -1.0), np.full(7, 1.0)
+    assert rows.violation(np.array([0.5, -1.0, 1.0]), lbg, ubg) == 0.0  # on the bounds: not crossed
+    assert rows.violation(np.array([0.5, -1.25, 1.0]), lbg, ubg) == pytest.approx(0.25)
+    assert rows.violation(np.array([0.5, 0.0, 1.5]), lbg, ubg) == pytest.approx(0.5)
+    with pytest.raises(AssertionError, match="must be the last"):
+        BetweenNodeRows.core([("defects", 0), ("mid_arm", 0), ("clearance", 0)])
+    assert BetweenNodeRows.core([("defects", 0), ("mid_arm", 0), ("mid_tau", 0)]) == [("defects", 0)]
+
+
+def test_a_solution_that_crosses_a_bound_between_nodes_is_the_full_nlps(pair, cacheless_prepared, step2_guess) -> None:
+    """On 8 nodes over the paper's 4 s approach the solution without the rows crosses a bound
+    between two nodes (measured: by 0.039); the answer is then the NLP's with the rows, from the
+    same guess: the same iterates, both solves' iterations counted."""
+    deferred, full = pair
+    prep = cacheless_prepared
+    args = (prep.bounds, prep.p_target, prep.kappa, prep.margin, *step2_guess)
+    a, b = deferred.solve(*args), full.solve(*args)
+    assert b.success and a.success
+    assert a.resolved_with_rows > 1e-3 and b.resolved_with_rows == 0.0
+    np.testing.assert_array_equal(a.X, b.X)
+    assert a.tf == b.tf and a.objective == b.objective
+    assert a.iterations > b.iterations  # the first solve's are in the count
+    assert a.constraint_violation <= 1e-6
+
+
+def test_a_solution_within_the_bounds_between_nodes_skips_the_rows(pair, cacheless_prepared, step2_guess) -> None:
+    """With the arm's rate and torque bounds out of reach nothing crosses: one solve without the
+    rows, whose solution satisfies them (a KKT point of the NLP with them too; IPOPT's path differs,
+    so it need not be the same local optimum: measured here J 0.099 against 0.067)."""
+    deferred, full = pair
+    prep = cacheless_prepared
+    b = prep.bounds
+    arm = slice(deferred.problem.layout.arm_s.start + deferred.nu, deferred.nx)  # the arm's rates
+    lo, hi = b.x_lower.copy(), b.x_upper.copy()
+    lo[arm], hi[arm] = -50.0, 50.0
+    wide = dataclasses.replace(b, x_lower=lo, x_upper=hi, u_limit=b.u_limit * 100.0)
+    args = (wide, prep.p_target, prep.kappa, prep.margin, *step2_guess)
+    a, c = deferred.solve(*args), full.solve(*args)
+    assert a.success and c.success
+    assert a.resolved_with_rows == 0.0
+    assert a.constraint_violation <= 1e-6  # the between-node rows included
+    assert deferred._deferred.violation(deferred._deferred.values(a.X, a.U), *deferred.bounds_arrays(wide)[2:]) == 0.0
