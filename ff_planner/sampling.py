@@ -131,9 +131,11 @@ def sample_solution(problem: CaptureProblem, outcome: SolveOutcome, n_samples: i
     keys = ("q", "v", "a", "pos", "quat", "vlin", "vang", "grasp", "L_b", "L_bm", "L_p")
     rows: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     q = np.zeros(m.nq)
-    # one call per function over all samples (CasADi maps a function over stacked columns)
+    # one call per function over all samples (CasADi maps a function over stacked columns and
+    # repeats the one column of the target's parameters: 344 of them tiled over 6400 samples
+    # took 0.4 s to convert)
     n = len(t)
-    P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
+    P = np.asarray(p, dtype=float).reshape(-1, 1)
     Q_all = np.asarray(problem.configuration(Xs, P).full()).reshape(m.nq, n)
     V_all = np.asarray(problem.velocity(Xs, P).full()).reshape(m.nv, n)
     tau = np.zeros(m.nv)

@@ -153,7 +153,7 @@ def _march(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.nda
         return np.array([np.concatenate(arm(float(t))) for t in ts]).T
 
     march = _marcher(problem, "base", n)
-    P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
+    P = np.asarray(p, dtype=float).reshape(-1, 1)  # one column: CasADi repeats it over the steps (a tiled copy took 45 ms to convert)
     Y = np.asarray(
         march(x0[:nb], arm_at(starts), arm_at(starts + lengths / 2), arm_at(starts + lengths), lengths.reshape(1, -1), P).full()
     )
@@ -170,7 +170,7 @@ def coasting_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, time
     starts, lengths, ends = _step_grid(times, max_step_s)
     starts, lengths = _padded(starts, lengths)
     n = len(starts)
-    P = np.tile(np.asarray(p, dtype=float).reshape(-1, 1), (1, n))
+    P = np.asarray(p, dtype=float).reshape(-1, 1)  # repeated by CasADi (see _march)
     Y = np.asarray(_marcher(problem, "whole", n)(x0, lengths.reshape(1, -1), P).full())
     X = np.zeros((len(x0), len(times)))
     X[:, 0] = x0
