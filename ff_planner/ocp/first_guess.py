@@ -3,7 +3,7 @@
 Both guesses are free-floating motions of the chaser: the base follows from the conserved
 momentum h0 (``CaptureProblem.velocity``), integrated with RK4 at steps of at most
 ``STEP_S``, so only the arm's path differs. The RK4 step is a CasADi function of
-``CaptureProblem.dynamics``, built once per problem and mapped over all steps in one call.
+``CaptureProblem.dynamics``, built once per problem and mapped over ``MARCH_CHUNK`` steps per call.
 
   * coasting: zero torque, the chaser turning with its pre-loaded momentum (Eq. 12), the
     arm at rest if it starts so.
@@ -25,7 +25,6 @@ takes fewer (see ``Planner.solve``).
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Callable
 
 import casadi as ca
@@ -36,8 +35,8 @@ from ff_planner.ocp.problem import CaptureProblem
 
 __all__ = ["STEP_S", "REACH_ROUNDS", "coasting_states", "reaching_states", "reach_configuration"]
 
-ArmPath = Callable[[float], tuple[np.ndarray, np.ndarray]]
-"""t -> (phi, dphi): a prescribed arm path, rad and rad/s."""
+ArmPath = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""times (T,) -> (phi, dphi), each n_arm x T: a prescribed arm path, rad and rad/s."""
 
 STEP_S = 0.1
 """Largest RK4 step of the guesses, s."""
@@ -72,7 +71,7 @@ _STEPPERS: dict[int, tuple[CaptureProblem, ca.Function, ca.Function]] = {}
 
 def _steppers(problem: CaptureProblem) -> tuple[ca.Function, ca.Function]:
     """One RK4 step of the guesses as CasADi functions of ``problem.dynamics`` (built once
-    per problem, then mapped over all steps in one call):
+    per problem, then mapped over ``MARCH_CHUNK`` steps per call):
     base (y, arm_0, arm_mid, arm_end, h, p) -> y+, the base driven by a prescribed arm
     (phi, dphi at the step's start, middle and end); whole (x, h, p) -> x+, zero torque."""
     held = _STEPPERS.get(id(problem))
@@ -103,33 +102,42 @@ def _steppers(problem: CaptureProblem) -> tuple[ca.Function, ca.Function]:
     return base, whole
 
 
-_MARCHES: OrderedDict[tuple[int, str, int], tuple[CaptureProblem, ca.Function]] = OrderedDict()
-MAX_MARCHES = 24
-"""Mapped RK4 marches kept (least recently used dropped): each is ~0.7 MB."""
-MIN_MARCH_STEPS = 16
+MARCH_CHUNK = 64
+"""RK4 steps per call of a march: ``mapaccum`` unrolls its steps, so building one of n steps
+costs O(n) (0.23 s for 1024 steps, 15 ms for 64); a march of any length calls one 64-step
+function as often as it needs, the state carried from call to call."""
+_MARCHES: dict[tuple[int, str], tuple[CaptureProblem, ca.Function]] = {}
 
 
 def march_steps(n: int) -> int:
-    """The step count a march of n steps runs with: the next power of two (at least
-    ``MIN_MARCH_STEPS``), the extra steps of zero length. So a few mapped functions serve every
-    t_f: one per distinct count leaked ~0.7 MB per t_f a request tried (issue #22's review)."""
-    return max(MIN_MARCH_STEPS, 1 << max(0, n - 1).bit_length())
+    """The step count a march of n steps runs with: the next multiple of ``MARCH_CHUNK``
+    (at least one chunk), the extra steps of zero length."""
+    return MARCH_CHUNK * max(1, -(-n // MARCH_CHUNK))
 
 
-def _marcher(problem: CaptureProblem, which: str, n: int) -> ca.Function:
-    """The ``which`` ("base" or "whole") RK4 step mapped over n steps (``mapaccum``; n from
-    ``march_steps``), built once per (problem, n) and kept among the last ``MAX_MARCHES``."""
-    key = (id(problem), which, n)
+def _marcher(problem: CaptureProblem, which: str) -> ca.Function:
+    """The ``which`` ("base" or "whole") RK4 step mapped over ``MARCH_CHUNK`` steps
+    (``mapaccum``), built once per problem."""
+    key = (id(problem), which)
     held = _MARCHES.get(key)
     if held is not None and held[0] is problem:
-        _MARCHES.move_to_end(key)
         return held[1]
     base, whole = _steppers(problem)
-    march = (base if which == "base" else whole).mapaccum(f"guess_{which}_march", n)
+    march = (base if which == "base" else whole).mapaccum(f"guess_{which}_march", MARCH_CHUNK)
     _MARCHES[key] = (problem, march)
-    while len(_MARCHES) > MAX_MARCHES:
-        _MARCHES.popitem(last=False)
     return march
+
+
+def _run_march(march: ca.Function, y0: np.ndarray, columns: list[np.ndarray], P: np.ndarray) -> np.ndarray:
+    """The states after every step (n_y x n) of a march whose per-step inputs are ``columns``
+    (each ... x n, n a multiple of ``MARCH_CHUNK``), chunk after chunk."""
+    n = columns[0].shape[1]
+    out, y = [], np.asarray(y0, dtype=float)
+    for c in range(0, n, MARCH_CHUNK):
+        Y = np.asarray(march(y, *(col[:, c : c + MARCH_CHUNK] for col in columns), P).full())
+        out.append(Y)
+        y = Y[:, -1]
+    return np.hstack(out)
 
 
 def _padded(starts: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -147,20 +155,16 @@ def _march(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, times: np.nda
     nb = problem.layout.n_base_s
     starts, lengths, ends = _step_grid(times, max_step_s)
     starts, lengths = _padded(starts, lengths)
-    n = len(starts)
 
     def arm_at(ts: np.ndarray) -> np.ndarray:
-        return np.array([np.concatenate(arm(float(t))) for t in ts]).T
+        return np.vstack(arm(np.asarray(ts, dtype=float)))
 
-    march = _marcher(problem, "base", n)
     P = np.asarray(p, dtype=float).reshape(-1, 1)  # one column: CasADi repeats it over the steps (a tiled copy took 45 ms to convert)
-    Y = np.asarray(
-        march(x0[:nb], arm_at(starts), arm_at(starts + lengths / 2), arm_at(starts + lengths), lengths.reshape(1, -1), P).full()
-    )
+    columns = [arm_at(starts), arm_at(starts + lengths / 2), arm_at(starts + lengths), lengths.reshape(1, -1)]
+    Y = _run_march(_marcher(problem, "base"), x0[:nb], columns, P)
     X = np.zeros((len(x0), len(times)))
     X[:, 0] = x0
-    for k, j in enumerate(ends, start=1):
-        X[:, k] = np.concatenate([Y[:, j], *arm(float(times[k]))])
+    X[:, 1:] = np.vstack([Y[:, ends], arm_at(np.asarray(times[1:], dtype=float))])
     return X
 
 
@@ -169,9 +173,8 @@ def coasting_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, time
     state integrated: an arm moving at t = 0 moves on); RK4 steps of at most ``max_step_s``."""
     starts, lengths, ends = _step_grid(times, max_step_s)
     starts, lengths = _padded(starts, lengths)
-    n = len(starts)
     P = np.asarray(p, dtype=float).reshape(-1, 1)  # repeated by CasADi (see _march)
-    Y = np.asarray(_marcher(problem, "whole", n)(x0, lengths.reshape(1, -1), P).full())
+    Y = _run_march(_marcher(problem, "whole"), x0, [lengths.reshape(1, -1)], P)
     X = np.zeros((len(x0), len(times)))
     X[:, 0] = x0
     X[:, 1:] = Y[:, ends]
@@ -226,9 +229,9 @@ def reaching_states(problem: CaptureProblem, x0: np.ndarray, p: np.ndarray, time
         phi_f = reach_configuration(problem, q_f, g_pos, g_axis)
         d = phi_f - phi0
 
-        def arm(t: float, d: np.ndarray = d) -> tuple[np.ndarray, np.ndarray]:
-            s = min(max(t / tf, 0.0), 1.0)
-            return phi0 + d * (3 * s * s - 2 * s**3), d * (6 * s - 6 * s * s) / tf
+        def arm(t: np.ndarray, d: np.ndarray = d) -> tuple[np.ndarray, np.ndarray]:
+            s = np.clip(t / tf, 0.0, 1.0)[None, :]
+            return phi0[:, None] + d[:, None] * (3 * s * s - 2 * s**3), d[:, None] * (6 * s - 6 * s * s) / tf
 
         X = _march(problem, x0, p, times, arm, max_step_s)
     return X

@@ -85,20 +85,21 @@ def test_reach_configuration_finds_a_pose_it_was_given_and_is_best_effort_beyond
     assert np.linalg.norm(d.oMf[ch.grasp_frame_id()].translation - [0.0, 20.0, 0.0]) > 10.0
 
 
-def test_guesses_at_many_t_f_share_a_few_marches_and_padding_changes_nothing() -> None:
+def test_guesses_at_many_t_f_share_one_march_and_chunks_and_padding_change_nothing() -> None:
     """Coasting guesses at 40 t_f guesses from 1 to 60 s (RK4 steps of at most 0.1 s: 10 to
-    600 steps) build at most 7 mapped marches (the step counts padded to powers of two; one per
-    count leaked ~0.7 MB per t_f before), and a padded march's states equal an unpadded RK4
-    march step by step (zero-length steps change nothing)."""
+    600 steps) build one mapped march (``MARCH_CHUNK`` steps, called as often as needed; one
+    per step count leaked ~0.7 MB per t_f once), and a chunked, padded march's states equal an
+    unpadded RK4 march step by step (zero-length steps change nothing)."""
     from ff_planner.ocp import first_guess as fg
 
     problem, prep = _setup("paper_sc_target")
     fg._MARCHES.clear()
     for tf in np.linspace(1.0, 60.0, 40):
         coasting_states(problem, prep.x0, prep.p_target, np.linspace(0.0, tf, 21))
-    assert 1 <= len(fg._MARCHES) <= 7
-    assert fg.march_steps(1) == fg.MIN_MARCH_STEPS and fg.march_steps(17) == 32 and fg.march_steps(32) == 32
-    times = np.linspace(0.0, 2.3, 24)  # 23 steps of 0.1 s, padded to 32
+    assert len(fg._MARCHES) == 1
+    chunk = fg.MARCH_CHUNK
+    assert fg.march_steps(1) == chunk and fg.march_steps(chunk + 1) == 2 * chunk and fg.march_steps(2 * chunk) == 2 * chunk
+    times = np.linspace(0.0, 2.3 + chunk * 0.1, 24 + chunk)  # 23 + chunk steps of 0.1 s: two chunks, padded
     X = coasting_states(problem, prep.x0, prep.p_target, times)
     f = problem.dynamics
     x, u = prep.x0.copy(), np.zeros(problem.layout.nu)
@@ -109,4 +110,4 @@ def test_guesses_at_many_t_f_share_a_few_marches_and_padding_changes_nothing() -
         k3 = np.asarray(f(x + h / 2 * k2, u, prep.p_target).full()).ravel()
         k4 = np.asarray(f(x + h * k3, u, prep.p_target).full()).ravel()
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        np.testing.assert_allclose(X[:, k], x, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(X[:, k], x, rtol=0, atol=1e-9)  # round-off over 87 steps of a swinging arm: 1.3e-10
