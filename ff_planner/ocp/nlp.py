@@ -232,10 +232,11 @@ class TranscribedNLP:
             Wm, Wu = transcription.interpolation_matrix(mid), transcription.control_interpolation_matrix(mid)
             self._deferred = BetweenNodeRows(Wm, Wu, arm, self._slices)
             solved = BetweenNodeRows.core(blocks)
-            full = dict(tol=tol, max_iter=max_iter, verbose=verbose, smoothing=smoothing, clearance_hessian=clearance_hessian,
-                clearance_rows=clearance_rows, assembly=assembly, compile_dir=compile_dir, on_build=on_build, mu_strategy=mu_strategy,
-                node_recipe=node_recipe)  # fmt: skip
-            self._full_args = (problem, transcription, objective, full)
+            self._make_full: Callable[[], TranscribedNLP] = functools.partial(
+                TranscribedNLP, problem, transcription, objective, tol=tol, max_iter=max_iter, verbose=verbose, smoothing=smoothing,
+                clearance_hessian=clearance_hessian, clearance_rows=clearance_rows, assembly=assembly, compile_dir=compile_dir,
+                on_build=on_build, mu_strategy=mu_strategy, node_recipe=node_recipe,
+            )  # fmt: skip
             self._full_holder: list[TranscribedNLP] = []
         self._ng_solved = sum(e.numel() for _, e in solved)
         self._row_blocks = [(name, expr.numel()) for name, expr in solved]
@@ -517,8 +518,7 @@ class TranscribedNLP:
         """This NLP with the between-node rows (a deferred NLP's fallback), built at first use
         and shared with the twins."""
         if not self._full_holder:
-            problem, transcription, objective, kwargs = self._full_args
-            self._full_holder.append(TranscribedNLP(problem, transcription, objective, **kwargs))
+            self._full_holder.append(self._make_full())
         return self._full_holder[0]
 
     def most_violated(self, g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, top: int = 5) -> list[str]:

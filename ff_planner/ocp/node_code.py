@@ -188,7 +188,7 @@ def recall(directory: Path, recipe: str, on_build: Callable[[str], None] | None 
     if not named or not all(lib.exists() for _, lib in named):
         return None
     functions = [load_library(name, lib, on_build) for name, lib in named]
-    return None if any(f is None for f in functions) else functions  # type: ignore[return-value]
+    return None if any(f is None for f in functions) else [f for f in functions if f is not None]
 
 
 def _build(function: ca.Function, compiler: str, lib: Path) -> str | None:
