@@ -33,8 +33,9 @@ from ff_planner.chaser_state import ChaserState
 from ff_planner.errors import RequestError
 from ff_planner.model.robot import Chaser
 from ff_planner.momentum import momentum_split, momentum_to_balance, preload_base_velocity
+from ff_planner.ocp.bounds import NLPBounds
 from ff_planner.ocp.first_guess import coasting_states, reaching_states
-from ff_planner.ocp.nlp import STOPPED, NLPBounds, TranscribedNLP
+from ff_planner.ocp.nlp import STOPPED, TranscribedNLP
 from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
 from ff_planner.ocp.node_code import code_dir, node_recipe
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters

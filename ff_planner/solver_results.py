@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ff_planner.ocp.nlp import STOPPED, NLPBounds, NLPSolution
+from ff_planner.ocp.bounds import NLPBounds
+from ff_planner.ocp.nlp import STOPPED, NLPSolution
 from ff_planner.request import CaptureRequest
 from ff_planner.settings import NLPKey
 from ff_planner.target import TargetMotion

@@ -30,9 +30,10 @@ from ff_planner.ocp.assembled import (
     recalled_nodes,
     terminal_rows,
 )
+from ff_planner.ocp.bounds import NLPBounds, decision_bounds, row_bounds
 from ff_planner.ocp.deferred_rows import BetweenNodeRows
 from ff_planner.ocp.nlp_cache import NLP_FUNCTIONS, CacheMiss, NLPCache
-from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
+from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.ocp.row_labels import RowLabels
 from ff_planner.ocp.solver_calls import StopCheck as _StopCheck
 from ff_planner.ocp.solver_calls import max_violation, solve_once
@@ -83,22 +84,6 @@ MuStrategy = Literal["adaptive", "monotone"]
 MU_STRATEGIES: tuple[str, ...] = get_args(MuStrategy)
 STOPPED = IPOPT_STOPPED
 """IPOPT's status when the stop callback stopped it."""
-
-
-@dataclass(frozen=True)
-class NLPBounds:
-    """Numeric bounds of one solve."""
-
-    x0: np.ndarray
-    x_lower: np.ndarray
-    x_upper: np.ndarray
-    u_limit: np.ndarray
-    tf_min: float
-    tf_max: float
-    kinetic_energy_max: float  # J, inf to disable
-    eq6: bool
-    full_grasp: bool = False
-    """Impose the full (SE(3)) grasp rows (``TargetBody.grasp_match`` ``full``, 3D only)."""
 
 
 @dataclass(frozen=True)
@@ -430,36 +415,8 @@ class TranscribedNLP:
         return self._bounds(b)
 
     def _bounds(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        N, nx = self.N, self.nx
-        lx = np.tile(b.x_lower[:, None], (1, N))
-        ux = np.tile(b.x_upper[:, None], (1, N))
-        lx[:, 0] = ux[:, 0] = b.x0
-        lbw = np.concatenate([lx.ravel(order="F"), np.tile(-b.u_limit, N), [b.tf_min]])
-        ubw = np.concatenate([ux.ravel(order="F"), np.tile(b.u_limit, N), [b.tf_max]])
-        lbg = np.zeros(self.ng)
-        ubg = np.zeros(self.ng)
-        s = self._slices
-        ubg[s["alignment"]] = np.inf
-        if b.full_grasp:
-            ubg[s["full_alignment"]] = np.inf
-        else:  # free rows: IPOPT gives them no multiplier
-            lbg[s["grasp_full"]], ubg[s["grasp_full"]] = -np.inf, np.inf
-            lbg[s["full_alignment"]], ubg[s["full_alignment"]] = -np.inf, np.inf
-        if b.eq6:
-            lbg[s["eq6"]] = -np.inf
-            ubg[s["eq6"]] = [0.0, -EQ6_EPS]
-        else:
-            lbg[s["eq6"]], ubg[s["eq6"]] = -np.inf, np.inf
-        lbg[s["kinetic_energy"]] = -np.inf
-        ubg[s["kinetic_energy"]] = b.kinetic_energy_max
-        ubg[s["clearance"]] = np.inf
-        if self.n_mid:
-            arm = slice(self.problem.layout.arm_s.start, nx)
-            lbg[s["mid_arm"]] = np.tile(b.x_lower[arm], self.n_mid)
-            ubg[s["mid_arm"]] = np.tile(b.x_upper[arm], self.n_mid)
-            lbg[s["mid_tau"]] = np.tile(-b.u_limit, self.n_mid)
-            ubg[s["mid_tau"]] = np.tile(b.u_limit, self.n_mid)
-        return lbw, ubw, lbg, ubg
+        arm = slice(self.problem.layout.arm_s.start, self.nx)
+        return (*decision_bounds(b, self.N), *row_bounds(b, self.ng, self._slices, self.n_mid, arm))
 
     def solve(
         self,

@@ -40,8 +40,11 @@ import casadi as ca
 import numpy as np
 
 from ff_planner.errors import RequestError
-from ff_planner.ocp.nlp import NLPBounds, NLPSolution, Objective, _StopCheck, max_violation, solve_once
-from ff_planner.ocp.problem import EQ6_EPS, CaptureProblem
+from ff_planner.ocp.bounds import NLPBounds, decision_bounds, row_bounds
+from ff_planner.ocp.nlp import NLPSolution, Objective
+from ff_planner.ocp.problem import CaptureProblem
+from ff_planner.ocp.solver_calls import StopCheck as _StopCheck
+from ff_planner.ocp.solver_calls import max_violation, solve_once
 
 __all__ = ["ShootingNLP", "ShootingHessian", "SHOOTING_HESSIANS", "rk4_stage"]
 
@@ -184,30 +187,8 @@ class ShootingNLP:
         return np.concatenate([np.asarray(X).ravel(order="F"), np.asarray(U).ravel(order="F"), [tf]])
 
     def bounds_arrays(self, b: NLPBounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(lbw, ubw, lbg, ubg) of one solve."""
-        n = self.N
-        lx = np.tile(b.x_lower[:, None], (1, n))
-        ux = np.tile(b.x_upper[:, None], (1, n))
-        lx[:, 0] = ux[:, 0] = b.x0
-        lbw = np.concatenate([lx.ravel(order="F"), np.tile(-b.u_limit, n), [b.tf_min]])
-        ubw = np.concatenate([ux.ravel(order="F"), np.tile(b.u_limit, n), [b.tf_max]])
-        lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
-        s = self._slices
-        ubg[s["alignment"]] = np.inf
-        if b.full_grasp:
-            ubg[s["full_alignment"]] = np.inf
-        else:
-            lbg[s["grasp_full"]], ubg[s["grasp_full"]] = -np.inf, np.inf
-            lbg[s["full_alignment"]], ubg[s["full_alignment"]] = -np.inf, np.inf
-        if b.eq6:
-            lbg[s["eq6"]] = -np.inf
-            ubg[s["eq6"]] = [0.0, -EQ6_EPS]
-        else:
-            lbg[s["eq6"]], ubg[s["eq6"]] = -np.inf, np.inf
-        lbg[s["kinetic_energy"]] = -np.inf
-        ubg[s["kinetic_energy"]] = b.kinetic_energy_max
-        ubg[s["clearance"]] = np.inf
-        return lbw, ubw, lbg, ubg
+        """(lbw, ubw, lbg, ubg) of one solve (``ff_planner.ocp.bounds``)."""
+        return (*decision_bounds(b, self.N), *row_bounds(b, self.ng, self._slices))
 
     def solve(
         self,

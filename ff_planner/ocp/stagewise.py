@@ -50,10 +50,13 @@ import casadi as ca
 import numpy as np
 
 from ff_planner.errors import RequestError
+from ff_planner.ocp.bounds import NLPBounds
 from ff_planner.ocp.compiled import compiled_stage
-from ff_planner.ocp.nlp import NLPBounds, NLPSolution, Objective, _StopCheck, max_violation, solve_once
+from ff_planner.ocp.nlp import NLPSolution, Objective
 from ff_planner.ocp.problem import EQ6_EPS, OMEGA_EPS, CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage, time_split
+from ff_planner.ocp.solver_calls import StopCheck as _StopCheck
+from ff_planner.ocp.solver_calls import max_violation, solve_once
 from ff_planner.transcription.rk4_shooting import RK4Shooting
 
 __all__ = ["StagewiseNLP", "STAGEWISE_SOLVERS"]
