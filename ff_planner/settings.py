@@ -47,10 +47,10 @@ STRETCH_MU_STRATEGY = "monotone"
 """IPOPT's barrier update in a stretched approach's step 2, whose between-node bounds are
 deferred (``NLPKey.deferred_rows``). Without those rows the adaptive update sent the barrier
 parameter up to 1e4 on some of them (241 iterations, restorations) where the monotone one
-converges steadily. Measured on eight recorded stretched step 2s of the node's action (D = 3,
-110 and 140 s and five earlier ones, 24 nodes, the same guesses, 2026-12-24): deferred and
-monotone 53-97 iterations, 0.9-1.5 s; deferred and adaptive 55-241, 1.1-6.2 s; with the rows
-and adaptive (before) 40-90, 1.2-4.0 s; the same optimum in all (J to 1e-6)."""
+converges steadily. Measured on fourteen recorded stretched step 2s of the node (24 nodes, the
+same guesses, 2026-12-24; docs/core_study.md "Eighth step"): deferred and monotone 43-97
+iterations, 0.45-1.5 s; deferred and adaptive 30-241, 0.42-6.2 s; with the rows and adaptive
+(before) 27-90, 0.68-4.0 s; the same optimum in all (J to 1e-6)."""
 STRETCH_NODES = 24
 """At most this many Chebyshev-Lobatto nodes in a stretched approach's step 2 (the settings'
 ``nodes`` when fewer). A 55-72 s approach moves slowly and smoothly, and the dense KKT of a
