@@ -348,6 +348,8 @@ class TranscribedNLP:
         other._later = CompiledLater()
         other._twin_of = self
         other._stop_check = _StopCheck(self._sizes[0], self._ng_solved, self._sizes[1])
+        if self._deferred is not None:
+            other._full_holder = []  # a fallback of its own: a solve is not re-entrant
         other._solve_like(self)
         return other
 
@@ -473,7 +475,7 @@ class TranscribedNLP:
 
     def _full_nlp(self) -> TranscribedNLP:
         """This NLP with the between-node rows (a deferred NLP's fallback), built at first use
-        and shared with the twins."""
+        (each twin builds its own)."""
         if not self._full_holder:
             self._full_holder.append(self._make_full())
         return self._full_holder[0]

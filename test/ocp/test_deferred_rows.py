@@ -81,6 +81,10 @@ def test_a_solution_that_crosses_a_bound_between_nodes_is_the_full_nlps(pair, ca
     assert a.tf == b.tf and a.objective == b.objective
     assert a.iterations > b.iterations  # the first solve's are in the count
     assert a.constraint_violation <= 1e-6
+    twin = deferred.twin()  # a twin solves alike, on a fallback of its own (a solve is not re-entrant)
+    c = twin.solve(*args)
+    assert c.resolved_with_rows == a.resolved_with_rows and twin._full_nlp() is not deferred._full_nlp()
+    np.testing.assert_array_equal(c.X, a.X)
 
 
 def test_a_solution_within_the_bounds_between_nodes_skips_the_rows(pair, cacheless_prepared, step2_guess) -> None:
