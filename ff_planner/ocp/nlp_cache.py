@@ -85,9 +85,11 @@ def _module_file(package: Path, module: str) -> list[Path]:
     return []
 
 
-def _module_closure(package: Path, roots: tuple[str, ...]) -> set[Path]:
+def _module_closure(package: Path, roots: tuple[str, ...], imported: Callable[[str], list[str]] | None = None) -> set[Path]:
     """Files of the modules ``roots`` (packages: all their modules) and of the ff_planner
-    modules they import, transitively."""
+    modules they import, transitively (``imported``: a source's imported names, default
+    ``_imported``)."""
+    read = imported or _imported
     todo: list[Path] = []
     for module in roots:
         base = package.joinpath(*module.split(".")[1:])
@@ -98,8 +100,9 @@ def _module_closure(package: Path, roots: tuple[str, ...]) -> set[Path]:
         if path in seen:
             continue
         seen.add(path)
-        for name in _imported(path.read_text()):
-            todo += _module_file(package, name)
+        for name in read(path.read_text()):
+            if name == "ff_planner" or name.startswith("ff_planner."):
+                todo += _module_file(package, name)
     return seen
 
 

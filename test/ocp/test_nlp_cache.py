@@ -112,29 +112,21 @@ def test_the_imports_are_read_as_python_reads_them() -> None:
     closures for the NLPs, the compiled stage, the node and the CLI, and the forms of import."""
     import ast
 
-    from ff_planner.ocp.nlp_cache import _imported, _module_file
+    from ff_planner.ocp.nlp_cache import _imported
 
     package = Path(__file__).resolve().parents[2] / "ff_planner"
 
-    def by_ast(roots: tuple[str, ...]) -> set[Path]:
-        todo = [f for m in roots for f in (sorted(package.joinpath(*m.split(".")[1:]).glob("*.py")) or _module_file(package, m))]
-        seen: set[Path] = set()
-        while todo:
-            path = todo.pop()
-            if path in seen:
-                continue
-            seen.add(path)
-            for node in ast.walk(ast.parse(path.read_text())):
-                names = []
-                if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                    names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-                elif isinstance(node, ast.Import):
-                    names = [a.name for a in node.names]
-                todo += [f for n in names if n.startswith("ff_planner") for f in _module_file(package, n)]
-        return seen
+    def by_ast(text: str) -> list[str]:
+        names: list[str] = []
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names += [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names += [a.name for a in node.names]
+        return names
 
     for roots in (_ROOT_MODULES, ("ff_planner.ocp.compiled",), ("ff_planner.ros.node",), ("ff_planner.cli",)):
-        assert _module_closure(package, roots) == by_ast(roots), roots
+        assert _module_closure(package, roots) == _module_closure(package, roots, by_ast), roots
     text = "from ff_planner.ocp import (\n    nlp,  # a comment\n    shooting as sh,\n)\n    import ff_planner.target\nfrom numpy import x\n"
     assert _imported(text) == ["ff_planner.ocp", "ff_planner.ocp.nlp", "ff_planner.ocp.shooting", "ff_planner.target"]
 
