@@ -50,10 +50,14 @@ def cold_plan(service, request_):
 
 @pytest.mark.slow
 def test_warm_up_builds_once_and_reports_the_time(service) -> None:
-    assert not service.ready
+    assert not service.ready and service.planner.built == ()
     first = service.warm_up()
-    assert service.ready and first > 0.5  # two NLPs were built
-    assert service.warm_up() == pytest.approx(0.0, abs=1e-3)  # nothing left to build
+    keys = service.settings.keys
+    assert service.ready and set(service.planner.built) == set(keys)  # the settings' NLPs were built
+    assert first > 0.0  # and the time it took reported
+    nlps = [service.planner.nlp(k) for k in keys]
+    service.warm_up()
+    assert [service.planner.nlp(k) for k in keys] == nlps  # nothing left to build: the same NLPs
 
 
 @pytest.mark.slow
