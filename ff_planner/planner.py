@@ -404,7 +404,8 @@ class Planner:
             def step_stop() -> bool:
                 return stop() or (superseded is not None and superseded.is_set()) or (max_iter is not None and count[0] >= max_iter)
 
-            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration)
+            warm = {"warm": True} if label.endswith("(warm start)") and isinstance(nlp, TranscribedNLP) else {}
+            sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration, **warm)
             dropped = superseded is not None and superseded.is_set() and not stop()
             if max_iter is not None and sol.status == STOPPED and not stop() and not dropped:
                 sol = dataclasses.replace(sol, status=budget_status)

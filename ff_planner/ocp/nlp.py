@@ -43,19 +43,8 @@ from ff_planner.status import IPOPT_STOPPED
 from ff_planner.transcription.base import Transcription
 
 __all__ = [
-    "NLPSolution",
-    "NLPBounds",
-    "TranscribedNLP",
-    "Objective",
-    "OBJECTIVES",
-    "ClearanceHessian",
-    "CLEARANCE_HESSIANS",
-    "ClearanceRows",
-    "CLEARANCE_ROWS",
-    "STOPPED",
-    "Assembly",
-    "ASSEMBLIES",
-    "MU_STRATEGIES",
+    "NLPSolution", "NLPBounds", "TranscribedNLP", "Objective", "OBJECTIVES", "ClearanceHessian", "CLEARANCE_HESSIANS",
+    "ClearanceRows", "CLEARANCE_ROWS", "STOPPED", "Assembly", "ASSEMBLIES", "MU_STRATEGIES", "WARM_MU_INIT",
 ]
 
 Objective = Literal["min_torque", "bolza"]
@@ -82,6 +71,8 @@ ASSEMBLIES: tuple[str, ...] = get_args(Assembly)
 MuStrategy = Literal["adaptive", "monotone"]
 """IPOPT's barrier-parameter update (its ``mu_strategy``)."""
 MU_STRATEGIES: tuple[str, ...] = get_args(MuStrategy)
+WARM_MU_INIT = 1e-5
+"""The monotone barrier's first value in a warm solve (``TranscribedNLP._warm_solver``)."""
 STOPPED = IPOPT_STOPPED
 """IPOPT's status when the stop callback stopped it."""
 
@@ -432,18 +423,21 @@ class TranscribedNLP:
         *,
         should_stop: Callable[[], bool] | None = None,
         on_iteration: Callable[[float], None] | None = None,
+        warm: bool = False,
     ) -> NLPSolution:
         """Solve from the guess (X0, U0, tf0); ``should_stop()``, asked at every iteration,
         stops IPOPT with status ``STOPPED`` when true; ``on_iteration(f)`` is told each
-        iteration's objective (an observer that raises is dropped, the solve goes on). Not
-        re-entrant: one solve at a time."""
+        iteration's objective (an observer that raises is dropped, the solve goes on). ``warm``:
+        the guess is a converged solution of a nearby request; an NLP with the monotone barrier
+        then starts it at ``WARM_MU_INIT`` (``_warm_solver``). Not re-entrant: one solve at a time."""
         self._adopt_compiled()
         arrays = self._bounds(bounds)
         lbg, ubg = arrays[2], arrays[3]
         params = np.concatenate([p_target, kappa, [margin]])
         w0 = self.decision_vector(X0, U0, tf0)
         solved = (arrays[0], arrays[1], lbg[: self._ng_solved], ubg[: self._ng_solved])
-        res, stats, solve_s = solve_once(self.solver, self._stop_check, w0, solved, params, should_stop, on_iteration)
+        solver = self._warm_solver() if warm and self._options["ipopt.mu_strategy"] == "monotone" else self.solver
+        res, stats, solve_s = solve_once(solver, self._stop_check, w0, solved, params, should_stop, on_iteration)
         w = res["x"].full().ravel()
         nX = self.nx * self.N
         X = w[:nX].reshape((self.nx, self.N), order="F")
@@ -456,7 +450,7 @@ class TranscribedNLP:
             crossed = self._deferred.violation(between, lbg, ubg)
             if success and crossed > self._options["ipopt.constr_viol_tol"]:
                 full = self._full_nlp()
-                again = full.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=should_stop, on_iteration=on_iteration)
+                again = full.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=should_stop, on_iteration=on_iteration, warm=warm)
                 first = int(stats.get("iter_count", 0))
                 return dataclasses.replace(again, iterations=again.iterations + first, solve_s=again.solve_s + solve_s, resolved_with_rows=crossed)
         viol = max_violation(g, lbg, ubg)
@@ -472,6 +466,19 @@ class TranscribedNLP:
             constraint_violation=viol,
             violations=() if success else tuple(self.most_violated(g, lbg, ubg)),
         )
+
+    def _warm_solver(self) -> ca.Function:
+        """IPOPT on this NLP's current functions with the monotone barrier started at
+        ``WARM_MU_INIT`` instead of 0.1: from a converged neighbour's solution, 0.1 pushed the
+        iterates off it and the barrier took 25-69 iterations to come down again (more than a
+        warm re-plan's budget), 1e-5 took 9-14 (six recorded stretched step 2s, 2026-12-24).
+        Made at first use and again after the functions were swapped for compiled ones."""
+        held = getattr(self, "_warm", None)
+        if held is None or held[0] is not self.solver:
+            functions = {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}
+            opts = {**self._options, "iteration_callback": self._stop_check, "ipopt.mu_init": WARM_MU_INIT}
+            held = self._warm = (self.solver, self._solver_from(f"{self._name}_warm", functions, *self._sizes, opts))
+        return held[1]
 
     def _full_nlp(self) -> TranscribedNLP:
         """This NLP with the between-node rows (a deferred NLP's fallback), built at first use

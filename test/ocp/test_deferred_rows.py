@@ -104,3 +104,28 @@ def test_a_solution_within_the_bounds_between_nodes_skips_the_rows(pair, cachele
     assert a.resolved_with_rows == 0.0
     assert a.constraint_violation <= 1e-6  # the between-node rows included
     assert deferred._deferred.violation(deferred._deferred.values(a.X, a.U), *deferred.bounds_arrays(wide)[2:]) == 0.0
+
+
+def test_a_warm_solve_of_a_monotone_nlp_starts_its_barrier_low(cacheless_planner, cacheless_prepared, step2_guess) -> None:
+    """A stretched step 2 (deferred rows, monotone barrier) re-planned from its own solution: the
+    warm solve starts the barrier at ``WARM_MU_INIT`` and converges in a few iterations to the same
+    optimum, where a plain solve from the same point first climbs back to the barrier's 0.1."""
+    from ff_planner.ocp.nlp import WARM_MU_INIT
+
+    tr = get_transcription("chebyshev_lobatto", NODES)
+    make = dict(tol=1e-6, max_iter=300, clearance_rows="smooth_min", deferred_rows=True, mu_strategy="monotone")
+    nlp = TranscribedNLP(cacheless_planner.problem, tr, "bolza", **make)
+    prep = cacheless_prepared
+    b = prep.bounds
+    rates = slice(nlp.problem.layout.arm_s.start + nlp.nu, nlp.nx)
+    lo, hi = b.x_lower.copy(), b.x_upper.copy()
+    lo[rates], hi[rates] = -50.0, 50.0
+    wide = dataclasses.replace(b, x_lower=lo, x_upper=hi, u_limit=b.u_limit * 100.0)  # nothing crossed: one NLP
+    cold = nlp.solve(wide, prep.p_target, prep.kappa, prep.margin, *step2_guess)
+    assert cold.success and cold.resolved_with_rows == 0.0
+    again = (wide, prep.p_target, prep.kappa, prep.margin, cold.X, cold.U, cold.tf)
+    plain, warm = nlp.solve(*again), nlp.solve(*again, warm=True)
+    assert plain.success and warm.success
+    assert warm.iterations < plain.iterations and warm.iterations <= 20
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-6)
+    assert nlp._warm_solver() is nlp._warm_solver() and WARM_MU_INIT < 1e-3  # made once
