@@ -478,7 +478,7 @@ class PlanningService:
         ref = layout.reference_of(request.q0)
         start = layout.s_of_q(request.q0, ref)
         X = layout.x_of_samples(plan.base_position, plan.base_orientation, plan.q_arm, plan.v_arm, ref, start)
-        return Trajectory(np.asarray(plan.t, dtype=float), X, np.asarray(plan.tau, dtype=float).T)
+        return Trajectory(np.asarray(plan.t, dtype=float), X, np.asarray(plan.tau, dtype=float).T, converged=plan.solved)
 
     def cancel(self) -> None:
         """Stop the running plan at its next solver iteration (its status: ``cancelled``);

@@ -50,6 +50,9 @@ class Trajectory:
     t: np.ndarray
     X: np.ndarray
     U: np.ndarray
+    converged: bool = False
+    """A converged solution's (a plan's), not a stopped solve's iterate: a warm step 2 from it
+    starts IPOPT's barrier low (``TranscribedNLP.solve(warm=True)``)."""
 
     def at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(X, U) linearly interpolated at ``times`` (clipped to the span)."""

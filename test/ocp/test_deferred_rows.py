@@ -106,7 +106,7 @@ def test_a_solution_within_the_bounds_between_nodes_skips_the_rows(pair, cachele
     assert deferred._deferred.violation(deferred._deferred.values(a.X, a.U), *deferred.bounds_arrays(wide)[2:]) == 0.0
 
 
-def test_a_warm_solve_of_a_monotone_nlp_starts_its_barrier_low(cacheless_planner, cacheless_prepared, step2_guess) -> None:
+def test_a_warm_solve_starts_its_barrier_low(cacheless_planner, cacheless_prepared, step2_guess) -> None:
     """A stretched step 2 (deferred rows, monotone barrier) re-planned from its own solution: the
     warm solve starts the barrier at ``WARM_MU_INIT`` and converges in a few iterations to the same
     optimum, where a plain solve from the same point first climbs back to the barrier's 0.1."""
