@@ -42,7 +42,7 @@ import casadi as ca
 import numpy as np
 
 from ff_planner.errors import SettingsError
-from ff_planner.ocp.node_code import compiled_library, load_library, recall, remember
+from ff_planner.ocp.node_code import compilable, compiled_library, load_library, recall, remember
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.transcription.base import Transcription
 
@@ -225,12 +225,14 @@ def compiled_nodes(
     nodes: NodeFunctions, directory: Path, on_build: Callable[[str], None] | None = None, *, build: bool = True, recipe: str | None = None
 ) -> NodeFunctions | None:
     """``nodes`` compiled (``ff_planner.ocp.node_code``, one after the other), each kept as it is
-    where it cannot be; None when none is compiled (or, with ``build`` false, when any is not
-    compiled yet). All compiled, they are recorded under ``recipe`` (if given) for ``recalled_nodes``."""
+    where it cannot be (too large, no compiler); None when none is compiled (or, with ``build``
+    false, when one that can be is not compiled yet). All compiled, they are recorded under
+    ``recipe`` (if given) for ``recalled_nodes``."""
     functions = nodes.as_tuple()
     libs = [compiled_library(f, directory, on_build, build=build) for f in functions]
     done = [None if lib is None else load_library(f.name(), lib, on_build) for f, lib in zip(functions, libs, strict=True)]
-    if all(c is None for c in done) or (not build and any(c is None for c in done)):
+    pending = any(c is None and compilable(f) for f, c in zip(functions, done, strict=True))
+    if all(c is None for c in done) or (not build and pending):
         return None
     if recipe is not None and all(c is not None for c in done):
         remember(directory, recipe, [(f.name(), lib) for f, lib in zip(functions, libs, strict=True) if lib is not None])

@@ -46,6 +46,7 @@ from ff_planner.paths import cache_dir, switched_off
 __all__ = [
     "compiled",
     "compiled_library",
+    "compilable",
     "load_library",
     "code_dir",
     "node_recipe",
@@ -105,6 +106,12 @@ def load_library(name: str, lib: Path, on_build: Callable[[str], None] | None = 
         if on_build is not None:
             on_build(f"  {name}: {lib} could not be loaded ({str(exc)[:200]}): removed, not compiled")
         return None
+
+
+def compilable(function: ca.Function) -> bool:
+    """Whether ``function`` would be compiled at all (at most ``MAX_INSTRUCTIONS``, a compiler
+    there); one that is not stays in the virtual machine for good."""
+    return function.n_instructions() <= MAX_INSTRUCTIONS and shutil.which(os.environ.get("CC", "gcc")) is not None
 
 
 def compiled_library(function: ca.Function, directory: Path, on_build: Callable[[str], None] | None = None, *, build: bool = True) -> Path | None:
