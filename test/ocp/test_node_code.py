@@ -23,7 +23,7 @@ def _random_args(f: ca.Function, rng: np.random.Generator) -> list[np.ndarray]:
 
 
 @pytest.mark.slow
-def test_compiled_node_functions_give_the_virtual_machines_values(cacheless_planner, tmp_path) -> None:
+def test_compiled_node_functions_give_the_virtual_machines_values(cacheless_planner, tmp_path, monkeypatch) -> None:
     nodes = node_functions(cacheless_planner.problem, "min_torque", clearance_hessian="objective", clearance_rows="smooth_min")
     said: list[str] = []
     done = compiled_nodes(nodes, tmp_path, said.append)
@@ -60,6 +60,16 @@ def test_compiled_node_functions_give_the_virtual_machines_values(cacheless_plan
     record = tmp_path / f"recipe_{recipe}.json"
     record.write_text("{ damaged")
     assert recalled_nodes(tmp_path, recipe) is None and not record.exists()  # removed, not trusted
+    # a function that can never be compiled (here: the largest, over a lowered size limit) does
+    # not hold back the others: they are taken at once, it stays in the VM
+    sizes = [f.n_instructions() for f in nodes.as_tuple()]
+    big = sizes.index(max(sizes))
+    assert sorted(sizes)[-2] < sizes[big]
+    monkeypatch.setattr(node_code, "MAX_INSTRUCTIONS", sizes[big] - 1)
+    part = compiled_nodes(nodes, tmp_path, build=False)
+    assert part is not None
+    for i, (vm, c) in enumerate(zip(nodes.as_tuple(), part.as_tuple(), strict=True)):
+        assert (c is vm) if i == big else (c.class_name() != vm.class_name())
 
 
 @pytest.mark.slow
