@@ -356,18 +356,3 @@ def test_the_stretched_step_2_has_smooth_minimum_rows_and_survives_a_reconfigure
     assert same.rebuilt == () and settings.stretch_key in svc.planner.built
     svc.close()
 
-
-@pytest.mark.slow
-def test_a_re_plan_on_a_newer_estimate_converges_warm_from_the_plan(service, cold_plan, request_) -> None:
-    """The bench's warm re-plan (the target 0.2 s later, spin +2 %): step 2 from the previous
-    plan, its barrier started low (``nlp.WARM_MU_INIT``: it was a converged solution), converges
-    warm. From the barrier's usual 0.1 it ran out of its 60 warm iterations and went cold
-    (measured 2026-12-24: 96 iterations in all, 3.7 s; warm now 21)."""
-    import dataclasses as dc
-
-    later = cold_plan.target.retimed(0.2).state
-    newer = dc.replace(later, angular_velocity=1.02 * np.asarray(later.angular_velocity, dtype=float))
-    again = service.plan(dc.replace(request_, target_state=newer, state_at_tf=False), name="warm", warm_start=cold_plan)
-    assert again.status is PlanStatus.SOLVED and again.verification.passed
-    assert again.solve.warm_started and again.solve.step1_iterations == 0
-    assert again.tf == pytest.approx(cold_plan.tf, abs=0.2)  # the same manoeuvre, moved on

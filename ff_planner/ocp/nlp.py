@@ -72,7 +72,7 @@ MuStrategy = Literal["adaptive", "monotone"]
 """IPOPT's barrier-parameter update (its ``mu_strategy``)."""
 MU_STRATEGIES: tuple[str, ...] = get_args(MuStrategy)
 WARM_MU_INIT = 1e-5
-"""The barrier's first value in a warm solve, monotone (``TranscribedNLP._warm_solver``)."""
+"""The monotone barrier's first value in a warm solve (``TranscribedNLP._warm_solver``)."""
 STOPPED = IPOPT_STOPPED
 """IPOPT's status when the stop callback stopped it."""
 
@@ -428,15 +428,15 @@ class TranscribedNLP:
         """Solve from the guess (X0, U0, tf0); ``should_stop()``, asked at every iteration,
         stops IPOPT with status ``STOPPED`` when true; ``on_iteration(f)`` is told each
         iteration's objective (an observer that raises is dropped, the solve goes on). ``warm``:
-        the guess is a converged solution of a nearby request: IPOPT's monotone barrier starts
-        at ``WARM_MU_INIT`` (``_warm_solver``). Not re-entrant: one solve at a time."""
+        the guess is a converged solution of a nearby request: an NLP with the monotone barrier
+        then starts it at ``WARM_MU_INIT`` (``_warm_solver``). Not re-entrant: one solve at a time."""
         self._adopt_compiled()
         arrays = self._bounds(bounds)
         lbg, ubg = arrays[2], arrays[3]
         params = np.concatenate([p_target, kappa, [margin]])
         w0 = self.decision_vector(X0, U0, tf0)
         solved = (arrays[0], arrays[1], lbg[: self._ng_solved], ubg[: self._ng_solved])
-        solver = self._warm_solver() if warm else self.solver
+        solver = self._warm_solver() if warm and self._options["ipopt.mu_strategy"] == "monotone" else self.solver
         res, stats, solve_s = solve_once(solver, self._stop_check, w0, solved, params, should_stop, on_iteration)
         w = res["x"].full().ravel()
         nX = self.nx * self.N
@@ -469,17 +469,17 @@ class TranscribedNLP:
 
     def _warm_solver(self) -> ca.Function:
         """IPOPT on this NLP's current functions with the monotone barrier started at
-        ``WARM_MU_INIT``, whatever the cold solves' strategy: from a converged neighbour's
-        solution the barrier's usual 0.1 pushed the iterates off it. Measured 2026-12-24: six
-        recorded stretched step 2s, warm from their solutions, monotone from 0.1 25-69 iterations
-        (over a warm re-plan's 60), from 1e-5 9-14; the bench's warm re-plan (spin +2 %, 0.2 s
-        later) of the paper's S/C case, adaptive: not converged in its 60 iterations, then cold
-        (3.7 s), from 1e-5 21 iterations (0.52 s); Vega 31 -> 26. Made at first use and again
+        ``WARM_MU_INIT``: from a converged neighbour's solution the barrier's usual 0.1 pushed the
+        iterates off it. Measured 2026-12-24 on six recorded stretched step 2s, warm from their
+        solutions: from 0.1 25-69 iterations (over a warm re-plan's 60), from 1e-5 9-14. Not for
+        the adaptive barrier's NLPs: on the bench's S/C re-plan it helped (21 iterations instead
+        of a failed warm start), but the ROS test's re-plan at -5.1 deg/s from a -5 deg/s plan,
+        which converges warm from 0.1, did not converge from 1e-5. Made at first use and again
         after the functions were swapped for compiled ones."""
         held = getattr(self, "_warm", None)
         if held is None or held[0] is not self.solver:
             functions = {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}
-            opts = {**self._options, "iteration_callback": self._stop_check, "ipopt.mu_strategy": "monotone", "ipopt.mu_init": WARM_MU_INIT}
+            opts = {**self._options, "iteration_callback": self._stop_check, "ipopt.mu_init": WARM_MU_INIT}
             held = self._warm = (self.solver, self._solver_from(f"{self._name}_warm", functions, *self._sizes, opts))
         return held[1]
 
