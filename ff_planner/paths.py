@@ -8,11 +8,15 @@ the files under ``share/ff_planner``, found through the ament index of ``AMENT_P
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 from ff_planner.errors import ConfigError
 
-__all__ = ["source_tree", "data_root", "repo_root", "config_dir", "msg_dir", "cache_dir", "resolve_repo_path", "switched_off", "OFF_VALUES"]
+__all__ = [
+    "source_tree", "data_root", "repo_root", "config_dir", "msg_dir", "cache_dir", "resolve_repo_path", "switched_off", "OFF_VALUES",
+    "c_compiler",
+]
 
 PACKAGE = "ff_planner"
 OFF_VALUES = ("0", "off", "no", "false")
@@ -67,6 +71,12 @@ def msg_dir() -> Path:
 def switched_off(variable: str) -> bool:
     """Whether the environment switch ``variable`` is set to one of ``OFF_VALUES``."""
     return os.environ.get(variable, "").strip().lower() in OFF_VALUES
+
+
+def c_compiler() -> str | None:
+    """The C compiler the compiled functions are built with: ``$CC``, else ``gcc``, found on the
+    PATH (None: there is none, and everything stays in CasADi's virtual machine)."""
+    return shutil.which(os.environ.get("CC", "gcc"))
 
 
 def cache_dir() -> Path:

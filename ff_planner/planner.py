@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import shutil
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -40,6 +38,7 @@ from ff_planner.ocp.nlp_cache import NLPCache, cache_enabled, nlp_fingerprint
 from ff_planner.ocp.node_code import code_dir, node_recipe
 from ff_planner.ocp.problem import CaptureProblem, TargetParameters
 from ff_planner.ocp.stagewise import StagewiseNLP
+from ff_planner.paths import c_compiler
 from ff_planner.progress import ProgressClock
 from ff_planner.request import CaptureRequest
 from ff_planner.settings import NLPKey, PlannerSettings
@@ -141,7 +140,7 @@ class Planner:
         if key.objective != "bolza":
             raise RequestError(f"the shooting method is a step-2 method (Bolza objective), got {key.objective!r}")
         self._say(f"building the stage-wise shooting NLP with {key.nodes - 1} intervals x {SHOOTING_SUBSTEPS} RK4 steps ({key.objective}) ...")
-        compiled = shutil.which(os.environ.get("CC", "gcc")) is not None
+        compiled = c_compiler() is not None
         if not compiled:
             self._say("  no C compiler (gcc or $CC): the RK4 stage runs in CasADi's virtual machine")
         nlp = StagewiseNLP(

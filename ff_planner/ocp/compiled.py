@@ -36,7 +36,7 @@ from ff_planner.errors import EnvironmentFailure, UsageError
 from ff_planner.ocp.nlp_cache import fingerprint_key, source_version
 from ff_planner.ocp.problem import CaptureProblem
 from ff_planner.ocp.shooting import rk4_stage
-from ff_planner.paths import cache_dir
+from ff_planner.paths import c_compiler, cache_dir
 
 __all__ = ["compiled_stage", "stage_fingerprint", "COMPILER_FLAGS", "MAX_INSTRUCTIONS"]
 
@@ -95,7 +95,7 @@ def compiled_stage(
 ) -> ca.Function:
     """The RK4 stage of ``problem`` with ``substeps`` steps (and its ``inner_rates`` output,
     ``shooting.rk4_stage``), compiled (module text)."""
-    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    compiler = c_compiler()
     if compiler is None:
         raise EnvironmentFailure("compiled stage: no C compiler found (set CC or install gcc)")
     fingerprint = stage_fingerprint(problem, substeps, inner_rates, compiler)

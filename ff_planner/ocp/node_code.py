@@ -41,7 +41,7 @@ from typing import Any
 import casadi as ca
 
 from ff_planner.ocp.nlp_cache import fingerprint_key, source_version
-from ff_planner.paths import cache_dir, switched_off
+from ff_planner.paths import c_compiler, cache_dir, switched_off
 
 __all__ = [
     "compiled",
@@ -108,10 +108,20 @@ def load_library(name: str, lib: Path, on_build: Callable[[str], None] | None = 
         return None
 
 
+def _never_compiled(function: ca.Function) -> str | None:
+    """Why ``function`` is never compiled (over ``MAX_INSTRUCTIONS``, no compiler), or None."""
+    n = function.n_instructions()
+    if n > MAX_INSTRUCTIONS:
+        return f"{n:,} instructions (over {MAX_INSTRUCTIONS:,})"
+    if c_compiler() is None:
+        return "no C compiler (gcc or $CC)"
+    return None
+
+
 def compilable(function: ca.Function) -> bool:
-    """Whether ``function`` would be compiled at all (at most ``MAX_INSTRUCTIONS``, a compiler
-    there); one that is not stays in the virtual machine for good."""
-    return function.n_instructions() <= MAX_INSTRUCTIONS and shutil.which(os.environ.get("CC", "gcc")) is not None
+    """Whether ``function`` would be compiled at all; one that is not stays in the virtual
+    machine for good."""
+    return _never_compiled(function) is None
 
 
 def compiled_library(function: ca.Function, directory: Path, on_build: Callable[[str], None] | None = None, *, build: bool = True) -> Path | None:
@@ -119,14 +129,11 @@ def compiled_library(function: ca.Function, directory: Path, on_build: Callable[
     (``compiled``)."""
     say = on_build or (lambda _text: None)
     n = function.n_instructions()
-    if n > MAX_INSTRUCTIONS:
+    never = _never_compiled(function)
+    compiler = c_compiler()
+    if never is not None or compiler is None:
         if build:
-            say(f"  {function.name()}: {n:,} instructions (over {MAX_INSTRUCTIONS:,}): not compiled")
-        return None
-    compiler = shutil.which(os.environ.get("CC", "gcc"))
-    if compiler is None:
-        if build:
-            say(f"  {function.name()}: no C compiler (gcc or $CC): not compiled")
+            say(f"  {function.name()}: {never or 'no C compiler'}: not compiled")
         return None
     lib = directory / f"{function.name()}_{_key(function, compiler)}.so"
     if not lib.exists():
@@ -147,7 +154,7 @@ def node_recipe(chaser_parts: Mapping[str, Any], objective: str, clearance_hessi
     CasADi, the compiler and its flags (None without a compiler). ``recall`` finds the set's
     libraries by it without deriving the functions (0.1-0.35 s per NLP) or serialising them for
     their own keys (0.06-0.2 s each)."""
-    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    compiler = c_compiler()
     if compiler is None:
         return None
     what = {

@@ -13,9 +13,10 @@ from ff_planner.ocp import nlp as nlp_module
 from ff_planner.ocp import node_code
 from ff_planner.ocp.assembled import compiled_nodes, node_functions, recalled_nodes
 from ff_planner.ocp.nlp import TranscribedNLP
+from ff_planner.paths import c_compiler
 from ff_planner.transcription.trapezoidal import Trapezoidal
 
-pytestmark = pytest.mark.skipif(node_code.shutil.which("gcc") is None, reason="needs gcc")
+pytestmark = pytest.mark.skipif(c_compiler() is None, reason="needs a C compiler")
 
 
 def _random_args(f: ca.Function, rng: np.random.Generator) -> list[np.ndarray]:
