@@ -213,14 +213,15 @@ class TranscribedNLP:
                 clearance_hessian=clearance_hessian, clearance_rows=clearance_rows, assembly=assembly, compile_dir=compile_dir,
                 on_build=on_build, mu_strategy=mu_strategy, node_recipe=node_recipe,
             )  # fmt: skip
-            self._full_holder: list[TranscribedNLP] = []
+        self._full: TranscribedNLP | None = None  # a deferred NLP's fallback with the rows (_full_nlp)
         self._ng_solved = sum(e.numel() for _, e in solved)
         self._row_blocks = [(name, expr.numel()) for name, expr in solved]
         self._linear_rows = linear_rows_function(solved, X, U, tf)
         w = ca.vertcat(ca.vec(X), ca.vec(U), tf)
         params = ca.vertcat(p_target, kappa, margin)
         self._expressions = (w, params, J, g)
-        g = ca.vertcat(*(e for _, e in solved))
+        if solved is not blocks:
+            g = ca.vertcat(*(e for _, e in solved))  # IPOPT's rows
         self._stop_check = _StopCheck(w.numel(), self._ng_solved, params.numel())
         opts: dict[str, Any] = {
             "iteration_callback": self._stop_check,
@@ -246,6 +247,7 @@ class TranscribedNLP:
         """Whether the node functions are compiled C (``ff_planner.ocp.node_code``)."""
         self._later = CompiledLater()
         self._twin_of: TranscribedNLP | None = None
+        self._warm: tuple[ca.Function, ca.Function] | None = None  # (made from, warm solver): _warm_solver
         t0 = time.perf_counter()
         self.source = "built"
         loaded: dict[str, ca.Function] | None = None
@@ -339,17 +341,21 @@ class TranscribedNLP:
         other._later = CompiledLater()
         other._twin_of = self
         other._stop_check = _StopCheck(self._sizes[0], self._ng_solved, self._sizes[1])
-        if self._deferred is not None:
-            other._full_holder = []  # a fallback of its own: a solve is not re-entrant
+        other._full = None  # a fallback of its own: a solve is not re-entrant
         other._solve_like(self)
         return other
 
     def _solve_like(self, source: TranscribedNLP) -> None:
         """This instance's IPOPT on ``source``'s current functions (its own iteration callback)."""
-        functions = {n: source.solver.get_function(n) for n in NLP_FUNCTIONS}
-        opts = {**self._options, "iteration_callback": self._stop_check}
-        self.solver = self._solver_from(f"{self._name}_twin", functions, *self._sizes, opts)
+        self.solver = self._instance(source.solver, "twin")
         self.compiled = source.compiled
+
+    def _instance(self, solver: ca.Function, suffix: str, **options: Any) -> ca.Function:
+        """Another IPOPT on ``solver``'s functions, with this instance's iteration callback and
+        options (``options`` on top, e.g. ``"ipopt.mu_init"``)."""
+        functions = {n: solver.get_function(n) for n in NLP_FUNCTIONS}
+        opts = {**self._options, "iteration_callback": self._stop_check, **options}
+        return self._solver_from(f"{self._name}_{suffix}", functions, *self._sizes, opts)
 
     @staticmethod
     def _solver_from(name: str, functions: Mapping[str, ca.Function], nx: int, n_p: int, opts: dict[str, Any]) -> ca.Function:
@@ -476,19 +482,17 @@ class TranscribedNLP:
         of a failed warm start), but the ROS test's re-plan at -5.1 deg/s from a -5 deg/s plan,
         which converges warm from 0.1, did not converge from 1e-5. Made at first use and again
         after the functions were swapped for compiled ones."""
-        held = getattr(self, "_warm", None)
+        held = self._warm
         if held is None or held[0] is not self.solver:
-            functions = {n: self.solver.get_function(n) for n in NLP_FUNCTIONS}
-            opts = {**self._options, "iteration_callback": self._stop_check, "ipopt.mu_init": WARM_MU_INIT}
-            held = self._warm = (self.solver, self._solver_from(f"{self._name}_warm", functions, *self._sizes, opts))
+            held = self._warm = (self.solver, self._instance(self.solver, "warm", **{"ipopt.mu_init": WARM_MU_INIT}))
         return held[1]
 
     def _full_nlp(self) -> TranscribedNLP:
         """This NLP with the between-node rows (a deferred NLP's fallback), built at first use
         (each twin builds its own)."""
-        if not self._full_holder:
-            self._full_holder.append(self._make_full())
-        return self._full_holder[0]
+        if self._full is None:
+            self._full = self._make_full()
+        return self._full
 
     def most_violated(self, g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, top: int = 5) -> list[str]:
         """The ``top`` most violated constraints at ``g``: name, node and amount (``RowLabels``)."""
