@@ -376,7 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_plan.add_argument(
         "--method",
         help="step 2: chebyshev_lobatto (default, the paper's), shooting (RK4 multiple shooting by SQP, planar chasers, "
-        "about 4x faster; its first use compiles the chaser's stage, ~1 min), hp_radau (experimental) or trapezoidal",
+        "about 4x faster; its first use compiles the chaser's stage, ~1 min), hp_chebyshev, hp_radau (both experimental) or trapezoidal",
     )
     p_plan.add_argument("--nodes", type=int, help="step-2 nodes (default: the scenario's; 21 knots for shooting)")
     p_plan.add_argument("--sample-period", type=float, help="largest spacing of the plan file's samples, s (default: the scenario's, 0.01)")

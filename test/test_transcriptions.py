@@ -71,7 +71,57 @@ def test_radau_segments_differentiate_and_integrate_polynomials_exactly(nodes: i
     np.testing.assert_allclose(tr.control_interpolation_matrix(q) @ u, 2.0 - 3.0 * q + q ** (n_min - 1), atol=1e-12)
 
 
-@pytest.mark.parametrize(("method", "nodes"), [("chebyshev_lobatto", 21), ("hp_radau", 21), ("hp_radau", 41), ("trapezoidal", 41)])
+@pytest.mark.parametrize(("nodes", "degree"), [(29, 7), (31, 5), (12, 3)])
+def test_chebyshev_segments_differentiate_integrate_and_interpolate_polynomials_exactly(nodes: int, degree: int) -> None:
+    """Each defect row differentiates polynomials of its segment's degree exactly (at the
+    joins, from both sides); the Clenshaw-Curtis weights integrate them; the interpolant is
+    each segment's own polynomial, continuous at the joins."""
+    from ff_planner.transcription.hp_chebyshev import HPChebyshev
+
+    tr = HPChebyshev(nodes, degree)
+    tau = tr.tau
+    assert tau[0] == 0.0 and tau[-1] == 1.0 and np.all(np.diff(tau) > 0)
+    assert sum(tr.segment_intervals) == nodes - 1 and max(tr.segment_intervals) <= degree
+    joins = tr.segment_first_node[1:-1]
+    assert len(tr.defect_nodes) == nodes + len(joins)  # one more row at each join
+    np.testing.assert_array_equal(np.bincount(tr.defect_nodes)[joins], 2)
+    n_min = min(tr.segment_intervals)
+    for k in range(n_min + 1):
+        dk = k * tau ** (k - 1) if k else np.zeros_like(tau)
+        np.testing.assert_allclose(tr.D @ tau**k, tr.scale * dk[tr.defect_nodes], atol=1e-11)
+        assert tr.weights @ tau**k == pytest.approx(1.0 / (k + 1), abs=1e-13), k
+    q = np.linspace(0.0, 1.0, 61)
+    np.testing.assert_allclose(tr.interpolation_matrix(q) @ tau**n_min, q**n_min, atol=1e-12)
+    np.testing.assert_allclose(tr.interpolation_matrix(tau), np.eye(nodes), atol=1e-14)
+    # a kink the segments can represent: |tau - join| is a polynomial on each segment
+    kink = np.abs(tau - tau[joins[0]])
+    np.testing.assert_allclose(tr.interpolation_matrix(q) @ kink, np.abs(q - tau[joins[0]]), atol=1e-12)
+
+
+def test_one_chebyshev_segment_is_the_paper_transcription() -> None:
+    from ff_planner.transcription.hp_chebyshev import HPChebyshev
+
+    one, paper = HPChebyshev(30, 29), ChebyshevLobatto(30)
+    np.testing.assert_allclose(one.tau, paper.tau, atol=1e-15)
+    np.testing.assert_allclose(one.D, paper.D, atol=1e-12)
+    np.testing.assert_allclose(one.scale, 0.5)
+    np.testing.assert_allclose(one.weights, 0.5 * paper.weights, atol=1e-15)
+    q = np.linspace(0.0, 1.0, 41)
+    np.testing.assert_allclose(one.interpolation_matrix(q), paper.interpolation_matrix(q), atol=1e-13)
+
+
+@pytest.mark.parametrize(("nodes", "degree", "match"), [(29, 1, "at least 2"), (4, 2, "fewer than 2 intervals")])
+def test_chebyshev_segments_refuse_segments_too_short(nodes: int, degree: int, match: str) -> None:
+    from ff_planner.errors import SettingsError
+    from ff_planner.transcription.hp_chebyshev import HPChebyshev
+
+    with pytest.raises(SettingsError, match=match):
+        HPChebyshev(nodes, degree)
+
+
+@pytest.mark.parametrize(
+    ("method", "nodes"), [("chebyshev_lobatto", 21), ("hp_chebyshev", 29), ("hp_radau", 21), ("hp_radau", 41), ("trapezoidal", 41)]
+)
 def test_each_transcription_solves_a_known_optimal_control_problem(method: str, nodes: int) -> None:
     """min int_0^1 u^2 dt, x'' = u, from rest at 0 to rest at 1: u* = 6 - 12 t, J* = 12. The
     collocation schemes hit it to 1e-9 (the solution is a polynomial they represent), the

@@ -14,6 +14,9 @@ first guess: the chaser coasting over the scenario's t_f guess, else the reachin
   (``ff_planner.ocp.shooting.ShootingNLP``, ``--grids``: 20 intervals x 4 RK4 steps), exact or
   objective-only Hessian, both steps on the same grid;
 * ``trap_shoot_gn``: the paper's trapezoidal step 1, then ``shoot_gn``'s step 2 from it.
+* ``cheb20``: the paper's method with 20 Chebyshev-Lobatto nodes in step 2 instead of 30;
+* ``hp_cheb``: step 2 on 36 nodes in five Chebyshev-Lobatto segments of 7 intervals that share
+  their ends (``ff_planner.transcription.hp_chebyshev``: a block-banded KKT system);
 * ``trap_sqp``: the paper's trapezoidal step 1, then the same shooting problem in stage-wise
   form (``ff_planner.ocp.stagewise``): SQP (CasADi ``sqpmethod``) with HPIPM's Riccati QP, the
   generalized Gauss-Newton Hessian, the RK4 stage and its Jacobian compiled
@@ -67,10 +70,13 @@ PIPELINES = {
     "shoot_gn": ("shooting_objective", "shooting_objective"),
     "trap_shoot_gn": ("trapezoidal", "shooting_objective"),
     "trap_sqp": ("trapezoidal", "stagewise_sqp"),
+    "cheb20": ("trapezoidal", "nlp:chebyshev_lobatto:20"),
+    "hp_cheb": ("trapezoidal", "nlp:hp_chebyshev:36"),
 }
 """Candidate -> (step 1, step 2): the paper's trapezoidal step 1 (exact Hessian), a Chebyshev
-step 2 with the exact (``chebyshev``) or the objective's Hessian (``chebyshev_gn``), or a
-shooting step with either Hessian."""
+step 2 with the exact (``chebyshev``) or the objective's Hessian (``chebyshev_gn``), a
+shooting step with either Hessian, or ``nlp:METHOD:NODES``: the default step 2 on another
+transcription or node count (exact Hessian, compiled node functions)."""
 CANDIDATES = tuple(PIPELINES)
 REPLAY_STEP_S = 0.001
 REPLAN_DELAY_S, REPLAN_SPIN = 0.2, 1.02
@@ -200,7 +206,8 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
 
     rows = []
     for cand in candidates:
-        row = Row(case, cand if PIPELINES[cand][1].startswith("chebyshev") else f"{cand} {grid[0]}x{grid[1]}")
+        on_grid = not PIPELINES[cand][1].startswith(("chebyshev", "nlp:"))
+        row = Row(case, f"{cand} {grid[0]}x{grid[1]}" if on_grid else cand)
         say(f"{case}: {row.candidate} ...")
         first_kind, second_kind = PIPELINES[cand]
         t0 = time.perf_counter()
@@ -214,7 +221,10 @@ def run_case(case: str, candidates: list[str], repeat: int, say: Callable[[str],
                 planner.problem, "min_torque", intervals=grid[0], substeps=grid[1], hessian=hessian,
                 clearance_rows=settings.step1_clearance_rows, tol=settings.step1_tol, max_iter=STEP1_MAX_ITER,
             )  # fmt: skip
-        if second_kind.startswith("chebyshev"):
+        if second_kind.startswith("nlp:"):
+            _, method, nodes = second_kind.split(":")
+            step2 = planner.nlp(settings.step2_key._replace(method=method, nodes=int(nodes)))
+        elif second_kind.startswith("chebyshev"):
             step2 = planner.nlp(settings.step2_key._replace(clearance_hessian="objective") if second_kind.endswith("gn") else settings.step2_key)
         elif second_kind == "stagewise_sqp":
             step2 = StagewiseNLP(

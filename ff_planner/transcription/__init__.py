@@ -7,6 +7,8 @@ quadrature rule and the interpolant through the node values:
   * ``chebyshev_lobatto``: one global segment on Chebyshev-Lobatto nodes, barycentric
     differentiation matrix, Clenshaw-Curtis weights, barycentric Lagrange interpolation
     (the paper's step 2);
+  * ``hp_chebyshev``: K Chebyshev-Lobatto segments sharing their ends (the paper's scheme
+    cut into pieces: a block-banded NLP instead of a dense one; experimental);
   * ``hp_radau``: K short Legendre-Gauss-Radau segments (block-sparse, no overshoot of a
     global polynomial between nodes);
   * ``shooting``: not a collocation: uniform knots, RK4 on piecewise-linear torques between
@@ -23,19 +25,21 @@ from typing import Literal, get_args
 from ff_planner.errors import SettingsError
 from ff_planner.transcription.base import Transcription
 from ff_planner.transcription.chebyshev_lobatto import ChebyshevLobatto
+from ff_planner.transcription.hp_chebyshev import HPChebyshev
 from ff_planner.transcription.hp_radau import HPRadau
 from ff_planner.transcription.rk4_shooting import RK4Shooting
 from ff_planner.transcription.trapezoidal import Trapezoidal
 
-__all__ = ["ChebyshevLobatto", "HPRadau", "Method", "METHODS", "RK4Shooting", "Transcription", "Trapezoidal", "get_transcription"]
+__all__ = ["ChebyshevLobatto", "HPChebyshev", "HPRadau", "Method", "METHODS", "RK4Shooting", "Transcription", "Trapezoidal", "get_transcription"]
 
-Method = Literal["trapezoidal", "chebyshev_lobatto", "hp_radau", "shooting"]
+Method = Literal["trapezoidal", "chebyshev_lobatto", "hp_chebyshev", "hp_radau", "shooting"]
 """Name of a transcription."""
 METHODS: tuple[str, ...] = get_args(Method)
 
 _CLASSES: dict[str, type[Transcription]] = {
     "trapezoidal": Trapezoidal,
     "chebyshev_lobatto": ChebyshevLobatto,
+    "hp_chebyshev": HPChebyshev,
     "hp_radau": HPRadau,
     "shooting": RK4Shooting,
 }

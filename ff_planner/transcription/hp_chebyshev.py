@@ -1,0 +1,130 @@
+"""Multi-segment (hp) Chebyshev-Lobatto collocation: the paper's step-2 scheme, cut into K
+segments that share their end points.
+
+[0, 1] in normalised time is cut into K segments [tau_k, tau_{k+1}] of length h_k; segment k
+carries n_k + 1 Chebyshev-Lobatto points s_i in [-1, 1], mapped by tau = tau_k + h_k (s + 1) / 2.
+A segment's last point is the next one's first, so there are N = 1 + sum_k n_k nodes.
+
+  states     x is a polynomial of degree n_k on each segment, through its n_k + 1 nodes
+             (continuous at the joins);
+  defects    sum_j D_k[i, j] x_j = (t_f h_k / 2) f(x_i, u_i) at every node of every segment
+             (D_k the Chebyshev-Lobatto differentiation matrix): a join node has one defect
+             from each of its two segments, so the state's derivative is continuous there,
+             as it is everywhere for the single segment (K = 1 is ``chebyshev_lobatto``);
+  controls   u is a polynomial of degree n_k on each segment through the same nodes, one
+             value per node (continuous at the joins);
+  quadrature int_0^t_f g dt = t_f sum_k (h_k / 2) sum_i w_i g_i, Clenshaw-Curtis weights w.
+
+Why: the single segment's differentiation matrix couples every node with every other, and so
+do the bounds between nodes interpolated from all of them; IPOPT's KKT system is then dense
+and its factorisation is most of step 2's time (docs/core_study.md). Here each defect and
+each between-node bound touches one segment's nodes, and the KKT system is block-banded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from ff_planner.errors import SettingsError
+from ff_planner.transcription.base import Transcription
+from ff_planner.transcription.chebyshev_lobatto import (
+    barycentric_weights,
+    chebyshev_lobatto_points,
+    clenshaw_curtis_weights,
+    differentiation_matrix,
+)
+
+__all__ = ["HPChebyshev", "DEFAULT_SEGMENT_INTERVALS"]
+
+DEFAULT_SEGMENT_INTERVALS = 7
+"""Intervals per segment, at most (n_k: the state polynomial's degree)."""
+
+
+class HPChebyshev(Transcription):
+    name = "hp_chebyshev"
+
+    def __init__(self, nodes: int, degree: int = DEFAULT_SEGMENT_INTERVALS) -> None:
+        super().__init__(nodes)
+        if degree < 2:
+            raise SettingsError(f"hp_chebyshev: intervals per segment must be at least 2, got {degree}")
+        intervals = nodes - 1
+        k = math.ceil(intervals / degree)
+        base, extra = divmod(intervals, k)
+        if base < 2:
+            raise SettingsError(f"hp_chebyshev: {nodes} nodes make segments of fewer than 2 intervals")
+        self.segment_intervals = [base + (1 if i < extra else 0) for i in range(k)]
+        first = np.concatenate([[0], np.cumsum(self.segment_intervals)]).astype(int)
+        self.segment_first_node = first
+        self.segment_bounds = first / intervals
+        tau = np.zeros(nodes)
+        rows: list[np.ndarray] = []
+        scale: list[float] = []
+        defect_nodes: list[int] = []
+        weights = np.zeros(nodes)
+        self._segments: list[dict[str, np.ndarray]] = []
+        for seg, n in enumerate(self.segment_intervals):
+            a, h = self.segment_bounds[seg], self.segment_bounds[seg + 1] - self.segment_bounds[seg]
+            s, b = chebyshev_lobatto_points(n + 1), barycentric_weights(n + 1)
+            idx = first[seg] + np.arange(n + 1)
+            tau[idx] = a + 0.5 * h * (s + 1.0)
+            D = differentiation_matrix(s, b)
+            for i in range(n + 1):
+                row = np.zeros(nodes)
+                row[idx] = D[i]
+                rows.append(row)
+                scale.append(0.5 * h)
+                defect_nodes.append(int(idx[i]))
+            weights[idx] += 0.5 * h * clenshaw_curtis_weights(n + 1)
+            self._segments.append({"s": s, "b": b})
+        tau[0], tau[-1] = 0.0, 1.0
+        self._tau = tau
+        self.D = np.array(rows)
+        """(sum_k (n_k + 1)) x N: row r gives the derivative (in segment s) at ``defect_nodes[r]``."""
+        self.scale = np.array(scale)
+        """h_k / 2 of the segment of defect r."""
+        self._defect_nodes = np.array(defect_nodes)
+        self.weights = weights
+        """int_0^1 g dtau ~ sum_j weights_j g_j."""
+
+    @property
+    def tau(self) -> np.ndarray:
+        return self._tau
+
+    @property
+    def defect_nodes(self) -> np.ndarray:
+        return self._defect_nodes
+
+    def defects(self, X: ca.MX, F: ca.MX, tf: ca.MX) -> ca.MX:
+        D = ca.sparsify(ca.DM(self.D.T))  # block-sparse
+        pick = np.zeros((self.nodes, len(self._defect_nodes)))
+        pick[self._defect_nodes, np.arange(len(self._defect_nodes))] = self.scale
+        return X @ D - tf * (F @ ca.sparsify(ca.DM(pick)))
+
+    def integral(self, g: ca.MX, tf: ca.MX) -> ca.MX:
+        return tf * (g @ ca.DM(self.weights))
+
+    def _segment_of(self, t: float) -> int:
+        return min(int(np.searchsorted(self.segment_bounds, t, side="right")) - 1, len(self.segment_intervals) - 1)
+
+    def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
+        """Each segment's barycentric Lagrange polynomial through its nodes."""
+        tq = np.clip(np.asarray(tau_query, dtype=float).ravel(), 0.0, 1.0)
+        W = np.zeros((len(tq), self.nodes))
+        for i, t in enumerate(tq):
+            seg = self._segment_of(t)
+            data = self._segments[seg]
+            a, b = self.segment_bounds[seg], self.segment_bounds[seg + 1]
+            s = 2.0 * (t - a) / (b - a) - 1.0
+            d = s - data["s"]
+            first = self.segment_first_node[seg]
+            n = len(data["s"])
+            hit = np.flatnonzero(np.abs(d) < 1e-14)
+            if hit.size:
+                W[i, first + hit[0]] = 1.0
+                continue
+            terms = data["b"] / d
+            W[i, first : first + n] = terms / terms.sum()
+        return W
