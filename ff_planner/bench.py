@@ -103,6 +103,8 @@ DEFAULT_METHODS: tuple[MethodSpec, ...] = (
     MethodSpec("paper (chebyshev_lobatto, 30; clearance pairs in both steps)", "chebyshev_lobatto", 30, step1_clearance_rows="pairs"),
     MethodSpec("default (chebyshev_lobatto, 30; step 1 smooth-min clearance)", "chebyshev_lobatto", 30),
     MethodSpec("chebyshev_lobatto, 30, Gauss-Newton clearance", "chebyshev_lobatto", 30, 0.0, "gauss_newton"),
+    MethodSpec("chebyshev_lobatto, 20", "chebyshev_lobatto", 20),
+    MethodSpec("hp_chebyshev, 36 (five segments of 7 intervals)", "hp_chebyshev", 36),
     MethodSpec("hp_radau, 60, smoothing 1e-5, GN, smooth-min clearance", "hp_radau", 60, 1e-5, "gauss_newton", "smooth_min"),
     MethodSpec("trapezoidal, 60", "trapezoidal", 60),
     MethodSpec("shooting, 21 knots x 4 RK4 steps, SQP/HPIPM, smooth-min clearance", "shooting", 21, clearance_rows="smooth_min"),
