@@ -19,6 +19,13 @@ Why: the single segment's differentiation matrix couples every node with every o
 do the bounds between nodes interpolated from all of them; IPOPT's KKT system is then dense
 and its factorisation is most of step 2's time (docs/core_study.md). Here each defect and
 each between-node bound touches one segment's nodes, and the KKT system is block-banded.
+
+Status: experimental, not the default (measured 2026-12-24, docs/core_study.md, "Ninth
+step"). An IPOPT iteration of step 2 costs 9-15 ms instead of the single segment's 40-55 ms,
+but it needs more of them (50-120 against 38-53) and lands on optima up to 1.3 % dearer; on
+the paper's S/C case its plan does not verify even refined to 60 nodes (the re-simulated wrist
+rate 0.3 % over its limit at t = 0.18 s, where a rate bound is active), and the 3D case takes
+longer than the single segment.
 """
 
 from __future__ import annotations
