@@ -389,6 +389,7 @@ class Planner:
             start: int = 0,
             superseded: threading.Event | None = None,
             from_solution: bool = False,
+            near: bool = False,
         ) -> StepResult:
             """One solve; ``superseded``: a concurrent step-1 start, stopped (and dropped by the
             caller) once it is set, and which reports no stage of its own."""
@@ -404,7 +405,7 @@ class Planner:
             def step_stop() -> bool:
                 return stop() or (superseded is not None and superseded.is_set()) or (max_iter is not None and count[0] >= max_iter)
 
-            warm = {"warm": True} if from_solution and isinstance(nlp, TranscribedNLP) else {}
+            warm = {"warm": True, "near": near} if from_solution and isinstance(nlp, TranscribedNLP) else {}
             sol = nlp.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=step_stop, on_iteration=on_iteration, **warm)
             dropped = superseded is not None and superseded.is_set() and not stop()
             if max_iter is not None and sol.status == STOPPED and not stop() and not dropped:
@@ -422,7 +423,8 @@ class Planner:
             # a shooting warm start that has not converged in a few full SQP steps will not: the
             # cold pipeline is then cheaper (0.6-1.4 s) than the line search (measured 10 s)
             budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else WARM_MAX_ITER
-            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET, from_solution=warm_start.converged)
+            near = warm_start.converged and warm_start.same_start
+            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET, from_solution=warm_start.converged, near=near)
             if not step2.solution.success and not stop():
                 self._say("  the warm start did not converge: solving cold")
                 step2 = None

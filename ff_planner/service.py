@@ -219,6 +219,7 @@ class PlanningService:
         name: str = "request",
         time_limit_s: float | None = None,
         warm_start: Plan | Trajectory | None = None,
+        warm_same_start: bool = False,
         tolerances: VerifyTolerances | None = None,
         should_stop: Callable[[], bool] | None = None,
         progress: ProgressSink | None = None,
@@ -239,6 +240,9 @@ class PlanningService:
                 skipped; if step 2 fails from it, the cold pipeline runs), or a solver
                 iterate (``Trajectory``: times from 0, this service's OCP states and torques,
                 e.g. a stopped plan's ``Plan.solver_iterate``).
+            warm_same_start: the ``warm_start`` plan is for this request's start (a newer
+                estimate of the window it was published for): step 2 starts IPOPT's barrier low
+                from its solution whatever the settings' barrier (``Trajectory.same_start``).
             tolerances: verify with these instead of the service's.
             should_stop: asked at every solver iteration and between the stages; once true,
                 the plan stops there (as ``cancel`` does): status ``cancelled``, the stopped
@@ -286,6 +290,8 @@ class PlanningService:
                 raise ServiceClosed("the planning service is closed")
             clock.stage("prechecks")
             guess = self._trajectory_of(warm_start, request) if isinstance(warm_start, Plan) else warm_start
+            if guess is not None and warm_same_start:
+                guess = dataclasses.replace(guess, same_start=True)
             check_plane(self.chaser, request)
             for note in plane_projection(self.chaser, request):
                 self._say(note)

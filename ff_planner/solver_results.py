@@ -52,7 +52,12 @@ class Trajectory:
     U: np.ndarray
     converged: bool = False
     """A converged solution's (a plan's), not a stopped solve's iterate: a warm step 2 from it
-    starts IPOPT's barrier low (``TranscribedNLP.solve(warm=True)``)."""
+    starts IPOPT's barrier low (``TranscribedNLP.solve(warm=True)``) where the NLP's barrier is
+    monotone."""
+    same_start: bool = False
+    """With ``converged``: the solution of a request for the same capture start (a newer
+    estimate of a published window), so a near neighbour of the new optimum: the barrier starts
+    low whatever the NLP's strategy (``TranscribedNLP.solve(near=True)``)."""
 
     def at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(X, U) linearly interpolated at ``times`` (clipped to the span)."""

@@ -430,19 +430,22 @@ class TranscribedNLP:
         should_stop: Callable[[], bool] | None = None,
         on_iteration: Callable[[float], None] | None = None,
         warm: bool = False,
+        near: bool = False,
     ) -> NLPSolution:
         """Solve from the guess (X0, U0, tf0); ``should_stop()``, asked at every iteration,
         stops IPOPT with status ``STOPPED`` when true; ``on_iteration(f)`` is told each
         iteration's objective (an observer that raises is dropped, the solve goes on). ``warm``:
         the guess is a converged solution of a nearby request: an NLP with the monotone barrier
-        then starts it at ``WARM_MU_INIT`` (``_warm_solver``). Not re-entrant: one solve at a time."""
+        then starts it at ``WARM_MU_INIT`` (``_warm_solver``); ``near`` (with ``warm``): of a
+        request for the same start, so any NLP does. Not re-entrant: one solve at a time."""
         self._adopt_compiled()
         arrays = self._bounds(bounds)
         lbg, ubg = arrays[2], arrays[3]
         params = np.concatenate([p_target, kappa, [margin]])
         w0 = self.decision_vector(X0, U0, tf0)
         solved = (arrays[0], arrays[1], lbg[: self._ng_solved], ubg[: self._ng_solved])
-        solver = self._warm_solver() if warm and self._options["ipopt.mu_strategy"] == "monotone" else self.solver
+        solver = self._warm_solver() if warm and (near or self._options["ipopt.mu_strategy"] == "monotone") else self.solver
+        guess = (bounds, p_target, kappa, margin, X0, U0, tf0)
         res, stats, solve_s = solve_once(solver, self._stop_check, w0, solved, params, should_stop, on_iteration)
         w = res["x"].full().ravel()
         nX = self.nx * self.N
@@ -455,8 +458,7 @@ class TranscribedNLP:
             g = np.concatenate([g, between])
             crossed = self._deferred.violation(between, lbg, ubg)
             if success and crossed > self._options["ipopt.constr_viol_tol"]:
-                full = self._full_nlp()
-                again = full.solve(bounds, p_target, kappa, margin, X0, U0, tf0, should_stop=should_stop, on_iteration=on_iteration, warm=warm)
+                again = self._full_nlp().solve(*guess, should_stop=should_stop, on_iteration=on_iteration, warm=warm, near=near)
                 first = int(stats.get("iter_count", 0))
                 return dataclasses.replace(again, iterations=again.iterations + first, solve_s=again.solve_s + solve_s, resolved_with_rows=crossed)
         viol = max_violation(g, lbg, ubg)
@@ -474,17 +476,16 @@ class TranscribedNLP:
         )
 
     def _warm_solver(self) -> ca.Function:
-        """IPOPT on this NLP's current functions with the monotone barrier started at
-        ``WARM_MU_INIT``: from a converged neighbour's solution the barrier's usual 0.1 pushed the
-        iterates off it. Measured 2026-12-24 on six recorded stretched step 2s, warm from their
-        solutions: from 0.1 25-69 iterations (over a warm re-plan's 60), from 1e-5 9-14. Not for
-        the adaptive barrier's NLPs: on the bench's S/C re-plan it helped (21 iterations instead
-        of a failed warm start), but the ROS test's re-plan at -5.1 deg/s from a -5 deg/s plan,
-        which converges warm from 0.1, did not converge from 1e-5. Made at first use and again
-        after the functions were swapped for compiled ones."""
+        """IPOPT on this NLP's functions, monotone barrier from ``WARM_MU_INIT``: from a converged
+        neighbour the usual 0.1 pushed the iterates off it (2026-12-24: six stretched step 2s
+        from their solutions, 25-69 iterations from 0.1, 9-14 from 1e-5; the paper cases re-planned
+        for the same start, spin x1.003-1.02: 15-21 where the adaptive start took 23-96 and went
+        cold in 5 of 8; but a window search at another start converged from 0.1, not from 1e-5:
+        ``solve``'s ``near``). Made at first use and after a swap to compiled functions."""
         held = self._warm
         if held is None or held[0] is not self.solver:
-            held = self._warm = (self.solver, self._instance(self.solver, "warm", **{"ipopt.mu_init": WARM_MU_INIT}))
+            low = {"ipopt.mu_strategy": "monotone", "ipopt.mu_init": WARM_MU_INIT}
+            held = self._warm = (self.solver, self._instance(self.solver, "warm", **low))
         return held[1]
 
     def _full_nlp(self) -> TranscribedNLP:

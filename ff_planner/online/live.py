@@ -272,8 +272,11 @@ class LivePlanner:
             self._say_planning(job, start_s, begun, ", the published window again")
             warm = pending.plan if cfg["warm_start"] else None
             # the window search's solver settings for its start (when the warm start fails, the
-            # cold pipeline ran up to 692 step-1 iterations from the coasting guess, 5.5 s)
-            plan = service.plan(request, warm_start=warm, should_stop=stop_at(start_s), **attempt_options(pending.plan.stretched), **common)
+            # cold pipeline ran up to 692 step-1 iterations from the coasting guess, 5.5 s); the
+            # same start, so step 2 starts IPOPT's barrier low (Trajectory.same_start)
+            plan = service.plan(
+                request, warm_start=warm, warm_same_start=True, should_stop=stop_at(start_s), **attempt_options(pending.plan.stretched), **common
+            )
             if pending.plan.stretched and plan.window is None:  # still a stretched approach (its bound, no allowance learnt)
                 plan = dataclasses.replace(plan, window={"stretched": True, "same_window": True})
         elif cfg["capture_window_s"] > 0:

@@ -129,3 +129,24 @@ def test_a_warm_solve_starts_its_barrier_low(cacheless_planner, cacheless_prepar
     assert warm.iterations < plain.iterations and warm.iterations <= 20
     assert warm.objective == pytest.approx(cold.objective, rel=1e-6)
     assert nlp._warm_solver() is nlp._warm_solver() and WARM_MU_INIT < 1e-3  # made once
+
+
+def test_a_same_start_warm_solve_starts_an_adaptive_barrier_low_too(cacheless_planner, cacheless_prepared, step2_guess) -> None:
+    """The default step 2 (adaptive barrier, the rows in the NLP) re-planned from its own solution:
+    a warm solve keeps the usual start unless the guess is for the same start (``near``), which
+    starts the monotone barrier at ``WARM_MU_INIT`` and converges in fewer iterations to the same
+    optimum."""
+    tr = get_transcription("chebyshev_lobatto", NODES)
+    nlp = TranscribedNLP(cacheless_planner.problem, tr, "bolza", tol=1e-6, max_iter=300, clearance_rows="smooth_min")
+    prep = cacheless_prepared
+    args = (prep.bounds, prep.p_target, prep.kappa, prep.margin)
+    cold = nlp.solve(*args, *step2_guess)
+    assert cold.success
+    again = (*args, cold.X, cold.U, cold.tf)
+    usual, near = nlp.solve(*again, warm=True), nlp.solve(*again, warm=True, near=True)
+    assert usual.success and near.success
+    assert nlp._warm is not None and nlp._warm[1].name().endswith("_warm")  # made by the near solve only
+    assert near.iterations < usual.iterations, (near.iterations, usual.iterations)
+    print(f"from its own solution: {usual.iterations} iterations (usual start), {near.iterations} (near)")
+    assert near.objective == pytest.approx(cold.objective, rel=1e-5)  # IPOPT's tol 1e-6 apart
+    assert near.tf == pytest.approx(cold.tf, rel=1e-4)
