@@ -10,10 +10,9 @@ coasting solves). If IPOPT reports step 1 infeasible, the other state guess is t
 same t_f, then the chaser's own at other t_f guesses, two starts at a time (``step1_starts``).
 Step 2: the Bolza objective of Eq. 9 on the requested transcription (by default one
 Chebyshev-Lobatto segment of N nodes), warm-started from step 1 interpolated onto its nodes.
-A warm start (a previous solution's states and torques over time) replaces step 1; if step 2
-fails from it, the cold pipeline runs.
-
-NLPs are built once per ``NLPKey`` (``ff_planner.settings``) and cached on the Planner; a
+A warm start (a previous solution's states and torques over time) replaces step 1; from a plan
+for the same start IPOPT's barrier starts low first; if step 2 fails from it, the cold pipeline
+runs. NLPs are built once per ``NLPKey`` (``ff_planner.settings``) and cached on the Planner; a
 request only changes bounds and parameters. Users go through ``ff_planner.service``.
 """
 
@@ -56,21 +55,20 @@ LIMIT_BACKOFF = 0.005
 STEP1_BUDGET = "Step1_Budget_Exhausted"
 """The status of a step-1 start stopped by its iteration budget (``Planner.solve``)."""
 REACH_CHECK_NODES = 41
-"""Nodes of the reaching guess in ``Planner.reach_miss``, one RK4 step between two (only its
-end is used)."""
+"""Nodes of the reaching guess in ``Planner.reach_miss`` (only its end is used)."""
 SHOOTING_MAX_ITER = 80
 """Full SQP steps of the shooting method's step 2 before the paper's method takes over from the
-same step-1 solution (``PlannerSettings.fallback_key``): they converged in 16-38 on the paper
-cases from step 1 and in 66 on the S/C case's newer estimate (target 0.2 s later, spin x 1.02),
-which the line-search SQP from the same guess did not solve in 300 (with 40 full steps)."""
+same step-1 solution (``PlannerSettings.fallback_key``): 16-38 converged on the paper cases, 66
+on the S/C case's newer estimate, which the line-search SQP did not solve in 300."""
 WARM_SHOOTING_MAX_ITER = 25
 """Full SQP steps a shooting warm start gets before the cold pipeline runs instead."""
 WARM_MAX_ITER = 60
-"""IPOPT iterations a collocation warm start gets before the cold pipeline runs instead. Warm
-step 2 converged in 17-38 iterations on the paper cases (the same request, a newer estimate:
-``ff_planner.bench.warm_replan``; cold 47-48); a stretched 55 s approach
-(``ff_planner.window.WindowScreen.stretch_starts``) planned again warm from its own plan ran
-475 iterations (30 s, stopped) towards the t_f bound where cold took 46 + 86."""
+"""IPOPT iterations a collocation warm start gets before the cold pipeline runs instead (17-38
+converged on the paper cases' newer estimates, cold 47-48; a stretched 55 s approach planned
+again from its own plan ran 475 towards the t_f bound where cold took 46 + 86)."""
+NEAR_MAX_ITER = 30
+"""IPOPT iterations of a same-start warm start from the low barrier (``Trajectory.same_start``:
+15-19 converged on the paper cases, spin x1.003-1.02) before the usual warm start is tried."""
 WARM_BUDGET = "Warm_Start_Budget_Exhausted"
 """The status of a warm start stopped by its iteration budget."""
 
@@ -420,13 +418,16 @@ class Planner:
         if warm_start is not None:
             tf0 = float(np.clip(warm_start.t[-1], request.tf_min_s, request.tf_max_s))
             X0, U0 = warm_start.at(nlp2.transcription.tau * tf0)
-            # a shooting warm start that has not converged in a few full SQP steps will not: the
-            # cold pipeline is then cheaper (0.6-1.4 s) than the line search (measured 10 s)
+            # a shooting warm start not converged in a few full SQP steps will not (cold: 0.6-1.4 s)
             budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else WARM_MAX_ITER
-            near = warm_start.converged and warm_start.same_start
-            step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", budget, WARM_BUDGET, from_solution=warm_start.converged, near=near)
-            if not step2.solution.success and not stop():
-                self._say("  the warm start did not converge: solving cold")
+            # the same start: the barrier low first (a monotone NLP's warm start always is)
+            near = warm_start.converged and warm_start.same_start and key2.mu_strategy != "monotone"
+            for low, most in ((True, NEAR_MAX_ITER), (False, budget)) if near else ((False, budget),):
+                step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", most, WARM_BUDGET, from_solution=warm_start.converged, near=low)
+                if step2.solution.success or stop():
+                    break
+                self._say("  the warm start did not converge" + (" from the low barrier: the usual start" if low else ": solving cold"))
+            if step2 is not None and not step2.solution.success and not stop():
                 step2 = None
         warm = step2 is not None
         if step2 is None:  # the cold pipeline (a stopped solve stops at its first iteration)
