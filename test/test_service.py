@@ -175,6 +175,31 @@ def test_a_warm_start_out_of_budget_is_solved_cold_from_its_t_f(service, request
 
 
 @pytest.mark.slow
+def test_a_same_start_warm_start_tries_the_low_barrier_then_the_usual_start(service, request_, cold_plan, monkeypatch) -> None:
+    """A newer estimate of the same window (the spin x1.02, the same start) planned warm with
+    ``warm_same_start``: from the low barrier it converges in fewer iterations than from the
+    usual start, to the same plan; when the low barrier runs out of its ``NEAR_MAX_ITER``, the
+    usual warm start follows (still warm, not cold)."""
+    import ff_planner.planner as planner_module
+
+    faster = dc.replace(
+        request_, target_state=dc.replace(request_.target_state, angular_velocity=1.02 * request_.target_state.angular_velocity)
+    )
+    usual = service.plan(faster, warm_start=cold_plan)
+    near = service.plan(faster, warm_start=cold_plan, warm_same_start=True)
+    assert usual.status is PlanStatus.SOLVED and near.status is PlanStatus.SOLVED, (usual.status_text, near.status_text)
+    assert near.solve.warm_started and near.solve.step1_iterations == 0
+    assert near.solve.iterations < usual.solve.iterations, (near.solve.iterations, usual.solve.iterations)
+    monkeypatch.setattr(planner_module, "NEAR_MAX_ITER", 2)  # the low barrier needs ~15-20 here
+    heard: list[str] = []
+    monkeypatch.setattr(service.planner, "_say", heard.append)
+    fallback = service.plan(faster, warm_start=cold_plan, warm_same_start=True)
+    assert fallback.status is PlanStatus.SOLVED and fallback.solve.warm_started
+    assert any("did not converge from the low barrier: the usual start" in line for line in heard), heard
+    assert fallback.tf == pytest.approx(usual.tf, rel=1e-3)
+
+
+@pytest.mark.slow
 def test_max_refined_nodes_at_the_settings_nodes_answers_a_failed_verification_unrefined(service, request_, cold_plan) -> None:
     """A solution that does not verify (a grasp tolerance of 1e-12 m, its error is ~1e-8 m) is
     refined on 1.5 x the nodes by default; with max_refined_nodes at the settings' nodes it is
