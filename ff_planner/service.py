@@ -455,7 +455,8 @@ class PlanningService:
             earlier.append(plan)
             nodes = min(max_refined_nodes, math.ceil(REFINE_FACTOR * nodes))
             self._say(f"the solution does not verify ({', '.join(sorted(failed))}): step 2 again on {nodes} nodes")
-            guess = self._trajectory_of(plan, request)
+            # the converged solution of this very request: the barrier starts low (same_start)
+            guess = dataclasses.replace(self._trajectory_of(plan, request), converged=True, same_start=True)
 
     def _cancelled(self, request: CaptureRequest, name: str, outcome: SolveOutcome) -> Plan:
         step = outcome.final
