@@ -15,7 +15,7 @@ quadrature rule and the interpolant through the node values:
     them (``rk4_shooting``; solved in stage-wise form by SQP, ``ff_planner.ocp.stagewise``).
 
 The registry (``METHODS``, ``get_transcription``) lives here; the modules below import only
-``base``, so there is no import circle.
+``base`` and ``segments`` (the hp transcriptions' shared parts), so there is no import circle.
 """
 
 from __future__ import annotations

@@ -30,19 +30,16 @@ longer than the single segment.
 
 from __future__ import annotations
 
-import math
-
-import casadi as ca
 import numpy as np
 
 from ff_planner.errors import SettingsError
-from ff_planner.transcription.base import Transcription
 from ff_planner.transcription.chebyshev_lobatto import (
     barycentric_weights,
     chebyshev_lobatto_points,
     clenshaw_curtis_weights,
     differentiation_matrix,
 )
+from ff_planner.transcription.segments import SegmentedCollocation, Segments, lagrange_row
 
 __all__ = ["HPChebyshev", "DEFAULT_SEGMENT_INTERVALS"]
 
@@ -50,22 +47,19 @@ DEFAULT_SEGMENT_INTERVALS = 7
 """Intervals per segment, at most (n_k: the state polynomial's degree)."""
 
 
-class HPChebyshev(Transcription):
+class HPChebyshev(SegmentedCollocation):
     name = "hp_chebyshev"
 
     def __init__(self, nodes: int, degree: int = DEFAULT_SEGMENT_INTERVALS) -> None:
         super().__init__(nodes)
         if degree < 2:
             raise SettingsError(f"hp_chebyshev: intervals per segment must be at least 2, got {degree}")
-        intervals = nodes - 1
-        k = math.ceil(intervals / degree)
-        base, extra = divmod(intervals, k)
-        if base < 2:
+        self.segments = Segments.even(nodes - 1, degree)
+        if min(self.segments.sizes) < 2:
             raise SettingsError(f"hp_chebyshev: {nodes} nodes make segments of fewer than 2 intervals")
-        self.segment_intervals = [base + (1 if i < extra else 0) for i in range(k)]
-        first = np.concatenate([[0], np.cumsum(self.segment_intervals)]).astype(int)
-        self.segment_first_node = first
-        self.segment_bounds = first / intervals
+        self.segment_intervals = list(self.segments.sizes)
+        first = self.segment_first_node = self.segments.first  # each segment's start node (and N - 1)
+        self.segment_bounds = self.segments.bounds
         tau = np.zeros(nodes)
         rows: list[np.ndarray] = []
         scale: list[float] = []
@@ -96,42 +90,12 @@ class HPChebyshev(Transcription):
         self.weights = weights
         """int_0^1 g dtau ~ sum_j weights_j g_j."""
 
-    @property
-    def tau(self) -> np.ndarray:
-        return self._tau
-
-    @property
-    def defect_nodes(self) -> np.ndarray:
-        return self._defect_nodes
-
-    def defects(self, X: ca.MX, F: ca.MX, tf: ca.MX) -> ca.MX:
-        D = ca.sparsify(ca.DM(self.D.T))  # block-sparse
-        pick = np.zeros((self.nodes, len(self._defect_nodes)))
-        pick[self._defect_nodes, np.arange(len(self._defect_nodes))] = self.scale
-        return X @ D - tf * (F @ ca.sparsify(ca.DM(pick)))
-
-    def integral(self, g: ca.MX, tf: ca.MX) -> ca.MX:
-        return tf * (g @ ca.DM(self.weights))
-
-    def _segment_of(self, t: float) -> int:
-        return min(int(np.searchsorted(self.segment_bounds, t, side="right")) - 1, len(self.segment_intervals) - 1)
-
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
         """Each segment's barycentric Lagrange polynomial through its nodes."""
         tq = np.clip(np.asarray(tau_query, dtype=float).ravel(), 0.0, 1.0)
         W = np.zeros((len(tq), self.nodes))
         for i, t in enumerate(tq):
-            seg = self._segment_of(t)
-            data = self._segments[seg]
-            a, b = self.segment_bounds[seg], self.segment_bounds[seg + 1]
-            s = 2.0 * (t - a) / (b - a) - 1.0
-            d = s - data["s"]
-            first = self.segment_first_node[seg]
-            n = len(data["s"])
-            hit = np.flatnonzero(np.abs(d) < 1e-14)
-            if hit.size:
-                W[i, first + hit[0]] = 1.0
-                continue
-            terms = data["b"] / d
-            W[i, first : first + n] = terms / terms.sum()
+            seg = self.segments.of(t)
+            data, first = self._segments[seg], self.segment_first_node[seg]
+            W[i, first : first + len(data["s"])] = lagrange_row(data["s"], data["b"], self.segments.local(seg, t))
         return W

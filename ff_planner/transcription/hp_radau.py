@@ -41,15 +41,12 @@ service's refinement (31 -> 47 -> 60 nodes) then gave verified plans, re-simulat
 
 from __future__ import annotations
 
-import math
-
-import casadi as ca
 import numpy as np
 from numpy.polynomial import legendre
 
 from ff_planner.errors import SettingsError
-from ff_planner.transcription.base import Transcription
 from ff_planner.transcription.chebyshev_lobatto import differentiation_matrix
+from ff_planner.transcription.segments import SegmentedCollocation, Segments, barycentric_of, lagrange_row
 
 __all__ = ["HPRadau", "DEFAULT_DEGREE", "radau_points", "radau_weights"]
 
@@ -77,25 +74,7 @@ def radau_weights(r: np.ndarray) -> np.ndarray:
     return np.linalg.solve(V, moments)
 
 
-def _barycentric(points: np.ndarray) -> np.ndarray:
-    diff = points[:, None] - points[None, :]
-    np.fill_diagonal(diff, 1.0)
-    return 1.0 / diff.prod(axis=1)
-
-
-def _lagrange_row(points: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
-    """Barycentric Lagrange weights of the value at s from values at ``points``."""
-    d = s - points
-    hit = np.flatnonzero(np.abs(d) < 1e-14)
-    if hit.size:
-        row = np.zeros(len(points))
-        row[hit[0]] = 1.0
-        return row
-    terms = b / d
-    return terms / terms.sum()
-
-
-class HPRadau(Transcription):
+class HPRadau(SegmentedCollocation):
     name = "hp_radau"
 
     def __init__(self, nodes: int, degree: int = DEFAULT_DEGREE) -> None:
@@ -103,12 +82,10 @@ class HPRadau(Transcription):
         if degree < 1:
             raise SettingsError(f"hp_radau: points per segment must be at least 1, got {degree}")
         points = nodes - 1
-        k = math.ceil(points / degree)
-        base, extra = divmod(points, k)
-        self.segment_points = [base + (1 if i < extra else 0) for i in range(k)]
-        first = np.concatenate([[0], np.cumsum(self.segment_points)]).astype(int)
-        self.segment_first_node = first  # node index of each segment's start (and N - 1 at the end)
-        self.segment_bounds = first / points
+        self.segments = Segments.even(points, degree)
+        self.segment_points = list(self.segments.sizes)
+        first = self.segment_first_node = self.segments.first  # each segment's start node (and N - 1)
+        self.segment_bounds = self.segments.bounds
         tau = np.zeros(nodes)
         D = np.zeros((points, nodes))
         scale = np.zeros(points)
@@ -118,13 +95,13 @@ class HPRadau(Transcription):
             a, h = self.segment_bounds[seg], self.segment_bounds[seg + 1] - self.segment_bounds[seg]
             r = radau_points(n)
             support = np.concatenate([[-1.0], r])
-            b = _barycentric(support)
+            b = barycentric_of(support)
             idx = first[seg] + np.arange(n + 1)
             tau[idx[1:]] = a + 0.5 * h * (r + 1.0)
             D[np.ix_(idx[1:] - 1, idx)] = differentiation_matrix(support, b)[1:]
             scale[idx[1:] - 1] = 0.5 * h
             weights[idx[1:]] = 0.5 * h * radau_weights(r)
-            self._segments.append({"support": support, "b": b, "r": r, "b_r": _barycentric(r)})
+            self._segments.append({"support": support, "b": b, "r": r, "b_r": barycentric_of(r)})
         tau[-1] = 1.0
         self._tau = tau
         self.D = D
@@ -133,24 +110,7 @@ class HPRadau(Transcription):
         """h_k / 2 of the segment collocating node i (row i - 1)."""
         self.weights = weights
         """int_0^1 g dtau ~ sum_j weights_j g_j (zero at node 0 and at no other node)."""
-
-    @property
-    def tau(self) -> np.ndarray:
-        return self._tau
-
-    @property
-    def defect_nodes(self) -> np.ndarray:
-        return np.arange(1, self.nodes)
-
-    def defects(self, X: ca.MX, F: ca.MX, tf: ca.MX) -> ca.MX:
-        D = ca.sparsify(ca.DM(self.D.T))  # block-sparse
-        return X @ D - tf * (F[:, 1:] @ ca.DM(np.diag(self.scale)))
-
-    def integral(self, g: ca.MX, tf: ca.MX) -> ca.MX:
-        return tf * (g @ ca.DM(self.weights))
-
-    def _segment_of(self, t: float) -> int:
-        return min(int(np.searchsorted(self.segment_bounds, t, side="right")) - 1, len(self.segment_points) - 1)
+        self._defect_nodes = np.arange(1, nodes)  # one defect per node but node 0
 
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
         return self._segment_interpolation(tau_query, controls=False)
@@ -165,10 +125,10 @@ class HPRadau(Transcription):
         W = np.zeros((len(tq), self.nodes))
         points, weights, skip = ("r", "b_r", 1) if controls else ("support", "b", 0)
         for i, t in enumerate(tq):
-            seg = self._segment_of(t)
+            seg = self.segments.of(t)
             data = self._segments[seg]
             first = self.segment_first_node[seg] + skip
-            W[i, first : first + len(data[points])] = _lagrange_row(data[points], data[weights], self._local(seg, t))
+            W[i, first : first + len(data[points])] = lagrange_row(data[points], data[weights], self.segments.local(seg, t))
         return W
 
     def control_equalities(self) -> np.ndarray:
@@ -176,7 +136,3 @@ class HPRadau(Transcription):
         row = -self.control_interpolation_matrix(np.array([0.0]))
         row[0, 0] += 1.0
         return row
-
-    def _local(self, seg: int, t: float) -> float:
-        a, b = self.segment_bounds[seg], self.segment_bounds[seg + 1]
-        return 2.0 * (t - a) / (b - a) - 1.0
