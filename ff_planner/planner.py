@@ -420,15 +420,14 @@ class Planner:
             X0, U0 = warm_start.at(nlp2.transcription.tau * tf0)
             # a shooting warm start not converged in a few full SQP steps will not (cold: 0.6-1.4 s)
             budget = WARM_SHOOTING_MAX_ITER if key2.method == "shooting" else WARM_MAX_ITER
-            # the same start: the barrier low first (a monotone NLP's warm start always is)
-            near = warm_start.converged and warm_start.same_start and key2.mu_strategy != "monotone"
-            for low, most in ((True, NEAR_MAX_ITER), (False, budget)) if near else ((False, budget),):
-                step2 = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", most, WARM_BUDGET, from_solution=warm_start.converged, near=low)
-                if step2.solution.success or stop():
+            # the same start: a collocation NLP's barrier low first (a monotone one's always is)
+            low_first = warm_start.converged and warm_start.same_start and isinstance(nlp2, TranscribedNLP) and key2.mu_strategy != "monotone"
+            for low, most in ((True, NEAR_MAX_ITER), (False, budget)) if low_first else ((False, budget),):
+                tried = run(nlp2, key2, X0, U0, tf0, "step 2 (warm start)", most, WARM_BUDGET, from_solution=warm_start.converged, near=low)
+                if tried.solution.success or stop():  # (a stopped solve is answered as it stopped)
+                    step2 = tried
                     break
                 self._say("  the warm start did not converge" + (" from the low barrier: the usual start" if low else ": solving cold"))
-            if step2 is not None and not step2.solution.success and not stop():
-                step2 = None
         warm = step2 is not None
         if step2 is None:  # the cold pipeline (a stopped solve stops at its first iteration)
             first = tf_guess if tf_guess is not None else request.tf_guess_s

@@ -170,3 +170,19 @@ def test_a_shooting_motion_over_its_limits_is_not_resampled_finer(service, reque
     plan = service.plan(request_, name="resampled", max_refined_nodes=21)
     assert len(calls) == 2 and calls[1] > calls[0]
     assert plan.status is PlanStatus.SOLVED
+
+
+@pytest.mark.slow
+def test_a_same_start_warm_start_of_the_shooting_method_runs_once(service, request_, plan, monkeypatch) -> None:
+    """The low-barrier attempt is IPOPT's: a shooting step 2 warm from a plan of the same start is
+    one SQP attempt within its budget (two attempts would run the same SQP twice: with
+    ``NEAR_MAX_ITER`` at 1 the first would stop and the second start over)."""
+    import ff_planner.planner as planner_module
+
+    monkeypatch.setattr(planner_module, "NEAR_MAX_ITER", 1)
+    heard: list[str] = []
+    monkeypatch.setattr(service.planner, "_say", heard.append)
+    again = service.plan(request_, warm_start=plan, warm_same_start=True)
+    assert again.status is PlanStatus.SOLVED and again.solve.warm_started
+    assert sum("step 2 (warm start)" in line for line in heard) == 1, heard
+    assert not any("low barrier" in line for line in heard), heard
