@@ -65,13 +65,14 @@ def main() -> int:
         ("action goal -> result", second.goal_s),
         ("action cancel -> CANCELED", second.cancel_s),
     ):
-        print(f"{what}: median {statistics.median(values):.3f} s over {len(values)} (min {min(values):.3f}, max {max(values):.3f})")
+        got = [v for v in values if not math.isnan(v)]  # a missed estimate is counted below, not timed
+        if got:
+            print(f"{what}: median {statistics.median(got):.3f} s over {len(got)} (min {min(got):.3f}, max {max(got):.3f})")
+    rclpy.try_shutdown()
     missed = sum(math.isnan(v) for v in first.latencies + second.latencies + second.replans)
     if missed:
         print(f"{missed} estimate(s) got no trajectory within {ESTIMATE_TIMEOUT_S:.0f} s")
-        return 1
-    rclpy.try_shutdown()
-    return 0
+    return 1 if missed else 0
 
 
 LEAD_S = 10.0

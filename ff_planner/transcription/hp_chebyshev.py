@@ -21,8 +21,9 @@ and its factorisation is most of step 2's time (docs/core_study.md). Here each d
 each between-node bound touches one segment's nodes, and the KKT system is block-banded.
 
 Status: experimental, not the default (measured 2026-12-24, docs/core_study.md, "Ninth
-step"). An IPOPT iteration of step 2 costs 9-15 ms instead of the single segment's 40-55 ms,
-but it needs more of them (50-120 against 38-53) and lands on optima up to 1.3 % dearer; on
+step"). An iteration of step 2 costs 15-18 ms instead of the single segment's 30-40 ms, but
+it needs as many or more of them (53 and 66 against 53 and 38) and lands on optima up to 0.7 %
+dearer; on
 the paper's S/C case its plan does not verify even refined to 60 nodes (the re-simulated wrist
 rate 0.3 % over its limit at t = 0.18 s, where a rate bound is active), and the 3D case takes
 longer than the single segment.
@@ -57,16 +58,14 @@ class HPChebyshev(SegmentedCollocation):
         self.segments = Segments.even(nodes - 1, degree)
         if min(self.segments.sizes) < 2:
             raise SettingsError(f"hp_chebyshev: {nodes} nodes make segments of fewer than 2 intervals")
-        self.segment_intervals = list(self.segments.sizes)
-        first = self.segment_first_node = self.segments.first  # each segment's start node (and N - 1)
-        self.segment_bounds = self.segments.bounds
+        first = self.segment_first_node
         tau = np.zeros(nodes)
         rows: list[np.ndarray] = []
         scale: list[float] = []
         defect_nodes: list[int] = []
         weights = np.zeros(nodes)
         self._segments: list[dict[str, np.ndarray]] = []
-        for seg, n in enumerate(self.segment_intervals):
+        for seg, n in enumerate(self.segments.sizes):
             a, h = self.segment_bounds[seg], self.segment_bounds[seg + 1] - self.segment_bounds[seg]
             s, b = chebyshev_lobatto_points(n + 1), barycentric_weights(n + 1)
             idx = first[seg] + np.arange(n + 1)
@@ -89,6 +88,11 @@ class HPChebyshev(SegmentedCollocation):
         self._defect_nodes = np.array(defect_nodes)
         self.weights = weights
         """int_0^1 g dtau ~ sum_j weights_j g_j."""
+
+    @property
+    def segment_intervals(self) -> list[int]:
+        """Intervals of each segment (its polynomial's degree)."""
+        return list(self.segments.sizes)
 
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
         """Each segment's barycentric Lagrange polynomial through its nodes."""

@@ -83,15 +83,13 @@ class HPRadau(SegmentedCollocation):
             raise SettingsError(f"hp_radau: points per segment must be at least 1, got {degree}")
         points = nodes - 1
         self.segments = Segments.even(points, degree)
-        self.segment_points = list(self.segments.sizes)
-        first = self.segment_first_node = self.segments.first  # each segment's start node (and N - 1)
-        self.segment_bounds = self.segments.bounds
+        first = self.segment_first_node
         tau = np.zeros(nodes)
         D = np.zeros((points, nodes))
         scale = np.zeros(points)
         weights = np.zeros(nodes)
         self._segments: list[dict[str, np.ndarray]] = []
-        for seg, n in enumerate(self.segment_points):
+        for seg, n in enumerate(self.segments.sizes):
             a, h = self.segment_bounds[seg], self.segment_bounds[seg + 1] - self.segment_bounds[seg]
             r = radau_points(n)
             support = np.concatenate([[-1.0], r])
@@ -111,6 +109,11 @@ class HPRadau(SegmentedCollocation):
         self.weights = weights
         """int_0^1 g dtau ~ sum_j weights_j g_j (zero at node 0 and at no other node)."""
         self._defect_nodes = np.arange(1, nodes)  # one defect per node but node 0
+
+    @property
+    def segment_points(self) -> list[int]:
+        """Collocation points of each segment."""
+        return list(self.segments.sizes)
 
     def interpolation_matrix(self, tau_query: np.ndarray) -> np.ndarray:
         return self._segment_interpolation(tau_query, controls=False)

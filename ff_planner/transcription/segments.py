@@ -69,14 +69,25 @@ def lagrange_row(points: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
 class SegmentedCollocation(Transcription):
     """Collocation whose defect r reads sum_j D[r, j] x_j = t_f scale_r f(x_i, u_i) at node
     i = ``defect_nodes[r]`` (D block-sparse: a row touches one segment's nodes) and whose
-    quadrature is int_0^t_f g dt = t_f sum_j weights_j g_j. A subclass sets ``_tau``, ``D``,
-    ``scale``, ``weights`` and ``_defect_nodes``."""
+    quadrature is int_0^t_f g dt = t_f sum_j weights_j g_j. A subclass sets ``segments``,
+    ``_tau``, ``D``, ``scale``, ``weights`` and ``_defect_nodes``."""
 
+    segments: Segments
     _tau: np.ndarray
     D: np.ndarray
     scale: np.ndarray
     weights: np.ndarray
     _defect_nodes: np.ndarray
+
+    @property
+    def segment_first_node(self) -> np.ndarray:
+        """Node index of each segment's start, and N - 1 at the end (``Segments.first``)."""
+        return self.segments.first
+
+    @property
+    def segment_bounds(self) -> np.ndarray:
+        """Normalised time of each segment's start, and 1 at the end (``Segments.bounds``)."""
+        return self.segments.bounds
 
     @property
     def tau(self) -> np.ndarray:
